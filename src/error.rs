@@ -1,0 +1,56 @@
+//! Typed errors of the library and their mapping to process exit codes.
+
+use std::path::PathBuf;
+
+/// Result alias used throughout the crate.
+pub type Result<T, E = Error> = std::result::Result<T, E>;
+
+/// Every error the library reports to a user. Each variant renders as one clear line.
+#[derive(Debug, thiserror::Error)]
+pub enum Error {
+    /// A configuration (rig, scenario) file is wrong: names the file, the line and the key.
+    #[error("{}:{line}: {key}: {message}", file.display())]
+    Config {
+        /// The file that holds the error.
+        file: PathBuf,
+        /// 1-based line of the offending key or value (0 when unknown).
+        line: usize,
+        /// Dotted path of the key, e.g. `rotor.segment[2].length`.
+        key: String,
+        /// What is wrong, in words.
+        message: String,
+    },
+    /// A file could not be read or written.
+    #[error("{}: {source}", path.display())]
+    Io {
+        /// The path that was being accessed.
+        path: PathBuf,
+        /// The operating-system error.
+        #[source]
+        source: std::io::Error,
+    },
+    /// The numerical model could not be built (e.g. a singular mass matrix).
+    #[error("model: {0}")]
+    Model(String),
+    /// Invalid command-line input that clap could not catch (e.g. conflicting values).
+    #[error("usage: {0}")]
+    Usage(String),
+}
+
+impl Error {
+    /// Process exit code: 2 for usage and configuration errors, 1 for everything else.
+    pub fn exit_code(&self) -> i32 {
+        match self {
+            Error::Config { .. } | Error::Usage(_) => 2,
+            Error::Io { .. } | Error::Model(_) => 1,
+        }
+    }
+
+    /// Shorthand for an I/O error on `path`.
+    pub fn io(path: impl Into<PathBuf>, source: std::io::Error) -> Self {
+        Error::Io {
+            path: path.into(),
+            source,
+        }
+    }
+}
