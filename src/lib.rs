@@ -8,6 +8,9 @@
 //!   use the core, never the reverse.
 
 pub mod cli;
+pub mod config;
 pub mod error;
+pub mod plot;
+pub mod rotor;
 
 pub use error::{Error, Result};

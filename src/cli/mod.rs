@@ -5,6 +5,8 @@ use clap::{Parser, Subcommand, ValueEnum};
 
 use crate::Result;
 
+pub mod modes;
+
 /// Real-time hardware-in-the-loop emulator of a flexible rotor on active magnetic bearings.
 #[derive(Debug, Parser)]
 #[command(name = "amb-hil", version, about, long_about = None, propagate_version = true)]
@@ -33,7 +35,10 @@ pub enum LogFormat {
 
 /// The subcommands.
 #[derive(Debug, Subcommand)]
-pub enum Command {}
+pub enum Command {
+    /// Eigenmodes of the rotor on the assigned AMB stiffness, and its Campbell diagram.
+    Modes(modes::ModesArgs),
+}
 
 /// Installs the global tracing subscriber according to the flags and `RUST_LOG`.
 pub fn init_logging(cli: &Cli) {
@@ -59,5 +64,7 @@ pub fn init_logging(cli: &Cli) {
 
 /// Runs the parsed command line.
 pub fn run(cli: Cli) -> Result<()> {
-    match cli.command {}
+    match &cli.command {
+        Command::Modes(args) => modes::run(args),
+    }
 }

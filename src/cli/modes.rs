@@ -1,0 +1,150 @@
+//! `amb-hil modes`: the modal basis of a rig — table, JSON and pictures.
+
+use std::io::Write;
+use std::path::PathBuf;
+
+use clap::Args;
+use serde::Serialize;
+
+use crate::config::Rig;
+use crate::rotor::{campbell, ModalModel, ModeKind, StationKind};
+use crate::{Error, Result};
+
+/// Arguments of `amb-hil modes`.
+#[derive(Debug, Args)]
+pub struct ModesArgs {
+    /// Rig file (TOML).
+    #[arg(long)]
+    pub rig: PathBuf,
+    /// Print one JSON object on stdout instead of the table.
+    #[arg(long)]
+    pub json: bool,
+    /// Write mode-shape and Campbell-diagram pictures (PNG and SVG) into this folder.
+    #[arg(long, value_name = "DIR")]
+    pub plot: Option<PathBuf>,
+    /// Highest spin speed of the Campbell diagram, Hz.
+    #[arg(long, default_value_t = 30.0)]
+    pub max_speed_hz: f64,
+}
+
+#[derive(Serialize)]
+struct ModeJson {
+    index: usize,
+    frequency_hz: f64,
+    kind: ModeKind,
+    support_energy_fraction: f64,
+    at_bearings: serde_json::Map<String, serde_json::Value>,
+    at_sensors: serde_json::Map<String, serde_json::Value>,
+}
+
+#[derive(Serialize)]
+struct ModesJson {
+    rig: String,
+    mass_kg: f64,
+    length_m: f64,
+    nodes: usize,
+    modes: Vec<ModeJson>,
+    campbell: Vec<crate::rotor::CampbellPoint>,
+}
+
+fn values(
+    model: &ModalModel,
+    kind: StationKind,
+    k: usize,
+) -> serde_json::Map<String, serde_json::Value> {
+    model
+        .stations_of(kind)
+        .map(|s| (s.name.clone(), serde_json::json!(s.shape[k])))
+        .collect()
+}
+
+/// Runs the command.
+pub fn run(args: &ModesArgs) -> Result<()> {
+    if !(args.max_speed_hz.is_finite() && args.max_speed_hz > 0.0) {
+        return Err(Error::Usage(
+            "--max-speed-hz must be a positive number".into(),
+        ));
+    }
+    let rig = Rig::load(&args.rig)?;
+    let model = ModalModel::build(&rig.rotor, rig.modes)?;
+    let speeds: Vec<f64> = (0..=30)
+        .map(|i| args.max_speed_hz * i as f64 / 30.0)
+        .collect();
+    let diagram = campbell(&model, &speeds);
+    if let Some(dir) = &args.plot {
+        crate::plot::modes::write(dir, &rig.name, &model, &diagram)?;
+    }
+    let stdout = std::io::stdout();
+    let mut out = stdout.lock();
+    let io = |e| Error::io("<stdout>", e);
+    if args.json {
+        let doc = ModesJson {
+            rig: rig.name.clone(),
+            mass_kg: model.mass_kg,
+            length_m: model.length_m,
+            nodes: model.node_z_m.len(),
+            modes: (0..model.modes())
+                .map(|k| ModeJson {
+                    index: k + 1,
+                    frequency_hz: model.frequency_hz(k),
+                    kind: model.kind(k),
+                    support_energy_fraction: model.support_energy_fraction[k],
+                    at_bearings: values(&model, StationKind::Bearing, k),
+                    at_sensors: values(&model, StationKind::Sensor, k),
+                })
+                .collect(),
+            campbell: diagram,
+        };
+        serde_json::to_writer_pretty(&mut out, &doc)
+            .map_err(|e| Error::io("<stdout>", e.into()))?;
+        writeln!(out).map_err(io)?;
+        return Ok(());
+    }
+    writeln!(
+        out,
+        "rig {}: {:.2} kg, {:.3} m, {} FE nodes, {} modes on the assigned stiffness",
+        rig.name,
+        model.mass_kg,
+        model.length_m,
+        model.node_z_m.len(),
+        model.modes()
+    )
+    .map_err(io)?;
+    let bearings: Vec<_> = model.stations_of(StationKind::Bearing).collect();
+    let sensors: Vec<_> = model.stations_of(StationKind::Sensor).collect();
+    let mut header = format!(
+        "{:>4} {:>10} {:>10} {:>7}",
+        "mode", "f [Hz]", "kind", "E_supp"
+    );
+    for s in bearings.iter() {
+        header.push_str(&format!(" {:>10}", format!("b:{}", s.name)));
+    }
+    for s in sensors.iter() {
+        header.push_str(&format!(" {:>10}", format!("s:{}", s.name)));
+    }
+    writeln!(out, "{header}").map_err(io)?;
+    for k in 0..model.modes() {
+        let kind = match model.kind(k) {
+            ModeKind::RigidBody => "rigid-body",
+            ModeKind::Flexural => "flexural",
+        };
+        let mut line = format!(
+            "{:>4} {:>10.3} {:>10} {:>7.3}",
+            k + 1,
+            model.frequency_hz(k),
+            kind,
+            model.support_energy_fraction[k]
+        );
+        for s in bearings.iter().chain(sensors.iter()) {
+            line.push_str(&format!(" {:>10.4}", s.shape[k]));
+        }
+        writeln!(out, "{line}").map_err(io)?;
+    }
+    writeln!(
+        out,
+        "shape values: m of displacement per m of modal coordinate (Φᵀ M Φ = m I); E_supp: share \
+         of strain energy in the supports"
+    )
+    .map_err(io)?;
+    Ok(())
+}

@@ -1,0 +1,432 @@
+//! The rig file (`hil/*.toml`): one file describes a test rig — rotor, bearings, sensors and
+//! the modal model now; electromagnets, amplifiers, controller, loop and CAN as those layers
+//! land. Sections a command does not need stay optional.
+
+use std::path::Path;
+
+use serde::Deserialize;
+use toml::Spanned;
+
+use super::Source;
+use crate::rotor::{
+    Disk, Joint, Material, Orientation, RotorSpec, Segment, StationKind, StationSpec, Support,
+};
+use crate::Result;
+
+/// Default target length of one finite element when `elements` is not given, m.
+pub const DEFAULT_ELEMENT_LENGTH_M: f64 = 0.1;
+
+// ---------------------------------------------------------------- raw (serde) types
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawRig {
+    rig: Option<RawMeta>,
+    rotor: RawRotor,
+    #[serde(default)]
+    bearing: Vec<RawBearing>,
+    #[serde(default)]
+    sensor: Vec<RawSensor>,
+    model: RawModel,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawMeta {
+    name: Option<String>,
+    description: Option<String>,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawRotor {
+    orientation: Spanned<String>,
+    material: Option<RawMaterial>,
+    segment: Vec<RawSegment>,
+    #[serde(default)]
+    disk: Vec<RawDisk>,
+}
+
+#[derive(Debug, Deserialize, Clone)]
+#[serde(deny_unknown_fields)]
+struct RawMaterial {
+    youngs_modulus: Option<Spanned<f64>>,
+    density: Option<Spanned<f64>>,
+    poisson_ratio: Option<Spanned<f64>>,
+    shear_modulus: Option<Spanned<f64>>,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawSegment {
+    /// Free text, for the reader of the file.
+    #[serde(rename = "name")]
+    _name: Option<String>,
+    length: Spanned<f64>,
+    outer_diameter: Spanned<f64>,
+    inner_diameter: Option<Spanned<f64>>,
+    elements: Option<Spanned<i64>>,
+    material: Option<RawMaterial>,
+    clutch: Option<RawClutch>,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawClutch {
+    lateral_stiffness: Spanned<f64>,
+    angular_stiffness: Spanned<f64>,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawDisk {
+    name: Option<String>,
+    position: Spanned<f64>,
+    mass: Spanned<f64>,
+    polar_inertia: Spanned<f64>,
+    diametral_inertia: Spanned<f64>,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawBearing {
+    name: Spanned<String>,
+    position: Spanned<f64>,
+    assigned_stiffness: Spanned<f64>,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawSensor {
+    name: Spanned<String>,
+    position: Spanned<f64>,
+    bearing: Spanned<String>,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawModel {
+    modes: Spanned<i64>,
+}
+
+// ---------------------------------------------------------------- validated types
+
+/// A displacement sensor of the rig.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SensorSpec {
+    /// Name, e.g. `upper`.
+    pub name: String,
+    /// Axial position, m.
+    pub position_m: f64,
+    /// Index into [`Rig::bearings`] of the AMB axis pair it serves.
+    pub bearing: usize,
+}
+
+/// A validated rig file.
+#[derive(Debug, Clone)]
+pub struct Rig {
+    /// Rig name (`[rig] name`, else the file stem).
+    pub name: String,
+    /// Free text from `[rig] description`.
+    pub description: String,
+    /// Rotor geometry, supports and stations for the model.
+    pub rotor: RotorSpec,
+    /// Bearings in file order (the supports of `rotor`, same order).
+    pub bearings: Vec<Support>,
+    /// Sensors in file order.
+    pub sensors: Vec<SensorSpec>,
+    /// Eigenmodes kept per transverse direction, n.
+    pub modes: usize,
+}
+
+impl Rig {
+    /// Reads and validates a rig file.
+    pub fn load(path: &Path) -> Result<Rig> {
+        Self::from_source(&Source::read(path)?)
+    }
+
+    /// Validates a rig text.
+    pub fn from_source(src: &Source) -> Result<Rig> {
+        let raw: RawRig = src.parse()?;
+        let rotor = &raw.rotor;
+        let orientation = match rotor.orientation.get_ref().as_str() {
+            "vertical" => Orientation::Vertical,
+            "horizontal" => Orientation::Horizontal,
+            other => {
+                return Err(src.error_at(
+                    &rotor.orientation,
+                    "rotor.orientation",
+                    format!("`{other}` is not one of \"vertical\", \"horizontal\""),
+                ))
+            }
+        };
+        let base = material(
+            src,
+            "rotor.material",
+            Material::STEEL,
+            rotor.material.as_ref(),
+        )?;
+        if rotor.segment.is_empty() {
+            return Err(src.error_at(&rotor.orientation, "rotor.segment", "no segments"));
+        }
+        let mut segments = Vec::with_capacity(rotor.segment.len());
+        for (i, s) in rotor.segment.iter().enumerate() {
+            let key = |k: &str| format!("rotor.segment[{i}].{k}");
+            let length_m = positive(src, &s.length, &key("length"))?;
+            let outer = positive(src, &s.outer_diameter, &key("outer_diameter"))?;
+            let inner = match &s.inner_diameter {
+                None => 0.0,
+                Some(v) => {
+                    if !(v.get_ref().is_finite() && *v.get_ref() >= 0.0) {
+                        return Err(src.error_at(v, &key("inner_diameter"), "must be ≥ 0"));
+                    }
+                    if *v.get_ref() >= outer {
+                        return Err(src.error_at(
+                            v,
+                            &key("inner_diameter"),
+                            format!(
+                                "{} m is not less than outer_diameter {outer} m",
+                                v.get_ref()
+                            ),
+                        ));
+                    }
+                    *v.get_ref()
+                }
+            };
+            let elements = match &s.elements {
+                None => ((length_m / DEFAULT_ELEMENT_LENGTH_M).ceil() as usize).max(2),
+                Some(v) if (1..=10_000).contains(v.get_ref()) => *v.get_ref() as usize,
+                Some(v) => {
+                    return Err(src.error_at(v, &key("elements"), "must be 1 … 10000"));
+                }
+            };
+            let mat = material(src, &key("material"), base, s.material.as_ref())?;
+            let joint = match &s.clutch {
+                None => Joint::Rigid,
+                Some(c) => Joint::Clutch {
+                    lateral_stiffness_n_per_m: positive(
+                        src,
+                        &c.lateral_stiffness,
+                        &key("clutch.lateral_stiffness"),
+                    )?,
+                    angular_stiffness_nm_per_rad: positive(
+                        src,
+                        &c.angular_stiffness,
+                        &key("clutch.angular_stiffness"),
+                    )?,
+                },
+            };
+            segments.push(Segment {
+                length_m,
+                outer_diameter_m: outer,
+                inner_diameter_m: inner,
+                elements,
+                material: mat,
+                joint,
+            });
+        }
+        let length_m: f64 = segments.iter().map(|s| s.length_m).sum();
+        let on_rotor = |v: &Spanned<f64>, key: &str| -> Result<f64> {
+            let z = *v.get_ref();
+            if z.is_finite() && (0.0..=length_m * (1.0 + 1e-12)).contains(&z) {
+                Ok(z.min(length_m))
+            } else {
+                Err(src.error_at(v, key, format!("{z} m is off the rotor (0 … {length_m} m)")))
+            }
+        };
+        let mut disks = Vec::new();
+        for (i, d) in rotor.disk.iter().enumerate() {
+            let key = |k: &str| format!("rotor.disk[{i}].{k}");
+            disks.push(Disk {
+                name: d.name.clone().unwrap_or_else(|| format!("disk{i}")),
+                position_m: on_rotor(&d.position, &key("position"))?,
+                mass_kg: positive(src, &d.mass, &key("mass"))?,
+                polar_inertia_kg_m2: non_negative(src, &d.polar_inertia, &key("polar_inertia"))?,
+                diametral_inertia_kg_m2: non_negative(
+                    src,
+                    &d.diametral_inertia,
+                    &key("diametral_inertia"),
+                )?,
+            });
+        }
+        let mut bearings: Vec<Support> = Vec::new();
+        for (i, b) in raw.bearing.iter().enumerate() {
+            let key = |k: &str| format!("bearing[{i}].{k}");
+            let name = identifier(src, &b.name, &key("name"))?;
+            if bearings.iter().any(|x| x.name == name) {
+                return Err(src.error_at(&b.name, &key("name"), format!("`{name}` is used twice")));
+            }
+            bearings.push(Support {
+                name,
+                position_m: on_rotor(&b.position, &key("position"))?,
+                assigned_stiffness_n_per_m: positive(
+                    src,
+                    &b.assigned_stiffness,
+                    &key("assigned_stiffness"),
+                )?,
+            });
+        }
+        if bearings.is_empty() {
+            return Err(src.error_at_offset(
+                src.text.len(),
+                "bearing",
+                "no [[bearing]]: the modal basis needs the assigned stiffness of at least one",
+            ));
+        }
+        let mut sensors: Vec<SensorSpec> = Vec::new();
+        for (i, s) in raw.sensor.iter().enumerate() {
+            let key = |k: &str| format!("sensor[{i}].{k}");
+            let name = identifier(src, &s.name, &key("name"))?;
+            if sensors.iter().any(|x| x.name == name) {
+                return Err(src.error_at(&s.name, &key("name"), format!("`{name}` is used twice")));
+            }
+            let bearing = bearings
+                .iter()
+                .position(|b| b.name == *s.bearing.get_ref())
+                .ok_or_else(|| {
+                    src.error_at(
+                        &s.bearing,
+                        &key("bearing"),
+                        format!("no [[bearing]] named `{}`", s.bearing.get_ref()),
+                    )
+                })?;
+            sensors.push(SensorSpec {
+                name,
+                position_m: on_rotor(&s.position, &key("position"))?,
+                bearing,
+            });
+        }
+        let modes = *raw.model.modes.get_ref();
+        let max_modes = 200;
+        if !(1..=max_modes).contains(&modes) {
+            return Err(src.error_at(
+                &raw.model.modes,
+                "model.modes",
+                format!("{modes} is not 1 … {max_modes}"),
+            ));
+        }
+        let stations = sensors
+            .iter()
+            .map(|s| StationSpec {
+                name: s.name.clone(),
+                kind: StationKind::Sensor,
+                position_m: s.position_m,
+            })
+            .collect();
+        let name = raw
+            .rig
+            .as_ref()
+            .and_then(|m| m.name.clone())
+            .or_else(|| {
+                src.path
+                    .file_stem()
+                    .map(|s| s.to_string_lossy().into_owned())
+            })
+            .unwrap_or_else(|| "rig".into());
+        let description = raw
+            .rig
+            .as_ref()
+            .and_then(|m| m.description.clone())
+            .unwrap_or_default();
+        Ok(Rig {
+            name,
+            description,
+            rotor: RotorSpec {
+                orientation,
+                segments,
+                disks,
+                supports: bearings.clone(),
+                stations,
+            },
+            bearings,
+            sensors,
+            modes: modes as usize,
+        })
+    }
+}
+
+fn positive(src: &Source, v: &Spanned<f64>, key: &str) -> Result<f64> {
+    let x = *v.get_ref();
+    if x.is_finite() && x > 0.0 {
+        Ok(x)
+    } else {
+        Err(src.error_at(v, key, format!("must be a positive number, not {x}")))
+    }
+}
+
+fn non_negative(src: &Source, v: &Spanned<f64>, key: &str) -> Result<f64> {
+    let x = *v.get_ref();
+    if x.is_finite() && x >= 0.0 {
+        Ok(x)
+    } else {
+        Err(src.error_at(v, key, format!("must be ≥ 0, not {x}")))
+    }
+}
+
+fn identifier(src: &Source, v: &Spanned<String>, key: &str) -> Result<String> {
+    let s = v.get_ref();
+    let ok = !s.is_empty()
+        && s.chars()
+            .all(|c| c.is_ascii_alphanumeric() || c == '_' || c == '-');
+    if ok {
+        Ok(s.clone())
+    } else {
+        Err(src.error_at(
+            v,
+            key,
+            format!("`{s}` is not a name (letters, digits, `_`, `-`; used in CAN mappings)"),
+        ))
+    }
+}
+
+fn material(
+    src: &Source,
+    key: &str,
+    base: Material,
+    raw: Option<&RawMaterial>,
+) -> Result<Material> {
+    let Some(raw) = raw else { return Ok(base) };
+    let get = |v: &Option<Spanned<f64>>, k: &str, default: f64| -> Result<f64> {
+        match v {
+            None => Ok(default),
+            Some(v) => positive(src, v, &format!("{key}.{k}")),
+        }
+    };
+    let e = get(
+        &raw.youngs_modulus,
+        "youngs_modulus",
+        base.youngs_modulus_pa,
+    )?;
+    let rho = get(&raw.density, "density", base.density_kg_per_m3)?;
+    let (nu, g) = match (&raw.poisson_ratio, &raw.shear_modulus) {
+        (Some(nu), Some(_)) => {
+            return Err(src.error_at(
+                nu,
+                &format!("{key}.poisson_ratio"),
+                "give poisson_ratio or shear_modulus, not both",
+            ))
+        }
+        (Some(nu), None) => {
+            let x = *nu.get_ref();
+            if !(x > -1.0 && x < 0.5) {
+                return Err(src.error_at(
+                    nu,
+                    &format!("{key}.poisson_ratio"),
+                    "must be in (−1, 0.5)",
+                ));
+            }
+            (x, e / (2.0 * (1.0 + x)))
+        }
+        (None, Some(g)) => {
+            let g = positive(src, g, &format!("{key}.shear_modulus"))?;
+            (e / (2.0 * g) - 1.0, g)
+        }
+        (None, None) => (base.poisson_ratio, e / (2.0 * (1.0 + base.poisson_ratio))),
+    };
+    Ok(Material {
+        youngs_modulus_pa: e,
+        shear_modulus_pa: g,
+        density_kg_per_m3: rho,
+        poisson_ratio: nu,
+    })
+}
