@@ -10,6 +10,7 @@
 pub mod cli;
 pub mod config;
 pub mod error;
+pub mod plant;
 pub mod plot;
 pub mod rotor;
 

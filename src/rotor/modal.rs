@@ -63,6 +63,9 @@ pub struct ModalModel {
     /// Modal polar-inertia matrix G = Φᵀ P Φ, kg·m² per m²: the gyroscopic terms are
     /// `+φ'·G·C₂'` in the equation of C₁ and `−φ'·G·C₁'` in that of C₂.
     pub gyroscopic: DMatrix<f64>,
+    /// Modal participation of a uniform lateral translation, Φᵀ M e (kg; e = 1 on every
+    /// displacement DOF): the modal force of a uniform acceleration field g is −g·(Φᵀ M e).
+    pub translation_mass: DVector<f64>,
     /// Named stations (bearings, sensors, disks, force stations) with their mode values.
     pub stations: Vec<Station>,
     /// Node positions of the FE mesh, m (for plots).
@@ -164,6 +167,8 @@ impl ModalModel {
             }),
         );
         let gyroscopic = phi.transpose() * &fe.polar * &phi;
+        let e = DVector::from_fn(ndof, |r, _| if r % 2 == 0 { 1.0 } else { 0.0 });
+        let translation_mass = phi.transpose() * (&fe.mass * e);
         let nodes = fe.node_z_m.len();
         let node_shapes = DMatrix::from_fn(nodes, modes, |node, mode| phi[(2 * node, mode)]);
         let stations = stations
@@ -185,6 +190,7 @@ impl ModalModel {
             omega_sq,
             support_energy_fraction,
             gyroscopic,
+            translation_mass,
             stations,
             node_z_m: fe.node_z_m.clone(),
             node_shapes,

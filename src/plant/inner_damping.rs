@@ -1,0 +1,205 @@
+//! Inner damping, the algorithm of the paper's section III. At each force evaluation:
+//!
+//! 1. rotating frame, eq. (6): Q₁ = C₁ cos φ + C₂ sin φ, Q₂ = −C₁ sin φ + C₂ cos φ, and the
+//!    rates with the spin terms, Q₁' = C₁' cos φ + C₂' sin φ + φ'·Q₂,
+//!    Q₂' = −C₁' sin φ + C₂' cos φ − φ'·Q₁;
+//! 2. per mode, eq. (2): r_k = −s_k·χ_k·|q_k|^α·sign(q_k'), s_k = m·ω_k²; for α = 1 and
+//!    χ_k = δ_k/2 this is eq. (7), R = −(m/2)·D·Ω·H(Q);
+//! 3. fixed frame, eq. (8): N₁ = R₁ cos φ − R₂ sin φ, N₂ = R₁ sin φ + R₂ cos φ, added to F.
+//!
+//! Relation to the measurable decrement, eqs. (3)–(4): over a cycle of amplitude u the law
+//! dissipates ΔW = 4·s·χ·u^{α+1}/(α+1), ψ = ΔW/W = 8χ·u^{α−1}/(α+1) = 2δ.
+
+/// How the inner-damping coefficients are given.
+#[derive(Debug, Clone, PartialEq)]
+pub enum InnerDampingLaw {
+    /// Amplitude-independent (α = 1): a logarithmic decrement δ_k per mode, χ_k = δ_k/2.
+    LogDecrement(Vec<f64>),
+    /// Amplitude-dependent friction law, eq. (2), the same χ and α for every mode; χ in
+    /// m^{1−α} so that ψ = 8χ·u^{α−1}/(α+1) is dimensionless.
+    Friction {
+        /// χ, m^{1−α}.
+        chi: f64,
+        /// α > 0.
+        alpha: f64,
+    },
+}
+
+impl InnerDampingLaw {
+    /// χ_k of mode k and the exponent α.
+    pub fn chi_alpha(&self, k: usize) -> (f64, f64) {
+        match self {
+            InnerDampingLaw::LogDecrement(d) => {
+                let delta = d.get(k).or(d.last()).copied().unwrap_or(0.0);
+                (delta / 2.0, 1.0)
+            }
+            InnerDampingLaw::Friction { chi, alpha } => (*chi, *alpha),
+        }
+    }
+
+    /// Identifies χ and α from two measured decrements δ₁ at amplitude u₁ and δ₂ at u₂ via
+    /// eq. (4) with ψ = 2δ: δ = 4χ·u^{α−1}/(α+1).
+    pub fn identify(u1_m: f64, delta1: f64, u2_m: f64, delta2: f64) -> InnerDampingLaw {
+        let alpha = 1.0 + (delta1 / delta2).ln() / (u1_m / u2_m).ln();
+        let chi = delta1 * (alpha + 1.0) / (4.0 * u1_m.powf(alpha - 1.0));
+        InnerDampingLaw::Friction { chi, alpha }
+    }
+}
+
+/// The element, with per-mode coefficients a_k = s_k·χ_k precomputed.
+#[derive(Debug, Clone)]
+pub struct InnerDamping {
+    /// a_k = m·ω_k²·χ_k, N per m^α.
+    coefficient: Box<[f64]>,
+    alpha: f64,
+    /// Work done on the rotor by inner damping since start, J (for energy checks).
+    pub work_j: f64,
+}
+
+/// Relative round-off bound of the rotating-frame rates (a few ulps of their terms).
+const ROUND_OFF: f64 = 16.0 * f64::EPSILON;
+
+#[inline]
+fn signum0(x: f64) -> f64 {
+    if x > 0.0 {
+        1.0
+    } else if x < 0.0 {
+        -1.0
+    } else {
+        0.0
+    }
+}
+
+impl InnerDamping {
+    /// Builds the element for modes with ω_k² `omega_sq` and rotor mass `mass_kg`.
+    pub fn new(law: &InnerDampingLaw, mass_kg: f64, omega_sq: &[f64]) -> Self {
+        let coefficient = omega_sq
+            .iter()
+            .enumerate()
+            .map(|(k, w2)| mass_kg * w2 * law.chi_alpha(k).0)
+            .collect();
+        InnerDamping {
+            coefficient,
+            alpha: law.chi_alpha(0).1,
+            work_j: 0.0,
+        }
+    }
+
+    /// r(q, q') of eq. (2) for mode k.
+    #[inline]
+    pub fn modal_force(&self, k: usize, q: f64, q_dot: f64) -> f64 {
+        let amplitude = if self.alpha == 1.0 {
+            q.abs()
+        } else {
+            q.abs().powf(self.alpha)
+        };
+        -self.coefficient[k] * amplitude * signum0(q_dot)
+    }
+
+    /// Adds the fixed-frame generalized forces N₁, N₂ (eqs. 6–8) to `f1`, `f2`.
+    #[allow(clippy::too_many_arguments)]
+    #[inline]
+    pub fn add_forces(
+        &self,
+        c1: &[f64],
+        c2: &[f64],
+        c1_dot: &[f64],
+        c2_dot: &[f64],
+        angle_rad: f64,
+        speed_rad_s: f64,
+        f1: &mut [f64],
+        f2: &mut [f64],
+    ) {
+        let (s, c) = angle_rad.sin_cos();
+        for k in 0..self.coefficient.len() {
+            // (1) rotating frame, eq. (6), with the rates of the moving axes.
+            let q1 = c1[k] * c + c2[k] * s;
+            let q2 = -c1[k] * s + c2[k] * c;
+            let mut q1_dot = c1_dot[k] * c + c2_dot[k] * s + speed_rad_s * q2;
+            let mut q2_dot = -c1_dot[k] * s + c2_dot[k] * c - speed_rad_s * q1;
+            // A rate below the round-off of the sums above is zero: an exactly synchronous
+            // orbit (Q' = 0) must not get a full friction force of random sign.
+            let noise = ROUND_OFF
+                * (c1_dot[k].abs()
+                    + c2_dot[k].abs()
+                    + speed_rad_s.abs() * (c1[k].abs() + c2[k].abs()));
+            if q1_dot.abs() <= noise {
+                q1_dot = 0.0;
+            }
+            if q2_dot.abs() <= noise {
+                q2_dot = 0.0;
+            }
+            // (2) friction-type force per component, eq. (2) / (7).
+            let r1 = self.modal_force(k, q1, q1_dot);
+            let r2 = self.modal_force(k, q2, q2_dot);
+            // (3) back to the fixed frame, eq. (8).
+            f1[k] += r1 * c - r2 * s;
+            f2[k] += r1 * s + r2 * c;
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::f64::consts::PI;
+
+    /// Test 2 of the plant issue: over one cycle of a prescribed harmonic deformation
+    /// q = u·sin(ωt), the work of r(q, q') equals eq. (3), ΔW = 4·s·χ·u^{α+1}/(α+1), within
+    /// 0.5%, for α = 1 and α = 2 (midpoint quadrature over 20 000 points).
+    #[test]
+    fn work_per_cycle_matches_eq_3() {
+        let (m, w2) = (640.0, (2.0 * PI * 15.8f64).powi(2));
+        let u = 2e-5;
+        for (chi, alpha) in [(0.05, 1.0), (300.0, 2.0)] {
+            let law = InnerDampingLaw::Friction { chi, alpha };
+            let d = InnerDamping::new(&law, m, &[w2]);
+            let n = 20_000;
+            let omega = 2.0 * PI * 15.8;
+            let dt = 2.0 * PI / omega / n as f64;
+            let mut work = 0.0;
+            for i in 0..n {
+                let t = (i as f64 + 0.5) * dt;
+                let q = u * (omega * t).sin();
+                let q_dot = u * omega * (omega * t).cos();
+                work += -d.modal_force(0, q, q_dot) * q_dot * dt;
+            }
+            let expect = 4.0 * m * w2 * chi * u.powf(alpha + 1.0) / (alpha + 1.0);
+            assert!(
+                (work - expect).abs() / expect < 5e-3,
+                "α = {alpha}: {work} vs {expect}"
+            );
+        }
+    }
+
+    /// Eq. (4) inverted: identifying χ, α from two decrements reproduces both decrements.
+    #[test]
+    fn identification_reproduces_the_decrements() {
+        let law = InnerDampingLaw::identify(1e-5, 0.04, 4e-5, 0.08);
+        let InnerDampingLaw::Friction { chi, alpha } = law else {
+            unreachable!()
+        };
+        let delta = |u: f64| 4.0 * chi * u.powf(alpha - 1.0) / (alpha + 1.0);
+        assert!((delta(1e-5) - 0.04).abs() < 1e-12);
+        assert!((delta(4e-5) - 0.08).abs() < 1e-12);
+        assert!((alpha - 1.5).abs() < 1e-12);
+    }
+
+    /// A synchronous circular orbit (fixed in the rotating frame) has Q' = 0 and gets no inner
+    /// damping force; C = const with φ' ≠ 0 (a fixed-frame deflection) does.
+    #[test]
+    fn synchronous_orbit_feels_no_inner_damping() {
+        let law = InnerDampingLaw::LogDecrement(vec![0.1]);
+        let d = InnerDamping::new(&law, 100.0, &[1e4]);
+        let (nu, phi, r): (f64, f64, f64) = (50.0, 0.7, 1e-4);
+        // C = r·(cos φ, sin φ), C' = r·ν·(−sin φ, cos φ): Q = (r, 0), Q' = 0.
+        let (c1, c2) = ([r * phi.cos()], [r * phi.sin()]);
+        let (c1d, c2d) = ([-r * nu * phi.sin()], [r * nu * phi.cos()]);
+        let (mut f1, mut f2) = ([0.0], [0.0]);
+        d.add_forces(&c1, &c2, &c1d, &c2d, phi, nu, &mut f1, &mut f2);
+        assert!(f1[0].abs() < 1e-12 && f2[0].abs() < 1e-12, "{f1:?} {f2:?}");
+        let (mut f1, mut f2) = ([0.0], [0.0]);
+        d.add_forces(&[r], &[0.0], &[0.0], &[0.0], phi, nu, &mut f1, &mut f2);
+        assert!(f1[0].hypot(f2[0]) > 0.0);
+    }
+}

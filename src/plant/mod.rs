@@ -1,0 +1,671 @@
+//! The plant: one fixed step of the flexible rotor on its bearings at the sensor polling
+//! rate (paper, sections II–III). State: modal coordinates C₁, C₂ (x and y, fixed frame) and
+//! their rates, rotor angle φ and speed φ', coil currents and amplifier states.
+//!
+//! Equations, per transverse direction i (eq. 1 plus the force elements):
+//! `m C₁'' + m Ω C₁ = F₁`, `m C₂'' + m Ω C₂ = F₂`, with F the sum of the active elements:
+//! bearings (assigned stiffness added back, AMB or linear), gravity, external (non-rotating)
+//! modal damping, gyroscopic −φ'·G·C₂' − φ''·G·C₂ (and +φ'·G·C₁' + φ''·G·C₁), unbalance,
+//! cross-coupled stiffness, touchdown bearings and the paper's inner damping.
+//!
+//! Integrator (see ARCHITECTURE.md): an exponential midpoint rule. Over a substep h each
+//! mode is propagated exactly as an undamped oscillator under a force held constant,
+//! `x'' + ω²x = F/m` (cos, sin and 1 − cos of ω_k·h precomputed). F is evaluated at the
+//! start, the state is predicted to h/2 with it, F is evaluated again at that predicted
+//! midpoint (positions, velocities, coil currents and rotor angle all at t + h/2), and the
+//! whole substep is taken with the midpoint force. Second order; free modes are propagated
+//! exactly, so no mode is unstable at any rate and energy without forces is conserved to
+//! round-off; a static equilibrium is an exact fixed point with zero velocity, so
+//! velocity-dependent forces (damping, friction signs) never see a spurious rate.
+//!
+//! Invariants: [`Plant::step`] allocates nothing, takes no lock and does no I/O; all storage
+//! is sized in [`Plant::new`]. Same configuration, inputs and seed give bit-identical output.
+
+pub mod amb;
+pub mod amplifier;
+pub mod bearing;
+pub mod cross_coupling;
+pub mod imbalance;
+pub mod inner_damping;
+pub mod sensor;
+pub mod station;
+pub mod touchdown;
+
+use rand_core::SeedableRng;
+use rand_xoshiro::Xoshiro256PlusPlus;
+
+use crate::rotor::{ModalModel, StationKind};
+use crate::{Error, Result};
+use amplifier::{dead_zone, AmplifierConfig, CoilAmplifier, SampleLag};
+use bearing::{BearingConfig, BearingKind};
+use cross_coupling::CrossCoupling;
+use imbalance::Unbalance;
+use inner_damping::{InnerDamping, InnerDampingLaw};
+use sensor::{Channel, Reading};
+use station::{StationMotion, StationShape};
+use touchdown::{ContactForce, TouchdownParams};
+
+/// A displacement sensor of the plant.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SensorConfig {
+    /// Name of the sensor station in the modal model.
+    pub name: String,
+    /// The measurement channel (both axes alike), m.
+    pub channel: Channel,
+}
+
+/// A force element placed at a named station of the modal model.
+#[derive(Debug, Clone, PartialEq)]
+pub struct AtStation<T> {
+    /// Station kind in the modal model.
+    pub kind: StationKind,
+    /// Station name.
+    pub station: String,
+    /// The element.
+    pub element: T,
+}
+
+/// The drive that spins the rotor: follows the speed command at a limited acceleration.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct DriveConfig {
+    /// Largest angular acceleration, rad/s².
+    pub max_acceleration_rad_s2: f64,
+}
+
+/// Everything the plant needs besides the modal model.
+#[derive(Debug, Clone, PartialEq)]
+pub struct PlantConfig {
+    /// Sensor polling rate = step rate, Hz.
+    pub rate_hz: f64,
+    /// Integration substeps per step.
+    pub substeps: usize,
+    /// Bearings (names of bearing stations); AMB bearings own two axes each, x then y.
+    pub bearings: Vec<BearingConfig>,
+    /// Coil amplifiers.
+    pub amplifier: AmplifierConfig,
+    /// Displacement sensors.
+    pub sensors: Vec<SensorConfig>,
+    /// Coil-current measurement, A.
+    pub current_sensor: Channel,
+    /// Unbalances.
+    pub unbalances: Vec<AtStation<Unbalance>>,
+    /// Touchdown bearings.
+    pub touchdowns: Vec<AtStation<TouchdownParams>>,
+    /// Cross-coupled stiffnesses.
+    pub cross_couplings: Vec<AtStation<CrossCoupling>>,
+    /// Inner damping (None = off).
+    pub inner_damping: Option<InnerDampingLaw>,
+    /// Non-rotating (external) modal damping ratio ζ_e per mode (last value repeats; empty = 0).
+    pub external_damping_ratio: Vec<f64>,
+    /// Lateral gravity along −y, m/s² (0 for a vertical rotor).
+    pub gravity_m_s2: f64,
+    /// The drive.
+    pub drive: DriveConfig,
+    /// Seed of the sensor-noise generator.
+    pub seed: u64,
+}
+
+/// Command of one AMB axis: the coil references are bias ± control.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct AxisCommand {
+    /// Bias current i₀ of both coils, A.
+    pub bias_a: f64,
+    /// Control current i_c, A (+ coil gets i₀ + i_c, − coil i₀ − i_c).
+    pub control_a: f64,
+}
+
+/// Inputs of one step.
+#[derive(Debug, Clone, Copy)]
+pub struct PlantInput<'a> {
+    /// One command per AMB axis (bearing-major, x then y), as the controller sent it.
+    pub axes: &'a [AxisCommand],
+    /// Drive speed command, rad/s.
+    pub speed_command_rad_s: f64,
+}
+
+/// A step that could not be completed: the runtime decides what to do.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, thiserror::Error)]
+pub enum PlantFault {
+    /// The state became NaN or infinite (a force model diverged).
+    #[error("plant state is not finite at step {step}")]
+    NonFinite {
+        /// Step counter when it was detected.
+        step: u64,
+    },
+    /// The input did not have one command per AMB axis.
+    #[error("expected {expected} axis commands, got {got}")]
+    InputSize {
+        /// Axes of the plant.
+        expected: usize,
+        /// Commands given.
+        got: usize,
+    },
+}
+
+/// Outputs sampled at the end of a step.
+#[derive(Debug, Clone)]
+pub struct Outputs {
+    /// Per sensor: x then y readings.
+    pub displacement: Box<[Reading]>,
+    /// Per AMB axis: + coil then − coil measured currents.
+    pub coil_current: Box<[Reading]>,
+    /// Per AMB axis: electromagnet force on the rotor, N.
+    pub amb_force_n: Box<[f64]>,
+    /// Per touchdown bearing: the last contact force.
+    pub contact: Box<[ContactForce]>,
+}
+
+struct Bearing {
+    shape: StationShape,
+    assigned: f64,
+    kind: BearingKind,
+    /// Index of the x axis among the AMB axes (AMB only).
+    first_axis: usize,
+}
+
+/// The rotor on its bearings.
+pub struct Plant {
+    n: usize,
+    mass_kg: f64,
+    step_s: f64,
+    substep_s: f64,
+    substeps: usize,
+    // Exact propagation of every mode under a constant force, over h and h/2.
+    full: Propagator,
+    half: Propagator,
+    omega_sq: Box<[f64]>,
+    // State.
+    c1: Box<[f64]>,
+    c2: Box<[f64]>,
+    c1_dot: Box<[f64]>,
+    c2_dot: Box<[f64]>,
+    angle_rad: f64,
+    speed_rad_s: f64,
+    accel_rad_s2: f64,
+    step_count: u64,
+    // Force elements.
+    bearings: Vec<Bearing>,
+    gyroscopic: Box<[f64]>,
+    external_damping: Box<[f64]>,
+    gravity_force: Box<[f64]>,
+    unbalances: Vec<(StationShape, Unbalance)>,
+    touchdowns: Vec<(StationShape, TouchdownParams)>,
+    cross_couplings: Vec<(StationShape, CrossCoupling)>,
+    inner_damping: Option<InnerDamping>,
+    inner_damping_enabled: bool,
+    // Actuation.
+    amplifier: AmplifierConfig,
+    coils: Box<[CoilAmplifier]>,
+    lags: Box<[(SampleLag, SampleLag)]>,
+    coil_reference: Box<[f64]>,
+    drive: DriveConfig,
+    // Sensing.
+    sensors: Vec<(StationShape, Channel)>,
+    current_sensor: Channel,
+    rng: Xoshiro256PlusPlus,
+    // Scratch.
+    f1: Box<[f64]>,
+    f2: Box<[f64]>,
+    tmp1: Box<[f64]>,
+    tmp2: Box<[f64]>,
+    // State at the start of the substep (the midpoint prediction overwrites the live state).
+    c1_0: Box<[f64]>,
+    c2_0: Box<[f64]>,
+    c1_dot_0: Box<[f64]>,
+    c2_dot_0: Box<[f64]>,
+    outputs: Outputs,
+    contacts_started: u64,
+    in_contact: bool,
+}
+
+fn shape_of(model: &ModalModel, kind: StationKind, name: &str) -> Result<StationShape> {
+    model
+        .station(kind, name)
+        .map(|s| StationShape::new(s.shape.as_slice()))
+        .ok_or_else(|| {
+            Error::Model(format!(
+                "no {kind:?} station named `{name}` in the modal model"
+            ))
+        })
+}
+
+impl Plant {
+    /// Builds the plant; the rotor starts centred and at rest, coils at zero current.
+    pub fn new(model: &ModalModel, config: &PlantConfig) -> Result<Plant> {
+        let n = model.modes();
+        if !(config.rate_hz.is_finite() && config.rate_hz > 0.0) || config.substeps == 0 {
+            return Err(Error::Model("rate and substeps must be positive".into()));
+        }
+        let step_s = 1.0 / config.rate_hz;
+        let substep_s = step_s / config.substeps as f64;
+        let omega: Vec<f64> = model.omega_sq.iter().map(|w2| w2.sqrt()).collect();
+        let mut bearings = Vec::new();
+        let mut axes = 0;
+        for b in &config.bearings {
+            let first_axis = axes;
+            if matches!(b.kind, BearingKind::Amb(_)) {
+                axes += 2;
+            }
+            bearings.push(Bearing {
+                shape: shape_of(model, StationKind::Bearing, &b.name)?,
+                assigned: b.assigned_stiffness_n_per_m,
+                kind: b.kind,
+                first_axis,
+            });
+        }
+        let unbalances = place(model, &config.unbalances)?;
+        let touchdowns = place(model, &config.touchdowns)?;
+        let cross_couplings = place(model, &config.cross_couplings)?;
+        let sensors = config
+            .sensors
+            .iter()
+            .map(|s| Ok((shape_of(model, StationKind::Sensor, &s.name)?, s.channel)))
+            .collect::<Result<Vec<_>>>()?;
+        let zeta = |k: usize| {
+            config
+                .external_damping_ratio
+                .get(k)
+                .or(config.external_damping_ratio.last())
+                .copied()
+                .unwrap_or(0.0)
+        };
+        let coils = (0..2 * axes)
+            .map(|_| CoilAmplifier::new(&config.amplifier, 0.5 * substep_s, 0.0))
+            .collect();
+        let lags = (0..axes)
+            .map(|_| {
+                (
+                    SampleLag::new(config.amplifier.lag_samples, 0.0),
+                    SampleLag::new(config.amplifier.lag_samples, 0.0),
+                )
+            })
+            .collect();
+        let zeros = || vec![0.0; n].into_boxed_slice();
+        let outputs = Outputs {
+            displacement: vec![Reading::default(); 2 * config.sensors.len()].into_boxed_slice(),
+            coil_current: vec![Reading::default(); 2 * axes].into_boxed_slice(),
+            amb_force_n: vec![0.0; axes].into_boxed_slice(),
+            contact: vec![ContactForce::default(); config.touchdowns.len()].into_boxed_slice(),
+        };
+        let mut plant = Plant {
+            n,
+            mass_kg: model.mass_kg,
+            step_s,
+            substep_s,
+            substeps: config.substeps,
+            full: Propagator::new(&omega, substep_s),
+            half: Propagator::new(&omega, 0.5 * substep_s),
+            omega_sq: model.omega_sq.iter().copied().collect(),
+            c1: zeros(),
+            c2: zeros(),
+            c1_dot: zeros(),
+            c2_dot: zeros(),
+            angle_rad: 0.0,
+            speed_rad_s: 0.0,
+            accel_rad_s2: 0.0,
+            step_count: 0,
+            bearings,
+            gyroscopic: model.gyroscopic.transpose().iter().copied().collect(),
+            external_damping: (0..n)
+                .map(|k| 2.0 * zeta(k) * omega[k] * model.mass_kg)
+                .collect(),
+            gravity_force: model
+                .translation_mass
+                .iter()
+                .map(|mt| -config.gravity_m_s2 * mt)
+                .collect(),
+            unbalances,
+            touchdowns,
+            cross_couplings,
+            inner_damping: config
+                .inner_damping
+                .as_ref()
+                .map(|law| InnerDamping::new(law, model.mass_kg, model.omega_sq.as_slice())),
+            inner_damping_enabled: config.inner_damping.is_some(),
+            amplifier: config.amplifier,
+            coils,
+            lags,
+            coil_reference: vec![0.0; 2 * axes].into_boxed_slice(),
+            drive: config.drive,
+            sensors,
+            current_sensor: config.current_sensor,
+            rng: Xoshiro256PlusPlus::seed_from_u64(config.seed),
+            f1: zeros(),
+            f2: zeros(),
+            tmp1: zeros(),
+            tmp2: zeros(),
+            c1_0: zeros(),
+            c2_0: zeros(),
+            c1_dot_0: zeros(),
+            c2_dot_0: zeros(),
+            outputs,
+            contacts_started: 0,
+            in_contact: false,
+        };
+        plant.sample_outputs();
+        Ok(plant)
+    }
+
+    /// Number of AMB axes (two per AMB bearing).
+    pub fn axes(&self) -> usize {
+        self.coils.len() / 2
+    }
+
+    /// Number of modes n.
+    pub fn modes(&self) -> usize {
+        self.n
+    }
+
+    /// Step length h = 1/rate, s.
+    pub fn step_s(&self) -> f64 {
+        self.step_s
+    }
+
+    /// Steps taken.
+    pub fn step_count(&self) -> u64 {
+        self.step_count
+    }
+
+    /// Simulated time, s.
+    pub fn time_s(&self) -> f64 {
+        self.step_count as f64 * self.step_s
+    }
+
+    /// Rotor angle φ, rad.
+    pub fn angle_rad(&self) -> f64 {
+        self.angle_rad
+    }
+
+    /// Rotor speed φ', rad/s.
+    pub fn speed_rad_s(&self) -> f64 {
+        self.speed_rad_s
+    }
+
+    /// Modal coordinates (C₁, C₂), m.
+    pub fn modal_coordinates(&self) -> (&[f64], &[f64]) {
+        (&self.c1, &self.c2)
+    }
+
+    /// Modal rates (C₁', C₂'), m/s.
+    pub fn modal_rates(&self) -> (&[f64], &[f64]) {
+        (&self.c1_dot, &self.c2_dot)
+    }
+
+    /// Sets the modal state (initial conditions, tests).
+    pub fn set_modal_state(&mut self, c1: &[f64], c2: &[f64], c1_dot: &[f64], c2_dot: &[f64]) {
+        self.c1.copy_from_slice(c1);
+        self.c2.copy_from_slice(c2);
+        self.c1_dot.copy_from_slice(c1_dot);
+        self.c2_dot.copy_from_slice(c2_dot);
+        self.sample_outputs();
+    }
+
+    /// Sets rotor angle and speed (initial conditions, prescribed-speed runs).
+    pub fn set_spin(&mut self, angle_rad: f64, speed_rad_s: f64) {
+        self.angle_rad = angle_rad;
+        self.speed_rad_s = speed_rad_s;
+    }
+
+    /// Switches inner damping on or off (for comparisons); no effect if not configured.
+    pub fn set_inner_damping(&mut self, enabled: bool) {
+        self.inner_damping_enabled = enabled && self.inner_damping.is_some();
+    }
+
+    /// Outputs of the last step.
+    pub fn outputs(&self) -> &Outputs {
+        &self.outputs
+    }
+
+    /// Actual coil currents, A (per axis: + coil then − coil).
+    pub fn coil_currents(&self) -> impl Iterator<Item = f64> + '_ {
+        self.coils.iter().map(|c| c.current_a)
+    }
+
+    /// Number of touchdown contacts begun since start.
+    pub fn contacts_started(&self) -> u64 {
+        self.contacts_started
+    }
+
+    /// Mechanical energy of the modal oscillators, J: Σ (m/2)(C'² + ω²C²), both directions.
+    pub fn modal_energy_j(&self) -> f64 {
+        let mut e = 0.0;
+        for k in 0..self.n {
+            e += self.c1_dot[k].powi(2) + self.c2_dot[k].powi(2);
+            e += self.omega_sq[k] * (self.c1[k].powi(2) + self.c2[k].powi(2));
+        }
+        0.5 * self.mass_kg * e
+    }
+
+    /// Physical motion at a station shape (telemetry, tests).
+    pub fn motion_at(&self, shape: &StationShape) -> StationMotion {
+        shape.motion(&self.c1, &self.c2, &self.c1_dot, &self.c2_dot)
+    }
+
+    /// Advances one step h with the given commands. Allocation-free.
+    pub fn step(&mut self, input: &PlantInput) -> Result<(), PlantFault> {
+        if input.axes.len() != self.axes() {
+            return Err(PlantFault::InputSize {
+                expected: self.axes(),
+                got: input.axes.len(),
+            });
+        }
+        // Command → lag → input dead zone → coil references.
+        let d = self.amplifier.input_dead_zone_a;
+        for (a, cmd) in input.axes.iter().enumerate() {
+            let bias = self.lags[a].0.push(cmd.bias_a);
+            let control = dead_zone(self.lags[a].1.push(cmd.control_a), d);
+            self.coil_reference[2 * a] = bias + control;
+            self.coil_reference[2 * a + 1] = bias - control;
+        }
+        // Drive: reach the command at the limited acceleration.
+        let dv_max = self.drive.max_acceleration_rad_s2 * self.step_s;
+        let dv = (input.speed_command_rad_s - self.speed_rad_s).clamp(-dv_max, dv_max);
+        self.accel_rad_s2 = dv / self.step_s;
+
+        let h = self.substep_s;
+        let inv_m = 1.0 / self.mass_kg;
+        for _ in 0..self.substeps {
+            self.c1_0.copy_from_slice(&self.c1);
+            self.c2_0.copy_from_slice(&self.c2);
+            self.c1_dot_0.copy_from_slice(&self.c1_dot);
+            self.c2_dot_0.copy_from_slice(&self.c2_dot);
+            // Predict the midpoint with the force at the start of the substep.
+            self.evaluate_forces();
+            self.propagate(Half, inv_m);
+            for (coil, &reference) in self.coils.iter_mut().zip(self.coil_reference.iter()) {
+                coil.advance(reference);
+            }
+            self.advance_spin(0.5 * h);
+            // The whole substep with the midpoint force.
+            self.evaluate_forces();
+            self.propagate(Full, inv_m);
+            for (coil, &reference) in self.coils.iter_mut().zip(self.coil_reference.iter()) {
+                coil.advance(reference);
+            }
+            self.advance_spin(0.5 * h);
+        }
+        self.angle_rad = self.angle_rad.rem_euclid(std::f64::consts::TAU);
+        self.step_count += 1;
+        let finite = self
+            .c1
+            .iter()
+            .chain(self.c2.iter())
+            .chain(self.c1_dot.iter())
+            .chain(self.c2_dot.iter())
+            .all(|x| x.is_finite());
+        if !finite || !self.speed_rad_s.is_finite() {
+            return Err(PlantFault::NonFinite {
+                step: self.step_count,
+            });
+        }
+        self.sample_outputs();
+        Ok(())
+    }
+
+    /// From the state at the start of the substep, propagates every mode over h/2 or h under
+    /// the force now in (f1, f2), writing the live state.
+    #[inline]
+    fn propagate(&mut self, span: Span, inv_m: f64) {
+        let p = match span {
+            Span::Half => &self.half,
+            Span::Full => &self.full,
+        };
+        for k in 0..self.n {
+            let (x, v) = p.apply(k, self.c1_0[k], self.c1_dot_0[k], self.f1[k] * inv_m);
+            self.c1[k] = x;
+            self.c1_dot[k] = v;
+            let (x, v) = p.apply(k, self.c2_0[k], self.c2_dot_0[k], self.f2[k] * inv_m);
+            self.c2[k] = x;
+            self.c2_dot[k] = v;
+        }
+    }
+
+    #[inline]
+    fn advance_spin(&mut self, dt: f64) {
+        self.angle_rad += self.speed_rad_s * dt + 0.5 * self.accel_rad_s2 * dt * dt;
+        self.speed_rad_s += self.accel_rad_s2 * dt;
+    }
+
+    /// Sums the active force elements into (f1, f2) at the current state.
+    fn evaluate_forces(&mut self) {
+        let n = self.n;
+        let (c1, c2, v1, v2) = (&self.c1, &self.c2, &self.c1_dot, &self.c2_dot);
+        let (f1, f2) = (&mut self.f1, &mut self.f2);
+        for k in 0..n {
+            f1[k] = -self.external_damping[k] * v1[k];
+            f2[k] = self.gravity_force[k] - self.external_damping[k] * v2[k];
+        }
+        // Bearings: assigned stiffness back in, then the device.
+        for b in &self.bearings {
+            let m = b.shape.motion(c1, c2, v1, v2);
+            let (mut fx, mut fy) = (b.assigned * m.x, b.assigned * m.y);
+            match b.kind {
+                BearingKind::Amb(magnet) => {
+                    let a = b.first_axis;
+                    let i = |j: usize| self.coils[j].current_a;
+                    let amb_x = magnet.force_n(i(2 * a), i(2 * a + 1), m.x);
+                    let amb_y = magnet.force_n(i(2 * a + 2), i(2 * a + 3), m.y);
+                    self.outputs.amb_force_n[a] = amb_x;
+                    self.outputs.amb_force_n[a + 1] = amb_y;
+                    fx += amb_x;
+                    fy += amb_y;
+                }
+                BearingKind::Linear {
+                    stiffness_n_per_m: k,
+                    damping_n_s_per_m: c,
+                } => {
+                    fx -= k * m.x + c * m.x_dot;
+                    fy -= k * m.y + c * m.y_dot;
+                }
+            }
+            b.shape.add_force(f1, fx);
+            b.shape.add_force(f2, fy);
+        }
+        // Gyroscopic: F₁ −= φ'·G·C₂' + φ''·G·C₂, F₂ += φ'·G·C₁' + φ''·G·C₁.
+        let (w, a) = (self.speed_rad_s, self.accel_rad_s2);
+        if w != 0.0 || a != 0.0 {
+            for r in 0..n {
+                let row = &self.gyroscopic[r * n..(r + 1) * n];
+                let mut g1 = 0.0;
+                let mut g2 = 0.0;
+                for k in 0..n {
+                    g1 += row[k] * (w * v2[k] + a * c2[k]);
+                    g2 += row[k] * (w * v1[k] + a * c1[k]);
+                }
+                self.tmp1[r] = g1;
+                self.tmp2[r] = g2;
+            }
+            for r in 0..n {
+                f1[r] -= self.tmp1[r];
+                f2[r] += self.tmp2[r];
+            }
+        }
+        for (shape, u) in &self.unbalances {
+            let (fx, fy) = u.force(self.angle_rad, w, a);
+            shape.add_force(f1, fx);
+            shape.add_force(f2, fy);
+        }
+        for (shape, k) in &self.cross_couplings {
+            let (fx, fy) = k.force(shape.displacement(c1), shape.displacement(c2));
+            shape.add_force(f1, fx);
+            shape.add_force(f2, fy);
+        }
+        let mut touching = false;
+        for (j, (shape, td)) in self.touchdowns.iter().enumerate() {
+            let contact = td.force(&shape.motion(c1, c2, v1, v2), w);
+            touching |= contact.normal_n > 0.0;
+            self.outputs.contact[j] = contact;
+            shape.add_force(f1, contact.fx);
+            shape.add_force(f2, contact.fy);
+        }
+        if touching && !self.in_contact {
+            self.contacts_started += 1;
+        }
+        self.in_contact = touching;
+        if self.inner_damping_enabled {
+            if let Some(d) = &self.inner_damping {
+                d.add_forces(c1, c2, v1, v2, self.angle_rad, w, f1, f2);
+            }
+        }
+    }
+
+    fn sample_outputs(&mut self) {
+        for (j, (shape, ch)) in self.sensors.iter().enumerate() {
+            let x = shape.displacement(&self.c1);
+            let y = shape.displacement(&self.c2);
+            self.outputs.displacement[2 * j] = ch.sample(x, &mut self.rng);
+            self.outputs.displacement[2 * j + 1] = ch.sample(y, &mut self.rng);
+        }
+        for (j, coil) in self.coils.iter().enumerate() {
+            self.outputs.coil_current[j] =
+                self.current_sensor.sample(coil.current_a, &mut self.rng);
+        }
+    }
+}
+
+#[derive(Clone, Copy)]
+enum Span {
+    Half,
+    Full,
+}
+use Span::{Full, Half};
+
+/// Exact solution of x'' + ω²x = a (a constant) over a fixed interval Δt, per mode:
+/// x₁ = cos·x₀ + (sin/ω)·v₀ + ((1 − cos)/ω²)·a, v₁ = −ω·sin·x₀ + cos·v₀ + (sin/ω)·a.
+#[derive(Debug, Clone)]
+struct Propagator {
+    cos: Box<[f64]>,
+    sin_over_w: Box<[f64]>,
+    w_sin: Box<[f64]>,
+    one_minus_cos_over_w2: Box<[f64]>,
+}
+
+impl Propagator {
+    fn new(omega: &[f64], dt: f64) -> Self {
+        Propagator {
+            cos: omega.iter().map(|w| (w * dt).cos()).collect(),
+            sin_over_w: omega.iter().map(|w| (w * dt).sin() / w).collect(),
+            w_sin: omega.iter().map(|w| w * (w * dt).sin()).collect(),
+            // 2·sin²(ωΔt/2)/ω² avoids the cancellation of 1 − cos for slow modes.
+            one_minus_cos_over_w2: omega
+                .iter()
+                .map(|w| 2.0 * (0.5 * w * dt).sin().powi(2) / (w * w))
+                .collect(),
+        }
+    }
+
+    #[inline]
+    fn apply(&self, k: usize, x: f64, v: f64, accel: f64) -> (f64, f64) {
+        (
+            self.cos[k] * x + self.sin_over_w[k] * v + self.one_minus_cos_over_w2[k] * accel,
+            -self.w_sin[k] * x + self.cos[k] * v + self.sin_over_w[k] * accel,
+        )
+    }
+}
+
+/// Looks up the station of every placed element once, at start-up.
+fn place<T: Copy>(model: &ModalModel, list: &[AtStation<T>]) -> Result<Vec<(StationShape, T)>> {
+    list.iter()
+        .map(|a| Ok((shape_of(model, a.kind, &a.station)?, a.element)))
+        .collect()
+}

@@ -1,0 +1,134 @@
+//! The plant step allocates nothing: a counting global allocator in this test binary (its own
+//! process, so no other test's allocations are counted) checks every step after start-up,
+//! with all force elements on and the relay amplifier.
+
+#[path = "support/plant_rigs.rs"]
+mod plant_rigs;
+
+use std::alloc::{GlobalAlloc, Layout, System};
+use std::sync::atomic::{AtomicUsize, Ordering};
+
+use amb_hil::config::Rig;
+use amb_hil::plant::amb::Electromagnet;
+use amb_hil::plant::amplifier::{AmplifierKind, Coil};
+use amb_hil::plant::bearing::{BearingConfig, BearingKind};
+use amb_hil::plant::cross_coupling::CrossCoupling;
+use amb_hil::plant::imbalance::Unbalance;
+use amb_hil::plant::inner_damping::InnerDampingLaw;
+use amb_hil::plant::touchdown::TouchdownParams;
+use amb_hil::plant::{AtStation, AxisCommand, Plant, PlantInput};
+use amb_hil::rotor::{ModalModel, StationKind};
+
+struct Counting;
+static ALLOCATIONS: AtomicUsize = AtomicUsize::new(0);
+
+unsafe impl GlobalAlloc for Counting {
+    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
+        ALLOCATIONS.fetch_add(1, Ordering::SeqCst);
+        unsafe { System.alloc(layout) }
+    }
+    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
+        unsafe { System.dealloc(ptr, layout) }
+    }
+    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
+        ALLOCATIONS.fetch_add(1, Ordering::SeqCst);
+        unsafe { System.realloc(ptr, layout, new_size) }
+    }
+}
+
+#[global_allocator]
+static GLOBAL: Counting = Counting;
+
+#[test]
+fn plant_step_allocates_nothing() {
+    let rig = Rig::load("hil/rsm.toml".as_ref()).unwrap();
+    let model = ModalModel::build(&rig.rotor, rig.modes).unwrap();
+    let magnet = Electromagnet {
+        force_constant_n_m2_per_a2: 1.5e-4,
+        gap_m: 5e-4,
+        bias_current_a: 2.5,
+        max_current_a: 10.0,
+    };
+    let bearings = [("lower", 6.37e5), ("upper", 9.43e5)]
+        .iter()
+        .map(|&(n, k)| BearingConfig {
+            name: n.into(),
+            assigned_stiffness_n_per_m: k,
+            kind: BearingKind::Amb(magnet),
+        })
+        .collect();
+    let mut cfg = plant_rigs::bare_config(10_000.0, bearings);
+    cfg.gravity_m_s2 = 9.81;
+    cfg.external_damping_ratio = vec![0.01];
+    cfg.amplifier.kind = AmplifierKind::Relay {
+        coil: Coil {
+            inductance_h: 0.02,
+            resistance_ohm: 1.0,
+            supply_voltage_v: 150.0,
+        },
+        dead_zone_a: 0.05,
+        hysteresis_a: 0.02,
+        micro_steps: 10,
+    };
+    cfg.amplifier.lag_samples = 2;
+    cfg.sensors = ["lower", "upper"]
+        .iter()
+        .map(|n| {
+            let mut s = plant_rigs::ideal_sensor(n);
+            s.channel.noise_rms = 1e-7;
+            s
+        })
+        .collect();
+    cfg.inner_damping = Some(InnerDampingLaw::Friction {
+        chi: 0.03,
+        alpha: 1.3,
+    });
+    cfg.unbalances = vec![AtStation {
+        kind: StationKind::Bearing,
+        station: "upper".into(),
+        element: Unbalance {
+            magnitude_kg_m: 1e-3,
+            phase_rad: 0.0,
+        },
+    }];
+    cfg.cross_couplings = vec![AtStation {
+        kind: StationKind::Bearing,
+        station: "lower".into(),
+        element: CrossCoupling {
+            stiffness_n_per_m: 1e4,
+        },
+    }];
+    cfg.touchdowns = ["lower", "upper"]
+        .iter()
+        .map(|n| AtStation {
+            kind: StationKind::Bearing,
+            station: n.to_string(),
+            element: TouchdownParams {
+                clearance_m: 2.5e-4,
+                contact_stiffness_n_per_m: 2e8,
+                contact_damping_n_s_per_m: 2e5,
+                friction_coefficient: 0.1,
+                journal_radius_m: 0.09,
+            },
+        })
+        .collect();
+    let mut plant = Plant::new(&model, &cfg).unwrap();
+    let axes = [AxisCommand {
+        bias_a: 2.5,
+        control_a: 0.3,
+    }; 4];
+    let input = PlantInput {
+        axes: &axes,
+        speed_command_rad_s: 150.0,
+    };
+    for _ in 0..100 {
+        plant.step(&input).unwrap();
+    }
+    let before = ALLOCATIONS.load(Ordering::SeqCst);
+    for _ in 0..10_000 {
+        plant.step(&input).unwrap();
+    }
+    let after = ALLOCATIONS.load(Ordering::SeqCst);
+    assert_eq!(after - before, 0, "the plant step allocated");
+    assert!(plant.contacts_started() > 0, "touchdown exercised");
+}
