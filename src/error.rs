@@ -32,6 +32,9 @@ pub enum Error {
     /// The numerical model could not be built (e.g. a singular mass matrix).
     #[error("model: {0}")]
     Model(String),
+    /// A DBC database is unreadable or inconsistent (names the file, message and signal).
+    #[error(transparent)]
+    Dbc(#[from] crate::can::DbcError),
     /// Invalid command-line input that clap could not catch (e.g. conflicting values).
     #[error("usage: {0}")]
     Usage(String),
@@ -41,7 +44,7 @@ impl Error {
     /// Process exit code: 2 for usage and configuration errors, 1 for everything else.
     pub fn exit_code(&self) -> i32 {
         match self {
-            Error::Config { .. } | Error::Usage(_) => 2,
+            Error::Config { .. } | Error::Usage(_) | Error::Dbc(_) => 2,
             Error::Io { .. } | Error::Model(_) => 1,
         }
     }

@@ -1,0 +1,491 @@
+//! DBC database model of this crate and its loader (built on the `can-dbc` parser).
+//!
+//! The model is deliberately small: what the codec and the rig mapping need, validated once
+//! at load time so that plan compilation and the real-time codec cannot meet a malformed
+//! layout.
+
+use std::collections::HashMap;
+use std::path::Path;
+
+use super::error::{DbcError, DbcProblem};
+
+/// Bit numbering / byte order of a signal, as in the DBC `@1` / `@0` field.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum ByteOrder {
+    /// Intel (`@1`): the start bit is the least significant bit.
+    LittleEndian,
+    /// Motorola (`@0`): the start bit is the most significant bit, in the DBC "sawtooth"
+    /// numbering (bit 7 of byte 0 is bit 7, bit 0 of byte 1 is bit 8, ...), as cantools uses.
+    BigEndian,
+}
+
+/// How the raw bits of a signal are interpreted.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum ValueType {
+    /// Unsigned integer (`+`).
+    Unsigned,
+    /// Two's-complement signed integer (`-`).
+    Signed,
+    /// IEEE 754 binary32 (`SIG_VALTYPE_ ... : 1`), 32 bits.
+    Float32,
+    /// IEEE 754 binary64 (`SIG_VALTYPE_ ... : 2`), 64 bits.
+    Float64,
+}
+
+/// Role of a signal in simple multiplexing.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum MuxRole {
+    /// Always present.
+    Plain,
+    /// The multiplexor switch (`M`): its value selects which multiplexed signals are present.
+    Multiplexor,
+    /// Present only when the multiplexor has this value (`m<value>`).
+    Multiplexed(u64),
+}
+
+/// One signal of a message.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Signal {
+    /// Signal name.
+    pub name: String,
+    /// DBC start bit (Intel: LSB; Motorola: MSB in sawtooth numbering).
+    pub start_bit: u16,
+    /// Length, bits (1..=64).
+    pub length: u16,
+    /// Byte order.
+    pub byte_order: ByteOrder,
+    /// Raw value interpretation.
+    pub value_type: ValueType,
+    /// Physical = raw × factor + offset.
+    pub factor: f64,
+    /// Physical offset, in `unit`.
+    pub offset: f64,
+    /// Physical minimum, in `unit`; `min == max == 0` means "no range" (DBC convention).
+    pub min: f64,
+    /// Physical maximum, in `unit`.
+    pub max: f64,
+    /// Unit text.
+    pub unit: String,
+    /// Multiplexing role.
+    pub mux: MuxRole,
+    /// `CM_ SG_` comment, if any.
+    pub comment: Option<String>,
+}
+
+/// One message (frame layout) of the database.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Message {
+    /// CAN identifier without the extended flag (11 or 29 bits).
+    pub id: u32,
+    /// 29-bit extended identifier.
+    pub extended: bool,
+    /// CAN FD frame (`VFrameFormat` `*CAN_FD`, or a payload above 8 bytes).
+    pub fd: bool,
+    /// Message name.
+    pub name: String,
+    /// Payload length, bytes (0..=64).
+    pub size_bytes: usize,
+    /// Transmitting nodes (`BO_` transmitter plus `BO_TX_BU_`).
+    pub senders: Vec<String>,
+    /// Signals in file order.
+    pub signals: Vec<Signal>,
+    /// `GenMsgCycleTime` attribute, ms, when present and non-zero.
+    pub cycle_time_ms: Option<u32>,
+    /// `CM_ BO_` comment, if any.
+    pub comment: Option<String>,
+}
+
+impl Message {
+    /// The signal called `name`.
+    pub fn signal(&self, name: &str) -> Option<&Signal> {
+        self.signals.iter().find(|s| s.name == name)
+    }
+}
+
+/// A loaded DBC database.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct Database {
+    /// Node names (`BU_`).
+    pub nodes: Vec<String>,
+    /// Messages in file order.
+    pub messages: Vec<Message>,
+}
+
+impl Database {
+    /// Reads and validates the DBC file at `path`.
+    pub fn from_file(path: impl AsRef<Path>) -> Result<Self, DbcError> {
+        let path = path.as_ref();
+        let bytes = std::fs::read(path).map_err(|source| DbcError::Read {
+            file: path.to_path_buf(),
+            source,
+        })?;
+        // DBC files are often cp1252; accept anything by mapping non-UTF-8 bytes one to one.
+        let text = match String::from_utf8(bytes) {
+            Ok(s) => s,
+            Err(e) => e.into_bytes().iter().map(|&b| b as char).collect(),
+        };
+        Self::parse(&text, path)
+    }
+
+    /// Parses and validates DBC `text`; `file` is only used in error messages.
+    pub fn parse(text: &str, file: &Path) -> Result<Self, DbcError> {
+        let dbc = can_dbc::Dbc::try_from(text).map_err(|e| syntax_error(file, &e))?;
+        convert(&dbc, file)
+    }
+
+    /// The message called `name`.
+    pub fn message(&self, name: &str) -> Option<&Message> {
+        self.messages.iter().find(|m| m.name == name)
+    }
+
+    /// The message with identifier `id` (without extended flag) and the given id kind.
+    pub fn message_by_id(&self, id: u32, extended: bool) -> Option<&Message> {
+        self.messages
+            .iter()
+            .find(|m| m.id == id && m.extended == extended)
+    }
+}
+
+/// Turns a `can-dbc` error into one line with the position pest reports (` --> line:col`).
+fn syntax_error(file: &Path, e: &can_dbc::DbcError) -> DbcError {
+    let text = e.to_string();
+    let (mut line, mut column) = (0, 0);
+    if let Some(pos) = text.find("--> ") {
+        let rest = &text[pos + 4..];
+        let end = rest.find(char::is_whitespace).unwrap_or(rest.len());
+        let mut it = rest[..end].split(':');
+        line = it.next().and_then(|s| s.parse().ok()).unwrap_or(0);
+        column = it.next().and_then(|s| s.parse().ok()).unwrap_or(0);
+    }
+    // pest renders "= expected ..." as the last line; otherwise take the whole message.
+    let message = text
+        .lines()
+        .rev()
+        .find_map(|l| l.trim().strip_prefix("= ").map(str::to_owned))
+        .unwrap_or_else(|| text.split_whitespace().collect::<Vec<_>>().join(" "));
+    DbcError::Syntax {
+        file: file.to_path_buf(),
+        line,
+        column,
+        message,
+    }
+}
+
+fn numeric(v: &can_dbc::NumericValue) -> f64 {
+    match *v {
+        can_dbc::NumericValue::Uint(u) => u as f64,
+        can_dbc::NumericValue::Int(i) => i as f64,
+        can_dbc::NumericValue::Double(d) => d,
+    }
+}
+
+fn attr_int(v: &can_dbc::AttributeValue) -> Option<i64> {
+    match *v {
+        can_dbc::AttributeValue::Uint(u) => i64::try_from(u).ok(),
+        can_dbc::AttributeValue::Int(i) => Some(i),
+        can_dbc::AttributeValue::Double(d) => Some(d as i64),
+        can_dbc::AttributeValue::String(_) => None,
+    }
+}
+
+/// Whether a `VFrameFormat` value means CAN FD: enum index 14/15 or a name ending in `CAN_FD`.
+fn is_fd_format(v: &can_dbc::AttributeValue) -> bool {
+    match v {
+        can_dbc::AttributeValue::String(s) => s.ends_with("CAN_FD"),
+        other => matches!(attr_int(other), Some(14 | 15)),
+    }
+}
+
+/// Position of the signal's first (MSB for Motorola, LSB for Intel) bit in a numbering where
+/// the frame is one big integer: Intel → little-endian bit index, Motorola → big-endian
+/// index (0 = MSB of byte 0). Returns the exclusive end in that numbering.
+pub(crate) fn signal_end_bit(start_bit: u64, length: u64, order: ByteOrder) -> u64 {
+    match order {
+        ByteOrder::LittleEndian => start_bit + length,
+        ByteOrder::BigEndian => 8 * (start_bit / 8) + (7 - start_bit % 8) + length,
+    }
+}
+
+fn convert(dbc: &can_dbc::Dbc, file: &Path) -> Result<Database, DbcError> {
+    let msg_err = |m: &str, problem| DbcError::Message {
+        file: file.to_path_buf(),
+        message: m.to_owned(),
+        problem,
+    };
+    let sig_err = |m: &str, s: &str, problem| DbcError::Signal {
+        file: file.to_path_buf(),
+        message: m.to_owned(),
+        signal: s.to_owned(),
+        problem,
+    };
+
+    let fd_default = dbc
+        .attribute_defaults
+        .iter()
+        .find(|d| d.name == "VFrameFormat")
+        .is_some_and(|d| is_fd_format(&d.value));
+
+    let mut messages = Vec::with_capacity(dbc.messages.len());
+    let mut seen: HashMap<(u32, bool), String> = HashMap::new();
+    for m in &dbc.messages {
+        let (id, extended) = match m.id {
+            can_dbc::MessageId::Standard(id) => (u32::from(id), false),
+            can_dbc::MessageId::Extended(id) => (id, true),
+        };
+        if let Some(other) = seen.insert((id, extended), m.name.clone()) {
+            return Err(msg_err(&m.name, DbcProblem::DuplicateId { id, other }));
+        }
+        if m.size > 64 {
+            return Err(msg_err(&m.name, DbcProblem::FrameTooLong(m.size)));
+        }
+        if dbc.extended_multiplex.iter().any(|x| x.message_id == m.id) {
+            return Err(msg_err(
+                &m.name,
+                DbcProblem::Multiplexing("extended multiplexing (SG_MUL_VAL_)"),
+            ));
+        }
+        let size_bytes = m.size as usize;
+        let mut signals = Vec::with_capacity(m.signals.len());
+        for s in &m.signals {
+            let err = |p| sig_err(&m.name, &s.name, p);
+            if s.size == 0 {
+                return Err(err(DbcProblem::ZeroLength));
+            }
+            if s.size > 64 {
+                return Err(err(DbcProblem::TooLong(s.size)));
+            }
+            let byte_order = match s.byte_order {
+                can_dbc::ByteOrder::LittleEndian => ByteOrder::LittleEndian,
+                can_dbc::ByteOrder::BigEndian => ByteOrder::BigEndian,
+            };
+            // Motorola start bits in the last byte that run past the frame, or Intel past
+            // the end: the signal does not fit.
+            if s.start_bit >= 8 * m.size
+                || signal_end_bit(s.start_bit, s.size, byte_order) > 8 * m.size
+            {
+                return Err(err(DbcProblem::SignalOutsideFrame {
+                    size_bytes,
+                    start_bit: s.start_bit,
+                    length: s.size,
+                }));
+            }
+            let ext = dbc.extended_value_type_for_signal(m.id, &s.name);
+            let value_type = match (ext, s.value_type) {
+                (Some(can_dbc::SignalExtendedValueType::IEEEfloat32Bit), _) => ValueType::Float32,
+                (Some(can_dbc::SignalExtendedValueType::IEEEdouble64bit), _) => ValueType::Float64,
+                (_, can_dbc::ValueType::Signed) => ValueType::Signed,
+                (_, can_dbc::ValueType::Unsigned) => ValueType::Unsigned,
+            };
+            let expected = match value_type {
+                ValueType::Float32 => 32,
+                ValueType::Float64 => 64,
+                _ => s.size,
+            };
+            if expected != s.size {
+                return Err(err(DbcProblem::FloatLength {
+                    expected,
+                    length: s.size,
+                }));
+            }
+            if s.factor == 0.0 || !s.factor.is_finite() || !s.offset.is_finite() {
+                return Err(err(DbcProblem::BadScaling {
+                    factor: s.factor,
+                    offset: s.offset,
+                }));
+            }
+            let mux = match s.multiplexer_indicator {
+                can_dbc::MultiplexIndicator::Plain => MuxRole::Plain,
+                can_dbc::MultiplexIndicator::Multiplexor => MuxRole::Multiplexor,
+                can_dbc::MultiplexIndicator::MultiplexedSignal(v) => MuxRole::Multiplexed(v),
+                can_dbc::MultiplexIndicator::MultiplexorAndMultiplexedSignal(_) => {
+                    return Err(err(DbcProblem::Multiplexing(
+                        "nested multiplexor (mNM) needs extended multiplexing",
+                    )))
+                }
+            };
+            if signals.iter().any(|x: &Signal| x.name == s.name) {
+                return Err(err(DbcProblem::DuplicateSignal));
+            }
+            signals.push(Signal {
+                name: s.name.clone(),
+                start_bit: s.start_bit as u16,
+                length: s.size as u16,
+                byte_order,
+                value_type,
+                factor: s.factor,
+                offset: s.offset,
+                min: numeric(&s.min),
+                max: numeric(&s.max),
+                unit: s.unit.clone(),
+                mux,
+                comment: dbc.signal_comment(m.id, &s.name).map(str::to_owned),
+            });
+        }
+        let n_mux = signals
+            .iter()
+            .filter(|s| s.mux == MuxRole::Multiplexor)
+            .count();
+        let has_muxed = signals
+            .iter()
+            .any(|s| matches!(s.mux, MuxRole::Multiplexed(_)));
+        if n_mux > 1 {
+            return Err(msg_err(
+                &m.name,
+                DbcProblem::Multiplexing("more than one multiplexor switch"),
+            ));
+        }
+        if has_muxed && n_mux == 0 {
+            return Err(msg_err(
+                &m.name,
+                DbcProblem::Multiplexing("multiplexed signals without a multiplexor switch"),
+            ));
+        }
+        let mut senders: Vec<String> = m.transmitter.iter().cloned().collect();
+        for t in dbc
+            .message_transmitters
+            .iter()
+            .filter(|t| t.message_id == m.id)
+        {
+            for n in &t.transmitter {
+                if !senders.contains(n) {
+                    senders.push(n.clone());
+                }
+            }
+        }
+        let cycle_time_ms = dbc
+            .resolved_message_attribute(m.id, "GenMsgCycleTime")
+            .and_then(attr_int)
+            .filter(|&t| t > 0)
+            .and_then(|t| u32::try_from(t).ok());
+        let fd = m.size > 8
+            || dbc
+                .message_attribute(m.id, "VFrameFormat")
+                .map_or(fd_default, is_fd_format);
+        messages.push(Message {
+            id,
+            extended,
+            fd,
+            name: m.name.clone(),
+            size_bytes,
+            senders,
+            signals,
+            cycle_time_ms,
+            comment: dbc.message_comment(m.id).map(str::to_owned),
+        });
+    }
+    for v in &dbc.signal_extended_value_type_list {
+        let (id, extended) = match v.message_id {
+            can_dbc::MessageId::Standard(i) => (u32::from(i), false),
+            can_dbc::MessageId::Extended(i) => (i, true),
+        };
+        let found = messages
+            .iter()
+            .any(|m| m.id == id && m.extended == extended && m.signal(&v.signal_name).is_some());
+        if !found {
+            let name = format!("with id {id}");
+            return Err(sig_err(&name, &v.signal_name, DbcProblem::UnknownValType));
+        }
+    }
+    Ok(Database {
+        nodes: dbc.nodes.iter().map(|n| n.0.clone()).collect(),
+        messages,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const HEAD: &str = "VERSION \"\"\n\nNS_ :\n\nBS_:\n\nBU_: EMU CTRL\n\n";
+
+    fn load(body: &str) -> Result<Database, DbcError> {
+        Database::parse(&format!("{HEAD}{body}"), Path::new("t.dbc"))
+    }
+
+    #[test]
+    fn loads_model() {
+        let db = load(
+            "BO_ 2147483905 EXT: 8 EMU\n SG_ A M : 0|8@1+ (1,0) [0|0] \"\" CTRL\n \
+             SG_ B m1 : 15|16@0- (0.5,-3) [-10|10] \"A\" CTRL\n SG_ F : 32|32@1- (1,0) [0|0] \"\" CTRL\n\n\
+             BA_DEF_ BO_ \"GenMsgCycleTime\" INT 0 65535;\nBA_DEF_DEF_ \"GenMsgCycleTime\" 0;\n\
+             BA_ \"GenMsgCycleTime\" BO_ 2147483905 10;\nCM_ BO_ 2147483905 \"ext\";\n\
+             SIG_VALTYPE_ 2147483905 F : 1;\n",
+        )
+        .unwrap();
+        let m = db.message("EXT").unwrap();
+        assert_eq!(
+            (m.id, m.extended, m.fd, m.size_bytes),
+            (0x101, true, false, 8)
+        );
+        assert_eq!(m.cycle_time_ms, Some(10));
+        assert_eq!(m.senders, ["EMU"]);
+        assert_eq!(m.comment.as_deref(), Some("ext"));
+        assert_eq!(m.signals[0].mux, MuxRole::Multiplexor);
+        let b = m.signal("B").unwrap();
+        assert_eq!(b.mux, MuxRole::Multiplexed(1));
+        assert_eq!(
+            (b.byte_order, b.value_type, b.factor, b.offset, b.min, b.max),
+            (
+                ByteOrder::BigEndian,
+                ValueType::Signed,
+                0.5,
+                -3.0,
+                -10.0,
+                10.0
+            )
+        );
+        assert_eq!(m.signal("F").unwrap().value_type, ValueType::Float32);
+    }
+
+    fn err(body: &str) -> String {
+        load(body).unwrap_err().to_string()
+    }
+
+    #[test]
+    fn errors_are_one_line_and_named() {
+        let e = err("BO_ 1 M: 8 EMU\n SG_ S : 60|8@1+ (1,0) [0|0] \"\" CTRL\n");
+        assert_eq!(
+            e,
+            "t.dbc: message M, signal S: signal does not fit a 8-byte frame (start bit 60, length 8)"
+        );
+        let e = err("BO_ 1 M: 8 EMU\n SG_ S : 0|0@1+ (1,0) [0|0] \"\" CTRL\n");
+        assert!(e.contains("signal S: signal has zero length"), "{e}");
+        let e = err(
+            "BO_ 1 M: 8 EMU\n SG_ S : 0|16@1- (1,0) [0|0] \"\" CTRL\n\nSIG_VALTYPE_ 1 S : 2;\n",
+        );
+        assert!(
+            e.contains("float64 signal must be 64 bits long, is 16"),
+            "{e}"
+        );
+        let e = err("BO_ 1 M: 8 EMU\nBO_ 1 N: 8 EMU\n");
+        assert_eq!(
+            e,
+            "t.dbc: message N: duplicate CAN id 0x1 (also used by message M)"
+        );
+        let e = err("BO_ 1 M: 8 EMU\n SG_ S : 57|8@0+ (1,0) [0|0] \"\" CTRL\n");
+        assert!(e.contains("does not fit"), "{e}");
+        let e = err("BO_ 1 M: 8 EMU\n SG_ S m3 : 0|8@1+ (1,0) [0|0] \"\" CTRL\n");
+        assert!(e.contains("without a multiplexor"), "{e}");
+        let e = err("BO_ 1 M 8 EMU\n");
+        assert!(e.starts_with("t.dbc:"), "{e}");
+        assert!(!e.contains('\n'), "{e}");
+    }
+
+    #[test]
+    fn syntax_error_has_line() {
+        let e = err("BO_ 1 M: 8 EMU\n SG_ S : x|8@1+ (1,0) [0|0] \"\" CTRL\n");
+        assert!(!e.contains('\n'), "{e}");
+        assert!(e.starts_with("t.dbc:10:"), "{e}");
+    }
+
+    #[test]
+    fn unreadable_file() {
+        let e = Database::from_file("/nonexistent/x.dbc")
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.starts_with("/nonexistent/x.dbc: cannot read DBC file:"),
+            "{e}"
+        );
+    }
+}
