@@ -1,0 +1,139 @@
+//! The shipped default databases `dbc/amb-hil.dbc` (classic) and `dbc/amb-hil-fd.dbc` (FD):
+//! they load in our parser and in Python cantools, are fully commented, and their layouts
+//! compile into plans that round-trip a loop frame.
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+use amb_hil::can::{crc, Database, MessagePlan, MuxRole};
+
+fn dbc_path(name: &str) -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("dbc").join(name)
+}
+
+/// Python with cantools: `AMB_HIL_PYTHON`, else `python3`. `None` (after a loud message) when
+/// cantools is missing locally; panics when `CI=true`, where the harness must provide it.
+fn cantools_python() -> Option<String> {
+    let py = std::env::var("AMB_HIL_PYTHON").unwrap_or_else(|_| "python3".into());
+    let ok = Command::new(&py)
+        .args(["-c", "import cantools"])
+        .output()
+        .is_ok_and(|o| o.status.success());
+    if ok {
+        return Some(py);
+    }
+    if std::env::var("CI").as_deref() == Ok("true") {
+        panic!("cantools not importable by {py} (set AMB_HIL_PYTHON) but CI=true");
+    }
+    // Written to the raw stderr handle so the test harness does not capture it.
+    let _ = std::io::Write::write_all(
+        &mut std::io::stderr(),
+        format!("\n*** SKIPPED: cantools not importable by {py}; set AMB_HIL_PYTHON ***\n")
+            .as_bytes(),
+    );
+    None
+}
+
+#[test]
+fn default_databases_load_and_are_commented() {
+    for name in ["amb-hil.dbc", "amb-hil-fd.dbc"] {
+        let db = Database::from_file(dbc_path(name)).unwrap();
+        assert_eq!(db.nodes, ["EMU", "CTRL"], "{name}");
+        for m in &db.messages {
+            assert!(m.comment.is_some(), "{name}: {} has no comment", m.name);
+            assert_eq!(m.senders.len(), 1, "{name}: {}", m.name);
+            for s in &m.signals {
+                assert!(
+                    s.comment.is_some(),
+                    "{name}: {}.{} uncommented",
+                    m.name,
+                    s.name
+                );
+            }
+            // Every frame ends with a CRC byte and carries a rolling counter.
+            let crc = m.signal("Crc").unwrap();
+            assert_eq!(
+                usize::from(crc.start_bit),
+                8 * m.size_bytes - 8,
+                "{}",
+                m.name
+            );
+            assert!(m.signal("Counter").is_some(), "{}", m.name);
+            MessagePlan::compile(m).unwrap();
+        }
+        let st = db.message("EMU_STATUS").unwrap();
+        assert_eq!(st.signal("Page").unwrap().mux, MuxRole::Multiplexor);
+        assert_eq!(st.cycle_time_ms, Some(10));
+    }
+    let fd = Database::from_file(dbc_path("amb-hil-fd.dbc")).unwrap();
+    for m in &fd.messages {
+        assert!(m.fd, "{}", m.name);
+    }
+    let loop_emu = fd.message("EMU_LOOP").unwrap();
+    assert_eq!(loop_emu.size_bytes, 64);
+    let classic = Database::from_file(dbc_path("amb-hil.dbc")).unwrap();
+    assert!(classic.messages.iter().all(|m| !m.fd && m.size_bytes == 8));
+}
+
+#[test]
+fn fd_loop_frame_round_trip_with_crc() {
+    let db = Database::from_file(dbc_path("amb-hil-fd.dbc")).unwrap();
+    let plan = MessagePlan::compile(db.message("EMU_LOOP").unwrap()).unwrap();
+    let ix = |n: &str| plan.signal_index(n).unwrap();
+    let mut values = vec![0.0; plan.len_signals()];
+    values[ix("Counter")] = 17.0;
+    values[ix("StepCounter")] = 123_456.0;
+    values[ix("UpperDispX")] = -12.35;
+    values[ix("LowerCurrentY")] = 1.234;
+    values[ix("RotorSpeed")] = 250.5;
+    values[ix("RotorAngle")] = 90.0;
+    let mut frame = [0u8; 64];
+    assert_eq!(plan.encode(&values, &mut frame), Ok(0));
+    crc::seal(&mut frame);
+    assert!(crc::verify(&frame));
+    let mut out = vec![0.0; plan.len_signals()];
+    plan.decode(&frame, &mut out).unwrap();
+    for (i, (v, o)) in values.iter().zip(&out).enumerate() {
+        if plan.signal_name(i) != "Crc" {
+            assert!(
+                (v - o).abs() <= plan.signal(i).resolution() / 2.0,
+                "{i}: {v} {o}"
+            );
+        }
+    }
+    values[ix("UpperCurrentX")] = 25.0;
+    assert_eq!(
+        plan.encode(&values, &mut frame),
+        Ok(1),
+        "25 A is outside ±20 A"
+    );
+}
+
+#[test]
+fn default_databases_load_in_cantools() {
+    let Some(py) = cantools_python() else { return };
+    for name in ["amb-hil.dbc", "amb-hil-fd.dbc"] {
+        let path = dbc_path(name);
+        let out = Command::new(&py)
+            .args([
+                "-c",
+                "import sys, cantools\n\
+                 db = cantools.database.load_file(sys.argv[1], strict=True)\n\
+                 print(len(db.messages))",
+            ])
+            .arg(&path)
+            .output()
+            .unwrap();
+        assert!(
+            out.status.success(),
+            "{name}: {}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        let n: usize = String::from_utf8_lossy(&out.stdout).trim().parse().unwrap();
+        assert_eq!(
+            n,
+            Database::from_file(&path).unwrap().messages.len(),
+            "{name}"
+        );
+    }
+}
