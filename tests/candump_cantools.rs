@@ -1,0 +1,79 @@
+//! Frames encoded with our codec from the default databases, written with our candump
+//! writer, are decoded by `python -m cantools decode` to the same values.
+
+use std::io::Write;
+use std::path::Path;
+use std::process::{Command, Stdio};
+
+use amb_hil::can::candump::{write_line_io, Frame};
+use amb_hil::can::{crc, Database, MessagePlan};
+
+/// Python with cantools (`AMB_HIL_PYTHON`, else `python3`); loud skip locally, panic in CI.
+fn cantools_python() -> Option<String> {
+    let py = std::env::var("AMB_HIL_PYTHON").unwrap_or_else(|_| "python3".into());
+    let ok = Command::new(&py)
+        .args(["-c", "import cantools"])
+        .output()
+        .is_ok_and(|o| o.status.success());
+    if ok {
+        return Some(py);
+    }
+    if std::env::var("CI").as_deref() == Ok("true") {
+        panic!("cantools not importable by {py} (set AMB_HIL_PYTHON) but CI=true");
+    }
+    let _ = std::io::stderr().write_all(
+        format!("\n*** SKIPPED: cantools not importable by {py}; set AMB_HIL_PYTHON ***\n")
+            .as_bytes(),
+    );
+    None
+}
+
+#[test]
+fn cantools_decodes_our_candump_log() {
+    let Some(py) = cantools_python() else { return };
+    let dbc = Path::new(env!("CARGO_MANIFEST_DIR")).join("dbc/amb-hil-fd.dbc");
+    let db = Database::from_file(&dbc).unwrap();
+    let mut log = Vec::new();
+    for (k, name) in ["EMU_LOOP", "CTRL_LOOP"].iter().enumerate() {
+        let plan = MessagePlan::compile(db.message(name).unwrap()).unwrap();
+        let mut values = vec![0.0; plan.len_signals()];
+        values[plan.signal_index("Counter").unwrap()] = 42.0;
+        let first_current = (0..plan.len_signals())
+            .find(|&i| {
+                plan.signal_name(i).contains("Cmd") || plan.signal_name(i).contains("Current")
+            })
+            .unwrap();
+        values[first_current] = -1.234;
+        let mut data = [0u8; 64];
+        assert_eq!(plan.encode(&values, &mut data), Ok(0));
+        crc::seal(&mut data);
+        let f = Frame::fd(plan.id, plan.extended, true, &data).unwrap();
+        write_line_io(
+            &mut log,
+            1_700_000_000_000_000 + k as u64 * 200,
+            "vcan0",
+            &f,
+        )
+        .unwrap();
+    }
+    let mut child = Command::new(&py)
+        .args(["-m", "cantools", "decode", "--single-line"])
+        .arg(&dbc)
+        .stdin(Stdio::piped())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    child.stdin.take().unwrap().write_all(&log).unwrap();
+    let out = child.wait_with_output().unwrap();
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert!(text.contains("EMU_LOOP(Counter: 42"), "{text}");
+    assert!(text.contains("UpperCurrentX: -1.234 A"), "{text}");
+    assert!(text.contains("CTRL_LOOP(Counter: 42"), "{text}");
+    assert!(text.contains("UpperCmdX: -1.234 A"), "{text}");
+}
