@@ -1,0 +1,5 @@
+//! Helpers shared by the integration tests. Each test file includes this with `mod common;`
+//! and uses only what it needs, hence the `dead_code` allowance.
+#![allow(dead_code)]
+
+pub mod vcan;
