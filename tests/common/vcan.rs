@@ -26,7 +26,9 @@ const IFF_UP: u32 = 0x1;
 /// * otherwise: prints a loud `SKIPPED` line and returns `None`.
 pub fn vcan_iface_or_skip(test: &str) -> Option<String> {
     if std::env::var(DEFERRED_ENV).is_ok_and(|v| v == "1") {
-        eprintln!("{test}: deferred to hil/vcan-test ({DEFERRED_ENV}=1)");
+        note(&format!(
+            "{test}: deferred to hil/vcan-test ({DEFERRED_ENV}=1)"
+        ));
         return None;
     }
     let iface = iface_name();
@@ -43,13 +45,20 @@ pub fn vcan_iface_or_skip(test: &str) -> Option<String> {
                      `hil/vcan-test -- <test binary>` (or `hil/test`)"
                 );
             }
-            eprintln!(
-                "SKIPPED: {test}: {why}. Run it with `hil/vcan-test -- cargo test --test <name>` \
-                 or the whole suite with `hil/test`"
-            );
+            note(&format!(
+                "SKIPPED: {test}: {why}. Run the suite with `hil/test`, or this test with \
+                 `hil/vcan-test -- <its test binary>`"
+            ));
             None
         }
     }
+}
+
+/// Writes one line straight to the process's stderr: unlike `eprintln!`, libtest does not
+/// capture it, so the note shows even for a passing test.
+fn note(line: &str) {
+    use std::io::Write;
+    let _ = writeln!(std::io::stderr(), "{line}");
 }
 
 /// The interface name from [`IFACE_ENV`], or [`DEFAULT_IFACE`].
