@@ -194,8 +194,26 @@ _uml_boot() {
     [[ "${AMB_HIL_UML_DEBUG:-0}" == 1 ]] || args+=(quiet loglevel=0)
     [[ "${HIL_UML_QUIET:-0}" == 1 ]] || hil_log "uml: booting user-mode Linux ($("$u/linux" --version)) with $iface; running: $*"
     start=$(date +%s%N)
-    rc=0
-    timeout -k 10 "${AMB_HIL_UML_TIMEOUT:-3600}" "$u/linux" "${args[@]}" </dev/null || rc=$?
+    # `timeout` puts the kernel in a process group of its own, which a Ctrl-C on the terminal
+    # does not reach: forward INT/TERM/HUP to it (timeout passes them on to the kernel).
+    local tpid sig=
+    timeout -k 10 "${AMB_HIL_UML_TIMEOUT:-3600}" "$u/linux" "${args[@]}" </dev/null &
+    tpid=$!
+    trap 'sig=INT; kill -TERM "$tpid" 2>/dev/null' INT
+    trap 'sig=TERM; kill -TERM "$tpid" 2>/dev/null' TERM HUP
+    while :; do
+        rc=0
+        wait "$tpid" || rc=$?
+        kill -0 "$tpid" 2>/dev/null || break
+    done
+    trap - INT TERM HUP
+    if [[ -n "$sig" ]]; then
+        hil_log "uml: interrupted (SIG$sig); user-mode Linux stopped"
+        rm -rf "$run"
+        [[ "$sig" == INT ]] && return 130
+        return 143
+    fi
+    [[ $rc -ne 124 ]] || hil_log "uml: timed out after ${AMB_HIL_UML_TIMEOUT:-3600} s (AMB_HIL_UML_TIMEOUT)"
     [[ "${HIL_UML_QUIET:-0}" == 1 ]] ||
         hil_log "uml: user-mode Linux exited after $((($(date +%s%N) - start) / 1000000))ms"
     if [[ -s "$run/status" ]]; then
