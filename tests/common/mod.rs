@@ -2,4 +2,5 @@
 //! and uses only what it needs, hence the `dead_code` allowance.
 #![allow(dead_code)]
 
+pub mod tools;
 pub mod vcan;
