@@ -28,6 +28,15 @@ struct RawRig {
     #[serde(default)]
     sensor: Vec<RawSensor>,
     model: RawModel,
+    #[serde(rename = "loop")]
+    loop_: Option<RawLoop>,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawLoop {
+    rate_hz: Spanned<f64>,
+    substeps: Option<Spanned<i64>>,
 }
 
 #[derive(Debug, Deserialize)]
@@ -137,7 +146,14 @@ pub struct Rig {
     pub sensors: Vec<SensorSpec>,
     /// Eigenmodes kept per transverse direction, n.
     pub modes: usize,
+    /// Sensor polling rate = plant step rate, Hz (`[loop] rate_hz`, default 10 kHz).
+    pub loop_rate_hz: f64,
+    /// Integration substeps per step (`[loop] substeps`, default 1).
+    pub substeps: usize,
 }
+
+/// Default sensor polling rate, Hz.
+pub const DEFAULT_LOOP_RATE_HZ: f64 = 10_000.0;
 
 impl Rig {
     /// Reads and validates a rig file.
@@ -305,6 +321,18 @@ impl Rig {
                 format!("{modes} is not 1 … {max_modes}"),
             ));
         }
+        let (loop_rate_hz, substeps) = match &raw.loop_ {
+            None => (DEFAULT_LOOP_RATE_HZ, 1),
+            Some(l) => {
+                let rate = positive(src, &l.rate_hz, "loop.rate_hz")?;
+                let substeps = match &l.substeps {
+                    None => 1,
+                    Some(v) if (1..=1000).contains(v.get_ref()) => *v.get_ref() as usize,
+                    Some(v) => return Err(src.error_at(v, "loop.substeps", "must be 1 … 1000")),
+                };
+                (rate, substeps)
+            }
+        };
         let stations = sensors
             .iter()
             .map(|s| StationSpec {
@@ -341,6 +369,8 @@ impl Rig {
             bearings,
             sensors,
             modes: modes as usize,
+            loop_rate_hz,
+            substeps,
         })
     }
 }
