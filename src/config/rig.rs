@@ -7,11 +7,13 @@ use std::path::Path;
 use serde::Deserialize;
 use toml::Spanned;
 
+use super::plant::{self, RawBearing, RawSensor};
 use super::Source;
+use crate::plant::PlantConfig;
 use crate::rotor::{
     Disk, Joint, Material, Orientation, RotorSpec, Segment, StationKind, StationSpec, Support,
 };
-use crate::Result;
+use crate::{Error, Result};
 
 /// Default target length of one finite element when `elements` is not given, m.
 pub const DEFAULT_ELEMENT_LENGTH_M: f64 = 0.1;
@@ -28,6 +30,17 @@ struct RawRig {
     #[serde(default)]
     sensor: Vec<RawSensor>,
     model: RawModel,
+    #[serde(default)]
+    touchdown: Vec<plant::RawTouchdown>,
+    #[serde(default)]
+    unbalance: Vec<plant::RawUnbalance>,
+    #[serde(default)]
+    cross_coupling: Vec<plant::RawCrossCoupling>,
+    inner_damping: Option<plant::RawInnerDamping>,
+    damping: Option<plant::RawDamping>,
+    amplifier: Option<plant::RawAmplifier>,
+    current_sensor: Option<plant::RawChannel>,
+    drive: Option<plant::RawDrive>,
     #[serde(rename = "loop")]
     loop_: Option<RawLoop>,
 }
@@ -98,24 +111,10 @@ struct RawDisk {
 
 #[derive(Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
-struct RawBearing {
-    name: Spanned<String>,
-    position: Spanned<f64>,
-    assigned_stiffness: Spanned<f64>,
-}
-
-#[derive(Debug, Deserialize)]
-#[serde(deny_unknown_fields)]
-struct RawSensor {
-    name: Spanned<String>,
-    position: Spanned<f64>,
-    bearing: Spanned<String>,
-}
-
-#[derive(Debug, Deserialize)]
-#[serde(deny_unknown_fields)]
 struct RawModel {
     modes: Spanned<i64>,
+    gravity: Option<Spanned<f64>>,
+    seed: Option<Spanned<i64>>,
 }
 
 // ---------------------------------------------------------------- validated types
@@ -150,12 +149,35 @@ pub struct Rig {
     pub loop_rate_hz: f64,
     /// Integration substeps per step (`[loop] substeps`, default 1).
     pub substeps: usize,
+    /// The plant sections, validated; an error when a section the plant needs is incomplete
+    /// (reported by [`Rig::plant_config`], so that `modes` works on a rotor-only rig).
+    plant: std::result::Result<PlantConfig, Deferred>,
+    /// The file the rig came from (relative paths in it are relative to its folder).
+    pub path: std::path::PathBuf,
+}
+
+/// A plant error kept until a command needs the plant.
+#[derive(Debug, Clone)]
+struct Deferred {
+    line: usize,
+    key: String,
+    message: String,
 }
 
 /// Default sensor polling rate, Hz.
 pub const DEFAULT_LOOP_RATE_HZ: f64 = 10_000.0;
 
 impl Rig {
+    /// The plant configuration, or the error naming what the rig file lacks for it.
+    pub fn plant_config(&self) -> Result<PlantConfig> {
+        self.plant.clone().map_err(|d| Error::Config {
+            file: self.path.clone(),
+            line: d.line,
+            key: d.key,
+            message: d.message,
+        })
+    }
+
     /// Reads and validates a rig file.
     pub fn load(path: &Path) -> Result<Rig> {
         Self::from_source(&Source::read(path)?)
@@ -333,7 +355,21 @@ impl Rig {
                 (rate, substeps)
             }
         };
-        let stations = sensors
+        let raw_plant = plant::RawPlant {
+            bearings: &raw.bearing,
+            sensors: &raw.sensor,
+            current_sensor: raw.current_sensor.as_ref(),
+            touchdown: &raw.touchdown,
+            unbalance: &raw.unbalance,
+            cross_coupling: &raw.cross_coupling,
+            inner_damping: raw.inner_damping.as_ref(),
+            damping: raw.damping.as_ref(),
+            amplifier: raw.amplifier.as_ref(),
+            drive: raw.drive.as_ref(),
+            gravity: raw.model.gravity.as_ref(),
+            seed: raw.model.seed.as_ref(),
+        };
+        let mut stations: Vec<StationSpec> = sensors
             .iter()
             .map(|s| StationSpec {
                 name: s.name.clone(),
@@ -341,6 +377,26 @@ impl Rig {
                 position_m: s.position_m,
             })
             .collect();
+        stations.extend(plant::stations(&raw_plant));
+        let plant = plant::build(
+            src,
+            &raw_plant,
+            &bearings,
+            &segments,
+            orientation == Orientation::Horizontal,
+            length_m,
+            loop_rate_hz,
+            substeps,
+        );
+        // A value error in a plant section is an error of the file; only missing sections
+        // are deferred until a command needs the plant.
+        let plant = match plant {
+            Ok(p) => Ok(p),
+            Err(Error::Config {
+                line, key, message, ..
+            }) if message.starts_with("missing") => Err(Deferred { line, key, message }),
+            Err(e) => return Err(e),
+        };
         let name = raw
             .rig
             .as_ref()
@@ -371,6 +427,8 @@ impl Rig {
             modes: modes as usize,
             loop_rate_hz,
             substeps,
+            plant,
+            path: src.path.clone(),
         })
     }
 }

@@ -216,6 +216,7 @@ pub struct Plant {
     outputs: Outputs,
     contacts_started: u64,
     in_contact: bool,
+    warnings: Vec<String>,
 }
 
 fn shape_of(model: &ModalModel, kind: StationKind, name: &str) -> Result<StationShape> {
@@ -341,9 +342,17 @@ impl Plant {
             outputs,
             contacts_started: 0,
             in_contact: false,
+            warnings: Vec::new(),
         };
+        plant.warnings = integration_warnings(model, config, substep_s);
         plant.sample_outputs();
         Ok(plant)
+    }
+
+    /// What the integrator cannot resolve well at this rate (built once in [`Plant::new`]):
+    /// the caller logs these at start-up.
+    pub fn warnings(&self) -> &[String] {
+        &self.warnings
     }
 
     /// Number of AMB axes (two per AMB bearing).
@@ -621,6 +630,84 @@ impl Plant {
                 self.current_sensor.sample(coil.current_a, &mut self.rng);
         }
     }
+}
+
+/// Limit of ω·h for a force that the substep treats explicitly (held over the substep at its
+/// midpoint value): beyond it the coupling of that force is under-resolved.
+pub const EXPLICIT_OMEGA_H_LIMIT: f64 = 0.5;
+
+/// The integrator's limits, checked once at start-up (see ARCHITECTURE.md, "Integrator"):
+/// modes are propagated exactly at any rate, but forces are held over a substep, so a mode
+/// with ω_k·h > 0.5, a contact or bearing spring whose frequency on the rotor mass is that
+/// fast, a mode above the Nyquist frequency of the polling rate, or a relay amplifier that
+/// moves its current by more than its dead zone in one micro-step are reported.
+fn integration_warnings(model: &ModalModel, config: &PlantConfig, h: f64) -> Vec<String> {
+    let mut out = Vec::new();
+    for k in 0..model.modes() {
+        let wh = model.omega_sq[k].sqrt() * h;
+        let f = model.frequency_hz(k);
+        if wh > EXPLICIT_OMEGA_H_LIMIT {
+            out.push(format!(
+                "mode {} ({f:.1} Hz) is fast for the {:.1} µs substep (ω·h = {wh:.2} > {EXPLICIT_OMEGA_H_LIMIT}): its forced response is under-resolved; raise [loop] substeps or keep fewer modes",
+                k + 1,
+                h * 1e6
+            ));
+        }
+        if f > 0.5 * config.rate_hz {
+            out.push(format!(
+                "mode {} ({f:.1} Hz) lies above the Nyquist frequency of the {} Hz polling rate: the controller sees it aliased",
+                k + 1,
+                config.rate_hz
+            ));
+        }
+    }
+    let max_shape_sq = |kind: StationKind, name: &str| {
+        model
+            .station(kind, name)
+            .map_or(0.0, |s| s.shape.iter().map(|p| p * p).fold(0.0, f64::max))
+    };
+    let mut springs: Vec<(String, f64, f64)> = config
+        .touchdowns
+        .iter()
+        .map(|t| {
+            (
+                format!("touchdown at {}", t.station),
+                t.element.contact_stiffness_n_per_m,
+                max_shape_sq(t.kind, &t.station),
+            )
+        })
+        .collect();
+    for b in &config.bearings {
+        if let BearingKind::Linear {
+            stiffness_n_per_m, ..
+        } = b.kind
+        {
+            springs.push((
+                format!("linear bearing {}", b.name),
+                (stiffness_n_per_m - b.assigned_stiffness_n_per_m).abs(),
+                max_shape_sq(StationKind::Bearing, &b.name),
+            ));
+        }
+    }
+    for (what, k, phi2) in springs {
+        let wh = (k * phi2 / model.mass_kg).sqrt() * h;
+        if wh > EXPLICIT_OMEGA_H_LIMIT {
+            out.push(format!("{what}: stiffness {k:e} N/m gives ω·h = {wh:.2} > {EXPLICIT_OMEGA_H_LIMIT}; raise [loop] substeps"));
+        }
+    }
+    if let amplifier::AmplifierKind::Relay {
+        coil,
+        dead_zone_a,
+        micro_steps,
+        ..
+    } = config.amplifier.kind
+    {
+        let di = coil.supply_voltage_v / coil.inductance_h * (0.5 * h / micro_steps.max(1) as f64);
+        if di > dead_zone_a {
+            out.push(format!("relay amplifier: one micro-step moves the current by {di:.3} A, more than its dead zone {dead_zone_a} A; raise amplifier.micro_steps"));
+        }
+    }
+    out
 }
 
 #[derive(Clone, Copy)]

@@ -1,0 +1,746 @@
+//! Rig-file sections of the plant: the device at each bearing (AMB or linear), amplifiers,
+//! sensor channels, touchdown bearings, unbalances, cross-coupled stiffness, inner and
+//! external damping, drive and gravity. All SI; angles in degrees where the key says `_deg`.
+//!
+//! `amb-hil modes` does not need these: a rig without AMB parameters is valid, and
+//! [`crate::config::Rig::plant_config`] reports what is missing when a command needs the plant.
+
+use serde::Deserialize;
+use toml::Spanned;
+
+use super::Source;
+use crate::plant::amb::Electromagnet;
+use crate::plant::amplifier::{AmplifierConfig, AmplifierKind, Coil};
+use crate::plant::bearing::{BearingConfig, BearingKind};
+use crate::plant::cross_coupling::CrossCoupling;
+use crate::plant::imbalance::Unbalance;
+use crate::plant::inner_damping::InnerDampingLaw;
+use crate::plant::sensor::Channel;
+use crate::plant::touchdown::TouchdownParams;
+use crate::plant::{AtStation, DriveConfig, PlantConfig, SensorConfig};
+use crate::rotor::{Segment, StationKind, StationSpec, Support};
+use crate::Result;
+
+/// Default displacement-sensor resolution (one ADC count), m.
+pub const DEFAULT_SENSOR_RESOLUTION_M: f64 = 5e-8;
+/// Default displacement-sensor range, ±m.
+pub const DEFAULT_SENSOR_RANGE_M: f64 = 1.6e-3;
+
+/// Standard gravity, m/s².
+pub const STANDARD_GRAVITY_M_S2: f64 = 9.80665;
+
+/// A `[[bearing]]`: the modal-basis keys and the device keys of the plant.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub(super) struct RawBearing {
+    pub name: Spanned<String>,
+    pub position: Spanned<f64>,
+    pub assigned_stiffness: Spanned<f64>,
+    #[serde(rename = "type")]
+    pub kind: Option<Spanned<String>>,
+    pub gap: Option<Spanned<f64>>,
+    pub bias_current: Option<Spanned<f64>>,
+    pub force_constant: Option<Spanned<f64>>,
+    pub turns: Option<Spanned<f64>>,
+    pub pole_area: Option<Spanned<f64>>,
+    pub pole_angle_deg: Option<Spanned<f64>>,
+    pub max_current: Option<Spanned<f64>>,
+    pub stiffness: Option<Spanned<f64>>,
+    pub damping: Option<Spanned<f64>>,
+}
+
+/// A `[[sensor]]`: station keys and its measurement channel.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub(super) struct RawSensor {
+    pub name: Spanned<String>,
+    pub position: Spanned<f64>,
+    pub bearing: Spanned<String>,
+    pub gain: Option<Spanned<f64>>,
+    pub offset: Option<Spanned<f64>>,
+    pub noise: Option<Spanned<f64>>,
+    pub resolution: Option<Spanned<f64>>,
+    pub range: Option<Spanned<f64>>,
+}
+
+/// `[current_sensor]`: the coil-current measurement channel.
+#[derive(Debug, Deserialize, Default)]
+#[serde(deny_unknown_fields)]
+pub(super) struct RawChannel {
+    pub gain: Option<Spanned<f64>>,
+    pub offset: Option<Spanned<f64>>,
+    pub noise: Option<Spanned<f64>>,
+    pub resolution: Option<Spanned<f64>>,
+    pub range: Option<Spanned<f64>>,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub(super) struct RawTouchdown {
+    pub bearing: Option<Spanned<String>>,
+    pub position: Option<Spanned<f64>>,
+    pub clearance: Spanned<f64>,
+    pub contact_stiffness: Spanned<f64>,
+    pub contact_damping: Option<Spanned<f64>>,
+    pub friction: Option<Spanned<f64>>,
+    pub journal_radius: Option<Spanned<f64>>,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub(super) struct RawUnbalance {
+    pub position: Spanned<f64>,
+    pub magnitude: Spanned<f64>,
+    pub phase_deg: Option<Spanned<f64>>,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub(super) struct RawCrossCoupling {
+    pub position: Spanned<f64>,
+    pub stiffness: Spanned<f64>,
+}
+
+/// One number or one per mode.
+#[derive(Debug, Deserialize)]
+#[serde(untagged)]
+pub(super) enum OneOrMany {
+    One(f64),
+    Many(Vec<f64>),
+}
+
+impl OneOrMany {
+    fn to_vec(&self) -> Vec<f64> {
+        match self {
+            OneOrMany::One(x) => vec![*x],
+            OneOrMany::Many(v) => v.clone(),
+        }
+    }
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub(super) struct RawInnerDamping {
+    pub enabled: Option<bool>,
+    pub log_decrement: Option<Spanned<OneOrMany>>,
+    pub chi: Option<Spanned<f64>>,
+    pub alpha: Option<Spanned<f64>>,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub(super) struct RawDamping {
+    pub external_ratio: Spanned<OneOrMany>,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub(super) struct RawAmplifier {
+    #[serde(rename = "type")]
+    pub kind: Option<Spanned<String>>,
+    pub inductance: Option<Spanned<f64>>,
+    pub resistance: Option<Spanned<f64>>,
+    pub supply_voltage: Option<Spanned<f64>>,
+    pub bandwidth_hz: Option<Spanned<f64>>,
+    pub dead_zone: Option<Spanned<f64>>,
+    pub hysteresis: Option<Spanned<f64>>,
+    pub micro_steps: Option<Spanned<i64>>,
+    pub lag_samples: Option<Spanned<i64>>,
+    pub input_dead_zone: Option<Spanned<f64>>,
+    pub max_current: Option<Spanned<f64>>,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub(super) struct RawDrive {
+    pub max_acceleration_hz_per_s: Spanned<f64>,
+}
+
+/// The plant sections of a rig file, as read.
+pub(super) struct RawPlant<'a> {
+    pub bearings: &'a [RawBearing],
+    pub sensors: &'a [RawSensor],
+    pub current_sensor: Option<&'a RawChannel>,
+    pub touchdown: &'a [RawTouchdown],
+    pub unbalance: &'a [RawUnbalance],
+    pub cross_coupling: &'a [RawCrossCoupling],
+    pub inner_damping: Option<&'a RawInnerDamping>,
+    pub damping: Option<&'a RawDamping>,
+    pub amplifier: Option<&'a RawAmplifier>,
+    pub drive: Option<&'a RawDrive>,
+    pub gravity: Option<&'a Spanned<f64>>,
+    pub seed: Option<&'a Spanned<i64>>,
+}
+
+fn get(
+    src: &Source,
+    v: &Option<Spanned<f64>>,
+    key: &str,
+    default: f64,
+    min_exclusive: Option<f64>,
+) -> Result<f64> {
+    match v {
+        None => Ok(default),
+        Some(s) => {
+            let x = *s.get_ref();
+            let ok = x.is_finite() && min_exclusive.is_none_or(|m| x > m);
+            if ok {
+                Ok(x)
+            } else {
+                let bound = min_exclusive.map_or("finite".to_string(), |m| format!("> {m}"));
+                Err(src.error_at(s, key, format!("must be {bound}, not {x}")))
+            }
+        }
+    }
+}
+
+fn required(
+    src: &Source,
+    v: &Option<Spanned<f64>>,
+    key: &str,
+    at: &Spanned<String>,
+    why: &str,
+) -> Result<f64> {
+    match v {
+        Some(_) => get(src, v, key, 0.0, Some(0.0)),
+        None => Err(src.error_at(at, key, format!("missing: {why}"))),
+    }
+}
+
+/// Outer radius of the rotor at `z_m` (the segment there), m.
+fn radius_at(segments: &[Segment], z_m: f64) -> f64 {
+    let mut z0 = 0.0;
+    for s in segments {
+        if z_m <= z0 + s.length_m + 1e-12 {
+            return s.outer_diameter_m / 2.0;
+        }
+        z0 += s.length_m;
+    }
+    segments.last().map_or(0.0, |s| s.outer_diameter_m / 2.0)
+}
+
+/// Force stations the plant elements need in the modal model (named `unbalance0`, …).
+pub(super) fn stations(raw: &RawPlant) -> Vec<StationSpec> {
+    let mut out = Vec::new();
+    for (i, u) in raw.unbalance.iter().enumerate() {
+        out.push(StationSpec {
+            name: format!("unbalance{i}"),
+            kind: StationKind::Force,
+            position_m: *u.position.get_ref(),
+        });
+    }
+    for (i, c) in raw.cross_coupling.iter().enumerate() {
+        out.push(StationSpec {
+            name: format!("cross_coupling{i}"),
+            kind: StationKind::Force,
+            position_m: *c.position.get_ref(),
+        });
+    }
+    for (i, t) in raw.touchdown.iter().enumerate() {
+        if let (None, Some(p)) = (&t.bearing, &t.position) {
+            out.push(StationSpec {
+                name: format!("touchdown{i}"),
+                kind: StationKind::Force,
+                position_m: *p.get_ref(),
+            });
+        }
+    }
+    out
+}
+
+/// Validates the plant sections. `loop_rate_hz` and `substeps` come from `[loop]`.
+#[allow(clippy::too_many_arguments)]
+pub(super) fn build(
+    src: &Source,
+    raw: &RawPlant,
+    supports: &[Support],
+    segments: &[Segment],
+    horizontal: bool,
+    length_m: f64,
+    loop_rate_hz: f64,
+    substeps: usize,
+) -> Result<PlantConfig> {
+    // Amplifier first: AMB current limits default to it.
+    let amp = raw.amplifier;
+    let amp_key = |k: &str| format!("amplifier.{k}");
+    let none = RawAmplifier {
+        kind: None,
+        inductance: None,
+        resistance: None,
+        supply_voltage: None,
+        bandwidth_hz: None,
+        dead_zone: None,
+        hysteresis: None,
+        micro_steps: None,
+        lag_samples: None,
+        input_dead_zone: None,
+        max_current: None,
+    };
+    let a = amp.unwrap_or(&none);
+    let max_current_a = get(
+        src,
+        &a.max_current,
+        &amp_key("max_current"),
+        10.0,
+        Some(0.0),
+    )?;
+    let coil = || -> Result<Coil> {
+        Ok(Coil {
+            inductance_h: get(src, &a.inductance, &amp_key("inductance"), 0.01, Some(0.0))?,
+            resistance_ohm: get(src, &a.resistance, &amp_key("resistance"), 0.5, Some(0.0))?,
+            supply_voltage_v: get(
+                src,
+                &a.supply_voltage,
+                &amp_key("supply_voltage"),
+                150.0,
+                Some(0.0),
+            )?,
+        })
+    };
+    let kind = match a.kind.as_ref().map(|k| k.get_ref().as_str()) {
+        None | Some("ideal") => AmplifierKind::Ideal,
+        Some("linear") => AmplifierKind::Linear {
+            bandwidth_hz: get(
+                src,
+                &a.bandwidth_hz,
+                &amp_key("bandwidth_hz"),
+                1000.0,
+                Some(0.0),
+            )?,
+            coil: coil()?,
+        },
+        Some("relay") => {
+            let dead_zone_a = get(
+                src,
+                &a.dead_zone,
+                &amp_key("dead_zone"),
+                0.05,
+                Some(-1e-300),
+            )?;
+            let hysteresis_a = get(
+                src,
+                &a.hysteresis,
+                &amp_key("hysteresis"),
+                0.0,
+                Some(-1e-300),
+            )?;
+            let micro_steps = match &a.micro_steps {
+                None => 10,
+                Some(v) if (1..=10_000).contains(v.get_ref()) => *v.get_ref() as usize,
+                Some(v) => {
+                    return Err(src.error_at(v, &amp_key("micro_steps"), "must be 1 … 10000"))
+                }
+            };
+            AmplifierKind::Relay {
+                coil: coil()?,
+                dead_zone_a,
+                hysteresis_a,
+                micro_steps,
+            }
+        }
+        Some(other) => {
+            let k = a.kind.as_ref().expect("matched Some");
+            return Err(src.error_at(
+                k,
+                &amp_key("type"),
+                format!("`{other}` is not one of \"ideal\", \"linear\", \"relay\""),
+            ));
+        }
+    };
+    let lag_samples = match &a.lag_samples {
+        None => 0,
+        Some(v) if (0..=1000).contains(v.get_ref()) => *v.get_ref() as usize,
+        Some(v) => return Err(src.error_at(v, &amp_key("lag_samples"), "must be 0 … 1000")),
+    };
+    let amplifier = AmplifierConfig {
+        kind,
+        lag_samples,
+        input_dead_zone_a: get(
+            src,
+            &a.input_dead_zone,
+            &amp_key("input_dead_zone"),
+            0.0,
+            Some(-1e-300),
+        )?,
+        max_current_a,
+    };
+
+    let mut bearings = Vec::new();
+    for (i, (dev, support)) in raw.bearings.iter().zip(supports).enumerate() {
+        let name = &dev.name;
+        let key = |k: &str| format!("bearing[{i}].{k}");
+        let kind = match dev.kind.as_ref().map(|k| k.get_ref().as_str()) {
+            None | Some("amb") => {
+                let why =
+                    "an AMB needs gap, bias_current and force_constant (or turns and pole_area)";
+                let gap_m = required(src, &dev.gap, &key("gap"), name, why)?;
+                let bias_current_a =
+                    required(src, &dev.bias_current, &key("bias_current"), name, why)?;
+                let pole_angle = get(
+                    src,
+                    &dev.pole_angle_deg,
+                    &key("pole_angle_deg"),
+                    22.5,
+                    Some(-90.0),
+                )?;
+                if pole_angle >= 90.0 {
+                    return Err(src.error_at(
+                        dev.pole_angle_deg.as_ref().expect("given"),
+                        &key("pole_angle_deg"),
+                        "must be below 90°",
+                    ));
+                }
+                let cos = pole_angle.to_radians().cos();
+                let k = match (&dev.force_constant, &dev.turns, &dev.pole_area) {
+                    (Some(_), None, None) => {
+                        get(
+                            src,
+                            &dev.force_constant,
+                            &key("force_constant"),
+                            0.0,
+                            Some(0.0),
+                        )? * cos
+                    }
+                    (None, Some(_), Some(_)) => Electromagnet::force_constant_from_winding(
+                        get(src, &dev.turns, &key("turns"), 0.0, Some(0.0))?,
+                        get(src, &dev.pole_area, &key("pole_area"), 0.0, Some(0.0))?,
+                        pole_angle.to_radians(),
+                    ),
+                    (Some(f), _, _) => {
+                        return Err(src.error_at(
+                            f,
+                            &key("force_constant"),
+                            "give force_constant or turns and pole_area, not both",
+                        ))
+                    }
+                    _ => {
+                        return Err(src.error_at(
+                            name,
+                            &key("force_constant"),
+                            format!("missing: {why}"),
+                        ))
+                    }
+                };
+                let max = get(
+                    src,
+                    &dev.max_current,
+                    &key("max_current"),
+                    max_current_a,
+                    Some(0.0),
+                )?;
+                if bias_current_a > max {
+                    return Err(src.error_at(
+                        dev.bias_current.as_ref().expect("required"),
+                        &key("bias_current"),
+                        format!("{bias_current_a} A is above max_current {max} A"),
+                    ));
+                }
+                BearingKind::Amb(Electromagnet {
+                    force_constant_n_m2_per_a2: k,
+                    gap_m,
+                    bias_current_a,
+                    max_current_a: max,
+                })
+            }
+            Some("linear") => BearingKind::Linear {
+                stiffness_n_per_m: get(
+                    src,
+                    &dev.stiffness,
+                    &key("stiffness"),
+                    support.assigned_stiffness_n_per_m,
+                    Some(-1e-300),
+                )?,
+                damping_n_s_per_m: get(src, &dev.damping, &key("damping"), 0.0, Some(-1e-300))?,
+            },
+            Some(other) => {
+                let k = dev.kind.as_ref().expect("matched Some");
+                return Err(src.error_at(
+                    k,
+                    &key("type"),
+                    format!("`{other}` is not one of \"amb\", \"linear\""),
+                ));
+            }
+        };
+        bearings.push(BearingConfig {
+            name: support.name.clone(),
+            assigned_stiffness_n_per_m: support.assigned_stiffness_n_per_m,
+            kind,
+        });
+    }
+
+    let channel = |c: &RawChannel,
+                   key: &dyn Fn(&str) -> String,
+                   resolution: f64,
+                   range: f64|
+     -> Result<Channel> {
+        Ok(Channel {
+            gain: get(src, &c.gain, &key("gain"), 1.0, None)?,
+            offset: get(src, &c.offset, &key("offset"), 0.0, None)?,
+            noise_rms: get(src, &c.noise, &key("noise"), 0.0, Some(-1e-300))?,
+            resolution: get(
+                src,
+                &c.resolution,
+                &key("resolution"),
+                resolution,
+                Some(0.0),
+            )?,
+            range: get(src, &c.range, &key("range"), range, Some(0.0))?,
+        })
+    };
+    let mut sensors = Vec::new();
+    for (i, s) in raw.sensors.iter().enumerate() {
+        let key = |k: &str| format!("sensor[{i}].{k}");
+        let c = RawChannel {
+            gain: s.gain.clone(),
+            offset: s.offset.clone(),
+            noise: s.noise.clone(),
+            resolution: s.resolution.clone(),
+            range: s.range.clone(),
+        };
+        sensors.push(SensorConfig {
+            name: s.name.get_ref().clone(),
+            channel: channel(
+                &c,
+                &key,
+                DEFAULT_SENSOR_RESOLUTION_M,
+                DEFAULT_SENSOR_RANGE_M,
+            )?,
+        });
+    }
+    let empty = RawChannel::default();
+    let current_sensor = channel(
+        raw.current_sensor.unwrap_or(&empty),
+        &|k| format!("current_sensor.{k}"),
+        1e-3,
+        2.0 * max_current_a,
+    )?;
+
+    let on_rotor = |v: &Spanned<f64>, key: &str| -> Result<f64> {
+        let z = *v.get_ref();
+        if z.is_finite() && (0.0..=length_m * (1.0 + 1e-12)).contains(&z) {
+            Ok(z.min(length_m))
+        } else {
+            Err(src.error_at(v, key, format!("{z} m is off the rotor (0 … {length_m} m)")))
+        }
+    };
+    let mut touchdowns = Vec::new();
+    for (i, t) in raw.touchdown.iter().enumerate() {
+        let key = |k: &str| format!("touchdown[{i}].{k}");
+        let (kind, station, z) = match (&t.bearing, &t.position) {
+            (Some(b), None) => {
+                let s = supports
+                    .iter()
+                    .find(|s| s.name == *b.get_ref())
+                    .ok_or_else(|| {
+                        src.error_at(
+                            b,
+                            &key("bearing"),
+                            format!("no [[bearing]] named `{}`", b.get_ref()),
+                        )
+                    })?;
+                (StationKind::Bearing, s.name.clone(), s.position_m)
+            }
+            (None, Some(p)) => (
+                StationKind::Force,
+                format!("touchdown{i}"),
+                on_rotor(p, &key("position"))?,
+            ),
+            (Some(b), Some(_)) => {
+                return Err(src.error_at(b, &key("bearing"), "give bearing or position, not both"))
+            }
+            (None, None) => {
+                return Err(src.error_at(
+                    &t.clearance,
+                    &key("bearing"),
+                    "missing: give bearing (name) or position (m)",
+                ))
+            }
+        };
+        let clearance_m = get(
+            src,
+            &Some(t.clearance.clone()),
+            &key("clearance"),
+            0.0,
+            Some(0.0),
+        )?;
+        if let Some(BearingKind::Amb(m)) = bearings
+            .iter()
+            .find(|b| b.name == station && kind == StationKind::Bearing)
+            .map(|b| b.kind)
+        {
+            if clearance_m >= m.gap_m {
+                return Err(src.error_at(
+                    &t.clearance,
+                    &key("clearance"),
+                    format!(
+                        "{clearance_m} m is not smaller than the AMB gap {} m",
+                        m.gap_m
+                    ),
+                ));
+            }
+        }
+        touchdowns.push(AtStation {
+            kind,
+            station,
+            element: TouchdownParams {
+                clearance_m,
+                contact_stiffness_n_per_m: get(
+                    src,
+                    &Some(t.contact_stiffness.clone()),
+                    &key("contact_stiffness"),
+                    0.0,
+                    Some(0.0),
+                )?,
+                contact_damping_n_s_per_m: get(
+                    src,
+                    &t.contact_damping,
+                    &key("contact_damping"),
+                    0.0,
+                    Some(-1e-300),
+                )?,
+                friction_coefficient: get(src, &t.friction, &key("friction"), 0.1, Some(-1e-300))?,
+                journal_radius_m: get(
+                    src,
+                    &t.journal_radius,
+                    &key("journal_radius"),
+                    radius_at(segments, z),
+                    Some(0.0),
+                )?,
+            },
+        });
+    }
+    let mut unbalances = Vec::new();
+    for (i, u) in raw.unbalance.iter().enumerate() {
+        let key = |k: &str| format!("unbalance[{i}].{k}");
+        on_rotor(&u.position, &key("position"))?;
+        unbalances.push(AtStation {
+            kind: StationKind::Force,
+            station: format!("unbalance{i}"),
+            element: Unbalance {
+                magnitude_kg_m: get(
+                    src,
+                    &Some(u.magnitude.clone()),
+                    &key("magnitude"),
+                    0.0,
+                    Some(-1e-300),
+                )?,
+                phase_rad: get(src, &u.phase_deg, &key("phase_deg"), 0.0, None)?.to_radians(),
+            },
+        });
+    }
+    let mut cross_couplings = Vec::new();
+    for (i, c) in raw.cross_coupling.iter().enumerate() {
+        let key = |k: &str| format!("cross_coupling[{i}].{k}");
+        on_rotor(&c.position, &key("position"))?;
+        cross_couplings.push(AtStation {
+            kind: StationKind::Force,
+            station: format!("cross_coupling{i}"),
+            element: CrossCoupling {
+                stiffness_n_per_m: get(
+                    src,
+                    &Some(c.stiffness.clone()),
+                    &key("stiffness"),
+                    0.0,
+                    None,
+                )?,
+            },
+        });
+    }
+    let inner_damping = match raw.inner_damping {
+        None => None,
+        Some(d) => {
+            let law = match (&d.log_decrement, &d.chi, &d.alpha) {
+                (Some(ld), None, None) => {
+                    let v = ld.get_ref().to_vec();
+                    if v.is_empty() || v.iter().any(|x| !(x.is_finite() && *x >= 0.0 && *x < 2.0)) {
+                        return Err(src.error_at(
+                            ld,
+                            "inner_damping.log_decrement",
+                            "each δ must be in 0 … 2",
+                        ));
+                    }
+                    InnerDampingLaw::LogDecrement(v)
+                }
+                (None, Some(chi), Some(alpha)) => InnerDampingLaw::Friction {
+                    chi: get(
+                        src,
+                        &Some(chi.clone()),
+                        "inner_damping.chi",
+                        0.0,
+                        Some(-1e-300),
+                    )?,
+                    alpha: get(
+                        src,
+                        &Some(alpha.clone()),
+                        "inner_damping.alpha",
+                        0.0,
+                        Some(0.0),
+                    )?,
+                },
+                (Some(ld), _, _) => {
+                    return Err(src.error_at(
+                        ld,
+                        "inner_damping.log_decrement",
+                        "give log_decrement, or chi and alpha, not both",
+                    ))
+                }
+                (None, Some(v), None) | (None, None, Some(v)) => {
+                    return Err(src.error_at(v, "inner_damping", "chi and alpha go together"))
+                }
+                (None, None, None) => InnerDampingLaw::LogDecrement(vec![0.0]),
+            };
+            d.enabled.unwrap_or(true).then_some(law)
+        }
+    };
+    let external_damping_ratio = match raw.damping {
+        None => vec![],
+        Some(d) => {
+            let v = d.external_ratio.get_ref().to_vec();
+            if v.iter().any(|x| !(x.is_finite() && *x >= 0.0 && *x < 1.0)) {
+                return Err(src.error_at(
+                    &d.external_ratio,
+                    "damping.external_ratio",
+                    "each ζ must be in 0 … 1",
+                ));
+            }
+            v
+        }
+    };
+    let gravity = match raw.gravity {
+        None => STANDARD_GRAVITY_M_S2,
+        Some(g) => get(src, &Some(g.clone()), "model.gravity", 0.0, Some(-1e-300))?,
+    };
+    let drive_hz_per_s = match raw.drive {
+        None => 1.0,
+        Some(d) => get(
+            src,
+            &Some(d.max_acceleration_hz_per_s.clone()),
+            "drive.max_acceleration_hz_per_s",
+            0.0,
+            Some(0.0),
+        )?,
+    };
+    let seed = match raw.seed {
+        None => 1,
+        Some(s) if *s.get_ref() >= 0 => *s.get_ref() as u64,
+        Some(s) => return Err(src.error_at(s, "model.seed", "must be ≥ 0")),
+    };
+    Ok(PlantConfig {
+        rate_hz: loop_rate_hz,
+        substeps,
+        bearings,
+        amplifier,
+        sensors,
+        current_sensor,
+        unbalances,
+        touchdowns,
+        cross_couplings,
+        inner_damping,
+        external_damping_ratio,
+        gravity_m_s2: if horizontal { gravity } else { 0.0 },
+        drive: DriveConfig {
+            max_acceleration_rad_s2: 2.0 * std::f64::consts::PI * drive_hz_per_s,
+        },
+        seed,
+    })
+}
