@@ -7,6 +7,7 @@
 //! * the **I/O shell** — rig files, CLI, CAN codec, transport and real-time runtime — which may
 //!   use the core, never the reverse.
 
+pub mod bench;
 pub mod can;
 pub mod cli;
 pub mod config;

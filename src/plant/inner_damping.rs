@@ -59,17 +59,6 @@ pub struct InnerDamping {
 /// Relative round-off bound of the rotating-frame rates (a few ulps of their terms).
 const ROUND_OFF: f64 = 16.0 * f64::EPSILON;
 
-#[inline]
-fn signum0(x: f64) -> f64 {
-    if x > 0.0 {
-        1.0
-    } else if x < 0.0 {
-        -1.0
-    } else {
-        0.0
-    }
-}
-
 impl InnerDamping {
     /// Builds the element for modes with ω_k² `omega_sq` and rotor mass `mass_kg`.
     pub fn new(law: &InnerDampingLaw, mass_kg: f64, omega_sq: &[f64]) -> Self {
@@ -93,7 +82,7 @@ impl InnerDamping {
         } else {
             q.abs().powf(self.alpha)
         };
-        -self.coefficient[k] * amplitude * signum0(q_dot)
+        -self.coefficient[k] * amplitude * sign_beyond(q_dot, 0.0)
     }
 
     /// Adds the fixed-frame generalized forces N₁, N₂ (eqs. 6–8) to `f1`, `f2`.
@@ -111,32 +100,42 @@ impl InnerDamping {
         f2: &mut [f64],
     ) {
         let (s, c) = angle_rad.sin_cos();
-        for k in 0..self.coefficient.len() {
+        let linear = self.alpha == 1.0;
+        let n = self.coefficient.len();
+        // Equal lengths up front let the compiler drop the bounds checks in the loop.
+        let (c1, c2, c1_dot, c2_dot) = (&c1[..n], &c2[..n], &c1_dot[..n], &c2_dot[..n]);
+        let (f1, f2, coefficient) = (&mut f1[..n], &mut f2[..n], &self.coefficient[..n]);
+        let w_abs = speed_rad_s.abs();
+        for k in 0..n {
             // (1) rotating frame, eq. (6), with the rates of the moving axes.
             let q1 = c1[k] * c + c2[k] * s;
             let q2 = -c1[k] * s + c2[k] * c;
-            let mut q1_dot = c1_dot[k] * c + c2_dot[k] * s + speed_rad_s * q2;
-            let mut q2_dot = -c1_dot[k] * s + c2_dot[k] * c - speed_rad_s * q1;
+            let q1_dot = c1_dot[k] * c + c2_dot[k] * s + speed_rad_s * q2;
+            let q2_dot = -c1_dot[k] * s + c2_dot[k] * c - speed_rad_s * q1;
             // A rate below the round-off of the sums above is zero: an exactly synchronous
             // orbit (Q' = 0) must not get a full friction force of random sign.
             let noise = ROUND_OFF
-                * (c1_dot[k].abs()
-                    + c2_dot[k].abs()
-                    + speed_rad_s.abs() * (c1[k].abs() + c2[k].abs()));
-            if q1_dot.abs() <= noise {
-                q1_dot = 0.0;
-            }
-            if q2_dot.abs() <= noise {
-                q2_dot = 0.0;
-            }
-            // (2) friction-type force per component, eq. (2) / (7).
-            let r1 = self.modal_force(k, q1, q1_dot);
-            let r2 = self.modal_force(k, q2, q2_dot);
+                * (c1_dot[k].abs() + c2_dot[k].abs() + w_abs * (c1[k].abs() + c2[k].abs()));
+            // (2) friction-type force per component, eq. (2) / (7); branch-free signs (the
+            // sign of a rate is as good as random to a branch predictor).
+            let (a1, a2) = if linear {
+                (q1.abs(), q2.abs())
+            } else {
+                (q1.abs().powf(self.alpha), q2.abs().powf(self.alpha))
+            };
+            let r1 = -coefficient[k] * a1 * sign_beyond(q1_dot, noise);
+            let r2 = -coefficient[k] * a2 * sign_beyond(q2_dot, noise);
             // (3) back to the fixed frame, eq. (8).
             f1[k] += r1 * c - r2 * s;
             f2[k] += r1 * s + r2 * c;
         }
     }
+}
+
+/// +1 above `band`, −1 below −`band`, 0 within: without branches.
+#[inline(always)]
+fn sign_beyond(x: f64, band: f64) -> f64 {
+    f64::from(u8::from(x > band)) - f64::from(u8::from(x < -band))
 }
 
 #[cfg(test)]

@@ -208,6 +208,9 @@ pub struct Plant {
     f2: Box<[f64]>,
     tmp1: Box<[f64]>,
     tmp2: Box<[f64]>,
+    // Inner-damping force of the last midpoint.
+    inner_f1: Box<[f64]>,
+    inner_f2: Box<[f64]>,
     // State at the start of the substep (the midpoint prediction overwrites the live state).
     c1_0: Box<[f64]>,
     c2_0: Box<[f64]>,
@@ -335,6 +338,8 @@ impl Plant {
             f2: zeros(),
             tmp1: zeros(),
             tmp2: zeros(),
+            inner_f1: zeros(),
+            inner_f2: zeros(),
             c1_0: zeros(),
             c2_0: zeros(),
             c1_dot_0: zeros(),
@@ -418,6 +423,8 @@ impl Plant {
     /// Switches inner damping on or off (for comparisons); no effect if not configured.
     pub fn set_inner_damping(&mut self, enabled: bool) {
         self.inner_damping_enabled = enabled && self.inner_damping.is_some();
+        self.inner_f1.fill(0.0);
+        self.inner_f2.fill(0.0);
     }
 
     /// Outputs of the last step.
@@ -479,14 +486,14 @@ impl Plant {
             self.c1_dot_0.copy_from_slice(&self.c1_dot);
             self.c2_dot_0.copy_from_slice(&self.c2_dot);
             // Predict the midpoint with the force at the start of the substep.
-            self.evaluate_forces();
+            self.evaluate_forces(Stage::Predict);
             self.propagate(Half, inv_m);
             for (coil, &reference) in self.coils.iter_mut().zip(self.coil_reference.iter()) {
                 coil.advance(reference);
             }
             self.advance_spin(0.5 * h);
             // The whole substep with the midpoint force.
-            self.evaluate_forces();
+            self.evaluate_forces(Stage::Midpoint);
             self.propagate(Full, inv_m);
             for (coil, &reference) in self.coils.iter_mut().zip(self.coil_reference.iter()) {
                 coil.advance(reference);
@@ -536,7 +543,7 @@ impl Plant {
     }
 
     /// Sums the active force elements into (f1, f2) at the current state.
-    fn evaluate_forces(&mut self) {
+    fn evaluate_forces(&mut self, stage: Stage) {
         let n = self.n;
         let (c1, c2, v1, v2) = (&self.c1, &self.c2, &self.c1_dot, &self.c2_dot);
         let (f1, f2) = (&mut self.f1, &mut self.f2);
@@ -612,8 +619,25 @@ impl Plant {
         }
         self.in_contact = touching;
         if self.inner_damping_enabled {
-            if let Some(d) = &self.inner_damping {
-                d.add_forces(c1, c2, v1, v2, self.angle_rad, w, f1, f2);
+            // The predictor only needs the force to first order: it reuses the inner-damping
+            // force of the last midpoint, which halves the cost of the paper's algorithm.
+            if let (Stage::Midpoint, Some(d)) = (stage, &self.inner_damping) {
+                self.inner_f1.fill(0.0);
+                self.inner_f2.fill(0.0);
+                d.add_forces(
+                    c1,
+                    c2,
+                    v1,
+                    v2,
+                    self.angle_rad,
+                    w,
+                    &mut self.inner_f1,
+                    &mut self.inner_f2,
+                );
+            }
+            for k in 0..n {
+                f1[k] += self.inner_f1[k];
+                f2[k] += self.inner_f2[k];
             }
         }
     }
@@ -708,6 +732,15 @@ fn integration_warnings(model: &ModalModel, config: &PlantConfig, h: f64) -> Vec
         }
     }
     out
+}
+
+/// Which force evaluation of the substep.
+#[derive(Clone, Copy)]
+enum Stage {
+    /// At the start, for the midpoint prediction.
+    Predict,
+    /// At the predicted midpoint, for the whole substep.
+    Midpoint,
 }
 
 #[derive(Clone, Copy)]

@@ -1,0 +1,29 @@
+//! `cargo bench --bench plant_step`: ns per plant step for n = 5, 10, 20, 50 modes with all
+//! forces on, ideal and relay amplifiers, and the RSM rig with inner damping on and off.
+
+use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion};
+
+use amb_hil::bench::workload;
+use amb_hil::config::Rig;
+
+fn modes(c: &mut Criterion) {
+    let rig = Rig::load("hil/rsm.toml".as_ref()).expect("hil/rsm.toml");
+    let mut group = c.benchmark_group("plant_step");
+    for relay in [false, true] {
+        for n in [5, 10, 20, 50] {
+            let (mut plant, mut pd) = workload(&rig, n, relay, true).expect("workload");
+            let amp = if relay { "relay" } else { "ideal" };
+            group.bench_function(BenchmarkId::new(format!("modes_{amp}"), n), |b| {
+                b.iter(|| pd.step(&mut plant))
+            });
+        }
+    }
+    for (label, inner) in [("inner_damping_on", true), ("inner_damping_off", false)] {
+        let (mut plant, mut pd) = workload(&rig, rig.modes, true, inner).expect("workload");
+        group.bench_function(format!("rsm_{label}"), |b| b.iter(|| pd.step(&mut plant)));
+    }
+    group.finish();
+}
+
+criterion_group!(benches, modes);
+criterion_main!(benches);

@@ -1,0 +1,148 @@
+//! Workloads for timing the plant step, shared by `cargo bench --bench plant_step` and
+//! `amb-hil bench` (which prints ns per step and the inner-damping on/off ratio of one run).
+//!
+//! The rotor is levitated at 25 Hz by a plain decentralized PD law on the sensor readings
+//! (the bench's own loop, not the built-in controller), so that every variant runs the same
+//! steady state: every force element (AMB, gyroscopic, gravity — zero lateral for the
+//! vertical RSM, added all the same —, unbalance, cross-coupling, touchdown check, inner
+//! damping) and the amplifiers run every step.
+
+use std::time::Instant;
+
+use crate::config::Rig;
+use crate::plant::amplifier::AmplifierKind;
+use crate::plant::cross_coupling::CrossCoupling;
+use crate::plant::{AtStation, AxisCommand, Plant, PlantConfig, PlantInput};
+
+/// Largest sensor reading seen means the rotor touched down; the bench reports it.
+pub fn levitated(plant: &Plant) -> bool {
+    plant.contacts_started() == 0
+}
+use crate::rotor::{ModalModel, StationKind};
+use crate::Result;
+
+/// Spin speed of the workloads, rad/s (25 Hz, the top of the paper's run-up).
+pub const SPEED_RAD_S: f64 = 2.0 * std::f64::consts::PI * 25.0;
+
+/// A plant of `rig` with `modes` modes, everything on; `relay` false swaps in ideal amplifiers.
+pub fn workload(
+    rig: &Rig,
+    modes: usize,
+    relay: bool,
+    inner_damping: bool,
+) -> Result<(Plant, PdLoop)> {
+    let model = ModalModel::build(&rig.rotor, modes)?;
+    let mut cfg: PlantConfig = rig.plant_config()?;
+    cfg.rate_hz = rig.loop_rate_hz;
+    cfg.substeps = rig.substeps;
+    cfg.cross_couplings = vec![AtStation {
+        kind: StationKind::Bearing,
+        station: rig.bearings[0].name.clone(),
+        element: CrossCoupling {
+            stiffness_n_per_m: 1e4,
+        },
+    }];
+    if !relay {
+        cfg.amplifier.kind = AmplifierKind::Ideal;
+    }
+    let bias = rig
+        .plant_config()?
+        .bearings
+        .iter()
+        .filter_map(|b| match b.kind {
+            crate::plant::bearing::BearingKind::Amb(m) => Some(m.bias_current_a),
+            _ => None,
+        })
+        .next()
+        .unwrap_or(1.0);
+    let mut plant = Plant::new(&model, &cfg)?;
+    plant.set_inner_damping(inner_damping);
+    plant.set_spin(0.0, SPEED_RAD_S);
+    let axes = vec![
+        AxisCommand {
+            bias_a: bias,
+            control_a: 0.0
+        };
+        plant.axes()
+    ];
+    let mut pd = PdLoop::new(axes);
+    // Settle into the levitated steady state before anyone times it.
+    run(&mut plant, &mut pd, (0.5 * rig.loop_rate_hz) as u64);
+    Ok((plant, pd))
+}
+
+/// PD gains of the bench loop: K_p = 2·k_s/k_i and K_d for ≈ 4.5 kN·s/m at k_i = 300 N/A.
+const KP_A_PER_M: f64 = 12_000.0;
+const KD_A_S_PER_M: f64 = 15.0;
+
+/// The bench's PD loop: sensor j drives AMB axes 2j (x) and 2j+1 (y).
+pub struct PdLoop {
+    previous_m: Vec<f64>,
+    axes: Vec<AxisCommand>,
+}
+
+impl PdLoop {
+    fn new(axes: Vec<AxisCommand>) -> Self {
+        PdLoop {
+            previous_m: vec![0.0; axes.len()],
+            axes,
+        }
+    }
+
+    /// One sample: reads the plant's sensors, writes the next commands, steps the plant.
+    #[inline]
+    pub fn step(&mut self, plant: &mut Plant) -> bool {
+        let h = plant.step_s();
+        for (a, cmd) in self.axes.iter_mut().enumerate() {
+            let x = plant.outputs().displacement.get(a).map_or(0.0, |r| r.value);
+            let v = (x - self.previous_m[a]) / h;
+            self.previous_m[a] = x;
+            cmd.control_a = -(KP_A_PER_M * x + KD_A_S_PER_M * v);
+        }
+        let input = PlantInput {
+            axes: &self.axes,
+            speed_command_rad_s: SPEED_RAD_S,
+        };
+        plant.step(&input).is_ok()
+    }
+}
+
+/// Runs `steps` samples; returns the wall time per step, ns (the PD law included; it is a
+/// few multiplications per axis). Faults end the run early.
+pub fn run(plant: &mut Plant, pd: &mut PdLoop, steps: u64) -> f64 {
+    let start = Instant::now();
+    let mut done = 0u64;
+    for _ in 0..steps {
+        if !pd.step(plant) {
+            break;
+        }
+        done += 1;
+    }
+    start.elapsed().as_nanos() as f64 / done.max(1) as f64
+}
+
+/// Inner damping on and off on the same rig, measured in alternating blocks of one run so
+/// that machine noise falls on both alike: (ns on, ns off, both stayed levitated).
+pub fn inner_damping_ratio(
+    rig: &Rig,
+    relay: bool,
+    blocks: usize,
+    steps_per_block: u64,
+) -> Result<(f64, f64, bool)> {
+    let (mut on, mut pd_on) = workload(rig, rig.modes, relay, true)?;
+    let (mut off, mut pd_off) = workload(rig, rig.modes, relay, false)?;
+    let (mut t_on, mut t_off) = (Vec::new(), Vec::new());
+    for _ in 0..blocks {
+        t_on.push(run(&mut on, &mut pd_on, steps_per_block));
+        t_off.push(run(&mut off, &mut pd_off, steps_per_block));
+    }
+    let median = |v: &mut Vec<f64>| {
+        v.sort_by(f64::total_cmp);
+        v[v.len() / 2]
+    };
+    Ok((
+        median(&mut t_on),
+        median(&mut t_off),
+        levitated(&on) && levitated(&off),
+    ))
+}

@@ -1,0 +1,71 @@
+//! `amb-hil bench`: prints the cost of one plant step of a rig and the inner-damping overhead
+//! (on/off, measured in alternating blocks of one run). Figures, not a pass/fail test.
+
+use std::path::PathBuf;
+
+use clap::Args;
+
+use crate::config::Rig;
+use crate::Result;
+
+/// Arguments of `amb-hil bench`.
+#[derive(Debug, Args)]
+pub struct BenchArgs {
+    /// Rig file (TOML).
+    #[arg(long, default_value = "hil/rsm.toml")]
+    pub rig: PathBuf,
+    /// Alternating blocks per variant.
+    #[arg(long, default_value_t = 11)]
+    pub blocks: usize,
+    /// Steps per block.
+    #[arg(long, default_value_t = 100_000)]
+    pub steps: u64,
+    /// Polling rate override, Hz (the rig's `[loop] rate_hz` otherwise).
+    #[arg(long)]
+    pub rate_hz: Option<f64>,
+    /// Substeps override (the rig's `[loop] substeps` otherwise).
+    #[arg(long)]
+    pub substeps: Option<usize>,
+    /// Ideal amplifiers instead of the rig's.
+    #[arg(long)]
+    pub ideal: bool,
+}
+
+/// Runs the command.
+pub fn run(args: &BenchArgs) -> Result<()> {
+    let mut rig = Rig::load(&args.rig)?;
+    if let Some(rate) = args.rate_hz {
+        if !(rate.is_finite() && rate > 0.0) {
+            return Err(crate::Error::Usage(
+                "--rate-hz must be a positive number".into(),
+            ));
+        }
+        rig.loop_rate_hz = rate;
+    }
+    if let Some(substeps) = args.substeps {
+        rig.substeps = substeps.max(1);
+    }
+    let relay = !args.ideal;
+    let (on, off, levitated) =
+        crate::bench::inner_damping_ratio(&rig, relay, args.blocks.max(1), args.steps.max(1))?;
+    let period_ns = 1e9 / rig.loop_rate_hz;
+    println!(
+        "rig {}: {} modes, {} Hz, {} substeps, all forces, {} amplifier",
+        rig.name,
+        rig.modes,
+        rig.loop_rate_hz,
+        rig.substeps,
+        if relay { "rig's" } else { "ideal" }
+    );
+    println!(
+        "  inner damping on : {on:8.0} ns/step ({:.2}% of the {:.0} µs period)",
+        100.0 * on / period_ns,
+        period_ns / 1e3
+    );
+    println!("  inner damping off: {off:8.0} ns/step");
+    println!("  ratio on/off     : {:.3}", on / off);
+    if !levitated {
+        println!("  (the bench's PD loop let the rotor touch down: the figures include contact)");
+    }
+    Ok(())
+}
