@@ -10,6 +10,7 @@
 pub mod can;
 pub mod cli;
 pub mod config;
+pub mod control;
 pub mod error;
 pub mod plant;
 pub mod plot;
