@@ -4,6 +4,7 @@
 //! Raw types keep `toml::Spanned` values where validation needs a position; the validated
 //! types are plain and carry no spans.
 
+pub mod controller;
 pub mod rig;
 
 use std::path::{Path, PathBuf};

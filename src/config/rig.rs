@@ -30,6 +30,7 @@ struct RawRig {
     model: RawModel,
     #[serde(rename = "loop")]
     loop_: Option<RawLoop>,
+    controller: Option<super::controller::RawController>,
 }
 
 #[derive(Debug, Deserialize)]
@@ -150,6 +151,8 @@ pub struct Rig {
     pub loop_rate_hz: f64,
     /// Integration substeps per step (`[loop] substeps`, default 1).
     pub substeps: usize,
+    /// The built-in controller model (`[controller]`, see [`super::controller`]).
+    pub controller: Option<crate::control::ControllerConfig>,
 }
 
 /// Default sensor polling rate, Hz.
@@ -333,6 +336,11 @@ impl Rig {
                 (rate, substeps)
             }
         };
+        let controller = raw
+            .controller
+            .as_ref()
+            .map(|c| super::controller::controller(src, c, &bearings, loop_rate_hz))
+            .transpose()?;
         let stations = sensors
             .iter()
             .map(|s| StationSpec {
@@ -371,6 +379,7 @@ impl Rig {
             modes: modes as usize,
             loop_rate_hz,
             substeps,
+            controller,
         })
     }
 }
