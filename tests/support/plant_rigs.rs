@@ -2,7 +2,10 @@
 //! the RSM rig, on linear supports or AMBs.
 #![allow(dead_code)]
 
-use amb_hil::plant::amplifier::{AmplifierConfig, AmplifierKind};
+use amb_hil::config::Rig;
+use amb_hil::control::BearingSetup;
+use amb_hil::plant::amb::Electromagnet;
+use amb_hil::plant::amplifier::{AmplifierConfig, AmplifierKind, Coil};
 use amb_hil::plant::bearing::{BearingConfig, BearingKind};
 use amb_hil::plant::sensor::Channel;
 use amb_hil::plant::{DriveConfig, PlantConfig, SensorConfig};
@@ -111,4 +114,86 @@ pub fn ideal_sensor(name: &str) -> SensorConfig {
         name: name.into(),
         channel: Channel::ideal(1e-9, 1e-2),
     }
+}
+
+/// RSM-like electromagnet pair (one per AMB axis), chosen for the closed-loop tests; the rig
+/// file has no AMB section yet.
+///
+/// Gap g₀ = 0.5 mm, bias i₀ = 3 A, coil limit 8 A, k = 5·10⁻⁵ N·m²/A² (μ₀N²A·cos α/4 with
+/// e.g. N = 300 turns, A = 20 cm², α = 22.5°: 5.2·10⁻⁵). Then
+/// * k_i = 4k·i₀/g₀² = 4·5e-5·3/2.5e-7 = 2400 N/A,
+/// * k_s = 4k·i₀²/g₀³ = 4·5e-5·9/1.25e-10 = 1.44·10⁷ N/m,
+/// * force at i_c = i₀ (one coil at 2i₀, the other off) = k_s·g₀ = 7.2 kN, and with one coil
+///   at 8 A: k·(8/g₀)² = 12.8 kN,
+///
+/// against a 639 kg rotor (6.27 kN weight, ≈ 3.1 kN per bearing when horizontal: ≈ 1.3 A of
+/// control current) and an assigned stiffness of 6.4–9.4·10⁵ N/m (linear law: K_p-equivalent
+/// (k_a + k_s)/k_i ≈ 6.3–6.4 A/mm).
+pub fn rsm_magnet() -> Electromagnet {
+    Electromagnet {
+        force_constant_n_m2_per_a2: 5e-5,
+        gap_m: 5e-4,
+        bias_current_a: 3.0,
+        max_current_a: 8.0,
+    }
+}
+
+/// Coil and supply of the RSM amplifiers in the closed-loop tests (as the amplifier unit
+/// tests): 20 mH, 1 Ω, 150 V (slew ≤ 7500 A/s).
+pub const RSM_COIL: Coil = Coil {
+    inductance_h: 0.02,
+    resistance_ohm: 1.0,
+    supply_voltage_v: 150.0,
+};
+
+/// The RSM rig of `hil/rsm.toml`, optionally turned horizontal and with the sensors moved to
+/// the bearing positions (collocated).
+pub fn rsm_rig(horizontal: bool, collocated: bool) -> Rig {
+    let mut rig = Rig::load("hil/rsm.toml".as_ref()).unwrap();
+    if horizontal {
+        rig.rotor.orientation = Orientation::Horizontal;
+    }
+    if collocated {
+        for s in &mut rig.sensors {
+            s.position_m = rig.bearings[s.bearing].position_m;
+        }
+        for st in &mut rig.rotor.stations {
+            if st.kind == StationKind::Sensor {
+                let s = rig.sensors.iter().find(|s| s.name == st.name).unwrap();
+                st.position_m = s.position_m;
+            }
+        }
+    }
+    rig
+}
+
+/// AMB bearings of a rig, all with the same electromagnet.
+pub fn amb_bearings(rig: &Rig, magnet: Electromagnet) -> Vec<BearingConfig> {
+    rig.bearings
+        .iter()
+        .map(|b| BearingConfig {
+            name: b.name.clone(),
+            assigned_stiffness_n_per_m: b.assigned_stiffness_n_per_m,
+            kind: BearingKind::Amb(magnet),
+        })
+        .collect()
+}
+
+/// The controller's view of a rig's bearings: each driven by the first sensor that names it.
+pub fn bearing_setups(rig: &Rig, magnet: Electromagnet) -> Vec<BearingSetup> {
+    rig.bearings
+        .iter()
+        .enumerate()
+        .map(|(i, b)| BearingSetup {
+            name: b.name.clone(),
+            magnet,
+            assigned_stiffness_n_per_m: b.assigned_stiffness_n_per_m,
+            sensor: rig.sensors.iter().position(|s| s.bearing == i).unwrap(),
+        })
+        .collect()
+}
+
+/// Ideal sensors for every sensor of a rig.
+pub fn rig_sensors(rig: &Rig) -> Vec<SensorConfig> {
+    rig.sensors.iter().map(|s| ideal_sensor(&s.name)).collect()
 }
