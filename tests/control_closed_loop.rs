@@ -7,8 +7,7 @@ mod plant_rigs;
 use amb_hil::config::Rig;
 use amb_hil::control::{Controller, ControllerConfig, Law, LiftOff, LiftOffPhase};
 use amb_hil::plant::amplifier::AmplifierKind;
-use amb_hil::plant::touchdown::TouchdownParams;
-use amb_hil::plant::{AtStation, AxisCommand, Plant, PlantConfig, PlantInput};
+use amb_hil::plant::{AxisCommand, Plant, PlantConfig, PlantInput};
 use amb_hil::rotor::{ModalModel, StationKind};
 use plant_rigs::*;
 
@@ -265,21 +264,8 @@ fn lift_off_from_the_touchdown_bearings_to_centred_levitation() {
         coil: RSM_COIL,
     };
     cfg.amplifier.max_current_a = rsm_magnet().max_current_a;
-    cfg.touchdowns = rig
-        .bearings
-        .iter()
-        .map(|b| AtStation {
-            kind: StationKind::Bearing,
-            station: b.name.clone(),
-            element: TouchdownParams {
-                clearance_m: 2.5e-4,
-                contact_stiffness_n_per_m: 2e8,
-                contact_damping_n_s_per_m: 2e5,
-                friction_coefficient: 0.1,
-                journal_radius_m: 0.09,
-            },
-        })
-        .collect();
+    let names: Vec<&str> = rig.bearings.iter().map(|b| b.name.as_str()).collect();
+    cfg.touchdowns = rsm_touchdowns(&names);
     let ctrl = ControllerConfig {
         law: Law::Linear {
             stiffness_n_per_m: Some(3e6),

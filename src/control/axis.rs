@@ -160,12 +160,7 @@ mod tests {
     use super::*;
 
     fn magnet() -> Electromagnet {
-        Electromagnet {
-            force_constant_n_m2_per_a2: 5e-5,
-            gap_m: 5e-4,
-            bias_current_a: 3.0,
-            max_current_a: 8.0,
-        }
+        super::super::TEST_MAGNET
     }
 
     /// Linear law, static: the force the plant law makes from the output current at the

@@ -128,12 +128,7 @@ mod tests {
     use super::*;
 
     fn magnet() -> Electromagnet {
-        Electromagnet {
-            force_constant_n_m2_per_a2: 5e-5,
-            gap_m: 5e-4,
-            bias_current_a: 3.0,
-            max_current_a: 8.0,
-        }
+        super::super::TEST_MAGNET
     }
 
     /// The force law applied to the plant's coil currents (references clamped at 0 … i_max).

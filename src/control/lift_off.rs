@@ -74,16 +74,10 @@ impl LiftOff {
 mod tests {
     use super::super::{BearingSetup, ControllerConfig};
     use super::*;
-    use crate::plant::amb::Electromagnet;
 
     #[test]
     fn bias_ramps_linearly_then_holds() {
-        let magnet = Electromagnet {
-            force_constant_n_m2_per_a2: 5e-5,
-            gap_m: 5e-4,
-            bias_current_a: 3.0,
-            max_current_a: 8.0,
-        };
+        let magnet = super::super::TEST_MAGNET;
         let setup = [BearingSetup {
             name: "a".into(),
             magnet,

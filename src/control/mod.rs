@@ -126,6 +126,15 @@ pub struct BearingSetup {
     pub sensor: usize,
 }
 
+/// The electromagnet of the unit tests (the RSM-like pair of `tests/support/plant_rigs.rs`).
+#[cfg(test)]
+pub(crate) const TEST_MAGNET: Electromagnet = Electromagnet {
+    force_constant_n_m2_per_a2: 5e-5,
+    gap_m: 5e-4,
+    bias_current_a: 3.0,
+    max_current_a: 8.0,
+};
+
 /// All axes of the rig, with the computation delay.
 #[derive(Debug, Clone)]
 pub struct Controller {
@@ -339,12 +348,7 @@ mod tests {
     use super::*;
 
     fn magnet() -> Electromagnet {
-        Electromagnet {
-            force_constant_n_m2_per_a2: 5e-5,
-            gap_m: 5e-4,
-            bias_current_a: 3.0,
-            max_current_a: 8.0,
-        }
+        TEST_MAGNET
     }
 
     fn setup() -> Vec<BearingSetup> {

@@ -8,7 +8,8 @@ use amb_hil::plant::amb::Electromagnet;
 use amb_hil::plant::amplifier::{AmplifierConfig, AmplifierKind, Coil};
 use amb_hil::plant::bearing::{BearingConfig, BearingKind};
 use amb_hil::plant::sensor::Channel;
-use amb_hil::plant::{DriveConfig, PlantConfig, SensorConfig};
+use amb_hil::plant::touchdown::TouchdownParams;
+use amb_hil::plant::{AtStation, DriveConfig, PlantConfig, SensorConfig};
 use amb_hil::rotor::{
     Joint, Material, ModalModel, Orientation, RotorSpec, Segment, StationKind, StationSpec, Support,
 };
@@ -196,4 +197,23 @@ pub fn bearing_setups(rig: &Rig, magnet: Electromagnet) -> Vec<BearingSetup> {
 /// Ideal sensors for every sensor of a rig.
 pub fn rig_sensors(rig: &Rig) -> Vec<SensorConfig> {
     rig.sensors.iter().map(|s| ideal_sensor(&s.name)).collect()
+}
+
+/// Touchdown bearings at the named bearing stations, as in the plant's touchdown test: 0.25 mm
+/// clearance (half the AMB gap), 2·10⁸ N/m, 2·10⁵ N·s/m, μ = 0.1, 90 mm journal radius.
+pub fn rsm_touchdowns(bearings: &[&str]) -> Vec<AtStation<TouchdownParams>> {
+    bearings
+        .iter()
+        .map(|n| AtStation {
+            kind: StationKind::Bearing,
+            station: n.to_string(),
+            element: TouchdownParams {
+                clearance_m: 2.5e-4,
+                contact_stiffness_n_per_m: 2e8,
+                contact_damping_n_s_per_m: 2e5,
+                friction_coefficient: 0.1,
+                journal_radius_m: 0.09,
+            },
+        })
+        .collect()
 }
