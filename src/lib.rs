@@ -11,6 +11,7 @@ pub mod bench;
 pub mod can;
 pub mod cli;
 pub mod config;
+pub mod control;
 pub mod error;
 pub mod plant;
 pub mod plot;

@@ -43,6 +43,7 @@ struct RawRig {
     drive: Option<plant::RawDrive>,
     #[serde(rename = "loop")]
     loop_: Option<RawLoop>,
+    controller: Option<super::controller::RawController>,
 }
 
 #[derive(Debug, Deserialize)]
@@ -149,6 +150,8 @@ pub struct Rig {
     pub loop_rate_hz: f64,
     /// Integration substeps per step (`[loop] substeps`, default 1).
     pub substeps: usize,
+    /// The built-in controller model (`[controller]`, see [`super::controller`]).
+    pub controller: Option<crate::control::ControllerConfig>,
     /// The plant sections, validated; an error when a section the plant needs is incomplete
     /// (reported by [`Rig::plant_config`], so that `modes` works on a rotor-only rig).
     plant: std::result::Result<PlantConfig, Deferred>,
@@ -355,6 +358,11 @@ impl Rig {
                 (rate, substeps)
             }
         };
+        let controller = raw
+            .controller
+            .as_ref()
+            .map(|c| super::controller::controller(src, c, &bearings, loop_rate_hz))
+            .transpose()?;
         let raw_plant = plant::RawPlant {
             bearings: &raw.bearing,
             sensors: &raw.sensor,
@@ -429,6 +437,7 @@ impl Rig {
             substeps,
             plant,
             path: src.path.clone(),
+            controller,
         })
     }
 }
