@@ -52,26 +52,5 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             );
         }
     }
-    // The FD loop content fits shorter frames: EMU_LOOP uses bytes 0-27 (+CRC → 32-byte
-    // DLC), CTRL_LOOP bytes 0-9 (+CRC → 12-byte DLC).
-    println!("\nFD with loop frames shortened to 32 B (EMU) and 12 B (CTRL), loop frames only:");
-    for data in [5e6, 8e6] {
-        for hz in [5000.0, 10000.0] {
-            let r = Bitrates { nominal: 1e6, data };
-            let f = |len| FrameSpec {
-                extended: false,
-                fd: true,
-                brs: true,
-                len,
-            };
-            let load = bus_load(&[(f(32), hz), (f(12), hz)], &r);
-            println!(
-                "FD 1 + {:.0} Mbit/s {:>5.0} Hz   {:6.1} %",
-                data / 1e6,
-                hz,
-                100.0 * load
-            );
-        }
-    }
     Ok(())
 }

@@ -45,9 +45,10 @@ fn cantools_decodes_our_candump_log() {
             .unwrap();
         values[first_current] = -1.234;
         let mut data = [0u8; 64];
-        assert_eq!(plan.encode(&values, &mut data), Ok(0));
-        crc::seal(&mut data);
-        let f = Frame::fd(plan.id, plan.extended, true, &data).unwrap();
+        let data = &mut data[..plan.len];
+        assert_eq!(plan.encode(&values, data), Ok(0));
+        crc::seal(data);
+        let f = Frame::fd(plan.id, plan.extended, true, data).unwrap();
         write_line_io(
             &mut log,
             1_700_000_000_000_000 + k as u64 * 200,

@@ -69,8 +69,10 @@ fn default_databases_load_and_are_commented() {
     for m in &fd.messages {
         assert!(m.fd, "{}", m.name);
     }
-    let loop_emu = fd.message("EMU_LOOP").unwrap();
-    assert_eq!(loop_emu.size_bytes, 64);
+    // Loop frames are the shortest DLC-valid lengths that hold their content (bus load at
+    // 5 kHz, see `amb-hil check`).
+    assert_eq!(fd.message("EMU_LOOP").unwrap().size_bytes, 32);
+    assert_eq!(fd.message("CTRL_LOOP").unwrap().size_bytes, 12);
     let classic = Database::from_file(dbc_path("amb-hil.dbc")).unwrap();
     assert!(classic.messages.iter().all(|m| !m.fd && m.size_bytes == 8));
 }
@@ -87,7 +89,8 @@ fn fd_loop_frame_round_trip_with_crc() {
     values[ix("LowerCurrentY")] = 1.234;
     values[ix("RotorSpeed")] = 250.5;
     values[ix("RotorAngle")] = 90.0;
-    let mut frame = [0u8; 64];
+    let mut frame = [0u8; 32];
+    assert_eq!(plan.len, 32);
     assert_eq!(plan.encode(&values, &mut frame), Ok(0));
     crc::seal(&mut frame);
     assert!(crc::verify(&frame));
@@ -107,6 +110,35 @@ fn fd_loop_frame_round_trip_with_crc() {
         Ok(1),
         "25 A is outside ±20 A"
     );
+}
+
+/// The controller commands the bias current of each bearing (1 mA/bit, 0 … 20 A) in the
+/// 10 ms DRIVE_CMD frame of both databases.
+#[test]
+fn bias_commands_in_both_databases() {
+    for name in ["amb-hil.dbc", "amb-hil-fd.dbc"] {
+        let db = Database::from_file(dbc_path(name)).unwrap();
+        let m = db.message("DRIVE_CMD").unwrap();
+        assert_eq!(m.senders, ["CTRL"], "{name}");
+        let plan = MessagePlan::compile(m).unwrap();
+        for bias in ["UpperBias", "LowerBias"] {
+            let s = m.signal(bias).unwrap();
+            assert_eq!(
+                (s.factor, s.min, s.max),
+                (0.001, 0.0, 20.0),
+                "{name} {bias}"
+            );
+            assert_eq!(s.unit, "A");
+            let i = plan.signal_index(bias).unwrap();
+            let mut values = vec![0.0; plan.len_signals()];
+            values[i] = 19.999;
+            let mut data = [0u8; 8];
+            assert_eq!(plan.encode(&values, &mut data), Ok(0));
+            let mut out = [0.0; 16];
+            plan.decode(&data, &mut out).unwrap();
+            assert!((out[i] - 19.999).abs() < 1e-9, "{name} {bias}: {}", out[i]);
+        }
+    }
 }
 
 #[test]
