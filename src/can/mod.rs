@@ -12,6 +12,7 @@ pub mod codec;
 pub mod crc;
 pub mod dbc;
 pub mod error;
+pub mod mapping;
 
 pub use codec::{
     decode, decode_raw, decode_raw_signed, dlc_valid_len, encode, encode_raw, MessagePlan,

@@ -4,6 +4,7 @@
 //! Raw types keep `toml::Spanned` values where validation needs a position; the validated
 //! types are plain and carry no spans.
 
+pub mod can;
 pub mod rig;
 
 use std::path::{Path, PathBuf};
@@ -13,6 +14,7 @@ use toml::Spanned;
 
 use crate::{Error, Result};
 
+pub use can::CanConfig;
 pub use rig::Rig;
 
 /// A configuration text and where it came from; turns byte offsets into line numbers.

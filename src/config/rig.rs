@@ -30,6 +30,7 @@ struct RawRig {
     model: RawModel,
     #[serde(rename = "loop")]
     loop_: Option<RawLoop>,
+    can: Option<super::can::RawCan>,
 }
 
 #[derive(Debug, Deserialize)]
@@ -150,6 +151,8 @@ pub struct Rig {
     pub loop_rate_hz: f64,
     /// Integration substeps per step (`[loop] substeps`, default 1).
     pub substeps: usize,
+    /// The `[can]` section (bus, DBC and mapping), validated; `None` when absent.
+    pub can: Option<super::can::CanConfig>,
 }
 
 /// Default sensor polling rate, Hz.
@@ -333,6 +336,14 @@ impl Rig {
                 (rate, substeps)
             }
         };
+        let can = match &raw.can {
+            None => None,
+            Some(c) => {
+                let s: Vec<&str> = sensors.iter().map(|s| s.name.as_str()).collect();
+                let b: Vec<&str> = bearings.iter().map(|b| b.name.as_str()).collect();
+                Some(super::can::validate(src, c, &s, &b)?)
+            }
+        };
         let stations = sensors
             .iter()
             .map(|s| StationSpec {
@@ -371,6 +382,7 @@ impl Rig {
             modes: modes as usize,
             loop_rate_hz,
             substeps,
+            can,
         })
     }
 }
