@@ -35,6 +35,9 @@ pub enum Error {
     /// A DBC database is unreadable or inconsistent (names the file, message and signal).
     #[error(transparent)]
     Dbc(#[from] crate::can::DbcError),
+    /// A check failed (e.g. `amb-hil check`: the bus is overloaded).
+    #[error("{0}")]
+    Check(String),
     /// Invalid command-line input that clap could not catch (e.g. conflicting values).
     #[error("usage: {0}")]
     Usage(String),
@@ -45,7 +48,7 @@ impl Error {
     pub fn exit_code(&self) -> i32 {
         match self {
             Error::Config { .. } | Error::Usage(_) | Error::Dbc(_) => 2,
-            Error::Io { .. } | Error::Model(_) => 1,
+            Error::Io { .. } | Error::Model(_) | Error::Check(_) => 1,
         }
     }
 

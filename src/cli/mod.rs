@@ -5,6 +5,7 @@ use clap::{Parser, Subcommand, ValueEnum};
 
 use crate::Result;
 
+pub mod check;
 pub mod modes;
 
 /// Real-time hardware-in-the-loop emulator of a flexible rotor on active magnetic bearings.
@@ -38,6 +39,8 @@ pub enum LogFormat {
 pub enum Command {
     /// Eigenmodes of the rotor on the assigned AMB stiffness, and its Campbell diagram.
     Modes(modes::ModesArgs),
+    /// Validate a rig (with its [can] section) and compute the bus load at the polling rate.
+    Check(check::CheckArgs),
 }
 
 /// Installs the global tracing subscriber according to the flags and `RUST_LOG`.
@@ -66,5 +69,6 @@ pub fn init_logging(cli: &Cli) {
 pub fn run(cli: Cli) -> Result<()> {
     match &cli.command {
         Command::Modes(args) => modes::run(args),
+        Command::Check(args) => check::run(args),
     }
 }
