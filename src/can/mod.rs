@@ -1,5 +1,6 @@
 //! CAN layer of the I/O shell: DBC databases, the real-time signal codec, CRC-8 for frame
-//! protection, the `candump -l` log format and bus-load arithmetic.
+//! protection, the `candump -l` log format, bus-load arithmetic, the rig mapping of model
+//! quantities to signals, frame transports and the traffic logger.
 //!
 //! Start-up code loads a DBC with [`Database::from_file`], looks messages and signals up by
 //! name once, and compiles them into [`MessagePlan`]s / [`SignalPlan`]s. The real-time loop then
@@ -13,7 +14,10 @@ pub mod crc;
 pub mod dbc;
 pub mod error;
 pub mod mapping;
+pub mod traffic_log;
+pub mod transport;
 
+pub use candump::Frame;
 pub use codec::{
     decode, decode_raw, decode_raw_signed, dlc_valid_len, encode, encode_raw, MessagePlan,
     SignalPlan,

@@ -1,0 +1,735 @@
+//! Frame transport behind one trait: SocketCAN (classic or FD socket, kernel receive filters,
+//! kernel timestamps, error frames as typed events), an in-process loopback pair and a
+//! `candump -l` replay source. The runtime takes a `&mut dyn Transport`, so tests swap the
+//! real bus for loopback or a replayed log without changing a line.
+//!
+//! Per-period contract: [`Transport::send`] never blocks (a full queue is a counted
+//! [`SendOutcome`], not an error), [`Transport::try_recv`] never blocks, and the caller bounds
+//! how much it drains per period ([`Transport::drain`]). Nothing here allocates per frame.
+
+use std::io::{self, BufRead};
+use std::path::Path;
+use std::time::{Instant, SystemTime};
+
+use crossbeam_channel::{Receiver, Sender, TryRecvError, TrySendError};
+use socketcan::id::{FdFlags, CAN_EFF_FLAG, CAN_EFF_MASK, CAN_RTR_FLAG, CAN_SFF_MASK};
+use socketcan::{
+    CanAnyFrame, CanFdFrame, CanFdSocket, CanFilter, CanFrame, CanSocket, EmbeddedFrame,
+    ExtendedId, Frame as _, Id, Socket, SocketOptions, StandardId,
+};
+
+use super::candump::{self, Frame};
+
+/// Where a receive timestamp comes from.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum TimeSource {
+    /// The kernel's socket-layer arrival time (`SO_TIMESTAMPNS`), ns since the Unix epoch.
+    Kernel,
+    /// Host clock when the frame was read: wall clock (SocketCAN fallback) or monotonic ns
+    /// since the loopback pair was made.
+    Host,
+    /// The timestamp written in a replayed log, ns since the Unix epoch.
+    Log,
+}
+
+/// A received data frame and when it arrived.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct RxFrame {
+    /// The frame.
+    pub frame: Frame,
+    /// Arrival time, ns (see `source`).
+    pub timestamp_ns: u64,
+    /// Where `timestamp_ns` comes from.
+    pub source: TimeSource,
+}
+
+/// Error-class bits of a SocketCAN error frame (`<linux/can/error.h>`).
+pub mod err_class {
+    /// TX timeout (by netdevice driver).
+    pub const TX_TIMEOUT: u32 = 0x001;
+    /// Lost arbitration; data\[0\] = bit.
+    pub const LOST_ARBITRATION: u32 = 0x002;
+    /// Controller problems; data\[1\].
+    pub const CONTROLLER: u32 = 0x004;
+    /// Protocol violations; data\[2\] type, data\[3\] location.
+    pub const PROTOCOL: u32 = 0x008;
+    /// Transceiver status; data\[4\].
+    pub const TRANSCEIVER: u32 = 0x010;
+    /// No ACK on transmission.
+    pub const NO_ACK: u32 = 0x020;
+    /// Bus off.
+    pub const BUS_OFF: u32 = 0x040;
+    /// Bus error (may flood).
+    pub const BUS_ERROR: u32 = 0x080;
+    /// Controller restarted.
+    pub const RESTARTED: u32 = 0x100;
+    /// TX/RX error counters in data\[6\]/data\[7\].
+    pub const COUNTERS: u32 = 0x200;
+}
+
+/// One condition reported by an error frame.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum BusEvent {
+    /// The driver timed out a transmission.
+    TxTimeout,
+    /// Arbitration lost (bit position, 0 = unspecified).
+    LostArbitration {
+        /// Bit after which arbitration was lost.
+        bit: u8,
+    },
+    /// Receive error counter reached the warning level (96).
+    RxErrorWarning,
+    /// Transmit error counter reached the warning level.
+    TxErrorWarning,
+    /// Receive error counter reached error passive (128).
+    RxErrorPassive,
+    /// Transmit error counter reached error passive.
+    TxErrorPassive,
+    /// Controller receive buffer overflow.
+    RxOverflow,
+    /// Controller transmit buffer overflow.
+    TxOverflow,
+    /// Back to error active.
+    ErrorActive,
+    /// Protocol violation (`CAN_ERR_PROT_*` type and location bytes).
+    Protocol {
+        /// data\[2\].
+        kind: u8,
+        /// data\[3\].
+        location: u8,
+    },
+    /// Transceiver problem (data\[4\]).
+    Transceiver(u8),
+    /// No acknowledgement of our frame.
+    NoAck,
+    /// The controller went bus-off.
+    BusOff,
+    /// Bus error.
+    BusError,
+    /// The controller restarted after bus-off.
+    Restarted,
+}
+
+/// A SocketCAN error frame: class bits and the 8 data bytes.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct ErrorFrame {
+    /// Error-class bits ([`err_class`]).
+    pub class: u32,
+    /// Error details.
+    pub data: [u8; 8],
+    /// Arrival time, ns.
+    pub timestamp_ns: u64,
+}
+
+impl ErrorFrame {
+    /// Calls `f` for every condition the frame reports (no allocation).
+    pub fn for_each_event(&self, mut f: impl FnMut(BusEvent)) {
+        use err_class as c;
+        let d = &self.data;
+        if self.class & c::TX_TIMEOUT != 0 {
+            f(BusEvent::TxTimeout);
+        }
+        if self.class & c::LOST_ARBITRATION != 0 {
+            f(BusEvent::LostArbitration { bit: d[0] });
+        }
+        if self.class & c::CONTROLLER != 0 {
+            for (bit, e) in [
+                (0x01, BusEvent::RxOverflow),
+                (0x02, BusEvent::TxOverflow),
+                (0x04, BusEvent::RxErrorWarning),
+                (0x08, BusEvent::TxErrorWarning),
+                (0x10, BusEvent::RxErrorPassive),
+                (0x20, BusEvent::TxErrorPassive),
+                (0x40, BusEvent::ErrorActive),
+            ] {
+                if d[1] & bit != 0 {
+                    f(e);
+                }
+            }
+        }
+        if self.class & c::PROTOCOL != 0 {
+            f(BusEvent::Protocol {
+                kind: d[2],
+                location: d[3],
+            });
+        }
+        if self.class & c::TRANSCEIVER != 0 {
+            f(BusEvent::Transceiver(d[4]));
+        }
+        if self.class & c::NO_ACK != 0 {
+            f(BusEvent::NoAck);
+        }
+        if self.class & c::BUS_OFF != 0 {
+            f(BusEvent::BusOff);
+        }
+        if self.class & c::BUS_ERROR != 0 {
+            f(BusEvent::BusError);
+        }
+        if self.class & c::RESTARTED != 0 {
+            f(BusEvent::Restarted);
+        }
+    }
+
+    /// Whether the frame reports `e` (compares the whole event, data included).
+    pub fn reports(&self, e: BusEvent) -> bool {
+        let mut hit = false;
+        self.for_each_event(|x| hit |= x == e);
+        hit
+    }
+
+    /// TX and RX error counters, when the frame carries them.
+    pub fn error_counters(&self) -> Option<(u8, u8)> {
+        (self.class & err_class::COUNTERS != 0).then_some((self.data[6], self.data[7]))
+    }
+}
+
+/// What [`Transport::try_recv`] yields.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum RxEvent {
+    /// A data (or remote) frame.
+    Frame(RxFrame),
+    /// A bus error condition.
+    Error(ErrorFrame),
+}
+
+/// What happened to a frame handed to [`Transport::send`].
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum SendOutcome {
+    /// Queued for the bus.
+    Sent,
+    /// The socket would block (its send buffer is full): dropped, counted.
+    WouldBlock,
+    /// The driver queue is full (`ENOBUFS`) or the loopback ring is: dropped, counted.
+    BufferFull,
+    /// Any other failure (interface down, peer gone, invalid frame): dropped, counted.
+    Failed,
+}
+
+/// Counters of a transport (monotonic).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct TransportStats {
+    /// Frames sent.
+    pub sent: u64,
+    /// Sends that would have blocked.
+    pub would_block: u64,
+    /// Sends refused with a full buffer.
+    pub buffer_full: u64,
+    /// Other send failures.
+    pub send_failed: u64,
+    /// Data frames received.
+    pub received: u64,
+    /// Error frames received.
+    pub error_frames: u64,
+    /// Receive failures (other than "nothing there"), unparsable log lines.
+    pub recv_failed: u64,
+}
+
+impl TransportStats {
+    fn count(&mut self, o: SendOutcome) -> SendOutcome {
+        match o {
+            SendOutcome::Sent => self.sent += 1,
+            SendOutcome::WouldBlock => self.would_block += 1,
+            SendOutcome::BufferFull => self.buffer_full += 1,
+            SendOutcome::Failed => self.send_failed += 1,
+        }
+        o
+    }
+}
+
+/// A CAN bus endpoint.
+pub trait Transport {
+    /// Sends one frame without blocking.
+    fn send(&mut self, frame: &Frame) -> SendOutcome;
+    /// The next received frame or error, without blocking; `None` when nothing is there.
+    fn try_recv(&mut self) -> Option<RxEvent>;
+    /// The counters.
+    fn stats(&self) -> TransportStats;
+    /// Receives up to `max` events, calling `f` for each; returns how many.
+    fn drain(&mut self, max: usize, f: &mut dyn FnMut(RxEvent)) -> usize {
+        let mut n = 0;
+        while n < max {
+            match self.try_recv() {
+                Some(e) => {
+                    f(e);
+                    n += 1;
+                }
+                None => break,
+            }
+        }
+        n
+    }
+}
+
+fn system_ns(t: SystemTime) -> u64 {
+    t.duration_since(SystemTime::UNIX_EPOCH)
+        .map_or(0, |d| d.as_nanos() as u64)
+}
+
+// ---------------------------------------------------------------- SocketCAN
+
+enum Sock {
+    Classic(CanSocket),
+    Fd(CanFdSocket),
+}
+
+/// A SocketCAN raw socket, non-blocking, with receive filters and kernel timestamps.
+pub struct SocketCan {
+    sock: Sock,
+    stats: TransportStats,
+}
+
+/// Kernel filter accepting exactly data frames with `id` (and its id kind).
+pub fn exact_filter(id: u32, extended: bool) -> CanFilter {
+    if extended {
+        CanFilter::new(
+            id | CAN_EFF_FLAG,
+            CAN_EFF_MASK | CAN_EFF_FLAG | CAN_RTR_FLAG,
+        )
+    } else {
+        CanFilter::new(id, CAN_SFF_MASK | CAN_EFF_FLAG | CAN_RTR_FLAG)
+    }
+}
+
+impl SocketCan {
+    /// Opens `iface` (an FD socket when `fd`), non-blocking. `ids`: receive only these
+    /// (id, extended) data frames (`None`: everything). `error_frames`: also receive every
+    /// error class as [`RxEvent::Error`]. Kernel receive timestamps are switched on.
+    pub fn open(
+        iface: &str,
+        fd: bool,
+        ids: Option<&[(u32, bool)]>,
+        error_frames: bool,
+    ) -> io::Result<SocketCan> {
+        let sock = if fd {
+            Sock::Fd(CanFdSocket::open(iface)?)
+        } else {
+            Sock::Classic(CanSocket::open(iface)?)
+        };
+        let s = SocketCan {
+            sock,
+            stats: TransportStats::default(),
+        };
+        s.with_opts(|o| {
+            if let Some(ids) = ids {
+                let filters: Vec<CanFilter> =
+                    ids.iter().map(|&(id, ext)| exact_filter(id, ext)).collect();
+                if filters.is_empty() {
+                    o.set_filter_drop_all()?;
+                } else {
+                    o.set_filters(&filters)?;
+                }
+            }
+            if error_frames {
+                o.set_error_filter_accept_all()?;
+            }
+            o.set_recv_timestamp(true)
+        })?;
+        match &s.sock {
+            Sock::Classic(c) => c.set_nonblocking(true)?,
+            Sock::Fd(f) => f.set_nonblocking(true)?,
+        }
+        Ok(s)
+    }
+
+    fn with_opts(&self, f: impl FnOnce(&dyn Opts) -> io::Result<()>) -> io::Result<()> {
+        match &self.sock {
+            Sock::Classic(c) => f(c),
+            Sock::Fd(s) => f(s),
+        }
+    }
+}
+
+/// The socket options used here, object-safe.
+trait Opts {
+    fn set_filters(&self, f: &[CanFilter]) -> io::Result<()>;
+    fn set_filter_drop_all(&self) -> io::Result<()>;
+    fn set_error_filter_accept_all(&self) -> io::Result<()>;
+    fn set_recv_timestamp(&self, on: bool) -> io::Result<()>;
+}
+
+impl<T: SocketOptions> Opts for T {
+    fn set_filters(&self, f: &[CanFilter]) -> io::Result<()> {
+        SocketOptions::set_filters(self, f)
+    }
+    fn set_filter_drop_all(&self) -> io::Result<()> {
+        SocketOptions::set_filter_drop_all(self)
+    }
+    fn set_error_filter_accept_all(&self) -> io::Result<()> {
+        SocketOptions::set_error_filter_accept_all(self)
+    }
+    fn set_recv_timestamp(&self, on: bool) -> io::Result<()> {
+        SocketOptions::set_recv_timestamp(self, on)
+    }
+}
+
+fn socketcan_id(id: u32, extended: bool) -> Option<Id> {
+    if extended {
+        ExtendedId::new(id).map(Id::Extended)
+    } else {
+        StandardId::new(u16::try_from(id).ok()?).map(Id::Standard)
+    }
+}
+
+fn send_error(e: &io::Error) -> SendOutcome {
+    if e.kind() == io::ErrorKind::WouldBlock {
+        SendOutcome::WouldBlock
+    } else if e.raw_os_error() == Some(libc::ENOBUFS) {
+        SendOutcome::BufferFull
+    } else {
+        SendOutcome::Failed
+    }
+}
+
+/// Our frame from a socketcan frame (`None` for error frames, handled by the caller).
+fn from_any(any: &CanAnyFrame) -> Option<Frame> {
+    let word = any.id_word();
+    let extended = word & CAN_EFF_FLAG != 0;
+    let id = word & if extended { CAN_EFF_MASK } else { CAN_SFF_MASK };
+    match any {
+        CanAnyFrame::Normal(f) => Frame::classic(id, extended, f.data()),
+        CanAnyFrame::Remote(f) => {
+            let mut fr = Frame::classic(id, extended, &[])?;
+            fr.rtr = true;
+            fr.len = f.dlc().min(8) as u8;
+            Some(fr)
+        }
+        CanAnyFrame::Fd(f) => {
+            let mut fr = Frame::fd(id, extended, f.is_brs(), f.data())?;
+            fr.esi = f.is_esi();
+            Some(fr)
+        }
+        CanAnyFrame::Error(_) => None,
+    }
+}
+
+impl Transport for SocketCan {
+    fn send(&mut self, f: &Frame) -> SendOutcome {
+        let Some(id) = socketcan_id(f.id, f.extended) else {
+            return self.stats.count(SendOutcome::Failed);
+        };
+        let r = match (&self.sock, f.fd) {
+            (Sock::Fd(s), true) => {
+                let mut flags = FdFlags::empty();
+                if f.brs {
+                    flags |= FdFlags::BRS;
+                }
+                if f.esi {
+                    flags |= FdFlags::ESI;
+                }
+                match CanFdFrame::with_flags(id, f.payload(), flags) {
+                    Some(fr) => s.write_frame(&fr),
+                    None => return self.stats.count(SendOutcome::Failed),
+                }
+            }
+            (sock, false) if !f.rtr => match CanFrame::new(id, f.payload()) {
+                Some(fr) => match sock {
+                    Sock::Fd(s) => s.write_frame(&fr),
+                    Sock::Classic(s) => s.write_frame(&fr),
+                },
+                None => return self.stats.count(SendOutcome::Failed),
+            },
+            // FD frame on a classic socket, or a remote frame: not supported.
+            _ => return self.stats.count(SendOutcome::Failed),
+        };
+        let o = match r {
+            Ok(()) => SendOutcome::Sent,
+            Err(e) => send_error(&e),
+        };
+        self.stats.count(o)
+    }
+
+    fn try_recv(&mut self) -> Option<RxEvent> {
+        let r = match &self.sock {
+            Sock::Fd(s) => s.read_frame_with_timestamps(),
+            Sock::Classic(s) => s
+                .read_frame_with_timestamps()
+                .map(|(f, t)| (CanAnyFrame::from(f), t)),
+        };
+        let (any, ts) = match r {
+            Ok(x) => x,
+            Err(e) if e.kind() == io::ErrorKind::WouldBlock => return None,
+            Err(_) => {
+                self.stats.recv_failed += 1;
+                return None;
+            }
+        };
+        let (timestamp_ns, source) = match ts.socket {
+            Some(t) => (system_ns(t), TimeSource::Kernel),
+            None => (system_ns(SystemTime::now()), TimeSource::Host),
+        };
+        if let CanAnyFrame::Error(e) = &any {
+            self.stats.error_frames += 1;
+            let mut data = [0u8; 8];
+            let d = e.data();
+            data[..d.len().min(8)].copy_from_slice(&d[..d.len().min(8)]);
+            return Some(RxEvent::Error(ErrorFrame {
+                class: e.error_bits(),
+                data,
+                timestamp_ns,
+            }));
+        }
+        match from_any(&any) {
+            Some(frame) => {
+                self.stats.received += 1;
+                Some(RxEvent::Frame(RxFrame {
+                    frame,
+                    timestamp_ns,
+                    source,
+                }))
+            }
+            None => {
+                self.stats.recv_failed += 1;
+                None
+            }
+        }
+    }
+
+    fn stats(&self) -> TransportStats {
+        self.stats
+    }
+}
+
+// ---------------------------------------------------------------- loopback
+
+/// One end of an in-process loopback pair: what one end sends, the other receives.
+pub struct Loopback {
+    tx: Sender<RxFrame>,
+    rx: Receiver<RxFrame>,
+    epoch: Instant,
+    stats: TransportStats,
+}
+
+/// A pair of connected endpoints, each direction a bounded ring of `capacity` frames
+/// (allocated here, once). Timestamps: monotonic ns since the pair was made.
+pub fn loopback_pair(capacity: usize) -> (Loopback, Loopback) {
+    let (a_tx, b_rx) = crossbeam_channel::bounded(capacity.max(1));
+    let (b_tx, a_rx) = crossbeam_channel::bounded(capacity.max(1));
+    let epoch = Instant::now();
+    let end = |tx, rx| Loopback {
+        tx,
+        rx,
+        epoch,
+        stats: TransportStats::default(),
+    };
+    (end(a_tx, a_rx), end(b_tx, b_rx))
+}
+
+impl Transport for Loopback {
+    fn send(&mut self, frame: &Frame) -> SendOutcome {
+        let rx = RxFrame {
+            frame: *frame,
+            timestamp_ns: self.epoch.elapsed().as_nanos() as u64,
+            source: TimeSource::Host,
+        };
+        let o = match self.tx.try_send(rx) {
+            Ok(()) => SendOutcome::Sent,
+            Err(TrySendError::Full(_)) => SendOutcome::BufferFull,
+            Err(TrySendError::Disconnected(_)) => SendOutcome::Failed,
+        };
+        self.stats.count(o)
+    }
+
+    fn try_recv(&mut self) -> Option<RxEvent> {
+        match self.rx.try_recv() {
+            Ok(f) => {
+                self.stats.received += 1;
+                Some(RxEvent::Frame(f))
+            }
+            Err(TryRecvError::Empty | TryRecvError::Disconnected) => None,
+        }
+    }
+
+    fn stats(&self) -> TransportStats {
+        self.stats
+    }
+}
+
+// ---------------------------------------------------------------- candump replay
+
+/// Frames of a `candump -l` log, as a receive-only transport. Sends are accepted and dropped
+/// (counted as sent). Lines that do not parse (and error-frame lines) are skipped and counted
+/// in `recv_failed`.
+///
+/// Unpaced (default), every `try_recv` yields the next frame. Paced ([`Replay::paced`]), a
+/// frame is yielded only once [`Replay::advance_to`] has moved the replay clock past its log
+/// time relative to the first frame: virtual time, so lock-step tests stay deterministic.
+pub struct Replay<R> {
+    reader: candump::Reader<R>,
+    iface: Option<String>,
+    paced: bool,
+    first_ts_us: Option<u64>,
+    now_ns: u64,
+    pending: Option<RxFrame>,
+    stats: TransportStats,
+}
+
+impl Replay<io::BufReader<std::fs::File>> {
+    /// Opens a log file.
+    pub fn open(path: &Path) -> io::Result<Self> {
+        Ok(Self::new(io::BufReader::new(std::fs::File::open(path)?)))
+    }
+}
+
+impl<R: BufRead> Replay<R> {
+    /// Replays from a buffered reader.
+    pub fn new(reader: R) -> Self {
+        Replay {
+            reader: candump::Reader::new(reader),
+            iface: None,
+            paced: false,
+            first_ts_us: None,
+            now_ns: 0,
+            pending: None,
+            stats: TransportStats::default(),
+        }
+    }
+
+    /// Yields only lines of interface `name`.
+    pub fn only_iface(mut self, name: &str) -> Self {
+        self.iface = Some(name.to_owned());
+        self
+    }
+
+    /// Paces frames by their log time on the clock set with [`Replay::advance_to`].
+    pub fn paced(mut self) -> Self {
+        self.paced = true;
+        self
+    }
+
+    /// Sets the replay clock: ns since the first frame of the log.
+    pub fn advance_to(&mut self, elapsed_ns: u64) {
+        self.now_ns = elapsed_ns;
+    }
+
+    fn next_frame(&mut self) -> Option<RxFrame> {
+        loop {
+            let line = match self.reader.next_line() {
+                Ok(Some(Ok(l))) => l,
+                Ok(Some(Err(_))) | Err(_) => {
+                    self.stats.recv_failed += 1;
+                    continue;
+                }
+                Ok(None) => return None,
+            };
+            if self.iface.as_deref().is_some_and(|i| i != line.iface) {
+                continue;
+            }
+            return Some(RxFrame {
+                frame: line.frame,
+                timestamp_ns: line.timestamp_us.saturating_mul(1000),
+                source: TimeSource::Log,
+            });
+        }
+    }
+}
+
+impl<R: BufRead> Transport for Replay<R> {
+    fn send(&mut self, _frame: &Frame) -> SendOutcome {
+        self.stats.count(SendOutcome::Sent)
+    }
+
+    fn try_recv(&mut self) -> Option<RxEvent> {
+        let f = match self.pending.take() {
+            Some(f) => f,
+            None => self.next_frame()?,
+        };
+        if self.paced {
+            let first = *self.first_ts_us.get_or_insert(f.timestamp_ns / 1000);
+            let due = (f.timestamp_ns / 1000).saturating_sub(first) * 1000;
+            if due > self.now_ns {
+                self.pending = Some(f);
+                return None;
+            }
+        }
+        self.stats.received += 1;
+        Some(RxEvent::Frame(f))
+    }
+
+    fn stats(&self) -> TransportStats {
+        self.stats
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn frame(id: u32, b: u8) -> Frame {
+        Frame::fd(id, false, true, &[b; 12]).unwrap()
+    }
+
+    #[test]
+    fn loopback_pair_carries_frames_and_counts_a_full_ring() {
+        let (mut a, mut b) = loopback_pair(2);
+        assert_eq!(a.send(&frame(0x100, 1)), SendOutcome::Sent);
+        assert_eq!(a.send(&frame(0x101, 2)), SendOutcome::Sent);
+        assert_eq!(a.send(&frame(0x102, 3)), SendOutcome::BufferFull);
+        let mut got = Vec::new();
+        assert_eq!(
+            b.drain(1, &mut |e| got.push(e)),
+            1,
+            "the bound per call holds"
+        );
+        assert_eq!(b.drain(10, &mut |e| got.push(e)), 1);
+        assert!(b.try_recv().is_none());
+        match got[1] {
+            RxEvent::Frame(f) => assert_eq!(f.frame, frame(0x101, 2)),
+            e => panic!("{e:?}"),
+        }
+        assert_eq!(a.stats().buffer_full, 1);
+        assert_eq!(b.stats().received, 2);
+        assert_eq!(b.send(&frame(0x110, 9)), SendOutcome::Sent);
+        assert!(matches!(a.try_recv(), Some(RxEvent::Frame(_))));
+        drop(a);
+        assert_eq!(b.send(&frame(0x110, 9)), SendOutcome::Failed);
+    }
+
+    #[test]
+    fn replay_yields_log_frames_paced_on_virtual_time() {
+        let log = "(1700000000.000000) vcan0 100##1AABB\n\
+                   garbage\n\
+                   (1700000000.000200) vcan1 101#01\n\
+                   (1700000000.000400) vcan0 102#0203\n";
+        let mut r = Replay::new(log.as_bytes()).only_iface("vcan0").paced();
+        let id = |e: Option<RxEvent>| match e {
+            Some(RxEvent::Frame(f)) => Some(f.frame.id),
+            _ => None,
+        };
+        assert_eq!(id(r.try_recv()), Some(0x100));
+        assert_eq!(id(r.try_recv()), None, "the next one is due at 400 µs");
+        r.advance_to(399_000);
+        assert_eq!(id(r.try_recv()), None);
+        r.advance_to(400_000);
+        let Some(RxEvent::Frame(f)) = r.try_recv() else {
+            panic!()
+        };
+        assert_eq!((f.frame.id, f.frame.payload()), (0x102, &[2u8, 3][..]));
+        assert_eq!(f.timestamp_ns, 1_700_000_000_000_400_000);
+        assert_eq!(f.source, TimeSource::Log);
+        assert!(r.try_recv().is_none());
+        assert_eq!(r.stats().recv_failed, 1);
+        assert_eq!(r.stats().received, 2);
+    }
+
+    #[test]
+    fn error_frames_decode_to_events() {
+        let e = ErrorFrame {
+            class: err_class::CONTROLLER | err_class::BUS_OFF | err_class::COUNTERS,
+            data: [0, 0x30, 0, 0, 0, 0, 200, 130],
+            timestamp_ns: 0,
+        };
+        let mut seen = Vec::new();
+        e.for_each_event(|x| seen.push(x));
+        assert_eq!(
+            seen,
+            [
+                BusEvent::RxErrorPassive,
+                BusEvent::TxErrorPassive,
+                BusEvent::BusOff
+            ]
+        );
+        assert!(e.reports(BusEvent::BusOff));
+        assert!(!e.reports(BusEvent::NoAck));
+        assert_eq!(e.error_counters(), Some((200, 130)));
+    }
+}
