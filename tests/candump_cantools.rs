@@ -1,9 +1,11 @@
 //! Frames encoded with our codec from the default databases, written with our candump
 //! writer, are decoded by `python -m cantools decode` to the same values.
 
+mod common;
+
 use std::io::Write;
 use std::path::Path;
-use std::process::{Command, Stdio};
+use std::process::Command;
 
 use amb_hil::can::candump::{write_line_io, Frame};
 use amb_hil::can::{crc, Database, MessagePlan};
@@ -57,22 +59,7 @@ fn cantools_decodes_our_candump_log() {
         )
         .unwrap();
     }
-    let mut child = Command::new(&py)
-        .args(["-m", "cantools", "decode", "--single-line"])
-        .arg(&dbc)
-        .stdin(Stdio::piped())
-        .stdout(Stdio::piped())
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap();
-    child.stdin.take().unwrap().write_all(&log).unwrap();
-    let out = child.wait_with_output().unwrap();
-    let text = String::from_utf8_lossy(&out.stdout);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    let text = common::tools::cantools_decode(Path::new(&py), &dbc, &log);
     assert!(text.contains("EMU_LOOP(Counter: 42"), "{text}");
     assert!(text.contains("UpperCurrentX: -1.234 A"), "{text}");
     assert!(text.contains("CTRL_LOOP(Counter: 42"), "{text}");

@@ -6,9 +6,7 @@
 
 mod common;
 
-use std::io::Write;
 use std::path::Path;
-use std::process::{Command, Stdio};
 use std::sync::Mutex;
 use std::time::{Duration, Instant};
 
@@ -227,22 +225,7 @@ fn mapped_frames_round_trip_and_the_log_decodes_in_cantools() {
     };
     let text = log.into_inner();
     let dbc = Path::new(env!("CARGO_MANIFEST_DIR")).join("dbc/amb-hil-fd.dbc");
-    let mut child = Command::new(py)
-        .args(["-m", "cantools", "decode", "--single-line"])
-        .arg(&dbc)
-        .stdin(Stdio::piped())
-        .stdout(Stdio::piped())
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap();
-    child.stdin.take().unwrap().write_all(&text).unwrap();
-    let out = child.wait_with_output().unwrap();
-    let decoded = String::from_utf8_lossy(&out.stdout);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    let decoded = common::tools::cantools_decode(&py, &dbc, &text);
     let log_text = String::from_utf8_lossy(&text);
     assert!(
         decoded.contains("EMU_LOOP(") && decoded.contains("CTRL_LOOP("),

@@ -46,3 +46,26 @@ fn default_venv_python() -> Option<PathBuf> {
     let python = cache.join("venv/bin/python");
     python.exists().then_some(python)
 }
+
+/// Runs `python -m cantools decode --single-line DBC` on a candump `log` and returns its
+/// standard output; panics (with cantools' stderr) if it fails.
+pub fn cantools_decode(python: &std::path::Path, dbc: &std::path::Path, log: &[u8]) -> String {
+    use std::io::Write;
+    use std::process::{Command, Stdio};
+    let mut child = Command::new(python)
+        .args(["-m", "cantools", "decode", "--single-line"])
+        .arg(dbc)
+        .stdin(Stdio::piped())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap_or_else(|e| panic!("run {}: {e}", python.display()));
+    child.stdin.take().unwrap().write_all(log).unwrap();
+    let out = child.wait_with_output().unwrap();
+    assert!(
+        out.status.success(),
+        "cantools decode: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    String::from_utf8_lossy(&out.stdout).into_owned()
+}
