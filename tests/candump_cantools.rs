@@ -1,9 +1,11 @@
 //! Frames encoded with our codec from the default databases, written with our candump
 //! writer, are decoded by `python -m cantools decode` to the same values.
 
+mod common;
+
 use std::io::Write;
 use std::path::Path;
-use std::process::{Command, Stdio};
+use std::process::Command;
 
 use amb_hil::can::candump::{write_line_io, Frame};
 use amb_hil::can::{crc, Database, MessagePlan};
@@ -45,9 +47,10 @@ fn cantools_decodes_our_candump_log() {
             .unwrap();
         values[first_current] = -1.234;
         let mut data = [0u8; 64];
-        assert_eq!(plan.encode(&values, &mut data), Ok(0));
-        crc::seal(&mut data);
-        let f = Frame::fd(plan.id, plan.extended, true, &data).unwrap();
+        let data = &mut data[..plan.len];
+        assert_eq!(plan.encode(&values, data), Ok(0));
+        crc::seal(data);
+        let f = Frame::fd(plan.id, plan.extended, true, data).unwrap();
         write_line_io(
             &mut log,
             1_700_000_000_000_000 + k as u64 * 200,
@@ -56,22 +59,7 @@ fn cantools_decodes_our_candump_log() {
         )
         .unwrap();
     }
-    let mut child = Command::new(&py)
-        .args(["-m", "cantools", "decode", "--single-line"])
-        .arg(&dbc)
-        .stdin(Stdio::piped())
-        .stdout(Stdio::piped())
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap();
-    child.stdin.take().unwrap().write_all(&log).unwrap();
-    let out = child.wait_with_output().unwrap();
-    let text = String::from_utf8_lossy(&out.stdout);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    let text = common::tools::cantools_decode(Path::new(&py), &dbc, &log);
     assert!(text.contains("EMU_LOOP(Counter: 42"), "{text}");
     assert!(text.contains("UpperCurrentX: -1.234 A"), "{text}");
     assert!(text.contains("CTRL_LOOP(Counter: 42"), "{text}");

@@ -6,6 +6,7 @@ use clap::{Parser, Subcommand, ValueEnum};
 use crate::Result;
 
 pub mod bench;
+pub mod check;
 pub mod modes;
 
 /// Real-time hardware-in-the-loop emulator of a flexible rotor on active magnetic bearings.
@@ -41,6 +42,8 @@ pub enum Command {
     Modes(modes::ModesArgs),
     /// Cost of one plant step and the inner-damping overhead (figures of this machine).
     Bench(bench::BenchArgs),
+    /// Validate a rig (with its [can] section) and compute the bus load at the polling rate.
+    Check(check::CheckArgs),
 }
 
 /// Installs the global tracing subscriber according to the flags and `RUST_LOG`.
@@ -70,5 +73,6 @@ pub fn run(cli: Cli) -> Result<()> {
     match &cli.command {
         Command::Modes(args) => modes::run(args),
         Command::Bench(args) => bench::run(args),
+        Command::Check(args) => check::run(args),
     }
 }

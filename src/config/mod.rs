@@ -4,6 +4,7 @@
 //! Raw types keep `toml::Spanned` values where validation needs a position; the validated
 //! types are plain and carry no spans.
 
+pub mod can;
 pub mod controller;
 pub mod plant;
 pub mod rig;
@@ -15,6 +16,7 @@ use toml::Spanned;
 
 use crate::{Error, Result};
 
+pub use can::CanConfig;
 pub use rig::Rig;
 
 /// A configuration text and where it came from; turns byte offsets into line numbers.

@@ -44,6 +44,7 @@ struct RawRig {
     #[serde(rename = "loop")]
     loop_: Option<RawLoop>,
     controller: Option<super::controller::RawController>,
+    can: Option<super::can::RawCan>,
 }
 
 #[derive(Debug, Deserialize)]
@@ -150,6 +151,8 @@ pub struct Rig {
     pub loop_rate_hz: f64,
     /// Integration substeps per step (`[loop] substeps`, default 1).
     pub substeps: usize,
+    /// The `[can]` section (bus, DBC and mapping), validated; `None` when absent.
+    pub can: Option<super::can::CanConfig>,
     /// The built-in controller model (`[controller]`, see [`super::controller`]).
     pub controller: Option<crate::control::ControllerConfig>,
     /// The plant sections, validated; an error when a section the plant needs is incomplete
@@ -358,6 +361,14 @@ impl Rig {
                 (rate, substeps)
             }
         };
+        let can = match &raw.can {
+            None => None,
+            Some(c) => {
+                let s: Vec<&str> = sensors.iter().map(|s| s.name.as_str()).collect();
+                let b: Vec<&str> = bearings.iter().map(|b| b.name.as_str()).collect();
+                Some(super::can::validate(src, c, &s, &b)?)
+            }
+        };
         let controller = raw
             .controller
             .as_ref()
@@ -438,6 +449,7 @@ impl Rig {
             plant,
             path: src.path.clone(),
             controller,
+            can,
         })
     }
 }
