@@ -16,5 +16,6 @@ pub mod error;
 pub mod plant;
 pub mod plot;
 pub mod rotor;
+pub mod sim;
 
 pub use error::{Error, Result};

@@ -8,6 +8,7 @@ use crate::Result;
 pub mod bench;
 pub mod check;
 pub mod modes;
+pub mod simulate;
 
 /// Real-time hardware-in-the-loop emulator of a flexible rotor on active magnetic bearings.
 #[derive(Debug, Parser)]
@@ -40,6 +41,8 @@ pub enum LogFormat {
 pub enum Command {
     /// Eigenmodes of the rotor on the assigned AMB stiffness, and its Campbell diagram.
     Modes(modes::ModesArgs),
+    /// Offline run of a rig and a scenario with the built-in controller.
+    Simulate(simulate::SimulateArgs),
     /// Cost of one plant step and the inner-damping overhead (figures of this machine).
     Bench(bench::BenchArgs),
     /// Validate a rig (with its [can] section) and compute the bus load at the polling rate.
@@ -73,6 +76,7 @@ pub fn run(cli: Cli) -> Result<()> {
     match &cli.command {
         Command::Modes(args) => modes::run(args),
         Command::Bench(args) => bench::run(args),
+        Command::Simulate(args) => simulate::run(args),
         Command::Check(args) => check::run(args),
     }
 }

@@ -6,6 +6,7 @@
 
 pub mod can;
 pub mod controller;
+pub mod overrides;
 pub mod plant;
 pub mod rig;
 

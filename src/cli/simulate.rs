@@ -1,0 +1,302 @@
+//! `amb-hil simulate`: one offline run of a rig and a scenario with the built-in controller,
+//! as fast as the machine allows: telemetry CSV, `summary.json` and pictures.
+
+use std::io::{IsTerminal, Write};
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+use clap::Args;
+use serde::Serialize;
+
+use crate::config::overrides;
+use crate::plot::{LineChart, Series, PALETTE};
+use crate::rotor::StationKind;
+use crate::sim::{analysis, load_rig, telemetry::Layout, Scenario, Simulation};
+use crate::{Error, Result};
+
+/// Arguments of `amb-hil simulate`.
+#[derive(Debug, Args)]
+pub struct SimulateArgs {
+    /// Rig file (TOML).
+    #[arg(long)]
+    pub rig: PathBuf,
+    /// Scenario file (TOML, `hil/scenarios/`).
+    #[arg(long)]
+    pub scenario: PathBuf,
+    /// Output folder (created).
+    #[arg(long)]
+    pub out: PathBuf,
+    /// Override a rig value, e.g. `--set inner_damping.log_decrement=0.1` (repeatable).
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    pub set: Vec<String>,
+    /// Skip the pictures.
+    #[arg(long)]
+    pub no_plots: bool,
+}
+
+/// What a run leaves in `summary.json`.
+#[derive(Debug, Clone, Serialize)]
+pub struct Summary {
+    /// Rig name.
+    pub rig: String,
+    /// Scenario name.
+    pub scenario: String,
+    /// Plant steps taken.
+    pub steps: u64,
+    /// Simulated time, s.
+    pub simulated_s: f64,
+    /// Wall-clock time, s.
+    pub wall_s: f64,
+    /// simulated_s / wall_s.
+    pub real_time_factor: f64,
+    /// Polling rate, Hz.
+    pub rate_hz: f64,
+    /// Largest radius per sensor, m.
+    pub peak_displacement_m: serde_json::Map<String, serde_json::Value>,
+    /// Per sensor: (rotation frequency bin Hz, largest radius m).
+    pub amplitude_vs_speed: serde_json::Map<String, serde_json::Value>,
+    /// Touchdown contacts begun.
+    pub contact_events: u64,
+    /// Why the run stopped early, if it did.
+    pub fault: Option<String>,
+    /// Start-up warnings of the integrator.
+    pub warnings: Vec<String>,
+}
+
+/// Parses `KEY=VALUE` overrides.
+pub fn parse_sets(sets: &[String]) -> Result<Vec<(String, toml::Value)>> {
+    sets.iter()
+        .map(|s| {
+            let (k, v) = s
+                .split_once('=')
+                .ok_or_else(|| Error::Usage(format!("--set `{s}`: expected KEY=VALUE")))?;
+            let value = overrides::parse_value(v.trim())
+                .map_err(|m| Error::Usage(format!("--set {k}: {m}")))?;
+            Ok((k.trim().to_string(), value))
+        })
+        .collect()
+}
+
+/// A finished run: summary and the telemetry kept in memory (decimated).
+pub struct Run {
+    /// The summary.
+    pub summary: Summary,
+    /// Column layout.
+    pub layout: Layout,
+    /// Rows, one per `decimation` steps.
+    pub rows: Vec<Vec<f64>>,
+}
+
+/// Runs a scenario on a rig (with extra overrides) and returns the run; `progress` draws a
+/// progress line on stderr.
+pub fn run_scenario(
+    rig_path: &Path,
+    scenario: &Scenario,
+    extra: &[(String, toml::Value)],
+    progress: bool,
+) -> Result<Run> {
+    let mut all = scenario.overrides.clone();
+    all.extend_from_slice(extra);
+    let rig = load_rig(rig_path, &all)?;
+    let mut sim = Simulation::new(&rig, scenario)?;
+    for w in sim.plant.warnings() {
+        tracing::warn!("{w}");
+    }
+    let layout = Layout::new(&sim, scenario.modal_telemetry);
+    let total = sim.total_steps();
+    let decimation = scenario.decimation.max(1) as u64;
+    let mut rows = Vec::with_capacity((total / decimation + 1) as usize);
+    let mut row = vec![0.0; layout.columns.len()];
+    let start = Instant::now();
+    let mut fault = None;
+    let mut last_progress = Instant::now();
+    let mut peaks = vec![0.0f64; rig.sensors.len()];
+    for k in 0..total {
+        if let Err(e) = sim.step() {
+            fault = Some(e.to_string());
+            break;
+        }
+        let d = &sim.plant.outputs().displacement;
+        for (j, p) in peaks.iter_mut().enumerate() {
+            *p = p.max(d[2 * j].value.hypot(d[2 * j + 1].value));
+        }
+        if k % decimation == 0 {
+            layout.fill(&sim, &mut row);
+            rows.push(row.clone());
+        }
+        if progress && last_progress.elapsed().as_millis() > 200 {
+            last_progress = Instant::now();
+            eprint!(
+                "\r{}: {:5.1}% of {:.1} s simulated",
+                scenario.name,
+                100.0 * k as f64 / total as f64,
+                scenario.duration_s
+            );
+        }
+    }
+    if progress {
+        eprintln!("\r{}: done{:40}", scenario.name, "");
+    }
+    let wall_s = start.elapsed().as_secs_f64();
+    let steps = sim.plant.step_count();
+    let simulated_s = sim.plant.time_s();
+    let names: Vec<String> = sim
+        .model
+        .stations_of(StationKind::Sensor)
+        .map(|s| s.name.clone())
+        .collect();
+    let speed: Vec<f64> = rows.iter().map(|r| r[1]).collect();
+    let mut peak_displacement_m = serde_json::Map::new();
+    let mut amplitude = serde_json::Map::new();
+    for (j, name) in names.iter().enumerate() {
+        peak_displacement_m.insert(name.clone(), serde_json::json!(peaks[j]));
+        let x: Vec<f64> = rows.iter().map(|r| r[3 + 2 * j]).collect();
+        let y: Vec<f64> = rows.iter().map(|r| r[4 + 2 * j]).collect();
+        amplitude.insert(
+            name.clone(),
+            serde_json::json!(analysis::amplitude_vs_speed(&speed, &x, &y, 0.5)),
+        );
+    }
+    let summary = Summary {
+        rig: rig.name.clone(),
+        scenario: scenario.name.clone(),
+        steps,
+        simulated_s,
+        wall_s,
+        real_time_factor: simulated_s / wall_s.max(1e-9),
+        rate_hz: rig.loop_rate_hz,
+        peak_displacement_m,
+        amplitude_vs_speed: amplitude,
+        contact_events: sim.plant.contacts_started(),
+        fault,
+        warnings: sim.plant.warnings().to_vec(),
+    };
+    Ok(Run {
+        summary,
+        layout,
+        rows,
+    })
+}
+
+/// Writes `telemetry.csv` and `summary.json` into `dir`.
+pub fn write_run(dir: &Path, run: &Run) -> Result<()> {
+    std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, e))?;
+    let path = dir.join("telemetry.csv");
+    let file = std::fs::File::create(&path).map_err(|e| Error::io(&path, e))?;
+    let mut w = std::io::BufWriter::new(file);
+    let io = |e| Error::io(&path, e);
+    writeln!(w, "{}", run.layout.header()).map_err(io)?;
+    for r in &run.rows {
+        let mut first = true;
+        for v in r {
+            if !first {
+                w.write_all(b",").map_err(io)?;
+            }
+            first = false;
+            write!(w, "{v:e}").map_err(io)?;
+        }
+        w.write_all(b"\n").map_err(io)?;
+    }
+    w.flush().map_err(io)?;
+    let path = dir.join("summary.json");
+    let text =
+        serde_json::to_string_pretty(&run.summary).map_err(|e| Error::Model(e.to_string()))?;
+    std::fs::write(&path, text + "\n").map_err(|e| Error::io(&path, e))
+}
+
+/// Displacement of each sensor against time, and amplitude against rotation frequency.
+pub fn write_plots(dir: &Path, run: &Run) -> Result<()> {
+    let names: Vec<&str> = run
+        .summary
+        .peak_displacement_m
+        .keys()
+        .map(|s| s.as_str())
+        .collect();
+    let mut series = Vec::new();
+    for (j, name) in names.iter().enumerate() {
+        series.push(Series {
+            name: format!("{name} x"),
+            points: run
+                .rows
+                .iter()
+                .map(|r| (r[0], r[3 + 2 * j] * 1e6))
+                .collect(),
+            color: PALETTE[(2 * j) % PALETTE.len()],
+            markers: false,
+        });
+    }
+    LineChart {
+        title: format!(
+            "{} / {}: sensor displacement",
+            run.summary.rig, run.summary.scenario
+        ),
+        x_label: "time [s]".into(),
+        y_label: "displacement x [µm]".into(),
+        series,
+    }
+    .write(dir, "displacement")?;
+    let mut series = Vec::new();
+    for (j, name) in names.iter().enumerate() {
+        let pts: Vec<(f64, f64)> = run.summary.amplitude_vs_speed[*name]
+            .as_array()
+            .map(|a| {
+                a.iter()
+                    .filter_map(|p| Some((p[0].as_f64()?, p[1].as_f64()? * 1e6)))
+                    .collect()
+            })
+            .unwrap_or_default();
+        series.push(Series {
+            name: name.to_string(),
+            points: pts,
+            color: PALETTE[(2 * j) % PALETTE.len()],
+            markers: false,
+        });
+    }
+    LineChart {
+        title: format!(
+            "{} / {}: amplitude vs rotation frequency",
+            run.summary.rig, run.summary.scenario
+        ),
+        x_label: "rotation frequency [Hz]".into(),
+        y_label: "largest radius [µm]".into(),
+        series,
+    }
+    .write(dir, "amplitude_vs_speed")?;
+    Ok(())
+}
+
+/// Runs the command.
+pub fn run(args: &SimulateArgs) -> Result<()> {
+    let scenario = Scenario::load(&args.scenario)?;
+    let extra = parse_sets(&args.set)?;
+    let run = run_scenario(
+        &args.rig,
+        &scenario,
+        &extra,
+        std::io::stderr().is_terminal(),
+    )?;
+    write_run(&args.out, &run)?;
+    if !args.no_plots {
+        write_plots(&args.out, &run)?;
+    }
+    let s = &run.summary;
+    println!(
+        "{} / {}: {} steps, {:.1} s simulated in {:.2} s ({:.0}× real time), {} touchdown contacts{}",
+        s.rig,
+        s.scenario,
+        s.steps,
+        s.simulated_s,
+        s.wall_s,
+        s.real_time_factor,
+        s.contact_events,
+        s.fault.as_ref().map(|f| format!(", stopped: {f}")).unwrap_or_default()
+    );
+    for (name, peak) in &s.peak_displacement_m {
+        println!(
+            "  sensor {name}: peak radius {:.2} µm",
+            peak.as_f64().unwrap_or(0.0) * 1e6
+        );
+    }
+    println!("  wrote {}", args.out.display());
+    Ok(())
+}

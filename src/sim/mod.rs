@@ -1,0 +1,202 @@
+//! Offline simulation: the plant and the built-in controller in one process, as fast as the
+//! machine allows, driven by a scenario. The same `Controller` runs in the simulated
+//! controller peer over CAN, so offline and HIL runs differ only by the bus.
+//!
+//! Order of one sample k (the controller's computation delay lives inside `Controller`):
+//! sensor readings of step k−1 → controller → axis commands → plant step k (drive follows the
+//! scenario's speed command).
+
+pub mod analysis;
+pub mod scenario;
+pub mod telemetry;
+
+use std::path::Path;
+
+use crate::config::{overrides, Rig, Source};
+use crate::control::{BearingSetup, Controller, LiftOff};
+use crate::plant::bearing::BearingKind;
+use crate::plant::{AxisCommand, Plant, PlantFault, PlantInput};
+use crate::rotor::{ModalModel, StationKind};
+use crate::{Error, Result};
+pub use scenario::Scenario;
+
+/// Loads a rig with the scenario's (and the caller's) overrides applied to its document.
+pub fn load_rig(path: &Path, overrides_: &[(String, toml::Value)]) -> Result<Rig> {
+    let src = Source::read(path)?;
+    if overrides_.is_empty() {
+        return Rig::from_source(&src);
+    }
+    let mut doc: toml::Table = src.parse()?;
+    for (key, value) in overrides_ {
+        overrides::set(&mut doc, key, value.clone()).map_err(|m| Error::Config {
+            file: path.to_path_buf(),
+            line: 0,
+            key: key.clone(),
+            message: format!("override: {m}"),
+        })?;
+    }
+    let text = toml::to_string(&doc).map_err(|e| Error::Model(format!("override: {e}")))?;
+    Rig::from_source(&Source {
+        path: path.to_path_buf(),
+        text,
+    })
+}
+
+/// The controller of a rig: one axis pair per AMB bearing, each driven by the sensor that
+/// serves that bearing.
+pub fn controller_of(rig: &Rig) -> Result<Controller> {
+    let plant = rig.plant_config()?;
+    let config = rig.controller.clone().ok_or_else(|| Error::Config {
+        file: rig.path.clone(),
+        line: 0,
+        key: "controller".into(),
+        message: "missing: the built-in controller needs a [controller] section".into(),
+    })?;
+    let mut setups = Vec::new();
+    for (i, b) in plant.bearings.iter().enumerate() {
+        if let BearingKind::Amb(magnet) = b.kind {
+            let sensor = rig
+                .sensors
+                .iter()
+                .position(|s| s.bearing == i)
+                .ok_or_else(|| Error::Config {
+                    file: rig.path.clone(),
+                    line: 0,
+                    key: format!("bearing[{i}]"),
+                    message: format!(
+                        "AMB `{}` has no [[sensor]] with bearing = \"{}\"",
+                        b.name, b.name
+                    ),
+                })?;
+            setups.push(BearingSetup {
+                name: b.name.clone(),
+                magnet,
+                assigned_stiffness_n_per_m: b.assigned_stiffness_n_per_m,
+                sensor,
+            });
+        }
+    }
+    Controller::new(&config, &setups, rig.sensors.len(), rig.loop_rate_hz)
+}
+
+/// Rotor, bearings and controller of one offline run.
+pub struct Simulation {
+    /// The modal model (stations, frequencies).
+    pub model: ModalModel,
+    /// The plant.
+    pub plant: Plant,
+    /// The built-in controller.
+    pub controller: Controller,
+    scenario: Scenario,
+    lift_off: Option<LiftOff>,
+    measured: Box<[f64]>,
+    commands: Box<[AxisCommand]>,
+    total_steps: u64,
+}
+
+impl Simulation {
+    /// Builds the run: modal model, plant, controller, initial state of the scenario.
+    pub fn new(rig: &Rig, scenario: &Scenario) -> Result<Simulation> {
+        let model = ModalModel::build(&rig.rotor, rig.modes)?;
+        let mut plant_cfg = rig.plant_config()?;
+        plant_cfg.rate_hz = rig.loop_rate_hz;
+        plant_cfg.substeps = rig.substeps;
+        let mut plant = Plant::new(&model, &plant_cfg)?;
+        let mut controller = controller_of(rig)?;
+        let n = model.modes();
+        let (mut c1, mut c2, mut v1, mut v2) =
+            (vec![0.0; n], vec![0.0; n], vec![0.0; n], vec![0.0; n]);
+        let lift_off = if scenario.levitated {
+            None
+        } else {
+            // At rest on the touchdown bearings: the rigid-body modes 1–2 put every bearing at
+            // −0.9·clearance in y (and a little off in x), as after a drop.
+            let clearance = plant_cfg
+                .touchdowns
+                .iter()
+                .map(|t| t.element.clearance_m)
+                .fold(f64::INFINITY, f64::min);
+            if clearance.is_finite() && n >= 2 {
+                let b: Vec<_> = model.stations_of(StationKind::Bearing).take(2).collect();
+                if b.len() == 2 {
+                    let (a11, a12, a21, a22) =
+                        (b[0].shape[0], b[0].shape[1], b[1].shape[0], b[1].shape[1]);
+                    let det = a11 * a22 - a12 * a21;
+                    let solve = |t: f64| ((t * a22 - a12 * t) / det, (a11 * t - t * a21) / det);
+                    let (y0, y1) = solve(-0.9 * clearance);
+                    let (x0, x1) = solve(0.3 * clearance);
+                    c2[0] = y0;
+                    c2[1] = y1;
+                    c1[0] = x0;
+                    c1[1] = x1;
+                }
+            }
+            Some(LiftOff::start(
+                rig.controller.as_ref().map_or(1.0, |c| c.lift_off_ramp_s),
+                &mut controller,
+            ))
+        };
+        for m in &scenario.initial_modes {
+            if m.mode >= n {
+                return Err(Error::Usage(format!(
+                    "initial mode {} but the rig keeps {n} modes",
+                    m.mode + 1
+                )));
+            }
+            c1[m.mode] += m.displacement_m.0;
+            c2[m.mode] += m.displacement_m.1;
+            v1[m.mode] += m.velocity_m_s.0;
+            v2[m.mode] += m.velocity_m_s.1;
+        }
+        plant.set_modal_state(&c1, &c2, &v1, &v2);
+        let w0 = 2.0 * std::f64::consts::PI * scenario.speed_hz(0.0);
+        plant.set_spin(0.0, w0);
+        let total_steps = (scenario.duration_s * rig.loop_rate_hz).round() as u64;
+        Ok(Simulation {
+            measured: vec![0.0; 2 * rig.sensors.len()].into_boxed_slice(),
+            commands: vec![AxisCommand::default(); plant.axes()].into_boxed_slice(),
+            model,
+            plant,
+            controller,
+            scenario: scenario.clone(),
+            lift_off,
+            total_steps,
+        })
+    }
+
+    /// Steps of the whole scenario.
+    pub fn total_steps(&self) -> u64 {
+        self.total_steps
+    }
+
+    /// The scenario.
+    pub fn scenario(&self) -> &Scenario {
+        &self.scenario
+    }
+
+    /// Last axis commands sent to the plant.
+    pub fn commands(&self) -> &[AxisCommand] {
+        &self.commands
+    }
+
+    /// One sample: controller on the last readings, then one plant step. Allocation-free.
+    pub fn step(&mut self) -> Result<(), PlantFault> {
+        for (m, r) in self
+            .measured
+            .iter_mut()
+            .zip(self.plant.outputs().displacement.iter())
+        {
+            *m = r.value;
+        }
+        if let Some(l) = &mut self.lift_off {
+            l.advance(&mut self.controller);
+        }
+        self.controller.update(&self.measured, &mut self.commands);
+        let t = self.plant.time_s() + self.plant.step_s();
+        let speed = 2.0 * std::f64::consts::PI * self.scenario.speed_hz(t);
+        self.plant.step(&PlantInput {
+            axes: &self.commands,
+            speed_command_rad_s: speed,
+        })
+    }
+}
