@@ -61,7 +61,7 @@ mod tests {
 
     /// A sinusoid of amplitude 3 at 37 Hz on a bin (rate 1000 Hz, 1000 samples) reads 3
     /// within 1e-9 in the Hann-windowed, gain-corrected spectrum; off-bin within the Hann
-    /// scalloping loss (≤ 15%).
+    /// scalloping loss (1.42 dB: 0.849 at half a bin).
     #[test]
     fn spectrum_is_amplitude_correct() {
         let n = 1000;
@@ -76,7 +76,7 @@ mod tests {
             .map(|i| 3.0 * (std::f64::consts::TAU * 37.5 * i as f64 / 1000.0).sin())
             .collect();
         let (_, a) = peak_in(&spectrum(&s, 1000.0), 10.0, 100.0).unwrap();
-        assert!(a > 0.85 * 3.0 && a < 3.0, "{a}");
+        assert!(a > 0.84 * 3.0 && a < 3.0, "{a}");
     }
 
     #[test]
