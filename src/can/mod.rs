@@ -7,6 +7,7 @@
 //! only calls [`encode`] / [`decode`] on fixed plans and byte slices: no string look-ups and no
 //! allocation per frame.
 
+pub mod bus_timing;
 pub mod busload;
 pub mod candump;
 pub mod codec;

@@ -49,6 +49,7 @@ pub(super) struct RawCan {
     node: Option<Spanned<String>>,
     map: Spanned<Tree>,
     roles: Option<Spanned<Tree>>,
+    bus_timing: Option<bool>,
 }
 
 /// A TOML table of strings, possibly nested by dotted keys (`sensor.upper.x = ...`).
@@ -131,6 +132,9 @@ pub struct CanConfig {
     pub node: String,
     /// The validated, compiled mapping.
     pub mapping: Mapping,
+    /// Delay and serialize sent frames as a real bus would (`bus_timing = true`; see
+    /// `can::bus_timing`): for rehearsals over vcan0, which delivers instantly.
+    pub bus_timing: bool,
 }
 
 impl CanConfig {
@@ -284,5 +288,6 @@ pub(super) fn validate(
         database,
         node,
         mapping,
+        bus_timing: raw.bus_timing.unwrap_or(false),
     })
 }

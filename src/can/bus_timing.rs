@@ -1,0 +1,229 @@
+//! Bus timing model: vcan delivers frames instantly, with no arbitration and no bit timing.
+//! `TimedBus` wraps a transport and lets each sent frame reach it only after its wire time at
+//! the configured bitrates (worst-case stuffing, [`super::busload`]), one frame on the wire at
+//! a time, the lowest identifier first when several wait (CAN arbitration). A rehearsal over
+//! vcan0 then sees the latency and the load limits of a real bus.
+//!
+//! Time is passed in (`advance_to(now_ns)`): monotonic time in real-time runs, virtual time in
+//! lockstep runs and tests, so the model is deterministic where the run is.
+
+use super::busload::{frame_time_s, Bitrates, FrameSpec};
+use super::candump::Frame;
+use super::transport::{RxEvent, SendOutcome, Transport, TransportStats};
+
+/// Figures of the model.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct BusTimingStats {
+    /// Frames that went onto the (modelled) wire.
+    pub delivered: u64,
+    /// Frames refused because the queue was full.
+    pub queue_full: u64,
+    /// Largest number of frames waiting at once.
+    pub max_queue: usize,
+    /// Largest delay from `send` to delivery, ns.
+    pub max_delay_ns: u64,
+    /// Time the wire was busy, ns (busy / elapsed = measured bus load).
+    pub busy_ns: u64,
+}
+
+/// A transport whose sends take their wire time, serialized by identifier priority.
+pub struct TimedBus<T> {
+    inner: T,
+    rates: Bitrates,
+    /// Waiting frames with the time they were queued; capacity fixed at construction.
+    queue: Vec<(Frame, u64)>,
+    capacity: usize,
+    /// The frame on the wire and when its last bit leaves.
+    on_wire: Option<(Frame, u64, u64)>,
+    wire_free_ns: u64,
+    now_ns: u64,
+    stats: BusTimingStats,
+}
+
+/// Arbitration order: the 11 base bits first; at equal base a standard frame wins (its IDE bit
+/// is dominant), then the extension bits.
+fn priority(f: &Frame) -> (u32, bool, u32) {
+    if f.extended {
+        (f.id >> 18, true, f.id & 0x3_ffff)
+    } else {
+        (f.id, false, 0)
+    }
+}
+
+impl<T: Transport> TimedBus<T> {
+    /// Wraps `inner`; at most `capacity` frames wait at once.
+    pub fn new(inner: T, rates: Bitrates, capacity: usize) -> Self {
+        TimedBus {
+            inner,
+            rates,
+            queue: Vec::with_capacity(capacity.max(1)),
+            capacity: capacity.max(1),
+            on_wire: None,
+            wire_free_ns: 0,
+            now_ns: 0,
+            stats: BusTimingStats::default(),
+        }
+    }
+
+    /// The wrapped transport.
+    pub fn inner(&self) -> &T {
+        &self.inner
+    }
+
+    /// The model's figures.
+    pub fn timing(&self) -> BusTimingStats {
+        self.stats
+    }
+
+    /// Wire time of a frame, ns.
+    pub fn frame_ns(&self, f: &Frame) -> u64 {
+        let spec = FrameSpec {
+            extended: f.extended,
+            fd: f.fd,
+            brs: f.brs,
+            len: usize::from(f.len),
+        };
+        (frame_time_s(&spec, &self.rates) * 1e9).round() as u64
+    }
+
+    /// Moves the model to `now_ns`: frames whose last bit has left by then reach the inner
+    /// transport, in wire order. Time never goes back.
+    pub fn advance_to(&mut self, now_ns: u64) {
+        self.now_ns = self.now_ns.max(now_ns);
+        loop {
+            if let Some((frame, queued, done)) = self.on_wire {
+                if done > self.now_ns {
+                    return;
+                }
+                self.inner.send(&frame);
+                self.stats.delivered += 1;
+                self.stats.max_delay_ns = self.stats.max_delay_ns.max(done - queued);
+                self.on_wire = None;
+            }
+            // The wire is free from `wire_free_ns`; the next frame starts when it is free and
+            // a frame is waiting; among those waiting then, the highest priority wins.
+            let Some(earliest) = self.queue.iter().map(|q| q.1).min() else {
+                return;
+            };
+            let start = self.wire_free_ns.max(earliest);
+            if start > self.now_ns {
+                return;
+            }
+            let i = (0..self.queue.len())
+                .filter(|&i| self.queue[i].1 <= start)
+                .min_by_key(|&i| priority(&self.queue[i].0))
+                .expect("a frame waits by `start`");
+            let (frame, queued) = self.queue.swap_remove(i);
+            let duration = self.frame_ns(&frame);
+            let done = start + duration;
+            self.stats.busy_ns += duration;
+            self.wire_free_ns = done;
+            self.on_wire = Some((frame, queued, done));
+        }
+    }
+}
+
+impl<T: Transport> Transport for TimedBus<T> {
+    /// Queues the frame at the model's current time; it reaches the inner transport after
+    /// arbitration and its wire time, on a later [`TimedBus::advance_to`].
+    fn send(&mut self, frame: &Frame) -> SendOutcome {
+        if self.queue.len() >= self.capacity {
+            self.stats.queue_full += 1;
+            return SendOutcome::BufferFull;
+        }
+        self.queue.push((*frame, self.now_ns));
+        self.stats.max_queue = self.stats.max_queue.max(self.queue.len());
+        SendOutcome::Sent
+    }
+
+    fn try_recv(&mut self) -> Option<RxEvent> {
+        self.inner.try_recv()
+    }
+
+    fn stats(&self) -> TransportStats {
+        self.inner.stats()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::can::transport::loopback_pair;
+
+    const FD: Bitrates = Bitrates {
+        nominal: 1e6,
+        data: 8e6,
+    };
+
+    fn fd(id: u32, len: usize) -> Frame {
+        Frame::fd(id, false, true, &vec![0xa5; len]).unwrap()
+    }
+
+    fn recv_ids(rx: &mut impl Transport) -> Vec<u32> {
+        let mut ids = Vec::new();
+        while let Some(RxEvent::Frame(f)) = rx.try_recv() {
+            ids.push(f.frame.id);
+        }
+        ids
+    }
+
+    /// A 32-byte FD frame with BRS at 1 + 8 Mbit/s takes 78.75 µs (34 nominal bits at 1 µs +
+    /// 357 data bits at 125 ns, `busload`): not delivered at 78 µs, delivered at 79 µs.
+    #[test]
+    fn a_frame_takes_its_wire_time() {
+        let (a, mut b) = loopback_pair(16);
+        let mut bus = TimedBus::new(a, FD, 8);
+        bus.advance_to(1_000);
+        bus.send(&fd(0x100, 32));
+        assert_eq!(bus.frame_ns(&fd(0x100, 32)), 78_750);
+        bus.advance_to(1_000 + 78_000);
+        assert!(recv_ids(&mut b).is_empty());
+        bus.advance_to(1_000 + 79_000);
+        assert_eq!(recv_ids(&mut b), vec![0x100]);
+    }
+
+    /// Frames queued together leave by identifier, lowest first, back to back: the third is
+    /// delivered after the sum of the three wire times.
+    #[test]
+    fn arbitration_serializes_by_priority() {
+        let (a, mut b) = loopback_pair(16);
+        let mut bus = TimedBus::new(a, FD, 8);
+        for id in [0x320, 0x110, 0x310] {
+            bus.send(&fd(id, 8));
+        }
+        let t8 = bus.frame_ns(&fd(0, 8));
+        bus.advance_to(3 * t8);
+        assert_eq!(recv_ids(&mut b), vec![0x110, 0x310, 0x320]);
+        assert_eq!(bus.timing().max_delay_ns, 3 * t8);
+        assert_eq!(bus.timing().busy_ns, 3 * t8);
+    }
+
+    /// A frame on the wire is not pre-empted: a higher-priority frame queued meanwhile waits.
+    #[test]
+    fn a_frame_on_the_wire_finishes_first() {
+        let (a, mut b) = loopback_pair(16);
+        let mut bus = TimedBus::new(a, FD, 8);
+        bus.send(&fd(0x300, 32));
+        bus.advance_to(10_000);
+        bus.send(&fd(0x001, 8));
+        bus.advance_to(1_000_000);
+        assert_eq!(recv_ids(&mut b), vec![0x300, 0x001]);
+    }
+
+    /// Offered load above 100%: the queue fills and refuses frames, counted.
+    #[test]
+    fn overload_fills_the_queue() {
+        let (a, _b) = loopback_pair(1024);
+        let mut bus = TimedBus::new(a, FD, 4);
+        let mut refused = 0;
+        // One 32-byte frame (78.75 µs) every 50 µs.
+        for k in 0..100u64 {
+            bus.advance_to(k * 50_000);
+            if bus.send(&fd(0x100, 32)) == SendOutcome::BufferFull {
+                refused += 1;
+            }
+        }
+        assert!(refused > 0 && bus.timing().queue_full == refused);
+        assert_eq!(bus.timing().max_queue, 4);
+    }
+}
