@@ -3,34 +3,14 @@
 //! every [`Controller::update`] and [`LiftOff::advance`] after start-up, with notches, the
 //! integrator, a 3-sample delay and both laws.
 
-use std::alloc::{GlobalAlloc, Layout, System};
-use std::sync::atomic::{AtomicUsize, Ordering};
+#[path = "support/counting_alloc.rs"]
+mod counting_alloc;
 
 use amb_hil::control::{
     BearingSetup, Controller, ControllerConfig, Law, LiftOff, NotchConfig, NotchSpec,
 };
 use amb_hil::plant::amb::Electromagnet;
 use amb_hil::plant::AxisCommand;
-
-struct Counting;
-static ALLOCATIONS: AtomicUsize = AtomicUsize::new(0);
-
-unsafe impl GlobalAlloc for Counting {
-    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        ALLOCATIONS.fetch_add(1, Ordering::SeqCst);
-        unsafe { System.alloc(layout) }
-    }
-    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
-        unsafe { System.dealloc(ptr, layout) }
-    }
-    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
-        ALLOCATIONS.fetch_add(1, Ordering::SeqCst);
-        unsafe { System.realloc(ptr, layout, new_size) }
-    }
-}
-
-#[global_allocator]
-static GLOBAL: Counting = Counting;
 
 #[test]
 fn controller_update_allocates_nothing() {
@@ -81,7 +61,7 @@ fn controller_update_allocates_nothing() {
         let mut lift = LiftOff::start(0.1, &mut c);
         let mut out = [AxisCommand::default(); 4];
         let mut measured = [0.0; 4];
-        let before = ALLOCATIONS.load(Ordering::SeqCst);
+        let before = counting_alloc::allocations();
         for k in 0..5_000 {
             let t = k as f64 * 2e-4;
             for (j, m) in measured.iter_mut().enumerate() {
@@ -90,7 +70,7 @@ fn controller_update_allocates_nothing() {
             lift.advance(&mut c);
             c.update(&measured, &mut out);
         }
-        let after = ALLOCATIONS.load(Ordering::SeqCst);
+        let after = counting_alloc::allocations();
         assert_eq!(
             after - before,
             0,

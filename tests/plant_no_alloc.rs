@@ -5,8 +5,8 @@
 #[path = "support/plant_rigs.rs"]
 mod plant_rigs;
 
-use std::alloc::{GlobalAlloc, Layout, System};
-use std::sync::atomic::{AtomicUsize, Ordering};
+#[path = "support/counting_alloc.rs"]
+mod counting_alloc;
 
 use amb_hil::config::Rig;
 use amb_hil::plant::amb::Electromagnet;
@@ -18,26 +18,6 @@ use amb_hil::plant::inner_damping::InnerDampingLaw;
 use amb_hil::plant::touchdown::TouchdownParams;
 use amb_hil::plant::{AtStation, AxisCommand, Plant, PlantInput};
 use amb_hil::rotor::{ModalModel, StationKind};
-
-struct Counting;
-static ALLOCATIONS: AtomicUsize = AtomicUsize::new(0);
-
-unsafe impl GlobalAlloc for Counting {
-    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        ALLOCATIONS.fetch_add(1, Ordering::SeqCst);
-        unsafe { System.alloc(layout) }
-    }
-    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
-        unsafe { System.dealloc(ptr, layout) }
-    }
-    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
-        ALLOCATIONS.fetch_add(1, Ordering::SeqCst);
-        unsafe { System.realloc(ptr, layout, new_size) }
-    }
-}
-
-#[global_allocator]
-static GLOBAL: Counting = Counting;
 
 #[test]
 fn plant_step_allocates_nothing() {
@@ -124,11 +104,11 @@ fn plant_step_allocates_nothing() {
     for _ in 0..100 {
         plant.step(&input).unwrap();
     }
-    let before = ALLOCATIONS.load(Ordering::SeqCst);
+    let before = counting_alloc::allocations();
     for _ in 0..10_000 {
         plant.step(&input).unwrap();
     }
-    let after = ALLOCATIONS.load(Ordering::SeqCst);
+    let after = counting_alloc::allocations();
     assert_eq!(after - before, 0, "the plant step allocated");
     assert!(plant.contacts_started() > 0, "touchdown exercised");
 }
