@@ -15,7 +15,17 @@ impl Unbalance {
     /// Force (f_x, f_y) on the shaft, N, at rotor angle φ, speed φ' and acceleration φ''.
     #[inline]
     pub fn force(&self, angle_rad: f64, speed_rad_s: f64, accel_rad_s2: f64) -> (f64, f64) {
-        let (s, c) = (angle_rad + self.phase_rad).sin_cos();
+        self.force_at(
+            (angle_rad + self.phase_rad).sin_cos(),
+            speed_rad_s,
+            accel_rad_s2,
+        )
+    }
+
+    /// [`Unbalance::force`] with (sin θ, cos θ) of θ = φ + β given: the plant rotates its
+    /// shared (sin φ, cos φ) by the precomputed phase.
+    #[inline]
+    pub fn force_at(&self, (s, c): (f64, f64), speed_rad_s: f64, accel_rad_s2: f64) -> (f64, f64) {
         let w2 = speed_rad_s * speed_rad_s;
         (
             self.magnitude_kg_m * (w2 * c + accel_rad_s2 * s),

@@ -85,7 +85,9 @@ impl InnerDamping {
         -self.coefficient[k] * amplitude * sign_beyond(q_dot, 0.0)
     }
 
-    /// Adds the fixed-frame generalized forces N₁, N₂ (eqs. 6–8) to `f1`, `f2`.
+    /// Adds the fixed-frame generalized forces N₁, N₂ (eqs. 6–8) to `f1`, `f2`, at rotor
+    /// angle φ (given as (sin φ, cos φ), which the plant shares with other elements) and
+    /// speed φ'.
     #[allow(clippy::too_many_arguments)]
     #[inline]
     pub fn add_forces(
@@ -94,13 +96,31 @@ impl InnerDamping {
         c2: &[f64],
         c1_dot: &[f64],
         c2_dot: &[f64],
-        angle_rad: f64,
+        sin_cos: (f64, f64),
         speed_rad_s: f64,
         f1: &mut [f64],
         f2: &mut [f64],
     ) {
-        let (s, c) = angle_rad.sin_cos();
-        let linear = self.alpha == 1.0;
+        if self.alpha == 1.0 {
+            self.kernel::<true>(c1, c2, c1_dot, c2_dot, sin_cos, speed_rad_s, f1, f2);
+        } else {
+            self.kernel::<false>(c1, c2, c1_dot, c2_dot, sin_cos, speed_rad_s, f1, f2);
+        }
+    }
+
+    #[allow(clippy::too_many_arguments)]
+    #[inline(always)]
+    fn kernel<const LINEAR: bool>(
+        &self,
+        c1: &[f64],
+        c2: &[f64],
+        c1_dot: &[f64],
+        c2_dot: &[f64],
+        (s, c): (f64, f64),
+        speed_rad_s: f64,
+        f1: &mut [f64],
+        f2: &mut [f64],
+    ) {
         let n = self.coefficient.len();
         // Equal lengths up front let the compiler drop the bounds checks in the loop.
         let (c1, c2, c1_dot, c2_dot) = (&c1[..n], &c2[..n], &c1_dot[..n], &c2_dot[..n]);
@@ -116,15 +136,15 @@ impl InnerDamping {
             // orbit (Q' = 0) must not get a full friction force of random sign.
             let noise = ROUND_OFF
                 * (c1_dot[k].abs() + c2_dot[k].abs() + w_abs * (c1[k].abs() + c2[k].abs()));
-            // (2) friction-type force per component, eq. (2) / (7); branch-free signs (the
-            // sign of a rate is as good as random to a branch predictor).
-            let (a1, a2) = if linear {
+            // (2) friction-type force per component, eq. (2) / (7): −a·|q|^α·sign(q'), the
+            // sign taken without branches (a rate's sign is random to a branch predictor).
+            let (a1, a2) = if LINEAR {
                 (q1.abs(), q2.abs())
             } else {
                 (q1.abs().powf(self.alpha), q2.abs().powf(self.alpha))
             };
-            let r1 = -coefficient[k] * a1 * sign_beyond(q1_dot, noise);
-            let r2 = -coefficient[k] * a2 * sign_beyond(q2_dot, noise);
+            let r1 = -coefficient[k] * a1.copysign(q1_dot) * moving(q1_dot, noise);
+            let r2 = -coefficient[k] * a2.copysign(q2_dot) * moving(q2_dot, noise);
             // (3) back to the fixed frame, eq. (8).
             f1[k] += r1 * c - r2 * s;
             f2[k] += r1 * s + r2 * c;
@@ -132,10 +152,16 @@ impl InnerDamping {
     }
 }
 
-/// +1 above `band`, −1 below −`band`, 0 within: without branches.
+/// 1 when |x| exceeds `band`, else 0: without branches.
+#[inline(always)]
+fn moving(x: f64, band: f64) -> f64 {
+    f64::from(u8::from(x.abs() > band))
+}
+
+/// +1 above `band`, −1 below −`band`, 0 within.
 #[inline(always)]
 fn sign_beyond(x: f64, band: f64) -> f64 {
-    f64::from(u8::from(x > band)) - f64::from(u8::from(x < -band))
+    1f64.copysign(x) * moving(x, band)
 }
 
 #[cfg(test)]
@@ -195,10 +221,19 @@ mod tests {
         let (c1, c2) = ([r * phi.cos()], [r * phi.sin()]);
         let (c1d, c2d) = ([-r * nu * phi.sin()], [r * nu * phi.cos()]);
         let (mut f1, mut f2) = ([0.0], [0.0]);
-        d.add_forces(&c1, &c2, &c1d, &c2d, phi, nu, &mut f1, &mut f2);
+        d.add_forces(&c1, &c2, &c1d, &c2d, phi.sin_cos(), nu, &mut f1, &mut f2);
         assert!(f1[0].abs() < 1e-12 && f2[0].abs() < 1e-12, "{f1:?} {f2:?}");
         let (mut f1, mut f2) = ([0.0], [0.0]);
-        d.add_forces(&[r], &[0.0], &[0.0], &[0.0], phi, nu, &mut f1, &mut f2);
+        d.add_forces(
+            &[r],
+            &[0.0],
+            &[0.0],
+            &[0.0],
+            phi.sin_cos(),
+            nu,
+            &mut f1,
+            &mut f2,
+        );
         assert!(f1[0].hypot(f2[0]) > 0.0);
     }
 }

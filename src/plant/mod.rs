@@ -189,6 +189,8 @@ pub struct Plant {
     external_damping: Box<[f64]>,
     gravity_force: Box<[f64]>,
     unbalances: Vec<(StationShape, Unbalance)>,
+    /// (sin β, cos β) of each unbalance's phase.
+    unbalance_phase: Box<[(f64, f64)]>,
     touchdowns: Vec<(StationShape, TouchdownParams)>,
     cross_couplings: Vec<(StationShape, CrossCoupling)>,
     inner_damping: Option<InnerDamping>,
@@ -317,6 +319,11 @@ impl Plant {
                 .translation_mass
                 .iter()
                 .map(|mt| -config.gravity_m_s2 * mt)
+                .collect(),
+            unbalance_phase: config
+                .unbalances
+                .iter()
+                .map(|u| u.element.phase_rad.sin_cos())
                 .collect(),
             unbalances,
             touchdowns,
@@ -596,8 +603,11 @@ impl Plant {
                 f2[r] += self.tmp2[r];
             }
         }
-        for (shape, u) in &self.unbalances {
-            let (fx, fy) = u.force(self.angle_rad, w, a);
+        let sin_cos = self.angle_rad.sin_cos();
+        let (sp, cp) = sin_cos;
+        for ((shape, u), &(sb, cb)) in self.unbalances.iter().zip(self.unbalance_phase.iter()) {
+            let theta = (sp * cb + cp * sb, cp * cb - sp * sb);
+            let (fx, fy) = u.force_at(theta, w, a);
             shape.add_force(f1, fx);
             shape.add_force(f2, fy);
         }
@@ -629,7 +639,7 @@ impl Plant {
                     c2,
                     v1,
                     v2,
-                    self.angle_rad,
+                    sin_cos,
                     w,
                     &mut self.inner_f1,
                     &mut self.inner_f2,
