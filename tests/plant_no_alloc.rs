@@ -15,7 +15,6 @@ use amb_hil::plant::bearing::{BearingConfig, BearingKind};
 use amb_hil::plant::cross_coupling::CrossCoupling;
 use amb_hil::plant::imbalance::Unbalance;
 use amb_hil::plant::inner_damping::InnerDampingLaw;
-use amb_hil::plant::touchdown::TouchdownParams;
 use amb_hil::plant::{AtStation, AxisCommand, Plant, PlantInput};
 use amb_hil::rotor::{ModalModel, StationKind};
 
@@ -78,20 +77,7 @@ fn plant_step_allocates_nothing() {
             stiffness_n_per_m: 1e4,
         },
     }];
-    cfg.touchdowns = ["lower", "upper"]
-        .iter()
-        .map(|n| AtStation {
-            kind: StationKind::Bearing,
-            station: n.to_string(),
-            element: TouchdownParams {
-                clearance_m: 2.5e-4,
-                contact_stiffness_n_per_m: 2e8,
-                contact_damping_n_s_per_m: 2e5,
-                friction_coefficient: 0.1,
-                journal_radius_m: 0.09,
-            },
-        })
-        .collect();
+    cfg.touchdowns = plant_rigs::rsm_touchdowns(&["lower", "upper"]);
     let mut plant = Plant::new(&model, &cfg).unwrap();
     let axes = [AxisCommand {
         bias_a: 2.5,

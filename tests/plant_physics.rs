@@ -11,7 +11,6 @@ use amb_hil::plant::amb::Electromagnet;
 use amb_hil::plant::bearing::{BearingConfig, BearingKind};
 use amb_hil::plant::imbalance::Unbalance;
 use amb_hil::plant::inner_damping::InnerDampingLaw;
-use amb_hil::plant::touchdown::TouchdownParams;
 use amb_hil::plant::{AtStation, AxisCommand, Plant, PlantInput};
 use amb_hil::rotor::{ModalModel, StationKind, StationSpec};
 use nalgebra::{Complex, DMatrix, DVector};
@@ -437,20 +436,7 @@ fn coils_off_rotor_rests_on_touchdown_bearings() {
     cfg.gravity_m_s2 = 9.81;
     // Structural damping lets the flexural modes rung by the impact die out.
     cfg.external_damping_ratio = vec![0.05];
-    cfg.touchdowns = ["lower", "upper"]
-        .iter()
-        .map(|n| AtStation {
-            kind: StationKind::Bearing,
-            station: n.to_string(),
-            element: TouchdownParams {
-                clearance_m: 2.5e-4,
-                contact_stiffness_n_per_m: 2e8,
-                contact_damping_n_s_per_m: 2e5,
-                friction_coefficient: 0.1,
-                journal_radius_m: 0.09,
-            },
-        })
-        .collect();
+    cfg.touchdowns = rsm_touchdowns(&["lower", "upper"]);
     let mut plant = Plant::new(&model, &cfg).unwrap();
     let off = [AxisCommand::default(); 4];
     for _ in 0..60_000 {

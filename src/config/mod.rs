@@ -67,6 +67,16 @@ impl Source {
         }
     }
 
+    /// An axial position on a rotor of `length_m`: finite and within 0 … length, m.
+    pub fn position_on_rotor(&self, v: &Spanned<f64>, key: &str, length_m: f64) -> Result<f64> {
+        let z = *v.get_ref();
+        if z.is_finite() && (0.0..=length_m * (1.0 + 1e-12)).contains(&z) {
+            Ok(z.min(length_m))
+        } else {
+            Err(self.error_at(v, key, format!("{z} m is off the rotor (0 … {length_m} m)")))
+        }
+    }
+
     /// A configuration error at a byte offset.
     pub fn error_at_offset(&self, offset: usize, key: &str, message: impl Into<String>) -> Error {
         Error::Config {

@@ -515,14 +515,7 @@ pub(super) fn build(
         2.0 * max_current_a,
     )?;
 
-    let on_rotor = |v: &Spanned<f64>, key: &str| -> Result<f64> {
-        let z = *v.get_ref();
-        if z.is_finite() && (0.0..=length_m * (1.0 + 1e-12)).contains(&z) {
-            Ok(z.min(length_m))
-        } else {
-            Err(src.error_at(v, key, format!("{z} m is off the rotor (0 … {length_m} m)")))
-        }
-    };
+    let on_rotor = |v: &Spanned<f64>, key: &str| src.position_on_rotor(v, key, length_m);
     let mut touchdowns = Vec::new();
     for (i, t) in raw.touchdown.iter().enumerate() {
         let key = |k: &str| format!("touchdown[{i}].{k}");

@@ -270,14 +270,7 @@ impl Rig {
             });
         }
         let length_m: f64 = segments.iter().map(|s| s.length_m).sum();
-        let on_rotor = |v: &Spanned<f64>, key: &str| -> Result<f64> {
-            let z = *v.get_ref();
-            if z.is_finite() && (0.0..=length_m * (1.0 + 1e-12)).contains(&z) {
-                Ok(z.min(length_m))
-            } else {
-                Err(src.error_at(v, key, format!("{z} m is off the rotor (0 … {length_m} m)")))
-            }
-        };
+        let on_rotor = |v: &Spanned<f64>, key: &str| src.position_on_rotor(v, key, length_m);
         let mut disks = Vec::new();
         for (i, d) in rotor.disk.iter().enumerate() {
             let key = |k: &str| format!("rotor.disk[{i}].{k}");
