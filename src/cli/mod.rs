@@ -9,6 +9,7 @@ pub mod bench;
 pub mod check;
 pub mod modes;
 pub mod simulate;
+pub mod sweep;
 
 /// Real-time hardware-in-the-loop emulator of a flexible rotor on active magnetic bearings.
 #[derive(Debug, Parser)]
@@ -43,6 +44,8 @@ pub enum Command {
     Modes(modes::ModesArgs),
     /// Offline run of a rig and a scenario with the built-in controller.
     Simulate(simulate::SimulateArgs),
+    /// Many offline runs: the product of `--set KEY=V1,V2,…` lists, in parallel, shardable.
+    Sweep(sweep::SweepArgs),
     /// Cost of one plant step and the inner-damping overhead (figures of this machine).
     Bench(bench::BenchArgs),
     /// Validate a rig (with its [can] section) and compute the bus load at the polling rate.
@@ -77,6 +80,7 @@ pub fn run(cli: Cli) -> Result<()> {
         Command::Modes(args) => modes::run(args),
         Command::Bench(args) => bench::run(args),
         Command::Simulate(args) => simulate::run(args),
+        Command::Sweep(args) => sweep::run(args),
         Command::Check(args) => check::run(args),
     }
 }

@@ -8,6 +8,7 @@
 
 pub mod analysis;
 pub mod scenario;
+pub mod sweep;
 pub mod telemetry;
 
 use std::path::Path;

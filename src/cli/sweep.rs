@@ -1,0 +1,215 @@
+//! `amb-hil sweep`: many offline runs of one rig and scenario, the cartesian product of
+//! `--set KEY=V1,V2,…` lists, on `--jobs` worker threads; `--shard K/N` runs one slice so a
+//! cluster scheduler (Slurm arrays, Kubernetes indexed Jobs) can spread it over machines, and
+//! `amb-hil sweep merge` joins the slices. Output: `sweep.csv` and `sweep.json` per folder.
+
+use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicUsize, Ordering};
+use std::sync::Mutex;
+use std::time::Instant;
+
+use clap::{Args, Subcommand};
+
+use crate::cli::simulate::run_scenario;
+use crate::sim::sweep::{self, Axis, Shard, SweepFile, SweepMeta, SweepRow};
+use crate::sim::Scenario;
+use crate::{Error, Result};
+
+/// Arguments of `amb-hil sweep`.
+#[derive(Debug, Args)]
+#[command(args_conflicts_with_subcommands = true, subcommand_negates_reqs = true)]
+pub struct SweepArgs {
+    /// `merge`: join shard outputs.
+    #[command(subcommand)]
+    pub command: Option<SweepCommand>,
+    /// Rig file (TOML).
+    #[arg(long, required = true)]
+    pub rig: Option<PathBuf>,
+    /// Scenario file (TOML).
+    #[arg(long, required = true)]
+    pub scenario: Option<PathBuf>,
+    /// Swept rig value, `KEY=V1,V2,…` (repeatable; the first varies slowest). Strings need
+    /// TOML quotes: `--set 'amplifier.type="ideal","relay"'`.
+    #[arg(long = "set", value_name = "KEY=V1,V2,…")]
+    pub set: Vec<String>,
+    /// Worker threads (default: the machine's cores).
+    #[arg(long)]
+    pub jobs: Option<usize>,
+    /// Run only the K-th of N slices: variants i with i mod N = K−1.
+    #[arg(long, value_name = "K/N")]
+    pub shard: Option<String>,
+    /// Output folder (created).
+    #[arg(long, required = true)]
+    pub out: Option<PathBuf>,
+}
+
+/// Subcommands of `amb-hil sweep`.
+#[derive(Debug, Subcommand)]
+pub enum SweepCommand {
+    /// Join the outputs of the shards of one sweep (checks: same sweep, no duplicate or
+    /// missing variant).
+    Merge(MergeArgs),
+}
+
+/// Arguments of `amb-hil sweep merge`.
+#[derive(Debug, Args)]
+pub struct MergeArgs {
+    /// Shard output folders (each with a `sweep.json`).
+    #[arg(required = true)]
+    pub dirs: Vec<PathBuf>,
+    /// Output folder of the merged sweep.
+    #[arg(long)]
+    pub out: PathBuf,
+}
+
+/// Runs the variants `indices` of a sweep on `jobs` threads; rows in ascending variant order.
+/// A variant that fails to start (bad override value) gets a row with its error as `fault`.
+pub fn run_variants(
+    rig: &Path,
+    scenario: &Scenario,
+    axes: &[Axis],
+    indices: &[usize],
+    jobs: usize,
+) -> Vec<SweepRow> {
+    let next = AtomicUsize::new(0);
+    let rows = Mutex::new(Vec::with_capacity(indices.len()));
+    std::thread::scope(|s| {
+        for _ in 0..jobs.clamp(1, indices.len().max(1)) {
+            s.spawn(|| loop {
+                let i = next.fetch_add(1, Ordering::Relaxed);
+                let Some(&variant) = indices.get(i) else {
+                    break;
+                };
+                let row = run_one(rig, scenario, axes, variant);
+                tracing::debug!(variant, wall_s = row.wall_s, "variant done");
+                rows.lock().unwrap_or_else(|e| e.into_inner()).push(row);
+            });
+        }
+    });
+    let mut rows = rows.into_inner().unwrap_or_else(|e| e.into_inner());
+    rows.sort_by_key(|r| r.variant);
+    rows
+}
+
+fn run_one(rig: &Path, scenario: &Scenario, axes: &[Axis], variant: usize) -> SweepRow {
+    let sets = sweep::variant(axes, variant);
+    let values = sets.iter().map(|(_, v)| v.to_string()).collect();
+    let start = Instant::now();
+    match run_scenario(rig, scenario, &sets, false) {
+        Ok(run) => {
+            let s = run.summary;
+            SweepRow {
+                variant,
+                values,
+                steps: s.steps,
+                wall_s: s.wall_s,
+                real_time_factor: s.real_time_factor,
+                peak_displacement_m: s
+                    .peak_displacement_m
+                    .iter()
+                    .map(|(k, v)| (k.clone(), v.as_f64().unwrap_or(f64::NAN)))
+                    .collect(),
+                contact_events: s.contact_events,
+                fault: s.fault,
+            }
+        }
+        Err(e) => SweepRow {
+            variant,
+            values,
+            steps: 0,
+            wall_s: start.elapsed().as_secs_f64(),
+            real_time_factor: 0.0,
+            peak_displacement_m: vec![],
+            contact_events: 0,
+            fault: Some(format!("not run: {e}")),
+        },
+    }
+}
+
+/// Writes `sweep.json` and `sweep.csv` into `dir`.
+pub fn write(dir: &Path, file: &SweepFile) -> Result<()> {
+    std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, e))?;
+    let path = dir.join("sweep.json");
+    let text = serde_json::to_string_pretty(file).map_err(|e| Error::Model(e.to_string()))?;
+    std::fs::write(&path, text + "\n").map_err(|e| Error::io(&path, e))?;
+    let path = dir.join("sweep.csv");
+    std::fs::write(&path, file.csv()).map_err(|e| Error::io(&path, e))
+}
+
+/// Reads `DIR/sweep.json`.
+pub fn read(dir: &Path) -> Result<SweepFile> {
+    let path = dir.join("sweep.json");
+    let text = std::fs::read_to_string(&path).map_err(|e| Error::io(&path, e))?;
+    serde_json::from_str(&text)
+        .map_err(|e| Error::Usage(format!("{}: not a sweep.json: {e}", path.display())))
+}
+
+/// Runs the command.
+pub fn run(args: &SweepArgs) -> Result<()> {
+    if let Some(SweepCommand::Merge(m)) = &args.command {
+        let parts = m.dirs.iter().map(|d| read(d)).collect::<Result<Vec<_>>>()?;
+        let merged = sweep::merge(&parts)?;
+        write(&m.out, &merged)?;
+        println!(
+            "merged {} shard output(s): {} variants, wrote {}",
+            parts.len(),
+            merged.rows.len(),
+            m.out.display()
+        );
+        return Ok(());
+    }
+    let missing = || Error::Usage("sweep: --rig, --scenario and --out are required".into());
+    let rig = args.rig.as_ref().ok_or_else(missing)?;
+    let scenario_path = args.scenario.as_ref().ok_or_else(missing)?;
+    let out = args.out.as_ref().ok_or_else(missing)?;
+    let scenario = Scenario::load(scenario_path)?;
+    let axes = args
+        .set
+        .iter()
+        .map(|s| sweep::parse_axis(s))
+        .collect::<Result<Vec<_>>>()?;
+    let shard = match &args.shard {
+        Some(s) => Shard::parse(s)?,
+        None => Shard::ALL,
+    };
+    let jobs = match args.jobs {
+        Some(0) => return Err(Error::Usage("--jobs must be ≥ 1".into())),
+        Some(j) => j,
+        None => std::thread::available_parallelism().map_or(1, |n| n.get()),
+    };
+    let total = sweep::variant_count(&axes);
+    let indices = shard.indices(total);
+    let start = Instant::now();
+    let rows = run_variants(rig, &scenario, &axes, &indices, jobs);
+    let wall = start.elapsed().as_secs_f64();
+    let file = SweepFile {
+        sweep: SweepMeta {
+            rig: rig.display().to_string(),
+            scenario: scenario.name.clone(),
+            axes,
+            variants: total,
+        },
+        shard,
+        rows,
+    };
+    write(out, &file)?;
+    let serial: f64 = file.rows.iter().map(|r| r.wall_s).sum();
+    let faults = file.rows.iter().filter(|r| r.fault.is_some()).count();
+    println!(
+        "sweep {} / {}: {} of {} variants (shard {}/{}) on {} thread(s) in {:.2} s \
+         (sum of run times {:.2} s, {:.2}× parallel), {} with a fault; wrote {}",
+        file.sweep.rig,
+        file.sweep.scenario,
+        file.rows.len(),
+        total,
+        shard.k,
+        shard.n,
+        jobs,
+        wall,
+        serial,
+        serial / wall.max(1e-9),
+        faults,
+        out.display()
+    );
+    Ok(())
+}

@@ -1,0 +1,174 @@
+//! `amb-hil sweep` through the binary: a 2 × 2 product of a 0.1 s scenario run whole and in
+//! two shards, `sweep merge` of the shards equal to the whole (simulation is deterministic:
+//! seeded noise), and the refusals (duplicate shard, missing shard, another sweep).
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+fn amb(args: &[&str]) -> (i32, String, String) {
+    let out = Command::new(env!("CARGO_BIN_EXE_amb-hil"))
+        .arg("-q")
+        .args(args)
+        .current_dir(env!("CARGO_MANIFEST_DIR"))
+        .output()
+        .unwrap();
+    (
+        out.status.code().unwrap_or(-1),
+        String::from_utf8_lossy(&out.stdout).into_owned(),
+        String::from_utf8_lossy(&out.stderr).into_owned(),
+    )
+}
+
+fn tmp(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("amb-hil-cli-sweep-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+fn rows(dir: &Path) -> Vec<serde_json::Value> {
+    let text = std::fs::read_to_string(dir.join("sweep.json")).unwrap();
+    let v: serde_json::Value = serde_json::from_str(&text).unwrap();
+    v["rows"].as_array().unwrap().clone()
+}
+
+/// Row fields that do not depend on the machine's speed.
+fn physics(r: &serde_json::Value) -> (u64, String, String, u64) {
+    (
+        r["variant"].as_u64().unwrap(),
+        r["values"].to_string(),
+        r["peak_displacement_m"].to_string(),
+        r["steps"].as_u64().unwrap(),
+    )
+}
+
+#[test]
+fn sweep_shards_and_merge() {
+    let base = tmp("base");
+    let scenario = base.join("tiny.toml");
+    std::fs::write(
+        &scenario,
+        "[scenario]\nname = \"tiny\"\nduration_s = 0.1\n[speed]\nstart_hz = 10.0\n",
+    )
+    .unwrap();
+    let sc = scenario.to_str().unwrap();
+    let common = [
+        "sweep",
+        "--rig",
+        "hil/rsm.toml",
+        "--scenario",
+        sc,
+        "--set",
+        "inner_damping.log_decrement=0.05,0.1",
+        "--set",
+        "amplifier.dead_zone=0.05,0.2",
+        "--jobs",
+        "2",
+    ];
+    let run = |out: &Path, shard: Option<&str>| {
+        let mut a: Vec<&str> = common.to_vec();
+        a.extend(["--out", out.to_str().unwrap()]);
+        if let Some(s) = shard {
+            a.extend(["--shard", s]);
+        }
+        let (code, stdout, stderr) = amb(&a);
+        assert_eq!(code, 0, "{stdout}{stderr}");
+    };
+    let whole = base.join("whole");
+    let (s1, s2) = (base.join("s1"), base.join("s2"));
+    run(&whole, None);
+    run(&s1, Some("1/2"));
+    run(&s2, Some("2/2"));
+
+    let all = rows(&whole);
+    assert_eq!(all.len(), 4);
+    let idx: Vec<u64> = rows(&s1).iter().map(|r| physics(r).0).collect();
+    assert_eq!(idx, vec![0, 2]);
+    let idx: Vec<u64> = rows(&s2).iter().map(|r| physics(r).0).collect();
+    assert_eq!(idx, vec![1, 3]);
+    // Variant 3 = (0.1, 0.2): the second value of each list.
+    assert_eq!(all[3]["values"], serde_json::json!(["0.1", "0.2"]));
+    assert!(all
+        .iter()
+        .all(|r| r["fault"].is_null() && r["steps"] == 500));
+
+    let csv = std::fs::read_to_string(whole.join("sweep.csv")).unwrap();
+    let mut lines = csv.lines();
+    assert_eq!(
+        lines.next().unwrap(),
+        "variant,inner_damping.log_decrement,amplifier.dead_zone,steps,wall_s,\
+         real_time_factor,peak_lower_m,peak_upper_m,contact_events,fault"
+    );
+    assert_eq!(lines.count(), 4);
+
+    let merged = base.join("merged");
+    let (code, out, err) = amb(&[
+        "sweep",
+        "merge",
+        s2.to_str().unwrap(),
+        s1.to_str().unwrap(),
+        "--out",
+        merged.to_str().unwrap(),
+    ]);
+    assert_eq!(code, 0, "{out}{err}");
+    let m: Vec<_> = rows(&merged).iter().map(physics).collect();
+    let w: Vec<_> = all.iter().map(physics).collect();
+    assert_eq!(m, w);
+
+    let (code, _, err) = amb(&[
+        "sweep",
+        "merge",
+        s1.to_str().unwrap(),
+        s1.to_str().unwrap(),
+        "--out",
+        merged.to_str().unwrap(),
+    ]);
+    assert_eq!(code, 2);
+    assert!(err.contains("appears twice"), "{err}");
+    let (code, _, err) = amb(&[
+        "sweep",
+        "merge",
+        s1.to_str().unwrap(),
+        "--out",
+        merged.to_str().unwrap(),
+    ]);
+    assert_eq!(code, 2);
+    assert!(err.contains("2 variant(s) missing: 1, 3"), "{err}");
+    let (code, _, err) = amb(&[
+        "sweep",
+        "merge",
+        whole.to_str().unwrap(),
+        s1.to_str().unwrap(),
+        "--out",
+        merged.to_str().unwrap(),
+    ]);
+    assert_eq!(code, 2);
+    assert!(err.contains("appears twice"), "{err}");
+    let _ = std::fs::remove_dir_all(&base);
+}
+
+#[test]
+fn sweep_refuses_bad_shards_and_sets() {
+    for (args, needle) in [
+        (vec!["--shard", "3/2"], "--shard `3/2`"),
+        (
+            vec!["--set", "inner_damping.log_decrement"],
+            "expected KEY=V1",
+        ),
+        (vec!["--jobs", "0"], "--jobs"),
+    ] {
+        let mut a = vec![
+            "sweep",
+            "--rig",
+            "hil/rsm.toml",
+            "--scenario",
+            "hil/scenarios/constant-10hz.toml",
+            "--out",
+            "/nonexistent/never-written",
+        ];
+        a.extend(args);
+        let (code, _, err) = amb(&a);
+        assert_eq!(code, 2, "{err}");
+        assert!(err.contains(needle), "{err}");
+    }
+}
