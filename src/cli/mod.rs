@@ -6,6 +6,7 @@ use clap::{Parser, Subcommand, ValueEnum};
 use crate::Result;
 
 pub mod bench;
+pub mod case_study;
 pub mod check;
 pub mod modes;
 pub mod simulate;
@@ -44,6 +45,8 @@ pub enum Command {
     Modes(modes::ModesArgs),
     /// Offline run of a rig and a scenario with the built-in controller.
     Simulate(simulate::SimulateArgs),
+    /// The paper's section IV: run-ups for δ = 0.05 and 0.10, figures 1–6 and report.md.
+    CaseStudy(case_study::CaseStudyArgs),
     /// Many offline runs: the product of `--set KEY=V1,V2,…` lists, in parallel, shardable.
     Sweep(sweep::SweepArgs),
     /// Cost of one plant step and the inner-damping overhead (figures of this machine).
@@ -81,6 +84,7 @@ pub fn run(cli: Cli) -> Result<()> {
         Command::Bench(args) => bench::run(args),
         Command::Simulate(args) => simulate::run(args),
         Command::Sweep(args) => sweep::run(args),
+        Command::CaseStudy(args) => case_study::run(args),
         Command::Check(args) => check::run(args),
     }
 }

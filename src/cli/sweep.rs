@@ -4,8 +4,6 @@
 //! `amb-hil sweep merge` joins the slices. Output: `sweep.csv` and `sweep.json` per folder.
 
 use std::path::{Path, PathBuf};
-use std::sync::atomic::{AtomicUsize, Ordering};
-use std::sync::Mutex;
 use std::time::Instant;
 
 use clap::{Args, Subcommand};
@@ -71,24 +69,11 @@ pub fn run_variants(
     indices: &[usize],
     jobs: usize,
 ) -> Vec<SweepRow> {
-    let next = AtomicUsize::new(0);
-    let rows = Mutex::new(Vec::with_capacity(indices.len()));
-    std::thread::scope(|s| {
-        for _ in 0..jobs.clamp(1, indices.len().max(1)) {
-            s.spawn(|| loop {
-                let i = next.fetch_add(1, Ordering::Relaxed);
-                let Some(&variant) = indices.get(i) else {
-                    break;
-                };
-                let row = run_one(rig, scenario, axes, variant);
-                tracing::debug!(variant, wall_s = row.wall_s, "variant done");
-                rows.lock().unwrap_or_else(|e| e.into_inner()).push(row);
-            });
-        }
-    });
-    let mut rows = rows.into_inner().unwrap_or_else(|e| e.into_inner());
-    rows.sort_by_key(|r| r.variant);
-    rows
+    sweep::parallel_map(indices, jobs, |&variant| {
+        let row = run_one(rig, scenario, axes, variant);
+        tracing::debug!(variant, wall_s = row.wall_s, "variant done");
+        row
+    })
 }
 
 fn run_one(rig: &Path, scenario: &Scenario, axes: &[Axis], variant: usize) -> SweepRow {

@@ -56,6 +56,34 @@ pub fn variant(axes: &[Axis], index: usize) -> Vec<(String, toml::Value)> {
     out
 }
 
+/// `f` over `items` on up to `jobs` scoped threads (each pulls the next item), results in
+/// the order of `items`. A panicking `f` panics the caller.
+pub fn parallel_map<T: Sync, R: Send>(
+    items: &[T],
+    jobs: usize,
+    f: impl Fn(&T) -> R + Sync,
+) -> Vec<R> {
+    use std::sync::atomic::{AtomicUsize, Ordering};
+    use std::sync::Mutex;
+    let next = AtomicUsize::new(0);
+    let out: Mutex<Vec<(usize, R)>> = Mutex::new(Vec::with_capacity(items.len()));
+    std::thread::scope(|s| {
+        for _ in 0..jobs.clamp(1, items.len().max(1)) {
+            s.spawn(|| loop {
+                let i = next.fetch_add(1, Ordering::Relaxed);
+                let Some(item) = items.get(i) else {
+                    break;
+                };
+                let r = f(item);
+                out.lock().unwrap_or_else(|e| e.into_inner()).push((i, r));
+            });
+        }
+    });
+    let mut out = out.into_inner().unwrap_or_else(|e| e.into_inner());
+    out.sort_by_key(|p| p.0);
+    out.into_iter().map(|p| p.1).collect()
+}
+
 /// A slice of a sweep: the `k`-th (1-based) of `n`.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 pub struct Shard {
@@ -320,6 +348,18 @@ mod tests {
                 })
                 .collect(),
         }
+    }
+
+    #[test]
+    fn parallel_map_keeps_the_order() {
+        let v: Vec<u64> = (0..50).collect();
+        for jobs in [1, 2, 7, 100] {
+            assert_eq!(
+                parallel_map(&v, jobs, |x| x * x),
+                v.iter().map(|x| x * x).collect::<Vec<_>>()
+            );
+        }
+        assert!(parallel_map(&[] as &[u8], 2, |x| *x).is_empty());
     }
 
     #[test]

@@ -1,0 +1,768 @@
+//! `amb-hil case-study`: section IV of the paper (inner damping on the RSM rotor) in one
+//! command. Two run-ups 0 → 25 Hz at 0.1 Hz/s (δ = 0.05 and δ = 0.10, in parallel), three
+//! short constant-10 Hz runs with different amplifier dead zones, figures 1–6 as PNG+SVG and
+//! `report.md` setting the paper's statements beside our numbers, with the criteria used.
+//!
+//! The 10/22/23/25 Hz figures are windows cut from the run-up telemetry around the time the
+//! ramp passes those speeds (at 0.1 Hz/s a 1 s trace spans 0.1 Hz, a 4 s spectrum 0.4 Hz);
+//! the 25 Hz window is the last second of the ramp (24.9 … 25.0 Hz).
+
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+use clap::Args;
+use serde::Serialize;
+
+use crate::cli::simulate::{parse_sets, run_scenario, Run};
+use crate::plot::{LineChart, Series, PALETTE};
+use crate::rotor::{campbell, ModalModel, ModeKind};
+use crate::sim::analysis::{self, TrackedPeak};
+use crate::sim::scenario::SpeedSegment;
+use crate::sim::sweep::parallel_map;
+use crate::sim::{load_rig, Scenario};
+use crate::{Error, Result};
+
+/// The two inner-damping log decrements of the paper.
+pub const DELTAS: [f64; 2] = [0.05, 0.10];
+/// Subcritical speeds of the amplifier check, Hz (6 s constant-speed runs).
+pub const SUBCRITICAL_HZ: [f64; 2] = [5.0, 10.0];
+
+/// Amplifier variants of the subcritical check: (label, overrides as `KEY=VALUE`). The first
+/// four answer "set by the dead zone" (none, narrower, the rig's, wider); the last is an
+/// observation: a dead zone on the control-current command instead of the current error.
+pub const AMPLIFIERS: [(&str, &str); 5] = [
+    ("ideal amplifier (no dead zone)", "amplifier.type=\"ideal\""),
+    ("relay, dead zone 0.05 A", "amplifier.dead_zone=0.05"),
+    ("relay, dead zone 0.1 A (rig)", "amplifier.dead_zone=0.1"),
+    ("relay, dead zone 0.2 A", "amplifier.dead_zone=0.2"),
+    (
+        "relay 0.1 A + 0.1 A dead zone on the command",
+        "amplifier.input_dead_zone=0.1",
+    ),
+];
+
+/// Steady displacement of one subcritical run: (largest, rms) radius after 2 s, m.
+#[derive(Debug, Clone, Copy, Serialize)]
+pub struct Steady {
+    /// Rotation frequency, Hz.
+    pub speed_hz: f64,
+    /// Index into `AMPLIFIERS`.
+    pub amplifier: usize,
+    /// Largest radius after 2 s, m.
+    pub peak_m: f64,
+    /// Rms radius after 2 s, m.
+    pub rms_m: f64,
+}
+
+/// Arguments of `amb-hil case-study`.
+#[derive(Debug, Args)]
+pub struct CaseStudyArgs {
+    /// Rig file (TOML), normally `hil/rsm.toml`.
+    #[arg(long)]
+    pub rig: PathBuf,
+    /// Output folder (created).
+    #[arg(long)]
+    pub out: PathBuf,
+    /// Scale of the run-up duration (the ramp rate is 0.1/F Hz/s, so it still ends at
+    /// 25 Hz); below 1 for quick looks, 1 for the paper's 250 s.
+    #[arg(long, default_value_t = 1.0)]
+    pub duration_scale: f64,
+    /// Extra rig override for every run, e.g. `--set loop.rate_hz=10000` (repeatable).
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    pub set: Vec<String>,
+    /// Sensor whose displacement the figures show.
+    #[arg(long, default_value = "upper")]
+    pub sensor: String,
+}
+
+/// The run-up of the case study: 0 → 25 Hz at 0.1/`scale` Hz/s, 250·`scale` s, levitated
+/// (the same profile as `hil/scenarios/runup-0.1hz.toml`).
+pub fn runup(scale: f64) -> Scenario {
+    let mut s = Scenario::constant("runup-0.1hz", 0.0, 250.0 * scale);
+    s.description = format!("0 -> 25 Hz at {} Hz/s", 0.1 / scale);
+    s.segments = vec![SpeedSegment {
+        to_hz: 25.0,
+        rate_hz_per_s: Some(0.1 / scale),
+        hold_s: 0.0,
+    }];
+    s
+}
+
+/// Columns of one sensor in a run's telemetry: (time, speed, x, y).
+pub struct Traces {
+    /// Time, s.
+    pub t: Vec<f64>,
+    /// Rotation frequency, Hz.
+    pub speed: Vec<f64>,
+    /// Displacement x, m.
+    pub x: Vec<f64>,
+    /// Displacement y, m.
+    pub y: Vec<f64>,
+    /// Row rate, Hz.
+    pub rate_hz: f64,
+}
+
+impl Traces {
+    /// Extracts the traces of `sensor` from a run.
+    pub fn of(run: &Run, sensor: &str) -> Result<Traces> {
+        let col = |name: &str| {
+            run.layout
+                .columns
+                .iter()
+                .position(|c| c.0 == name)
+                .ok_or_else(|| Error::Usage(format!("no telemetry column `{name}`")))
+        };
+        let (cx, cy) = (
+            col(&format!("sensor_{sensor}_x"))?,
+            col(&format!("sensor_{sensor}_y"))?,
+        );
+        let get = |c: usize| run.rows.iter().map(|r| r[c]).collect::<Vec<f64>>();
+        let t = get(0);
+        let rate_hz = if t.len() > 1 {
+            (t.len() - 1) as f64 / (t[t.len() - 1] - t[0])
+        } else {
+            1.0
+        };
+        Ok(Traces {
+            speed: get(1),
+            x: get(cx),
+            y: get(cy),
+            t,
+            rate_hz,
+        })
+    }
+
+    /// (largest, rms) radius over rows with time ≥ `from_s`, m.
+    pub fn radius_after(&self, from_s: f64) -> (f64, f64) {
+        let r = analysis::time_window(&self.t, from_s, f64::INFINITY);
+        let n = r.len().max(1) as f64;
+        let (peak, sq) = self.x[r.clone()]
+            .iter()
+            .zip(&self.y[r])
+            .map(|(x, y)| x.hypot(*y))
+            .fold((0.0, 0.0), |(p, s), v| (f64::max(p, v), s + v * v));
+        (peak, (sq / n).sqrt())
+    }
+}
+
+/// The first flexural mode: (0-based index, frequency on the assigned stiffness Hz).
+pub fn first_flexural(model: &ModalModel) -> Option<(usize, f64)> {
+    (0..model.modes())
+        .find(|&k| model.kind(k) == ModeKind::Flexural)
+        .map(|k| (k, model.frequency_hz(k)))
+}
+
+/// Band in which the first-flexural whirl is sought at rotation frequency `speed_hz`: from
+/// its backward-whirl frequency − 2 Hz to its forward-whirl frequency + 2 Hz (Campbell).
+pub fn flexural_band(model: &ModalModel, mode: usize, speed_hz: f64) -> (f64, f64) {
+    let p = &campbell(model, &[speed_hz])[0];
+    (p.backward_hz[mode] - 2.0, p.forward_hz[mode] + 2.0)
+}
+
+/// Rotation-frequency lines closer than this are not taken for the mode, Hz.
+pub const EXCLUDE_HZ: f64 = 0.75;
+
+#[derive(Serialize)]
+struct RunFigures {
+    delta: f64,
+    wall_s: f64,
+    real_time_factor: f64,
+    steps: u64,
+    contact_events: u64,
+    fault: Option<String>,
+    amplitude_vs_speed: Vec<(f64, f64)>,
+    first_flexural_peak: Vec<TrackedPeak>,
+    spectrum_23hz_rotation_peak: Option<(f64, f64)>,
+    spectrum_23hz_flexural_peak: Option<(f64, f64)>,
+    spectrum_23hz_floor: f64,
+}
+
+#[derive(Serialize)]
+struct CaseStudyJson {
+    rig: String,
+    rate_hz: f64,
+    substeps: usize,
+    duration_scale: f64,
+    sensor: String,
+    first_flexural_hz: f64,
+    runs: Vec<RunFigures>,
+    subcritical: Vec<Steady>,
+    verdicts: Vec<(String, bool)>,
+}
+
+fn series(name: String, color: usize, points: Vec<(f64, f64)>) -> Series {
+    Series {
+        name,
+        points,
+        color: PALETTE[color],
+        markers: false,
+    }
+}
+
+fn median(v: &mut [f64]) -> f64 {
+    if v.is_empty() {
+        return f64::NAN;
+    }
+    v.sort_by(f64::total_cmp);
+    v[v.len() / 2]
+}
+
+fn mean(v: impl Iterator<Item = f64>) -> f64 {
+    let (s, n) = v.fold((0.0, 0usize), |(s, n), x| (s + x, n + 1));
+    if n == 0 {
+        f64::NAN
+    } else {
+        s / n as f64
+    }
+}
+
+/// Runs the command.
+pub fn run(args: &CaseStudyArgs) -> Result<()> {
+    if !(args.duration_scale.is_finite() && args.duration_scale > 0.0) {
+        return Err(Error::Usage("--duration-scale must be positive".into()));
+    }
+    let extra = parse_sets(&args.set)?;
+    let rig = load_rig(&args.rig, &extra)?;
+    let model = ModalModel::build(&rig.rotor, rig.modes)?;
+    let (mode, f_flex) = first_flexural(&model)
+        .ok_or_else(|| Error::Model("the rig's modal basis has no flexural mode".into()))?;
+    let scenario = runup(args.duration_scale);
+    let with = |key: &str, v: f64| {
+        let mut e = extra.clone();
+        e.push((key.to_string(), toml::Value::Float(v)));
+        e
+    };
+    let start = Instant::now();
+    // The two run-ups side by side, then the subcritical amplifier runs two at a time.
+    let runs = parallel_map(&DELTAS, 2, |&d| {
+        run_scenario(
+            &args.rig,
+            &scenario,
+            &with("inner_damping.log_decrement", d),
+            false,
+        )
+    });
+    let runs = runs.into_iter().collect::<Result<Vec<_>>>()?;
+    let wall = start.elapsed().as_secs_f64();
+    let mut cases = Vec::new();
+    for &f in &SUBCRITICAL_HZ {
+        for a in 0..AMPLIFIERS.len() {
+            cases.push((f, a));
+        }
+    }
+    let steady = parallel_map(&cases, 2, |&(f, a)| -> Result<Steady> {
+        let mut e = extra.clone();
+        e.extend(parse_sets(&[AMPLIFIERS[a].1.to_string()])?);
+        let run = run_scenario(&args.rig, &Scenario::constant("sub", f, 6.0), &e, false)?;
+        let (peak_m, rms_m) = Traces::of(&run, &args.sensor)?.radius_after(2.0);
+        Ok(Steady {
+            speed_hz: f,
+            amplifier: a,
+            peak_m,
+            rms_m,
+        })
+    });
+    let steady = steady.into_iter().collect::<Result<Vec<_>>>()?;
+    let traces = runs
+        .iter()
+        .map(|r| Traces::of(r, &args.sensor))
+        .collect::<Result<Vec<_>>>()?;
+    let out = &args.out;
+    std::fs::create_dir_all(out).map_err(|e| Error::io(out, e))?;
+    let name = |d: f64| format!("δ = {d:.2}");
+    let um = 1e6;
+
+    // Figure 1: displacement vs rotation frequency.
+    let amp: Vec<Vec<(f64, f64)>> = traces
+        .iter()
+        .map(|t| analysis::amplitude_vs_speed(&t.speed, &t.x, &t.y, 0.25))
+        .collect();
+    LineChart {
+        title: format!(
+            "Fig. 1: {} AMB sensor, displacement vs rotation frequency",
+            args.sensor
+        ),
+        x_label: "rotation frequency [Hz]".into(),
+        y_label: "largest radius per 0.25 Hz [µm]".into(),
+        series: amp
+            .iter()
+            .zip(DELTAS)
+            .enumerate()
+            .map(|(i, (a, d))| series(name(d), i, a.iter().map(|p| (p.0, p.1 * um)).collect()))
+            .collect(),
+    }
+    .write(out, "fig1_displacement_vs_speed")?;
+
+    // Figures 2–4: oscillations at 10, 22, 25 Hz (1 s windows of the run-up).
+    let end = traces[0].t.last().copied().unwrap_or(0.0);
+    let window_at = |t: &Traces, f: f64, len: f64| {
+        let tc = analysis::time_at_speed(&t.t, &t.speed, f).unwrap_or(end);
+        let t0 = (tc - 0.5 * len).min(end - len).max(0.0);
+        (t0, analysis::time_window(&t.t, t0, t0 + len))
+    };
+    for (fig, f) in [(2, 10.0), (3, 22.0), (4, 25.0)] {
+        LineChart {
+            title: format!(
+                "Fig. {fig}: {} sensor x at {f} Hz (run-up window)",
+                args.sensor
+            ),
+            x_label: "time in window [s]".into(),
+            y_label: "displacement x [µm]".into(),
+            series: traces
+                .iter()
+                .zip(DELTAS)
+                .enumerate()
+                .map(|(i, (t, d))| {
+                    let (t0, r) = window_at(t, f, 1.0);
+                    series(name(d), i, r.map(|k| (t.t[k] - t0, t.x[k] * um)).collect())
+                })
+                .collect(),
+        }
+        .write(out, &format!("fig{fig}_oscillations_{f}hz"))?;
+    }
+
+    // Figure 5: spectrum at 23 Hz (4 s window, Hann, amplitude-correct).
+    let band23 = flexural_band(&model, mode, 23.0);
+    let mut spectra = Vec::new();
+    let mut peaks23 = Vec::new();
+    for t in &traces {
+        let (_, r) = window_at(t, 23.0, 4.0);
+        let speed = mean(t.speed[r.clone()].iter().copied());
+        let sp = analysis::spectrum(&t.x[r], t.rate_hz);
+        let rot = analysis::peak_in(&sp, speed - EXCLUDE_HZ, speed + EXCLUDE_HZ);
+        let flex = sp
+            .iter()
+            .filter(|(f, _)| *f >= band23.0 && *f <= band23.1 && (f - speed).abs() > EXCLUDE_HZ)
+            .copied()
+            .max_by(|a, b| a.1.total_cmp(&b.1));
+        let mut floor: Vec<f64> = sp
+            .iter()
+            .filter(|(f, _)| *f >= 1.0 && *f <= 50.0)
+            .map(|p| p.1)
+            .collect();
+        peaks23.push((rot, flex, median(&mut floor)));
+        spectra.push(sp);
+    }
+    LineChart {
+        title: format!(
+            "Fig. 5: spectrum of {} sensor x at 23 Hz (4 s, Hann)",
+            args.sensor
+        ),
+        x_label: "frequency [Hz]".into(),
+        y_label: "amplitude [µm]".into(),
+        series: spectra
+            .iter()
+            .zip(DELTAS)
+            .enumerate()
+            .map(|(i, (sp, d))| {
+                series(
+                    name(d),
+                    i,
+                    sp.iter()
+                        .filter(|p| p.0 <= 50.0)
+                        .map(|p| (p.0, p.1 * um))
+                        .collect(),
+                )
+            })
+            .collect(),
+    }
+    .write(out, "fig5_spectrum_23hz")?;
+
+    // Figure 6: first-flexural peak vs rotation frequency (4 s windows, hop 1 s).
+    let scale = args.duration_scale;
+    let tracked: Vec<Vec<TrackedPeak>> = traces
+        .iter()
+        .map(|t| {
+            analysis::track_peak(
+                &t.t,
+                &t.speed,
+                &t.x,
+                t.rate_hz,
+                (4.0 * scale.min(1.0), 1.0 * scale.min(1.0)),
+                |s| flexural_band(&model, mode, s),
+                EXCLUDE_HZ,
+            )
+        })
+        .collect();
+    LineChart {
+        title: format!(
+            "Fig. 6: first flexural mode ({f_flex:.1} Hz) peak in the {} sensor x spectrum",
+            args.sensor
+        ),
+        x_label: "rotation frequency [Hz]".into(),
+        y_label: "peak amplitude [µm]".into(),
+        series: tracked
+            .iter()
+            .zip(DELTAS)
+            .enumerate()
+            .map(|(i, (p, d))| {
+                series(
+                    name(d),
+                    i,
+                    p.iter().map(|q| (q.speed_hz, q.amplitude * um)).collect(),
+                )
+            })
+            .collect(),
+    }
+    .write(out, "fig6_first_flexural_peak")?;
+
+    // Statements and criteria.
+    let sub = |a: &[(f64, f64)]| -> Vec<f64> {
+        a.iter()
+            .filter(|p| p.0 > 1.0 && p.0 < 15.0)
+            .map(|p| p.1)
+            .collect()
+    };
+    let mut verdicts = Vec::new();
+    let mut report = String::new();
+    let w = &mut report;
+    let _ = writeln!(
+        w,
+        "# Case study: inner damping on the RSM rotor (paper section IV)\n\n\
+         Rig `{}` ({} Hz polling, {} substeps, {}), sensor `{}`. \
+         Run-up 0 → 25 Hz at {:.3} Hz/s ({:.0} s simulated) for δ = 0.05 and δ = 0.10, run in \
+         parallel: {:.1} s wall for everything. First flexural mode: {:.2} Hz on the assigned \
+         stiffness (mode {}).\n",
+        rig.name,
+        rig.loop_rate_hz,
+        rig.substeps,
+        describe_amplifier(&rig),
+        args.sensor,
+        0.1 / scale,
+        scenario.duration_s,
+        wall,
+        f_flex,
+        mode + 1
+    );
+    let _ = writeln!(
+        w,
+        "| run | steps | wall [s] | real-time factor | contacts | fault |"
+    );
+    let _ = writeln!(w, "|---|---|---|---|---|---|");
+    for (r, d) in runs.iter().zip(DELTAS) {
+        let s = &r.summary;
+        let _ = writeln!(
+            w,
+            "| run-up δ = {d:.2} | {} | {:.2} | {:.0}× | {} | {} |",
+            s.steps,
+            s.wall_s,
+            s.real_time_factor,
+            s.contact_events,
+            s.fault.as_deref().unwrap_or("–")
+        );
+    }
+    let _ = writeln!(
+        w,
+        "\nFigures 2–5 are windows of the run-up telemetry, not separate constant-speed runs: \
+         1 s traces centred on the time the ramp passes 10 and 22 Hz, the last second of the \
+         ramp for 25 Hz, and a 4 s window centred on 23 Hz for the spectrum.\n"
+    );
+
+    // (a)
+    let sub0 = sub(&amp[0]);
+    let sub1 = sub(&amp[1]);
+    let mut s0 = sub0.clone();
+    let med0 = median(&mut s0);
+    let max0 = sub0.iter().copied().fold(0.0, f64::max);
+    let at_max = amp[0]
+        .iter()
+        .filter(|p| p.0 > 1.0 && p.0 < 15.0)
+        .max_by(|a, b| a.1.total_cmp(&b.1))
+        .map_or(f64::NAN, |p| p.0);
+    let mut s1 = sub1.clone();
+    let med1 = median(&mut s1);
+    let flat = max0 <= 2.0 * med0;
+    let st = |f: f64, a: usize| {
+        steady
+            .iter()
+            .find(|s| s.speed_hz == f && s.amplifier == a)
+            .map_or(f64::NAN, |s| s.peak_m)
+    };
+    let set_by_dz = SUBCRITICAL_HZ
+        .iter()
+        .all(|&f| st(f, 3) > 1.3 * st(f, 2) && st(f, 0) < 0.67 * st(f, 2));
+    verdicts.push(("(a) nearly constant below 15 Hz".to_string(), flat));
+    verdicts.push(("(a) set by the amplifier dead zone".to_string(), set_by_dz));
+    let _ = writeln!(
+        w,
+        "## (a) Below 15 Hz the displacement is nearly constant, set by the amplifier dead zone\n\n\
+         Figure: `fig1_displacement_vs_speed.png`, `fig2_oscillations_10hz.png`.\n\n\
+         * Bins 1–15 Hz (0.25 Hz), δ = 0.05: median {:.2} µm, largest {:.2} µm at {:.2} Hz \
+         (δ = 0.10: median {:.2} µm). Criterion \"nearly constant\": largest ≤ 2 × median → \
+         **{}**.\n\
+         * Constant-speed runs, 6 s, radius after 2 s (δ = 0.05), largest / rms:\n",
+        med0 * um,
+        max0 * um,
+        at_max,
+        med1 * um,
+        yes(flat),
+    );
+    let _ = writeln!(
+        w,
+        "| amplifier | {} |",
+        SUBCRITICAL_HZ.map(|f| format!("{f} Hz")).join(" | ")
+    );
+    let _ = writeln!(w, "|---|{}", "---|".repeat(SUBCRITICAL_HZ.len()));
+    for (a, (label, _)) in AMPLIFIERS.iter().enumerate() {
+        let cells: Vec<String> = SUBCRITICAL_HZ
+            .iter()
+            .map(|&f| {
+                steady
+                    .iter()
+                    .find(|s| s.speed_hz == f && s.amplifier == a)
+                    .map_or("–".into(), |s| {
+                        format!("{:.2} / {:.2} µm", s.peak_m * um, s.rms_m * um)
+                    })
+            })
+            .collect();
+        let _ = writeln!(w, "| {label} | {} |", cells.join(" | "));
+    }
+    let _ = writeln!(
+        w,
+        "\nCriterion \"set by the dead zone\" (largest radius, at every speed of the table): \
+         the 0.2 A dead zone raises it by > 30 % over the rig's 0.1 A and the ideal amplifier \
+         lowers it below 2/3 → **{}**. The last row is not the rig's model: it puts the dead \
+         zone on the control-current command (`amplifier.input_dead_zone`), where no control \
+         force acts until (k + k_s)·|x| > k_i·0.1 A.\n",
+        yes(set_by_dz)
+    );
+    if !flat {
+        let _ = writeln!(
+            w,
+            "Not reproduced as stated: the model shows the rigid-body resonances (7.5 and \
+             8.2 Hz on the assigned stiffness) as a hump in figure 1; away from them the level \
+             is close to the median above.\n"
+        );
+    }
+
+    // (b)
+    let high = |a: &[(f64, f64)]| -> Vec<(f64, f64)> {
+        a.iter().filter(|p| p.0 >= 15.0).copied().collect()
+    };
+    let (h0, h1) = (high(&amp[0]), high(&amp[1]));
+    let pairs: Vec<(f64, f64)> = h0
+        .iter()
+        .filter_map(|p| h1.iter().find(|q| q.0 == p.0).map(|q| (p.1, q.1)))
+        .collect();
+    let larger = pairs.iter().filter(|(a, b)| b > a).count();
+    let ratio = mean(pairs.iter().map(|(a, b)| b / a));
+    let b_ok = !pairs.is_empty() && ratio > 1.1 && larger * 4 >= pairs.len() * 3;
+    verdicts.push((
+        "(b) larger for δ = 0.10 at and above resonance".to_string(),
+        b_ok,
+    ));
+    let _ = writeln!(
+        w,
+        "## (b) In resonance and above, the displacement is larger for δ = 0.10 than for 0.05\n\n\
+         Figure: `fig1_displacement_vs_speed.png`, `fig3_oscillations_22hz.png`, \
+         `fig4_oscillations_25hz.png`.\n\n\
+         * Bins ≥ 15 Hz: mean of δ=0.10/δ=0.05 = {:.2}; δ = 0.10 larger in {} of {} bins; mean \
+         level δ = 0.05: {:.2} µm, δ = 0.10: {:.2} µm. Criterion: mean ratio > 1.1 and larger in \
+         ≥ 75 % of bins → **{}**.\n",
+        ratio,
+        larger,
+        pairs.len(),
+        mean(pairs.iter().map(|p| p.0)) * um,
+        mean(pairs.iter().map(|p| p.1)) * um,
+        yes(b_ok)
+    );
+
+    // (c)
+    let c_ok = peaks23.iter().all(|(rot, flex, floor)| {
+        rot.is_some_and(|p| p.1 > 3.0 * floor) && flex.is_some_and(|p| p.1 > 3.0 * floor)
+    });
+    verdicts.push((
+        "(c) 23 Hz spectrum: rotation and first flexural".to_string(),
+        c_ok,
+    ));
+    let _ = writeln!(
+        w,
+        "## (c) The spectrum at 23 Hz shows the rotation frequency and the first flexural \
+         eigenfrequency\n\nFigure: `fig5_spectrum_23hz.png`.\n"
+    );
+    for ((rot, flex, floor), d) in peaks23.iter().zip(DELTAS) {
+        let f = |p: &Option<(f64, f64)>| {
+            p.map_or("none".to_string(), |p| {
+                format!("{:.3} µm at {:.2} Hz", p.1 * um, p.0)
+            })
+        };
+        let _ = writeln!(
+            w,
+            "* δ = {d:.2}: rotation line {}, first-flexural line (band {:.1}–{:.1} Hz, 1× \
+             excluded) {}, median spectrum 1–50 Hz {:.4} µm.",
+            f(rot),
+            band23.0,
+            band23.1,
+            f(flex),
+            floor * um
+        );
+    }
+    for (sp, d) in spectra.iter().zip(DELTAS) {
+        let mut lines: Vec<(f64, f64)> = sp
+            .windows(3)
+            .filter(|w| w[1].0 <= 50.0 && w[1].1 > w[0].1 && w[1].1 >= w[2].1)
+            .map(|w| w[1])
+            .collect();
+        lines.sort_by(|a, b| b.1.total_cmp(&a.1));
+        let top: Vec<String> = lines
+            .iter()
+            .take(4)
+            .map(|p| format!("{:.2} Hz ({:.3} µm)", p.0, p.1 * um))
+            .collect();
+        let _ = writeln!(
+            w,
+            "* δ = {d:.2}, largest lines below 50 Hz: {}.",
+            top.join(", ")
+        );
+    }
+    let _ = writeln!(
+        w,
+        "\nCriterion: both lines above 3 × the median level → **{}**.\n",
+        yes(c_ok)
+    );
+
+    // (d)
+    let avg = |p: &[TrackedPeak], lo: f64, hi: f64| {
+        mean(
+            p.iter()
+                .filter(|q| q.speed_hz >= lo && q.speed_hz < hi)
+                .map(|q| q.amplitude),
+        )
+    };
+    let early: Vec<f64> = tracked.iter().map(|p| avg(p, 17.0, 19.0)).collect();
+    let late: Vec<f64> = tracked.iter().map(|p| avg(p, 23.0, 25.0)).collect();
+    let pre: Vec<f64> = tracked.iter().map(|p| avg(p, 10.0, 14.0)).collect();
+    let grows_speed = early.iter().zip(&late).all(|(e, l)| *l > 1.2 * e);
+    let super0 = avg(&tracked[0], 16.5, 25.1);
+    let super1 = avg(&tracked[1], 16.5, 25.1);
+    let grows_delta = super1 > 1.2 * super0;
+    verdicts.push((
+        "(d) first-flexural peak grows with rotation frequency".to_string(),
+        grows_speed,
+    ));
+    verdicts.push((
+        "(d) first-flexural peak grows with δ".to_string(),
+        grows_delta,
+    ));
+    let _ = writeln!(
+        w,
+        "## (d) The first-flexural peak grows with rotation frequency and with δ\n\n\
+         Figure: `fig6_first_flexural_peak.png` (4 s windows, hop 1 s at the paper's rate; the \
+         largest line in the band backward-whirl − 2 Hz … forward-whirl + 2 Hz of mode {} from \
+         the Campbell diagram, lines within {EXCLUDE_HZ} Hz of the rotation frequency excluded; \
+         near 14–18 Hz the 1× line sits inside the band and the exclusion removes the mode's own \
+         neighbourhood, so read that stretch with care).\n",
+        mode + 1
+    );
+    for (i, d) in DELTAS.iter().enumerate() {
+        let _ = writeln!(
+            w,
+            "* δ = {d:.2}: mean peak 10–14 Hz {:.3} µm, 17–19 Hz {:.3} µm, 23–25 Hz {:.3} µm \
+             (late/early {:.2}).",
+            pre[i] * um,
+            early[i] * um,
+            late[i] * um,
+            late[i] / early[i]
+        );
+    }
+    let _ = writeln!(
+        w,
+        "* Mean over 16.5–25 Hz: δ = 0.05 {:.3} µm, δ = 0.10 {:.3} µm (ratio {:.2}).\n\n\
+         Criteria: with speed, 23–25 Hz > 1.2 × 17–19 Hz for both δ → **{}**; with δ, ratio \
+         > 1.2 → **{}**.\n",
+        super0 * um,
+        super1 * um,
+        super1 / super0,
+        yes(grows_speed),
+        yes(grows_delta)
+    );
+    let _ = writeln!(w, "## Verdicts\n\n| statement | reproduced |\n|---|---|");
+    for (s, ok) in &verdicts {
+        let _ = writeln!(w, "| {s} | {} |", yes(*ok));
+    }
+    let path = out.join("report.md");
+    std::fs::write(&path, &report).map_err(|e| Error::io(&path, e))?;
+
+    let json = CaseStudyJson {
+        rig: rig.name.clone(),
+        rate_hz: rig.loop_rate_hz,
+        substeps: rig.substeps,
+        duration_scale: scale,
+        sensor: args.sensor.clone(),
+        first_flexural_hz: f_flex,
+        runs: runs
+            .iter()
+            .zip(DELTAS)
+            .enumerate()
+            .map(|(i, (r, d))| RunFigures {
+                delta: d,
+                wall_s: r.summary.wall_s,
+                real_time_factor: r.summary.real_time_factor,
+                steps: r.summary.steps,
+                contact_events: r.summary.contact_events,
+                fault: r.summary.fault.clone(),
+                amplitude_vs_speed: amp[i].clone(),
+                first_flexural_peak: tracked[i].clone(),
+                spectrum_23hz_rotation_peak: peaks23[i].0,
+                spectrum_23hz_flexural_peak: peaks23[i].1,
+                spectrum_23hz_floor: peaks23[i].2,
+            })
+            .collect(),
+        subcritical: steady.clone(),
+        verdicts: verdicts.clone(),
+    };
+    let path = out.join("case_study.json");
+    let text = serde_json::to_string_pretty(&json).map_err(|e| Error::Model(e.to_string()))?;
+    std::fs::write(&path, text + "\n").map_err(|e| Error::io(&path, e))?;
+
+    for (r, d) in runs.iter().zip(DELTAS) {
+        println!(
+            "run-up δ = {d:.2}: {} steps, {:.1} s simulated in {:.2} s ({:.0}× real time)",
+            r.summary.steps, r.summary.simulated_s, r.summary.wall_s, r.summary.real_time_factor
+        );
+    }
+    for (s, ok) in &verdicts {
+        println!("  {s}: {}", yes(*ok));
+    }
+    println!("  wrote {} (report.md, fig1…fig6 .png/.svg)", out.display());
+    Ok(())
+}
+
+fn yes(b: bool) -> &'static str {
+    if b {
+        "reproduced"
+    } else {
+        "not reproduced"
+    }
+}
+
+/// "relay amplifiers, dead zone 0.1 A" and the like.
+fn describe_amplifier(rig: &crate::config::Rig) -> String {
+    use crate::plant::amplifier::AmplifierKind;
+    match rig.plant_config().map(|p| p.amplifier.kind) {
+        Ok(AmplifierKind::Relay { dead_zone_a, .. }) => {
+            format!("relay amplifiers with a {dead_zone_a} A dead zone")
+        }
+        Ok(AmplifierKind::Linear { bandwidth_hz, .. }) => {
+            format!("linear amplifiers ({bandwidth_hz} Hz)")
+        }
+        Ok(AmplifierKind::Ideal) => "ideal amplifiers".into(),
+        Err(_) => "?".into(),
+    }
+}
+
+/// Where the figures go in `dir`.
+pub fn figure_paths(dir: &Path) -> Vec<PathBuf> {
+    [
+        "fig1_displacement_vs_speed",
+        "fig2_oscillations_10hz",
+        "fig3_oscillations_22hz",
+        "fig4_oscillations_25hz",
+        "fig5_spectrum_23hz",
+        "fig6_first_flexural_peak",
+    ]
+    .iter()
+    .map(|s| dir.join(format!("{s}.png")))
+    .collect()
+}
