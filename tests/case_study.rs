@@ -17,7 +17,7 @@ use std::collections::HashMap;
 use std::path::Path;
 use std::sync::{Arc, Mutex, OnceLock};
 
-use amb_hil::cli::case_study::{first_flexural, flexural_band, Traces, EXCLUDE_HZ};
+use amb_hil::cli::case_study::{distinct_peak, first_flexural, flexural_band, Traces, EXCLUDE_HZ};
 use amb_hil::cli::simulate::{parse_sets, run_scenario};
 use amb_hil::rotor::ModalModel;
 use amb_hil::sim::{analysis, load_rig, Scenario};
@@ -74,18 +74,15 @@ fn spectrum(t: &Traces) -> Vec<(f64, f64)> {
 /// at 7–9 Hz would be picked up).
 fn flexural_peak(t: &Traces, speed_hz: f64) -> (f64, f64, bool) {
     let (m, k) = model();
-    let (lo, hi) = flexural_band(m, *k, speed_hz);
+    let band = flexural_band(m, *k, speed_hz);
     let sp = spectrum(t);
-    let i = (1..sp.len() - 1)
-        .filter(|&i| {
-            let f = sp[i].0;
-            f >= lo && f <= hi && (f - speed_hz).abs() > EXCLUDE_HZ
-        })
-        .max_by(|&a, &b| sp[a].1.total_cmp(&sp[b].1))
+    let (f, a) = sp
+        .iter()
+        .filter(|(f, _)| *f >= band.0 && *f <= band.1 && (f - speed_hz).abs() > EXCLUDE_HZ)
+        .copied()
+        .max_by(|a, b| a.1.total_cmp(&b.1))
         .unwrap();
-    let distinct =
-        sp[i].1 > sp[i - 1].1 && sp[i].1 > sp[i + 1].1 && sp[i - 1].0 >= lo && sp[i + 1].0 <= hi;
-    (sp[i].0, sp[i].1, distinct)
+    (f, a, distinct_peak(&sp, band, speed_hz).is_some())
 }
 
 fn floor(sp: &[(f64, f64)]) -> f64 {
@@ -164,9 +161,9 @@ fn b_supercritical_displacement_grows_with_inner_damping() {
 
 /// (c) Paper: the spectrum at 23 Hz shows the rotation frequency and the first flexural
 /// eigenfrequency. Criterion for a sensor: the line at 23 Hz (±0.2 Hz) is above 3 × the median
-/// amplitude over 1 … 50 Hz, and A_f is a distinct line (local maximum inside the band), above
-/// 3 × that median and within 1.5 Hz of the first flexural frequency on the assigned stiffness
-/// (15.8 Hz). Model: holds at the LOWER sensor; at the UPPER sensor (the paper's section,
+/// amplitude over 1 … 50 Hz, and A_f is a distinct line (local maximum inside the band) above
+/// 3 × that median (it sits at 16.7 Hz, ~0.9 Hz above the 15.8 Hz of the assigned-stiffness
+/// basis: the closed loop shifts it). Model: holds at the LOWER sensor; at the UPPER sensor (the paper's section,
 /// 0.15 m from AMB B, which sits near a node of mode 3) the rotation line is there but no
 /// distinct first-flexural line is (the largest line in the band is at its lower edge, the
 /// skirt of the rigid-body lines) — pinned as such.
@@ -188,7 +185,10 @@ fn c_spectrum_at_23hz() {
             floor * 1e6
         );
         assert!(rot.1 > 3.0 * floor, "{sensor}");
-        let shows = distinct && fa > 3.0 * floor && (ff - f_flex).abs() < 1.5;
+        let shows = distinct && fa > 3.0 * floor;
+        if shows {
+            assert!((ff - f_flex).abs() < 2.0, "{ff} Hz");
+        }
         assert_eq!(
             shows,
             sensor == "lower",

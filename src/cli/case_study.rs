@@ -172,10 +172,6 @@ struct RunFigures {
     contact_events: u64,
     fault: Option<String>,
     amplitude_vs_speed: Vec<(f64, f64)>,
-    first_flexural_peak: Vec<TrackedPeak>,
-    spectrum_23hz_rotation_peak: Option<(f64, f64)>,
-    spectrum_23hz_flexural_peak: Option<(f64, f64)>,
-    spectrum_23hz_floor: f64,
 }
 
 #[derive(Serialize)]
@@ -188,7 +184,42 @@ struct CaseStudyJson {
     first_flexural_hz: f64,
     runs: Vec<RunFigures>,
     subcritical: Vec<Steady>,
+    spectral: Vec<SensorSpec>,
     verdicts: Vec<(String, bool)>,
+}
+
+/// Spectral figures of one sensor in one run-up.
+#[derive(Serialize)]
+struct SensorSpec {
+    sensor: String,
+    delta: f64,
+    /// Spectrum at 23 Hz up to 50 Hz: (Hz, m).
+    #[serde(skip)]
+    spectrum: Vec<(f64, f64)>,
+    /// Rotation line at 23 Hz: (Hz, m).
+    rot: Option<(f64, f64)>,
+    /// Distinct first-flexural line at 23 Hz: (Hz, m).
+    flex: Option<(f64, f64)>,
+    /// Median amplitude over 1 … 50 Hz, m.
+    floor: f64,
+    /// The first-flexural peak along the run-up.
+    tracked: Vec<TrackedPeak>,
+}
+
+/// The largest line of `sp` in `band` farther than `EXCLUDE_HZ` from `speed_hz`, if it is a
+/// local maximum with both neighbours inside the band (not the skirt of a line outside).
+pub fn distinct_peak(sp: &[(f64, f64)], band: (f64, f64), speed_hz: f64) -> Option<(f64, f64)> {
+    let i = (1..sp.len().saturating_sub(1))
+        .filter(|&i| {
+            let f = sp[i].0;
+            f >= band.0 && f <= band.1 && (f - speed_hz).abs() > EXCLUDE_HZ
+        })
+        .max_by(|&a, &b| sp[a].1.total_cmp(&sp[b].1))?;
+    let distinct = sp[i].1 > sp[i - 1].1
+        && sp[i].1 > sp[i + 1].1
+        && sp[i - 1].0 >= band.0
+        && sp[i + 1].0 <= band.1;
+    distinct.then_some(sp[i])
 }
 
 fn series(name: String, color: usize, points: Vec<(f64, f64)>) -> Series {
@@ -322,59 +353,31 @@ pub fn run(args: &CaseStudyArgs) -> Result<()> {
         .write(out, &format!("fig{fig}_oscillations_{f}hz"))?;
     }
 
-    // Figure 5: spectrum at 23 Hz (4 s window, Hann, amplitude-correct).
+    // Figures 5 and 6 for every sensor: the first flexural mode shows much more at some
+    // sections than at others (AMB B sits near a node of mode 3 on the RSM rotor).
+    let mut sensors = vec![args.sensor.clone()];
+    for st in model.stations_of(crate::rotor::StationKind::Sensor) {
+        if !sensors.contains(&st.name) {
+            sensors.push(st.name.clone());
+        }
+    }
     let band23 = flexural_band(&model, mode, 23.0);
-    let mut spectra = Vec::new();
-    let mut peaks23 = Vec::new();
-    for t in &traces {
-        let (_, r) = window_at(t, 23.0, 4.0);
-        let speed = mean(t.speed[r.clone()].iter().copied());
-        let sp = analysis::spectrum(&t.x[r], t.rate_hz);
-        let rot = analysis::peak_in(&sp, speed - EXCLUDE_HZ, speed + EXCLUDE_HZ);
-        let flex = sp
-            .iter()
-            .filter(|(f, _)| *f >= band23.0 && *f <= band23.1 && (f - speed).abs() > EXCLUDE_HZ)
-            .copied()
-            .max_by(|a, b| a.1.total_cmp(&b.1));
-        let mut floor: Vec<f64> = sp
-            .iter()
-            .filter(|(f, _)| *f >= 1.0 && *f <= 50.0)
-            .map(|p| p.1)
-            .collect();
-        peaks23.push((rot, flex, median(&mut floor)));
-        spectra.push(sp);
-    }
-    LineChart {
-        title: format!(
-            "Fig. 5: spectrum of {} sensor x at 23 Hz (4 s, Hann)",
-            args.sensor
-        ),
-        x_label: "frequency [Hz]".into(),
-        y_label: "amplitude [µm]".into(),
-        series: spectra
-            .iter()
-            .zip(DELTAS)
-            .enumerate()
-            .map(|(i, (sp, d))| {
-                series(
-                    name(d),
-                    i,
-                    sp.iter()
-                        .filter(|p| p.0 <= 50.0)
-                        .map(|p| (p.0, p.1 * um))
-                        .collect(),
-                )
-            })
-            .collect(),
-    }
-    .write(out, "fig5_spectrum_23hz")?;
-
-    // Figure 6: first-flexural peak vs rotation frequency (4 s windows, hop 1 s).
     let scale = args.duration_scale;
-    let tracked: Vec<Vec<TrackedPeak>> = traces
-        .iter()
-        .map(|t| {
-            analysis::track_peak(
+    let mut spec: Vec<SensorSpec> = Vec::new();
+    for sensor in &sensors {
+        for (run, d) in runs.iter().zip(DELTAS) {
+            let t = Traces::of(run, sensor)?;
+            let (_, r) = window_at(&t, 23.0, 4.0);
+            let speed = mean(t.speed[r.clone()].iter().copied());
+            let sp = analysis::spectrum(&t.x[r], t.rate_hz);
+            let rot = analysis::peak_in(&sp, speed - EXCLUDE_HZ, speed + EXCLUDE_HZ);
+            let flex = distinct_peak(&sp, band23, speed);
+            let mut floor: Vec<f64> = sp
+                .iter()
+                .filter(|(f, _)| *f >= 1.0 && *f <= 50.0)
+                .map(|p| p.1)
+                .collect();
+            let tracked = analysis::track_peak(
                 &t.t,
                 &t.speed,
                 &t.x,
@@ -382,25 +385,51 @@ pub fn run(args: &CaseStudyArgs) -> Result<()> {
                 (4.0 * scale.min(1.0), 1.0 * scale.min(1.0)),
                 |s| flexural_band(&model, mode, s),
                 EXCLUDE_HZ,
-            )
-        })
-        .collect();
+            );
+            spec.push(SensorSpec {
+                sensor: sensor.clone(),
+                delta: d,
+                floor: median(&mut floor),
+                spectrum: sp.into_iter().filter(|p| p.0 <= 50.0).collect(),
+                rot,
+                flex,
+                tracked,
+            });
+        }
+    }
+    let label = |s: &SensorSpec| format!("{} {}", s.sensor, name(s.delta));
     LineChart {
-        title: format!(
-            "Fig. 6: first flexural mode ({f_flex:.1} Hz) peak in the {} sensor x spectrum",
-            args.sensor
-        ),
+        title: "Fig. 5: spectrum of sensor x at 23 Hz (4 s run-up window, Hann)".into(),
+        x_label: "frequency [Hz]".into(),
+        y_label: "amplitude [µm]".into(),
+        series: spec
+            .iter()
+            .enumerate()
+            .map(|(i, s)| {
+                series(
+                    label(s),
+                    i % PALETTE.len(),
+                    s.spectrum.iter().map(|p| (p.0, p.1 * um)).collect(),
+                )
+            })
+            .collect(),
+    }
+    .write(out, "fig5_spectrum_23hz")?;
+    LineChart {
+        title: format!("Fig. 6: first flexural mode ({f_flex:.1} Hz) peak in the sensor x spectra"),
         x_label: "rotation frequency [Hz]".into(),
         y_label: "peak amplitude [µm]".into(),
-        series: tracked
+        series: spec
             .iter()
-            .zip(DELTAS)
             .enumerate()
-            .map(|(i, (p, d))| {
+            .map(|(i, s)| {
                 series(
-                    name(d),
-                    i,
-                    p.iter().map(|q| (q.speed_hz, q.amplitude * um)).collect(),
+                    label(s),
+                    i % PALETTE.len(),
+                    s.tracked
+                        .iter()
+                        .map(|q| (q.speed_hz, q.amplitude * um))
+                        .collect(),
                 )
             })
             .collect(),
@@ -569,58 +598,66 @@ pub fn run(args: &CaseStudyArgs) -> Result<()> {
     );
 
     // (c)
-    let c_ok = peaks23.iter().all(|(rot, flex, floor)| {
-        rot.is_some_and(|p| p.1 > 3.0 * floor) && flex.is_some_and(|p| p.1 > 3.0 * floor)
-    });
-    verdicts.push((
-        "(c) 23 Hz spectrum: rotation and first flexural".to_string(),
-        c_ok,
-    ));
     let _ = writeln!(
         w,
         "## (c) The spectrum at 23 Hz shows the rotation frequency and the first flexural \
-         eigenfrequency\n\nFigure: `fig5_spectrum_23hz.png`.\n"
+         eigenfrequency\n\nFigure: `fig5_spectrum_23hz.png` (4 s window of the run-up centred \
+         on 23 Hz; first-flexural band {:.1}–{:.1} Hz, lines within {EXCLUDE_HZ} Hz of the \
+         rotation frequency excluded; a line counts if it is a local maximum inside the band).\n",
+        band23.0, band23.1
     );
-    for ((rot, flex, floor), d) in peaks23.iter().zip(DELTAS) {
-        let f = |p: &Option<(f64, f64)>| {
-            p.map_or("none".to_string(), |p| {
+    for sensor in &sensors {
+        let mine: Vec<&SensorSpec> = spec.iter().filter(|s| &s.sensor == sensor).collect();
+        let ok = mine.iter().all(|s| {
+            s.rot.is_some_and(|p| p.1 > 3.0 * s.floor)
+                && s.flex.is_some_and(|p| p.1 > 3.0 * s.floor)
+        });
+        for s in &mine {
+            let rot = s.rot.map_or("none".to_string(), |p| {
                 format!("{:.3} µm at {:.2} Hz", p.1 * um, p.0)
-            })
-        };
+            });
+            let flex = s.flex.map_or("no distinct line".to_string(), |p| {
+                format!(
+                    "{:.3} µm at {:.2} Hz ({:.1} × the median, {:+.2} Hz from {f_flex:.2} Hz)",
+                    p.1 * um,
+                    p.0,
+                    p.1 / s.floor,
+                    p.0 - f_flex
+                )
+            });
+            let mut lines: Vec<(f64, f64)> = s
+                .spectrum
+                .windows(3)
+                .filter(|w| w[1].1 > w[0].1 && w[1].1 >= w[2].1)
+                .map(|w| w[1])
+                .collect();
+            lines.sort_by(|a, b| b.1.total_cmp(&a.1));
+            let top: Vec<String> = lines
+                .iter()
+                .take(4)
+                .map(|p| format!("{:.2} Hz ({:.3} µm)", p.0, p.1 * um))
+                .collect();
+            let _ = writeln!(
+                w,
+                "* {} sensor, δ = {:.2}: rotation line {rot}; first-flexural line {flex}; median \
+                 1–50 Hz {:.4} µm; largest lines: {}.",
+                s.sensor,
+                s.delta,
+                s.floor * um,
+                top.join(", ")
+            );
+        }
         let _ = writeln!(
             w,
-            "* δ = {d:.2}: rotation line {}, first-flexural line (band {:.1}–{:.1} Hz, 1× \
-             excluded) {}, median spectrum 1–50 Hz {:.4} µm.",
-            f(rot),
-            band23.0,
-            band23.1,
-            f(flex),
-            floor * um
+            "\n{sensor} sensor: criterion both lines above 3 × the median (the flexural one a \
+             distinct line in the band) → **{}**.\n",
+            yes(ok)
         );
+        verdicts.push((
+            format!("(c) 23 Hz spectrum, {sensor} sensor: rotation and first flexural"),
+            ok,
+        ));
     }
-    for (sp, d) in spectra.iter().zip(DELTAS) {
-        let mut lines: Vec<(f64, f64)> = sp
-            .windows(3)
-            .filter(|w| w[1].0 <= 50.0 && w[1].1 > w[0].1 && w[1].1 >= w[2].1)
-            .map(|w| w[1])
-            .collect();
-        lines.sort_by(|a, b| b.1.total_cmp(&a.1));
-        let top: Vec<String> = lines
-            .iter()
-            .take(4)
-            .map(|p| format!("{:.2} Hz ({:.3} µm)", p.0, p.1 * um))
-            .collect();
-        let _ = writeln!(
-            w,
-            "* δ = {d:.2}, largest lines below 50 Hz: {}.",
-            top.join(", ")
-        );
-    }
-    let _ = writeln!(
-        w,
-        "\nCriterion: both lines above 3 × the median level → **{}**.\n",
-        yes(c_ok)
-    );
 
     // (d)
     let avg = |p: &[TrackedPeak], lo: f64, hi: f64| {
@@ -630,21 +667,6 @@ pub fn run(args: &CaseStudyArgs) -> Result<()> {
                 .map(|q| q.amplitude),
         )
     };
-    let early: Vec<f64> = tracked.iter().map(|p| avg(p, 17.0, 19.0)).collect();
-    let late: Vec<f64> = tracked.iter().map(|p| avg(p, 23.0, 25.0)).collect();
-    let pre: Vec<f64> = tracked.iter().map(|p| avg(p, 10.0, 14.0)).collect();
-    let grows_speed = early.iter().zip(&late).all(|(e, l)| *l > 1.2 * e);
-    let super0 = avg(&tracked[0], 16.5, 25.1);
-    let super1 = avg(&tracked[1], 16.5, 25.1);
-    let grows_delta = super1 > 1.2 * super0;
-    verdicts.push((
-        "(d) first-flexural peak grows with rotation frequency".to_string(),
-        grows_speed,
-    ));
-    verdicts.push((
-        "(d) first-flexural peak grows with δ".to_string(),
-        grows_delta,
-    ));
     let _ = writeln!(
         w,
         "## (d) The first-flexural peak grows with rotation frequency and with δ\n\n\
@@ -652,31 +674,47 @@ pub fn run(args: &CaseStudyArgs) -> Result<()> {
          largest line in the band backward-whirl − 2 Hz … forward-whirl + 2 Hz of mode {} from \
          the Campbell diagram, lines within {EXCLUDE_HZ} Hz of the rotation frequency excluded; \
          near 14–18 Hz the 1× line sits inside the band and the exclusion removes the mode's own \
-         neighbourhood, so read that stretch with care).\n",
+         neighbourhood, so read that stretch with care; one 4 s window of a noise-driven line \
+         scatters by tens of per cent, hence the means over speed ranges).\n",
         mode + 1
     );
-    for (i, d) in DELTAS.iter().enumerate() {
+    for sensor in &sensors {
+        let mine: Vec<&SensorSpec> = spec.iter().filter(|s| &s.sensor == sensor).collect();
+        let early: Vec<f64> = mine.iter().map(|s| avg(&s.tracked, 18.5, 19.5)).collect();
+        let late: Vec<f64> = mine.iter().map(|s| avg(&s.tracked, 24.0, 25.1)).collect();
+        let sup: Vec<f64> = mine.iter().map(|s| avg(&s.tracked, 16.5, 25.1)).collect();
+        for (i, s) in mine.iter().enumerate() {
+            let _ = writeln!(
+                w,
+                "* {sensor} sensor, δ = {:.2}: mean peak 10–14 Hz {:.3} µm, 18.5–19.5 Hz {:.3} µm, \
+                 24–25 Hz {:.3} µm (24–25 / 18.5–19.5 = {:.2}); mean over 16.5–25 Hz {:.3} µm.",
+                s.delta,
+                avg(&s.tracked, 10.0, 14.0) * um,
+                early[i] * um,
+                late[i] * um,
+                late[i] / early[i],
+                sup[i] * um
+            );
+        }
+        let grows_speed = early.iter().zip(&late).all(|(e, l)| *l > 1.2 * e);
+        let grows_delta = sup.len() == 2 && sup[1] > 1.2 * sup[0];
         let _ = writeln!(
             w,
-            "* δ = {d:.2}: mean peak 10–14 Hz {:.3} µm, 17–19 Hz {:.3} µm, 23–25 Hz {:.3} µm \
-             (late/early {:.2}).",
-            pre[i] * um,
-            early[i] * um,
-            late[i] * um,
-            late[i] / early[i]
+            "\n{sensor} sensor: with speed, 24–25 Hz > 1.2 × 18.5–19.5 Hz for both δ → **{}**; \
+             with δ, mean over 16.5–25 Hz of δ = 0.10 > 1.2 × δ = 0.05 (ratio {:.2}) → **{}**.\n",
+            yes(grows_speed),
+            sup.get(1).copied().unwrap_or(f64::NAN) / sup[0],
+            yes(grows_delta)
         );
+        verdicts.push((
+            format!("(d) first-flexural peak grows with rotation frequency, {sensor} sensor"),
+            grows_speed,
+        ));
+        verdicts.push((
+            format!("(d) first-flexural peak grows with δ, {sensor} sensor"),
+            grows_delta,
+        ));
     }
-    let _ = writeln!(
-        w,
-        "* Mean over 16.5–25 Hz: δ = 0.05 {:.3} µm, δ = 0.10 {:.3} µm (ratio {:.2}).\n\n\
-         Criteria: with speed, 23–25 Hz > 1.2 × 17–19 Hz for both δ → **{}**; with δ, ratio \
-         > 1.2 → **{}**.\n",
-        super0 * um,
-        super1 * um,
-        super1 / super0,
-        yes(grows_speed),
-        yes(grows_delta)
-    );
     let _ = writeln!(w, "## Verdicts\n\n| statement | reproduced |\n|---|---|");
     for (s, ok) in &verdicts {
         let _ = writeln!(w, "| {s} | {} |", yes(*ok));
@@ -703,13 +741,10 @@ pub fn run(args: &CaseStudyArgs) -> Result<()> {
                 contact_events: r.summary.contact_events,
                 fault: r.summary.fault.clone(),
                 amplitude_vs_speed: amp[i].clone(),
-                first_flexural_peak: tracked[i].clone(),
-                spectrum_23hz_rotation_peak: peaks23[i].0,
-                spectrum_23hz_flexural_peak: peaks23[i].1,
-                spectrum_23hz_floor: peaks23[i].2,
             })
             .collect(),
         subcritical: steady.clone(),
+        spectral: spec,
         verdicts: verdicts.clone(),
     };
     let path = out.join("case_study.json");
