@@ -6,9 +6,11 @@ use clap::{Parser, Subcommand, ValueEnum};
 use crate::Result;
 
 pub mod bench;
+pub mod case_study;
 pub mod check;
 pub mod modes;
 pub mod simulate;
+pub mod sweep;
 
 /// Real-time hardware-in-the-loop emulator of a flexible rotor on active magnetic bearings.
 #[derive(Debug, Parser)]
@@ -43,6 +45,10 @@ pub enum Command {
     Modes(modes::ModesArgs),
     /// Offline run of a rig and a scenario with the built-in controller.
     Simulate(simulate::SimulateArgs),
+    /// The paper's section IV: run-ups for δ = 0.05 and 0.10, figures 1–6 and report.md.
+    CaseStudy(case_study::CaseStudyArgs),
+    /// Many offline runs: the product of `--set KEY=V1,V2,…` lists, in parallel, shardable.
+    Sweep(sweep::SweepArgs),
     /// Cost of one plant step and the inner-damping overhead (figures of this machine).
     Bench(bench::BenchArgs),
     /// Validate a rig (with its [can] section) and compute the bus load at the polling rate.
@@ -77,6 +83,8 @@ pub fn run(cli: Cli) -> Result<()> {
         Command::Modes(args) => modes::run(args),
         Command::Bench(args) => bench::run(args),
         Command::Simulate(args) => simulate::run(args),
+        Command::Sweep(args) => sweep::run(args),
+        Command::CaseStudy(args) => case_study::run(args),
         Command::Check(args) => check::run(args),
     }
 }
