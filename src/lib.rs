@@ -16,6 +16,7 @@ pub mod error;
 pub mod plant;
 pub mod plot;
 pub mod rotor;
+pub mod runtime;
 pub mod sim;
 
 pub use error::{Error, Result};

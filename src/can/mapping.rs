@@ -964,6 +964,12 @@ impl RxSet {
         self.msgs.iter().map(|m| (m.m.plan.id, m.m.plan.extended))
     }
 
+    /// Whether received message `message` (an index of [`RxOutcome::Accepted`]) carries
+    /// coil commands (the loop command frame, e.g. `CTRL_LOOP`).
+    pub fn carries_commands(&self, message: usize) -> bool {
+        self.msgs.get(message).is_some_and(|m| m.carries_commands)
+    }
+
     /// The newest commands.
     pub fn commands(&self) -> &ControllerCommands {
         &self.commands
@@ -1063,6 +1069,278 @@ impl RxSet {
             message: mi,
             counter,
         }
+    }
+}
+
+// ---------------------------------------------------------------- the controller's side
+
+/// The controller-side view of the same [`Mapping`], for the simulated controller peer and as
+/// a reference client of the DBC: the messages the emulator sends ([`Mapping::tx`], e.g.
+/// `EMU_LOOP`) are decoded into [`EmulatorValues`], the messages it receives
+/// ([`Mapping::rx`]: `CTRL_LOOP`, `DRIVE_CMD`, `CTRL_HEARTBEAT`) are encoded from
+/// [`ControllerCommands`]. Same checks as [`RxSet`] (kind, length, CRC, rolling counter); no
+/// allocation per frame.
+#[derive(Debug, Clone)]
+pub struct PeerSet {
+    inputs: Box<[PeerRx]>,
+    outputs: Box<[PeerTx]>,
+    scratch: Box<[f64]>,
+    values: EmulatorValues,
+    loop_counter: Option<u32>,
+    stats: RxStats,
+}
+
+#[derive(Debug, Clone)]
+struct PeerRx {
+    m: MappedMessage,
+    key: u32,
+    counter: Option<usize>,
+    crc: bool,
+    carries_sensors: bool,
+    last_counter: Option<u64>,
+}
+
+#[derive(Debug, Clone)]
+struct PeerTx {
+    m: MappedMessage,
+    counter: Option<usize>,
+    echo: Option<usize>,
+    crc: bool,
+    carries_commands: bool,
+    sent: u64,
+}
+
+impl PeerSet {
+    /// From the emulator's mapping (the directions swap here).
+    pub fn new(mapping: &Mapping) -> PeerSet {
+        let inputs: Box<[PeerRx]> = mapping
+            .tx
+            .iter()
+            .map(|m| PeerRx {
+                key: id_key(m.plan.id, m.plan.extended),
+                counter: m.index_of(SlotKind::Counter),
+                crc: m.index_of(SlotKind::Crc).is_some(),
+                carries_sensors: m.slots.iter().any(|s| {
+                    matches!(
+                        s.kind,
+                        SlotKind::Quantity(Quantity::SensorX(_) | Quantity::SensorY(_))
+                    )
+                }),
+                last_counter: None,
+                m: m.clone(),
+            })
+            .collect();
+        let outputs: Box<[PeerTx]> = mapping
+            .rx
+            .iter()
+            .map(|m| PeerTx {
+                counter: m.index_of(SlotKind::Counter),
+                echo: m.index_of(SlotKind::EchoCounter),
+                crc: m.index_of(SlotKind::Crc).is_some(),
+                carries_commands: m
+                    .slots
+                    .iter()
+                    .any(|s| matches!(s.kind, SlotKind::Quantity(Quantity::CoilCommand(_)))),
+                sent: 0,
+                m: m.clone(),
+            })
+            .collect();
+        let n = mapping
+            .tx
+            .iter()
+            .chain(mapping.rx.iter())
+            .map(|m| m.slots.len())
+            .max()
+            .unwrap_or(0);
+        PeerSet {
+            inputs,
+            outputs,
+            scratch: vec![0.0; n].into(),
+            values: EmulatorValues::new(mapping.sensors, 2 * mapping.bearings),
+            loop_counter: None,
+            stats: RxStats::default(),
+        }
+    }
+
+    /// The newest values decoded from the emulator's frames (SI).
+    pub fn values(&self) -> &EmulatorValues {
+        &self.values
+    }
+
+    /// Rolling counter of the last accepted frame that carries sensor readings: what the
+    /// loop command must echo.
+    pub fn loop_counter(&self) -> Option<u32> {
+        self.loop_counter
+    }
+
+    /// Receive counters.
+    pub fn stats(&self) -> &RxStats {
+        &self.stats
+    }
+
+    /// Whether input message `message` carries sensor readings (the loop frame).
+    pub fn carries_sensors(&self, message: usize) -> bool {
+        self.inputs.get(message).is_some_and(|m| m.carries_sensors)
+    }
+
+    /// Number of messages the controller sends.
+    pub fn outputs(&self) -> usize {
+        self.outputs.len()
+    }
+
+    /// Name of output message `i`.
+    pub fn output_name(&self, i: usize) -> &str {
+        &self.outputs[i].m.plan.name
+    }
+
+    /// Whether output message `i` carries coil commands (sent once per sensor frame).
+    pub fn output_carries_commands(&self, i: usize) -> bool {
+        self.outputs[i].carries_commands
+    }
+
+    /// `GenMsgCycleTime` of output message `i`, ms.
+    pub fn output_cycle_ms(&self, i: usize) -> Option<u32> {
+        self.outputs[i].m.cycle_time_ms
+    }
+
+    /// CAN ids the controller receives (for kernel filters).
+    pub fn input_ids(&self) -> impl Iterator<Item = (u32, bool)> + '_ {
+        self.inputs.iter().map(|m| (m.m.plan.id, m.m.plan.extended))
+    }
+
+    /// Decodes one frame from the emulator into [`PeerSet::values`].
+    pub fn accept(&mut self, f: &Frame) -> RxOutcome {
+        let key = id_key(f.id, f.extended);
+        let Some(mi) = self.inputs.iter().position(|m| m.key == key) else {
+            self.stats.unknown_id += 1;
+            return RxOutcome::UnknownId;
+        };
+        let r = &mut self.inputs[mi];
+        let plan = &r.m.plan;
+        if f.rtr || f.fd != plan.fd {
+            self.stats.wrong_kind += 1;
+            return RxOutcome::WrongKind;
+        }
+        let data = f.payload();
+        if data.len() != plan.len {
+            self.stats.wrong_length += 1;
+            return RxOutcome::WrongLength;
+        }
+        if r.crc && !crc::verify(data) {
+            self.stats.bad_crc += 1;
+            return RxOutcome::BadCrc;
+        }
+        if plan.decode(data, &mut self.scratch).is_err() {
+            self.stats.wrong_length += 1;
+            return RxOutcome::WrongLength;
+        }
+        let mut counter = CounterCheck::None;
+        if let Some(c) = r.counter {
+            let sig = plan.signal(c);
+            let now = decode_raw(sig, data).unwrap_or(0);
+            let mask = low_mask(sig.length());
+            counter = match r.last_counter {
+                None => CounterCheck::First,
+                Some(p) if p == now => CounterCheck::Duplicate,
+                Some(p) => match now.wrapping_sub(p) & mask {
+                    1 => CounterCheck::InSequence,
+                    d => CounterCheck::Gap {
+                        missed: (d.wrapping_sub(1) & mask) as u32,
+                    },
+                },
+            };
+            match counter {
+                CounterCheck::Duplicate => self.stats.duplicates += 1,
+                CounterCheck::Gap { missed } => {
+                    self.stats.counter_gaps += 1;
+                    self.stats.frames_missed += u64::from(missed);
+                }
+                _ => {}
+            }
+            r.last_counter = Some(now);
+            if r.carries_sensors {
+                self.loop_counter = Some(now as u32);
+            }
+        }
+        let v = &mut self.values;
+        for (i, slot) in r.m.slots.iter().enumerate() {
+            let SlotKind::Quantity(q) = slot.kind else {
+                continue;
+            };
+            let x = self.scratch[i] * slot.si_per_unit;
+            if !x.is_finite() {
+                continue;
+            }
+            match q {
+                Quantity::SensorX(s) => v.displacement_m[2 * s] = x,
+                Quantity::SensorY(s) => v.displacement_m[2 * s + 1] = x,
+                Quantity::CoilCurrent(a) => v.control_current_a[a] = x,
+                Quantity::RotorSpeedHz => v.speed_hz = x,
+                Quantity::RotorAngle => v.angle_rad = x,
+                Quantity::Step => v.step = x as u64,
+                Quantity::Touchdown => v.touchdown_mask = x as u32,
+                Quantity::Fault => v.fault_flags = x as u32,
+                _ => {}
+            }
+        }
+        self.stats.accepted += 1;
+        RxOutcome::Accepted {
+            message: mi,
+            counter,
+        }
+    }
+
+    /// Encodes output message `i` from `c` into `out`: its own rolling counter (+1 per frame),
+    /// `echo` (the emulator counter answered) in the `EchoCounter` signal, CRC last. `brs`:
+    /// bit-rate switch on FD frames. Returns the number of signals clamped to the DBC range.
+    pub fn encode(
+        &mut self,
+        i: usize,
+        c: &ControllerCommands,
+        echo: u32,
+        brs: bool,
+        out: &mut Frame,
+    ) -> usize {
+        let t = &mut self.outputs[i];
+        let plan = &t.m.plan;
+        for (k, slot) in t.m.slots.iter().enumerate() {
+            let x = match slot.kind {
+                SlotKind::Quantity(q) => match q {
+                    Quantity::CoilCommand(a) => c.control_a[a],
+                    Quantity::Bias(b) => c.bias_a[b],
+                    Quantity::SpeedCommandHz => c.speed_command_hz,
+                    Quantity::DriveEnable => f64::from(u8::from(c.drive_enable)),
+                    Quantity::CtrlState => f64::from(c.ctrl_state),
+                    Quantity::CtrlFault => f64::from(c.ctrl_fault),
+                    _ => 0.0,
+                },
+                _ => 0.0,
+            };
+            self.scratch[k] = x / slot.si_per_unit;
+        }
+        out.id = plan.id;
+        out.extended = plan.extended;
+        out.fd = plan.fd;
+        out.brs = plan.fd && brs;
+        out.esi = false;
+        out.rtr = false;
+        out.len = plan.len as u8;
+        out.data = [0; 64];
+        let data = &mut out.data[..plan.len];
+        let clamped = plan.encode(&self.scratch, data).unwrap_or(0);
+        if let Some(k) = t.counter {
+            let sig = plan.signal(k);
+            let _ = encode_raw(sig, t.sent & low_mask(sig.length()), data);
+        }
+        if let Some(k) = t.echo {
+            let sig = plan.signal(k);
+            let _ = encode_raw(sig, u64::from(echo) & low_mask(sig.length()), data);
+        }
+        if t.crc {
+            crc::seal(data);
+        }
+        t.sent += 1;
+        clamped
     }
 }
 
@@ -1351,5 +1629,50 @@ mod tests {
         assert!((v.speed_hz - 30.0).abs() < 1e-12);
         assert!((v.angle_rad - 1.0).abs() < 1e-9);
         assert_eq!((v.step, v.touchdown_mask), (9, 0b10));
+    }
+
+    /// The peer decodes what the emulator encodes and the emulator decodes what the peer
+    /// encodes, with the echoed counter.
+    #[test]
+    fn peer_set_is_the_mirror_of_tx_and_rx() {
+        let m = mapping();
+        let mut tx = TxSet::new(&m, 5000.0, true);
+        let mut peer = PeerSet::new(&m);
+        let mut v = EmulatorValues::new(2, 4);
+        v.displacement_m[1] = -3.2e-6;
+        v.speed_hz = 12.5;
+        v.step = 0x1234;
+        let mut frames = [Frame::classic(0, false, &[]).unwrap(); 2];
+        let n = tx.encode(&v, &mut frames).frames;
+        assert!(matches!(
+            peer.accept(&frames[0]),
+            RxOutcome::Accepted { .. }
+        ));
+        assert_eq!(n, 1);
+        assert!((peer.values().displacement_m[1] + 3.2e-6).abs() < 1e-12);
+        assert_eq!(peer.values().speed_hz, 12.5);
+        assert_eq!(peer.values().step, 0x1234);
+        assert_eq!(peer.loop_counter(), Some(0x34));
+        let mut c = ControllerCommands::new(2);
+        c.control_a[3] = -1.25;
+        c.bias_a[1] = 2.5;
+        c.speed_command_hz = 10.0;
+        c.drive_enable = true;
+        let mut rx = RxSet::new(&m);
+        let mut f = Frame::classic(0, false, &[]).unwrap();
+        for i in 0..peer.outputs() {
+            peer.encode(i, &c, 0x34, true, &mut f);
+            assert!(
+                matches!(rx.accept(&f), RxOutcome::Accepted { .. }),
+                "{}",
+                peer.output_name(i)
+            );
+        }
+        assert!(rx.carries_commands(0) && !rx.carries_commands(1));
+        let got = rx.commands();
+        assert_eq!(got.control_a[3], -1.25);
+        assert_eq!(got.bias_a[1], 2.5);
+        assert_eq!(got.echo_counter, Some(0x34));
+        assert!((got.speed_command_rad_s() - 20.0 * std::f64::consts::PI).abs() < 1e-9);
     }
 }

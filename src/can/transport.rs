@@ -244,6 +244,13 @@ pub trait Transport {
     fn try_recv(&mut self) -> Option<RxEvent>;
     /// The counters.
     fn stats(&self) -> TransportStats;
+    /// Blocks until something may be received or `timeout_ns` has passed (never spins);
+    /// `true` when something is probably there. The default, for transports without a wait
+    /// primitive, sleeps `min(timeout, 50 µs)` and says `true`.
+    fn wait_readable(&mut self, timeout_ns: u64) -> bool {
+        std::thread::sleep(std::time::Duration::from_nanos(timeout_ns.min(50_000)));
+        true
+    }
     /// Receives up to `max` events, calling `f` for each; returns how many.
     fn drain(&mut self, max: usize, f: &mut dyn FnMut(RxEvent)) -> usize {
         let mut n = 0;
@@ -329,6 +336,14 @@ impl SocketCan {
             Sock::Fd(f) => f.set_nonblocking(true)?,
         }
         Ok(s)
+    }
+
+    fn raw_fd(&self) -> std::os::fd::RawFd {
+        use std::os::fd::AsRawFd;
+        match &self.sock {
+            Sock::Classic(c) => c.as_raw_fd(),
+            Sock::Fd(f) => f.as_raw_fd(),
+        }
     }
 
     fn with_opts(&self, f: impl FnOnce(&dyn Opts) -> io::Result<()>) -> io::Result<()> {
@@ -487,6 +502,22 @@ impl Transport for SocketCan {
     fn stats(&self) -> TransportStats {
         self.stats
     }
+
+    /// `ppoll(2)` on the socket: sleeps in the kernel until a frame arrives or the timeout.
+    fn wait_readable(&mut self, timeout_ns: u64) -> bool {
+        let mut pfd = libc::pollfd {
+            fd: self.raw_fd(),
+            events: libc::POLLIN,
+            revents: 0,
+        };
+        let ts = libc::timespec {
+            tv_sec: (timeout_ns / 1_000_000_000) as libc::time_t,
+            tv_nsec: (timeout_ns % 1_000_000_000) as libc::c_long,
+        };
+        // SAFETY: one valid pollfd, a valid timespec, no signal mask.
+        let n = unsafe { libc::ppoll(&mut pfd, 1, &ts, std::ptr::null()) };
+        n > 0
+    }
 }
 
 // ---------------------------------------------------------------- loopback
@@ -495,6 +526,8 @@ impl Transport for SocketCan {
 pub struct Loopback {
     tx: Sender<RxFrame>,
     rx: Receiver<RxFrame>,
+    /// A frame taken by [`Transport::wait_readable`], handed out by the next `try_recv`.
+    pending: Option<RxFrame>,
     epoch: Instant,
     stats: TransportStats,
 }
@@ -508,6 +541,7 @@ pub fn loopback_pair(capacity: usize) -> (Loopback, Loopback) {
     let end = |tx, rx| Loopback {
         tx,
         rx,
+        pending: None,
         epoch,
         stats: TransportStats::default(),
     };
@@ -530,6 +564,10 @@ impl Transport for Loopback {
     }
 
     fn try_recv(&mut self) -> Option<RxEvent> {
+        if let Some(f) = self.pending.take() {
+            self.stats.received += 1;
+            return Some(RxEvent::Frame(f));
+        }
         match self.rx.try_recv() {
             Ok(f) => {
                 self.stats.received += 1;
@@ -541,6 +579,28 @@ impl Transport for Loopback {
 
     fn stats(&self) -> TransportStats {
         self.stats
+    }
+
+    /// Blocks on the channel (no spinning) until a frame comes or the timeout.
+    fn wait_readable(&mut self, timeout_ns: u64) -> bool {
+        if self.pending.is_some() {
+            return true;
+        }
+        match self
+            .rx
+            .recv_timeout(std::time::Duration::from_nanos(timeout_ns))
+        {
+            Ok(f) => {
+                self.pending = Some(f);
+                true
+            }
+            Err(crossbeam_channel::RecvTimeoutError::Timeout) => false,
+            Err(crossbeam_channel::RecvTimeoutError::Disconnected) => {
+                // The other end is gone: nothing will come; do not spin.
+                std::thread::sleep(std::time::Duration::from_nanos(timeout_ns.min(1_000_000)));
+                false
+            }
+        }
     }
 }
 

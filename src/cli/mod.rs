@@ -7,7 +7,10 @@ use crate::Result;
 
 pub mod bench;
 pub mod check;
+pub mod controller;
+pub mod demo;
 pub mod modes;
+pub mod run;
 pub mod simulate;
 
 /// Real-time hardware-in-the-loop emulator of a flexible rotor on active magnetic bearings.
@@ -47,6 +50,12 @@ pub enum Command {
     Bench(bench::BenchArgs),
     /// Validate a rig (with its [can] section) and compute the bus load at the polling rate.
     Check(check::CheckArgs),
+    /// The real-time emulator loop against an AMB controller over CAN.
+    Run(run::RunArgs),
+    /// A simulated AMB controller (reference client of the DBC) on a CAN interface.
+    Controller(controller::ControllerArgs),
+    /// Emulator and simulated controller on this machine: lift-off and run-up, plots.
+    Demo(demo::DemoArgs),
 }
 
 /// Installs the global tracing subscriber according to the flags and `RUST_LOG`.
@@ -78,5 +87,8 @@ pub fn run(cli: Cli) -> Result<()> {
         Command::Bench(args) => bench::run(args),
         Command::Simulate(args) => simulate::run(args),
         Command::Check(args) => check::run(args),
+        Command::Run(args) => run::run(args),
+        Command::Controller(args) => controller::run(args),
+        Command::Demo(args) => demo::run(args),
     }
 }

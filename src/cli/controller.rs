@@ -1,0 +1,119 @@
+//! `amb-hil controller`: a separate process that behaves like AMB controller firmware on the
+//! rig's DBC (see `runtime::peer` for the per-frame sequence): receives `EMU_LOOP`, runs the
+//! built-in control law with lift-off, answers with `CTRL_LOOP` (echoing the sensor counter),
+//! `DRIVE_CMD` (speed command, bias per bearing) and `CTRL_HEARTBEAT`.
+
+use std::io::Write;
+use std::path::PathBuf;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::Arc;
+use std::time::Duration;
+
+use clap::Args;
+
+use crate::can::transport::SocketCan;
+use crate::runtime::peer::{Peer, PeerConfig};
+use crate::sim::{load_rig, Scenario};
+use crate::{Error, Result};
+
+/// Arguments of `amb-hil controller`.
+#[derive(Debug, Args)]
+pub struct ControllerArgs {
+    /// Rig file (TOML) with [can] and [controller] sections.
+    #[arg(long)]
+    pub rig: PathBuf,
+    /// CAN interface (default: the rig's `[can] interface`).
+    #[arg(long)]
+    pub iface: Option<String>,
+    /// Loop rate, Hz, of the control law (default: the rig's; must match the emulator's).
+    #[arg(long)]
+    pub rate: Option<f64>,
+    /// Computation time added before each answer, µs.
+    #[arg(long, default_value_t = 0.0)]
+    pub compute_delay_us: f64,
+    /// Uniform random extra time 0 … J, µs.
+    #[arg(long, default_value_t = 0.0)]
+    pub jitter_us: f64,
+    /// Lift off first: bias ramp from 0 (the rig's `lift_off_ramp_s`), then levitation.
+    #[arg(long)]
+    pub lift_off: bool,
+    /// Speed command profile (a scenario file's [speed]); default: 0 Hz, drive disabled.
+    #[arg(long)]
+    pub speed_profile: Option<PathBuf>,
+    /// Exit when no frame came for this long after the first one, s (0: never).
+    #[arg(long, default_value_t = 0.0)]
+    pub idle_exit_s: f64,
+    /// Print `answered N` on stdout every N answers (0: never).
+    #[arg(long, default_value_t = 0)]
+    pub progress_every: u64,
+}
+
+/// Runs the command.
+pub fn run(args: &ControllerArgs) -> Result<()> {
+    let mut rig = load_rig(&args.rig, &[])?;
+    if let Some(r) = args.rate {
+        rig.loop_rate_hz = r;
+    }
+    let speed_profile = match &args.speed_profile {
+        Some(p) => Some(Scenario::load(p)?),
+        None => None,
+    };
+    let cfg = PeerConfig {
+        compute_delay_ns: (args.compute_delay_us * 1e3) as u64,
+        jitter_ns: (args.jitter_us * 1e3) as u64,
+        lift_off: args.lift_off,
+        speed_profile,
+    };
+    let mut peer = Peer::new(&rig, cfg)?;
+    let can = rig.can.as_ref().expect("Peer::new checked [can]");
+    let iface = args.iface.clone().unwrap_or_else(|| can.interface.clone());
+    let mut t = SocketCan::open(&iface, can.fd, Some(&peer.input_ids()), false)
+        .map_err(|e| Error::Usage(format!("cannot open CAN interface {iface}: {e}")))?;
+    let stop = Arc::new(AtomicBool::new(false));
+    for sig in [libc::SIGINT, libc::SIGTERM] {
+        // The peer has no tokio runtime: a plain flag handler via signal-safe atomics.
+        signal_flag(sig, stop.clone());
+    }
+    tracing::info!(
+        iface,
+        lift_off = args.lift_off,
+        "controller peer: waiting for sensor frames"
+    );
+    let every = args.progress_every;
+    let idle = (args.idle_exit_s > 0.0).then(|| Duration::from_secs_f64(args.idle_exit_s));
+    let stats = peer.serve(&mut t, &stop, idle, &mut |s| {
+        if every > 0 && s.answered % every == 0 {
+            let mut o = std::io::stdout().lock();
+            let _ = writeln!(o, "answered {}", s.answered);
+            let _ = o.flush();
+        }
+    });
+    tracing::info!(
+        answered = stats.answered,
+        repeats = stats.repeats,
+        sent = stats.sent,
+        send_failures = stats.send_failures,
+        rejected = stats.rejected,
+        "controller peer stopped"
+    );
+    Ok(())
+}
+
+static STOP_FLAG: std::sync::OnceLock<Arc<AtomicBool>> = std::sync::OnceLock::new();
+
+extern "C" fn on_signal(_: libc::c_int) {
+    if let Some(f) = STOP_FLAG.get() {
+        f.store(true, Ordering::Relaxed);
+    }
+}
+
+fn signal_flag(sig: libc::c_int, flag: Arc<AtomicBool>) {
+    let _ = STOP_FLAG.set(flag);
+    // SAFETY: the handler only stores to an atomic (async-signal-safe).
+    unsafe {
+        libc::signal(
+            sig,
+            on_signal as extern "C" fn(libc::c_int) as libc::sighandler_t,
+        );
+    }
+}

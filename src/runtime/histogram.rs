@@ -1,0 +1,154 @@
+//! A fixed-bucket histogram of durations (ns), allocated once: record is O(1) and
+//! allocation-free, percentiles are read from the buckets (upper bucket edge, so a reported
+//! percentile is never below the true one by more than one bucket), min, max and mean exact.
+
+/// Duration histogram with `buckets` buckets of `bucket_ns` and an overflow count.
+#[derive(Debug, Clone)]
+pub struct Histogram {
+    bucket_ns: u64,
+    counts: Box<[u64]>,
+    overflow: u64,
+    n: u64,
+    sum_ns: u128,
+    min_ns: u64,
+    max_ns: u64,
+}
+
+/// The figures of a [`Histogram`], µs.
+#[derive(Debug, Clone, Copy, Default, PartialEq, serde::Serialize)]
+pub struct Percentiles {
+    /// Samples.
+    pub count: u64,
+    /// Smallest, µs.
+    pub min: f64,
+    /// Mean, µs.
+    pub mean: f64,
+    /// 50th percentile, µs.
+    pub p50: f64,
+    /// 99th percentile, µs.
+    pub p99: f64,
+    /// 99.9th percentile, µs.
+    pub p999: f64,
+    /// Largest, µs.
+    pub max: f64,
+}
+
+impl Histogram {
+    /// `buckets` buckets of `bucket_ns` each (range `buckets · bucket_ns`; above: overflow).
+    pub fn new(bucket_ns: u64, buckets: usize) -> Self {
+        Histogram {
+            bucket_ns: bucket_ns.max(1),
+            counts: vec![0; buckets.max(1)].into(),
+            overflow: 0,
+            n: 0,
+            sum_ns: 0,
+            min_ns: u64::MAX,
+            max_ns: 0,
+        }
+    }
+
+    /// Adds one sample.
+    #[inline]
+    pub fn record(&mut self, ns: u64) {
+        let b = (ns / self.bucket_ns) as usize;
+        match self.counts.get_mut(b) {
+            Some(c) => *c += 1,
+            None => self.overflow += 1,
+        }
+        self.n += 1;
+        self.sum_ns += u128::from(ns);
+        self.min_ns = self.min_ns.min(ns);
+        self.max_ns = self.max_ns.max(ns);
+    }
+
+    /// Samples recorded.
+    pub fn count(&self) -> u64 {
+        self.n
+    }
+
+    /// Largest sample, ns (0 when empty).
+    pub fn max_ns(&self) -> u64 {
+        self.max_ns
+    }
+
+    /// Mean, ns (0 when empty).
+    pub fn mean_ns(&self) -> f64 {
+        if self.n == 0 {
+            0.0
+        } else {
+            self.sum_ns as f64 / self.n as f64
+        }
+    }
+
+    /// The `q`-quantile (0 … 1), ns: the upper edge of the bucket holding the sample of rank
+    /// ⌈q·n⌉, capped at the maximum (overflow samples report the maximum).
+    pub fn quantile_ns(&self, q: f64) -> u64 {
+        if self.n == 0 {
+            return 0;
+        }
+        let rank = ((q.clamp(0.0, 1.0) * self.n as f64).ceil() as u64).max(1);
+        let mut seen = 0;
+        for (i, c) in self.counts.iter().enumerate() {
+            seen += c;
+            if seen >= rank {
+                return ((i as u64 + 1) * self.bucket_ns).min(self.max_ns);
+            }
+        }
+        self.max_ns
+    }
+
+    /// Min, mean, p50, p99, p99.9, max in µs.
+    pub fn percentiles(&self) -> Percentiles {
+        let us = |ns: u64| ns as f64 / 1000.0;
+        Percentiles {
+            count: self.n,
+            min: if self.n == 0 { 0.0 } else { us(self.min_ns) },
+            mean: self.mean_ns() / 1000.0,
+            p50: us(self.quantile_ns(0.5)),
+            p99: us(self.quantile_ns(0.99)),
+            p999: us(self.quantile_ns(0.999)),
+            max: us(self.max_ns),
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn percentiles_of_a_known_distribution() {
+        let mut h = Histogram::new(1_000, 100);
+        // 1 … 1000 µs uniformly: p50 = 500 µs, p99 = 990 µs, but the range is 100 µs.
+        for us in 1..=1000u64 {
+            h.record(us * 1000 - 1);
+        }
+        let p = h.percentiles();
+        assert_eq!(p.count, 1000);
+        assert_eq!(p.min, 0.999);
+        assert_eq!(p.max, 999.999);
+        assert_eq!(
+            p.p50, 999.999,
+            "rank 500 is in the overflow: reported as the max"
+        );
+        let mut h = Histogram::new(1_000, 2_000);
+        for us in 1..=1000u64 {
+            h.record(us * 1000 - 1);
+        }
+        let p = h.percentiles();
+        assert_eq!(p.p50, 500.0);
+        assert_eq!(p.p99, 990.0);
+        assert_eq!(p.p999, 999.0);
+        assert!((p.mean - 500.499).abs() < 1e-9);
+    }
+
+    #[test]
+    fn empty_and_single() {
+        let h = Histogram::new(100, 10);
+        assert_eq!(h.percentiles(), Percentiles::default());
+        let mut h = Histogram::new(100, 10);
+        h.record(250);
+        let p = h.percentiles();
+        assert_eq!((p.min, p.p50, p.p99, p.max), (0.25, 0.25, 0.25, 0.25));
+    }
+}

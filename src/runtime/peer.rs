@@ -1,0 +1,251 @@
+//! The simulated AMB controller: a reference client of the DBC that behaves like controller
+//! firmware. Per sensor frame from the emulator (`EMU_LOOP`):
+//!
+//! 1. decode it with the controller-side view of the rig's mapping ([`PeerSet`]): sensor
+//!    displacements in m, the emulator's step counter and rolling counter;
+//! 2. lift-off sequence ([`LiftOff`]: the bias ramps from 0 to nominal, then centred
+//!    levitation) and the control law ([`Controller::update`], the same law the offline
+//!    simulation runs, with its computation delay);
+//! 3. optionally wait a computation time (`--compute-delay-us`, `--jitter-us`);
+//! 4. send, in this order: the slow frames when due (`DRIVE_CMD`: speed command from the
+//!    speed profile at the emulator's time, bias per bearing; `CTRL_HEARTBEAT`: state), then
+//!    the loop command frame (`CTRL_LOOP`: control current per axis, `EchoCounter` = the
+//!    sensor frame's `Counter`), so that the bias is there when the command is.
+//!
+//! Time is the emulator's: the step counter of the sensor frame, so the peer is as
+//! deterministic as the emulator in lock-step. A repeated step (the emulator re-sending its
+//! first frame while waiting for us) is not answered twice.
+
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::{Duration, Instant};
+
+use crate::can::candump::Frame;
+use crate::can::mapping::{ControllerCommands, PeerSet, RxOutcome};
+use crate::can::transport::{RxEvent, Transport};
+use crate::config::Rig;
+use crate::control::{Controller, LiftOff, LiftOffPhase};
+use crate::plant::AxisCommand;
+use crate::sim::{controller_of, Scenario};
+use crate::{Error, Result};
+
+/// `CTRL_HEARTBEAT.State` values (see the DBC).
+pub mod state {
+    /// Initialising (no sensor frame yet).
+    pub const INIT: u32 = 0;
+    /// Lift-off: bias ramping.
+    pub const LIFT_OFF: u32 = 1;
+    /// Levitating.
+    pub const LEVITATING: u32 = 2;
+}
+
+/// Cycle of the slow frames when the DBC gives none (the DBC comments say 10 ms).
+pub const SLOW_FRAME_MS: u32 = 10;
+
+/// Settings of the peer.
+#[derive(Debug, Clone, Default)]
+pub struct PeerConfig {
+    /// Computation time to add before answering, ns.
+    pub compute_delay_ns: u64,
+    /// Uniform extra time 0 … this, ns.
+    pub jitter_ns: u64,
+    /// Start with a lift-off (bias ramp) instead of the nominal bias.
+    pub lift_off: bool,
+    /// Speed command profile (time = the emulator's step time); None: 0 Hz, drive off.
+    pub speed_profile: Option<Scenario>,
+}
+
+/// What the peer did.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct PeerStats {
+    /// Sensor frames answered.
+    pub answered: u64,
+    /// Repeated steps not answered again.
+    pub repeats: u64,
+    /// Frames sent.
+    pub sent: u64,
+    /// Sends that failed.
+    pub send_failures: u64,
+    /// Frames rejected (CRC, length, kind) or unknown.
+    pub rejected: u64,
+}
+
+/// The simulated controller.
+pub struct Peer {
+    set: PeerSet,
+    controller: Controller,
+    lift_off: Option<LiftOff>,
+    commands: ControllerCommands,
+    measured: Box<[f64]>,
+    axes: Box<[AxisCommand]>,
+    cfg: PeerConfig,
+    step_s: f64,
+    slow_every: Box<[u64]>,
+    brs: bool,
+    last_step: Option<u64>,
+    rng: u64,
+    frame: Frame,
+    stats: PeerStats,
+}
+
+impl Peer {
+    /// The controller of `rig` (its `[controller]` law) on the rig's `[can]` mapping.
+    pub fn new(rig: &Rig, cfg: PeerConfig) -> Result<Peer> {
+        let can = rig.can.as_ref().ok_or_else(|| Error::Config {
+            file: rig.path.clone(),
+            line: 0,
+            key: "can".into(),
+            message: "missing: the controller peer needs a [can] section".into(),
+        })?;
+        let mut controller = controller_of(rig)?;
+        let lift_off = cfg.lift_off.then(|| {
+            LiftOff::start(
+                rig.controller.as_ref().map_or(1.0, |c| c.lift_off_ramp_s),
+                &mut controller,
+            )
+        });
+        let set = PeerSet::new(&can.mapping);
+        let slow_every = (0..set.outputs())
+            .map(|i| {
+                let ms = set.output_cycle_ms(i).unwrap_or(SLOW_FRAME_MS);
+                ((f64::from(ms) * rig.loop_rate_hz / 1000.0).round() as u64).max(1)
+            })
+            .collect();
+        Ok(Peer {
+            commands: ControllerCommands::new(can.mapping.bearings),
+            measured: vec![0.0; 2 * can.mapping.sensors].into(),
+            axes: vec![AxisCommand::default(); controller.axes()].into(),
+            step_s: 1.0 / rig.loop_rate_hz,
+            brs: can.brs(),
+            set,
+            controller,
+            lift_off,
+            slow_every,
+            cfg,
+            last_step: None,
+            rng: 0x9E37_79B9_7F4A_7C15,
+            frame: Frame::classic(0, false, &[]).expect("empty frame"),
+            stats: PeerStats::default(),
+        })
+    }
+
+    /// The counters.
+    pub fn stats(&self) -> PeerStats {
+        self.stats
+    }
+
+    /// The CAN ids the peer listens to (kernel filter).
+    pub fn input_ids(&self) -> Vec<(u32, bool)> {
+        self.set.input_ids().collect()
+    }
+
+    fn jitter_ns(&mut self) -> u64 {
+        if self.cfg.jitter_ns == 0 {
+            return 0;
+        }
+        // xorshift64: no allocation, reproducible.
+        self.rng ^= self.rng << 13;
+        self.rng ^= self.rng >> 7;
+        self.rng ^= self.rng << 17;
+        self.rng % (self.cfg.jitter_ns + 1)
+    }
+
+    /// Handles one frame from the emulator; answers a new sensor frame. Returns whether it
+    /// answered.
+    pub fn on_frame(&mut self, f: &Frame, t: &mut dyn Transport) -> bool {
+        let RxOutcome::Accepted { message, .. } = self.set.accept(f) else {
+            self.stats.rejected += 1;
+            return false;
+        };
+        if !self.set.carries_sensors(message) {
+            return false;
+        }
+        let step = self.set.values().step;
+        if self.last_step == Some(step) {
+            self.stats.repeats += 1;
+            return false;
+        }
+        let first = self.last_step.is_none();
+        self.last_step = Some(step);
+        // The control law on the decoded displacements (SI).
+        self.measured
+            .copy_from_slice(&self.set.values().displacement_m[..self.measured.len()]);
+        if let Some(l) = &mut self.lift_off {
+            l.advance(&mut self.controller);
+        }
+        self.controller.update(&self.measured, &mut self.axes);
+        for (c, a) in self.commands.control_a.iter_mut().zip(self.axes.iter()) {
+            *c = a.control_a;
+        }
+        for (b, bias) in self.commands.bias_a.iter_mut().enumerate() {
+            *bias = self.axes[2 * b].bias_a;
+        }
+        // The command answers frame `step` and is applied to step `step + 1`.
+        let t_apply = (step + 1) as f64 * self.step_s;
+        self.commands.speed_command_hz = self
+            .cfg
+            .speed_profile
+            .as_ref()
+            .map_or(0.0, |p| p.speed_hz(t_apply));
+        self.commands.drive_enable = self.cfg.speed_profile.is_some();
+        self.commands.ctrl_state = match self.lift_off.map(|l| l.phase()) {
+            Some(LiftOffPhase::Ramp) => state::LIFT_OFF,
+            _ => state::LEVITATING,
+        };
+        let wait = self.cfg.compute_delay_ns + self.jitter_ns();
+        if wait > 0 {
+            std::thread::sleep(Duration::from_nanos(wait));
+        }
+        let echo = self.set.loop_counter().unwrap_or(0);
+        // Slow frames first (when due), the loop command last.
+        for i in 0..self.set.outputs() {
+            if !self.set.output_carries_commands(i) && (first || step % self.slow_every[i] == 0) {
+                self.send(i, echo, t);
+            }
+        }
+        for i in 0..self.set.outputs() {
+            if self.set.output_carries_commands(i) {
+                self.send(i, echo, t);
+            }
+        }
+        self.stats.answered += 1;
+        true
+    }
+
+    fn send(&mut self, i: usize, echo: u32, t: &mut dyn Transport) {
+        self.set
+            .encode(i, &self.commands, echo, self.brs, &mut self.frame);
+        match t.send(&self.frame) {
+            crate::can::transport::SendOutcome::Sent => self.stats.sent += 1,
+            _ => self.stats.send_failures += 1,
+        }
+    }
+
+    /// Serves until `stop` is set, or nothing came for `idle_exit` (None: never); blocks in
+    /// the transport's wait (no spinning). `on_answer` is called after every answer.
+    pub fn serve(
+        &mut self,
+        t: &mut dyn Transport,
+        stop: &AtomicBool,
+        idle_exit: Option<Duration>,
+        on_answer: &mut dyn FnMut(&PeerStats),
+    ) -> PeerStats {
+        let mut last = Instant::now();
+        while !stop.load(Ordering::Relaxed) {
+            if !t.wait_readable(50_000_000) {
+                if idle_exit.is_some_and(|d| self.last_step.is_some() && last.elapsed() > d) {
+                    break;
+                }
+                continue;
+            }
+            while let Some(ev) = t.try_recv() {
+                if let RxEvent::Frame(f) = ev {
+                    last = Instant::now();
+                    if self.on_frame(&f.frame, t) {
+                        on_answer(&self.stats);
+                    }
+                }
+            }
+        }
+        self.stats
+    }
+}
