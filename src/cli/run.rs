@@ -203,6 +203,18 @@ pub fn run_emulator(
         })
         .unwrap_or_default();
     let (mut transport, other_end) = open_transport(rig, iface, &ids)?;
+    // `loopback` without a controller: a slow reader empties the other end every 10 ms (off
+    // the loop's thread) so the loop's sends do not fail once the ring is full.
+    let sink_stop = Arc::new(AtomicBool::new(false));
+    let sink = other_end.map(|mut end| {
+        let stop = sink_stop.clone();
+        std::thread::spawn(move || {
+            while !stop.load(std::sync::atomic::Ordering::Relaxed) {
+                std::thread::sleep(std::time::Duration::from_millis(10));
+                while end.try_recv().is_some() {}
+            }
+        })
+    });
     let (sinks, writer) = match log {
         Some(dir) => {
             let (s, w) = Writer::start(dir, &emu.telemetry_header(), iface, 1 << 16)?;
@@ -234,7 +246,10 @@ pub fn run_emulator(
         live,
         &NoNotifier,
     );
-    drop(other_end);
+    sink_stop.store(true, std::sync::atomic::Ordering::Relaxed);
+    if let Some(h) = sink {
+        let _ = h.join();
+    }
     if let Some(w) = writer {
         let written = w.finish()?;
         tracing::info!(
