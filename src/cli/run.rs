@@ -141,6 +141,11 @@ pub fn run(args: &RunArgs) -> Result<()> {
         )));
     }
     let duration = args.duration.or(scenario.as_ref().map(|s| s.duration_s));
+    if let Some(d) = duration.filter(|d| !(d.is_finite() && *d > 0.0)) {
+        return Err(Error::Usage(format!(
+            "--duration {d}: not a positive number of seconds"
+        )));
+    }
     let mut init = scenario
         .clone()
         .unwrap_or_else(|| Scenario::constant("run", 0.0, duration.unwrap_or(1.0)));
