@@ -989,59 +989,23 @@ impl RxSet {
             return RxOutcome::UnknownId;
         };
         let r = &mut self.msgs[mi];
-        let plan = &r.m.plan;
-        if f.rtr || f.fd != plan.fd {
-            self.stats.wrong_kind += 1;
-            return RxOutcome::WrongKind;
-        }
-        let data = f.payload();
-        if data.len() != plan.len {
-            self.stats.wrong_length += 1;
-            return RxOutcome::WrongLength;
-        }
-        if r.crc && !crc::verify(data) {
-            self.stats.bad_crc += 1;
-            return RxOutcome::BadCrc;
-        }
-        if plan.decode(data, &mut self.scratch).is_err() {
-            self.stats.wrong_length += 1;
-            return RxOutcome::WrongLength;
-        }
-        let counter = match r.counter {
-            None => CounterCheck::None,
-            Some(c) => {
-                let sig = plan.signal(c);
-                let now = decode_raw(sig, data).unwrap_or(0);
-                let modulus_mask = low_mask(sig.length());
-                let check = match r.last_counter {
-                    None => CounterCheck::First,
-                    Some(prev) if now == prev => CounterCheck::Duplicate,
-                    Some(prev) => {
-                        let step = now.wrapping_sub(prev) & modulus_mask;
-                        if step == 1 {
-                            CounterCheck::InSequence
-                        } else {
-                            CounterCheck::Gap {
-                                missed: (step.wrapping_sub(1) & modulus_mask) as u32,
-                            }
-                        }
-                    }
-                };
-                r.last_counter = Some(now);
-                match check {
-                    CounterCheck::Duplicate => self.stats.duplicates += 1,
-                    CounterCheck::Gap { missed } => {
-                        self.stats.counter_gaps += 1;
-                        self.stats.frames_missed += u64::from(missed);
-                    }
-                    _ => {}
-                }
-                if r.carries_commands {
-                    self.commands.rx_counter = Some(now as u32);
-                }
-                check
-            }
+        let (counter, raw) = match check_frame(
+            &r.m,
+            r.crc,
+            r.counter,
+            &mut r.last_counter,
+            f,
+            &mut self.scratch,
+            &mut self.stats,
+        ) {
+            Ok(c) => c,
+            Err(rejected) => return rejected,
         };
+        if let (true, Some(raw)) = (r.carries_commands, raw) {
+            self.commands.rx_counter = Some(raw as u32);
+        }
+        let plan = &r.m.plan;
+        let data = f.payload();
         if let Some(e) = r.echo {
             self.commands.echo_counter = decode_raw(plan.signal(e), data).ok().map(|v| v as u32);
         }
@@ -1070,6 +1034,65 @@ impl RxSet {
             counter,
         }
     }
+}
+
+/// The checks every received frame goes through, shared by [`RxSet`] and [`PeerSet`]: kind
+/// (classic/FD, no remote frames), length, CRC, decoding into `scratch`, rolling counter
+/// against `last_counter`. Counts into `stats`; `Err` is the rejection; `Ok` gives the counter
+/// check and the raw counter value (when the message has one).
+fn check_frame(
+    m: &MappedMessage,
+    crc_on: bool,
+    counter: Option<usize>,
+    last_counter: &mut Option<u64>,
+    f: &Frame,
+    scratch: &mut [f64],
+    stats: &mut RxStats,
+) -> Result<(CounterCheck, Option<u64>), RxOutcome> {
+    let plan = &m.plan;
+    if f.rtr || f.fd != plan.fd {
+        stats.wrong_kind += 1;
+        return Err(RxOutcome::WrongKind);
+    }
+    let data = f.payload();
+    if data.len() != plan.len {
+        stats.wrong_length += 1;
+        return Err(RxOutcome::WrongLength);
+    }
+    if crc_on && !crc::verify(data) {
+        stats.bad_crc += 1;
+        return Err(RxOutcome::BadCrc);
+    }
+    if plan.decode(data, scratch).is_err() {
+        stats.wrong_length += 1;
+        return Err(RxOutcome::WrongLength);
+    }
+    let Some(c) = counter else {
+        return Ok((CounterCheck::None, None));
+    };
+    let sig = plan.signal(c);
+    let now = decode_raw(sig, data).unwrap_or(0);
+    let mask = low_mask(sig.length());
+    let check = match *last_counter {
+        None => CounterCheck::First,
+        Some(prev) if now == prev => CounterCheck::Duplicate,
+        Some(prev) => match now.wrapping_sub(prev) & mask {
+            1 => CounterCheck::InSequence,
+            step => CounterCheck::Gap {
+                missed: (step.wrapping_sub(1) & mask) as u32,
+            },
+        },
+    };
+    *last_counter = Some(now);
+    match check {
+        CounterCheck::Duplicate => stats.duplicates += 1,
+        CounterCheck::Gap { missed } => {
+            stats.counter_gaps += 1;
+            stats.frames_missed += u64::from(missed);
+        }
+        _ => {}
+    }
+    Ok((check, Some(now)))
 }
 
 // ---------------------------------------------------------------- the controller's side
@@ -1216,51 +1239,20 @@ impl PeerSet {
             return RxOutcome::UnknownId;
         };
         let r = &mut self.inputs[mi];
-        let plan = &r.m.plan;
-        if f.rtr || f.fd != plan.fd {
-            self.stats.wrong_kind += 1;
-            return RxOutcome::WrongKind;
-        }
-        let data = f.payload();
-        if data.len() != plan.len {
-            self.stats.wrong_length += 1;
-            return RxOutcome::WrongLength;
-        }
-        if r.crc && !crc::verify(data) {
-            self.stats.bad_crc += 1;
-            return RxOutcome::BadCrc;
-        }
-        if plan.decode(data, &mut self.scratch).is_err() {
-            self.stats.wrong_length += 1;
-            return RxOutcome::WrongLength;
-        }
-        let mut counter = CounterCheck::None;
-        if let Some(c) = r.counter {
-            let sig = plan.signal(c);
-            let now = decode_raw(sig, data).unwrap_or(0);
-            let mask = low_mask(sig.length());
-            counter = match r.last_counter {
-                None => CounterCheck::First,
-                Some(p) if p == now => CounterCheck::Duplicate,
-                Some(p) => match now.wrapping_sub(p) & mask {
-                    1 => CounterCheck::InSequence,
-                    d => CounterCheck::Gap {
-                        missed: (d.wrapping_sub(1) & mask) as u32,
-                    },
-                },
-            };
-            match counter {
-                CounterCheck::Duplicate => self.stats.duplicates += 1,
-                CounterCheck::Gap { missed } => {
-                    self.stats.counter_gaps += 1;
-                    self.stats.frames_missed += u64::from(missed);
-                }
-                _ => {}
-            }
-            r.last_counter = Some(now);
-            if r.carries_sensors {
-                self.loop_counter = Some(now as u32);
-            }
+        let (counter, raw) = match check_frame(
+            &r.m,
+            r.crc,
+            r.counter,
+            &mut r.last_counter,
+            f,
+            &mut self.scratch,
+            &mut self.stats,
+        ) {
+            Ok(c) => c,
+            Err(rejected) => return rejected,
+        };
+        if let (true, Some(raw)) = (r.carries_sensors, raw) {
+            self.loop_counter = Some(raw as u32);
         }
         let v = &mut self.values;
         for (i, slot) in r.m.slots.iter().enumerate() {

@@ -116,14 +116,19 @@ impl Histogram {
 mod tests {
     use super::*;
 
-    #[test]
-    fn percentiles_of_a_known_distribution() {
-        let mut h = Histogram::new(1_000, 100);
-        // 1 … 1000 µs uniformly: p50 = 500 µs, p99 = 990 µs, but the range is 100 µs.
+    /// 1 … 1000 µs uniformly (each just below the whole µs) into `buckets` 1 µs buckets.
+    fn uniform(buckets: usize) -> Histogram {
+        let mut h = Histogram::new(1_000, buckets);
         for us in 1..=1000u64 {
             h.record(us * 1000 - 1);
         }
-        let p = h.percentiles();
+        h
+    }
+
+    #[test]
+    fn percentiles_of_a_known_distribution() {
+        // p50 = 500 µs, p99 = 990 µs, but the range is only 100 µs.
+        let p = uniform(100).percentiles();
         assert_eq!(p.count, 1000);
         assert_eq!(p.min, 0.999);
         assert_eq!(p.max, 999.999);
@@ -131,11 +136,7 @@ mod tests {
             p.p50, 999.999,
             "rank 500 is in the overflow: reported as the max"
         );
-        let mut h = Histogram::new(1_000, 2_000);
-        for us in 1..=1000u64 {
-            h.record(us * 1000 - 1);
-        }
-        let p = h.percentiles();
+        let p = uniform(2_000).percentiles();
         assert_eq!(p.p50, 500.0);
         assert_eq!(p.p99, 990.0);
         assert_eq!(p.p999, 999.0);
