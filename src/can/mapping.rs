@@ -805,13 +805,7 @@ impl TxSet {
                 };
                 self.scratch[i] = x / slot.si_per_unit;
             }
-            f.id = plan.id;
-            f.extended = plan.extended;
-            f.fd = plan.fd;
-            f.brs = plan.fd && t.brs;
-            f.esi = false;
-            f.rtr = false;
-            f.len = plan.len as u8;
+            set_header(f, plan, t.brs);
             let data = &mut f.data[..plan.len];
             rep.clamped += plan.encode(&self.scratch, data).unwrap_or(0);
             if let Some(c) = t.counter {
@@ -830,6 +824,29 @@ impl TxSet {
             rep.frames += 1;
         }
         rep
+    }
+}
+
+/// Id, kind and length of a frame of `plan` (`brs`: bit-rate switch on FD frames).
+fn set_header(f: &mut Frame, plan: &MessagePlan, brs: bool) {
+    f.id = plan.id;
+    f.extended = plan.extended;
+    f.fd = plan.fd;
+    f.brs = plan.fd && brs;
+    f.esi = false;
+    f.rtr = false;
+    f.len = plan.len as u8;
+}
+
+/// Calls `f` with every mapped quantity of a decoded message and its finite SI value.
+fn for_each_quantity(slots: &[Slot], decoded: &[f64], mut f: impl FnMut(Quantity, f64)) {
+    for (slot, v) in slots.iter().zip(decoded) {
+        if let SlotKind::Quantity(q) = slot.kind {
+            let x = v * slot.si_per_unit;
+            if x.is_finite() {
+                f(q, x);
+            }
+        }
     }
 }
 
@@ -1010,24 +1027,15 @@ impl RxSet {
             self.commands.echo_counter = decode_raw(plan.signal(e), data).ok().map(|v| v as u32);
         }
         let c = &mut self.commands;
-        for (i, slot) in r.m.slots.iter().enumerate() {
-            let SlotKind::Quantity(q) = slot.kind else {
-                continue;
-            };
-            let x = self.scratch[i] * slot.si_per_unit;
-            if !x.is_finite() {
-                continue;
-            }
-            match q {
-                Quantity::CoilCommand(a) => c.control_a[a] = x,
-                Quantity::Bias(b) => c.bias_a[b] = x,
-                Quantity::SpeedCommandHz => c.speed_command_hz = x,
-                Quantity::DriveEnable => c.drive_enable = x != 0.0,
-                Quantity::CtrlState => c.ctrl_state = x as u32,
-                Quantity::CtrlFault => c.ctrl_fault = x as u32,
-                _ => {}
-            }
-        }
+        for_each_quantity(&r.m.slots, &self.scratch, |q, x| match q {
+            Quantity::CoilCommand(a) => c.control_a[a] = x,
+            Quantity::Bias(b) => c.bias_a[b] = x,
+            Quantity::SpeedCommandHz => c.speed_command_hz = x,
+            Quantity::DriveEnable => c.drive_enable = x != 0.0,
+            Quantity::CtrlState => c.ctrl_state = x as u32,
+            Quantity::CtrlFault => c.ctrl_fault = x as u32,
+            _ => {}
+        });
         self.stats.accepted += 1;
         RxOutcome::Accepted {
             message: mi,
@@ -1255,26 +1263,17 @@ impl PeerSet {
             self.loop_counter = Some(raw as u32);
         }
         let v = &mut self.values;
-        for (i, slot) in r.m.slots.iter().enumerate() {
-            let SlotKind::Quantity(q) = slot.kind else {
-                continue;
-            };
-            let x = self.scratch[i] * slot.si_per_unit;
-            if !x.is_finite() {
-                continue;
-            }
-            match q {
-                Quantity::SensorX(s) => v.displacement_m[2 * s] = x,
-                Quantity::SensorY(s) => v.displacement_m[2 * s + 1] = x,
-                Quantity::CoilCurrent(a) => v.control_current_a[a] = x,
-                Quantity::RotorSpeedHz => v.speed_hz = x,
-                Quantity::RotorAngle => v.angle_rad = x,
-                Quantity::Step => v.step = x as u64,
-                Quantity::Touchdown => v.touchdown_mask = x as u32,
-                Quantity::Fault => v.fault_flags = x as u32,
-                _ => {}
-            }
-        }
+        for_each_quantity(&r.m.slots, &self.scratch, |q, x| match q {
+            Quantity::SensorX(s) => v.displacement_m[2 * s] = x,
+            Quantity::SensorY(s) => v.displacement_m[2 * s + 1] = x,
+            Quantity::CoilCurrent(a) => v.control_current_a[a] = x,
+            Quantity::RotorSpeedHz => v.speed_hz = x,
+            Quantity::RotorAngle => v.angle_rad = x,
+            Quantity::Step => v.step = x as u64,
+            Quantity::Touchdown => v.touchdown_mask = x as u32,
+            Quantity::Fault => v.fault_flags = x as u32,
+            _ => {}
+        });
         self.stats.accepted += 1;
         RxOutcome::Accepted {
             message: mi,
@@ -1310,13 +1309,7 @@ impl PeerSet {
             };
             self.scratch[k] = x / slot.si_per_unit;
         }
-        out.id = plan.id;
-        out.extended = plan.extended;
-        out.fd = plan.fd;
-        out.brs = plan.fd && brs;
-        out.esi = false;
-        out.rtr = false;
-        out.len = plan.len as u8;
+        set_header(out, plan, brs);
         out.data = [0; 64];
         let data = &mut out.data[..plan.len];
         let clamped = plan.encode(&self.scratch, data).unwrap_or(0);
