@@ -805,13 +805,7 @@ impl TxSet {
                 };
                 self.scratch[i] = x / slot.si_per_unit;
             }
-            f.id = plan.id;
-            f.extended = plan.extended;
-            f.fd = plan.fd;
-            f.brs = plan.fd && t.brs;
-            f.esi = false;
-            f.rtr = false;
-            f.len = plan.len as u8;
+            set_header(f, plan, t.brs);
             let data = &mut f.data[..plan.len];
             rep.clamped += plan.encode(&self.scratch, data).unwrap_or(0);
             if let Some(c) = t.counter {
@@ -830,6 +824,29 @@ impl TxSet {
             rep.frames += 1;
         }
         rep
+    }
+}
+
+/// Id, kind and length of a frame of `plan` (`brs`: bit-rate switch on FD frames).
+fn set_header(f: &mut Frame, plan: &MessagePlan, brs: bool) {
+    f.id = plan.id;
+    f.extended = plan.extended;
+    f.fd = plan.fd;
+    f.brs = plan.fd && brs;
+    f.esi = false;
+    f.rtr = false;
+    f.len = plan.len as u8;
+}
+
+/// Calls `f` with every mapped quantity of a decoded message and its finite SI value.
+fn for_each_quantity(slots: &[Slot], decoded: &[f64], mut f: impl FnMut(Quantity, f64)) {
+    for (slot, v) in slots.iter().zip(decoded) {
+        if let SlotKind::Quantity(q) = slot.kind {
+            let x = v * slot.si_per_unit;
+            if x.is_finite() {
+                f(q, x);
+            }
+        }
     }
 }
 
@@ -964,6 +981,12 @@ impl RxSet {
         self.msgs.iter().map(|m| (m.m.plan.id, m.m.plan.extended))
     }
 
+    /// Whether received message `message` (an index of [`RxOutcome::Accepted`]) carries
+    /// coil commands (the loop command frame, e.g. `CTRL_LOOP`).
+    pub fn carries_commands(&self, message: usize) -> bool {
+        self.msgs.get(message).is_some_and(|m| m.carries_commands)
+    }
+
     /// The newest commands.
     pub fn commands(&self) -> &ControllerCommands {
         &self.commands
@@ -983,86 +1006,326 @@ impl RxSet {
             return RxOutcome::UnknownId;
         };
         let r = &mut self.msgs[mi];
-        let plan = &r.m.plan;
-        if f.rtr || f.fd != plan.fd {
-            self.stats.wrong_kind += 1;
-            return RxOutcome::WrongKind;
-        }
-        let data = f.payload();
-        if data.len() != plan.len {
-            self.stats.wrong_length += 1;
-            return RxOutcome::WrongLength;
-        }
-        if r.crc && !crc::verify(data) {
-            self.stats.bad_crc += 1;
-            return RxOutcome::BadCrc;
-        }
-        if plan.decode(data, &mut self.scratch).is_err() {
-            self.stats.wrong_length += 1;
-            return RxOutcome::WrongLength;
-        }
-        let counter = match r.counter {
-            None => CounterCheck::None,
-            Some(c) => {
-                let sig = plan.signal(c);
-                let now = decode_raw(sig, data).unwrap_or(0);
-                let modulus_mask = low_mask(sig.length());
-                let check = match r.last_counter {
-                    None => CounterCheck::First,
-                    Some(prev) if now == prev => CounterCheck::Duplicate,
-                    Some(prev) => {
-                        let step = now.wrapping_sub(prev) & modulus_mask;
-                        if step == 1 {
-                            CounterCheck::InSequence
-                        } else {
-                            CounterCheck::Gap {
-                                missed: (step.wrapping_sub(1) & modulus_mask) as u32,
-                            }
-                        }
-                    }
-                };
-                r.last_counter = Some(now);
-                match check {
-                    CounterCheck::Duplicate => self.stats.duplicates += 1,
-                    CounterCheck::Gap { missed } => {
-                        self.stats.counter_gaps += 1;
-                        self.stats.frames_missed += u64::from(missed);
-                    }
-                    _ => {}
-                }
-                if r.carries_commands {
-                    self.commands.rx_counter = Some(now as u32);
-                }
-                check
-            }
+        let (counter, raw) = match check_frame(
+            &r.m,
+            r.crc,
+            r.counter,
+            &mut r.last_counter,
+            f,
+            &mut self.scratch,
+            &mut self.stats,
+        ) {
+            Ok(c) => c,
+            Err(rejected) => return rejected,
         };
+        if let (true, Some(raw)) = (r.carries_commands, raw) {
+            self.commands.rx_counter = Some(raw as u32);
+        }
+        let plan = &r.m.plan;
+        let data = f.payload();
         if let Some(e) = r.echo {
             self.commands.echo_counter = decode_raw(plan.signal(e), data).ok().map(|v| v as u32);
         }
         let c = &mut self.commands;
-        for (i, slot) in r.m.slots.iter().enumerate() {
-            let SlotKind::Quantity(q) = slot.kind else {
-                continue;
-            };
-            let x = self.scratch[i] * slot.si_per_unit;
-            if !x.is_finite() {
-                continue;
-            }
-            match q {
-                Quantity::CoilCommand(a) => c.control_a[a] = x,
-                Quantity::Bias(b) => c.bias_a[b] = x,
-                Quantity::SpeedCommandHz => c.speed_command_hz = x,
-                Quantity::DriveEnable => c.drive_enable = x != 0.0,
-                Quantity::CtrlState => c.ctrl_state = x as u32,
-                Quantity::CtrlFault => c.ctrl_fault = x as u32,
-                _ => {}
-            }
-        }
+        for_each_quantity(&r.m.slots, &self.scratch, |q, x| match q {
+            Quantity::CoilCommand(a) => c.control_a[a] = x,
+            Quantity::Bias(b) => c.bias_a[b] = x,
+            Quantity::SpeedCommandHz => c.speed_command_hz = x,
+            Quantity::DriveEnable => c.drive_enable = x != 0.0,
+            Quantity::CtrlState => c.ctrl_state = x as u32,
+            Quantity::CtrlFault => c.ctrl_fault = x as u32,
+            _ => {}
+        });
         self.stats.accepted += 1;
         RxOutcome::Accepted {
             message: mi,
             counter,
         }
+    }
+}
+
+/// The checks every received frame goes through, shared by [`RxSet`] and [`PeerSet`]: kind
+/// (classic/FD, no remote frames), length, CRC, decoding into `scratch`, rolling counter
+/// against `last_counter`. Counts into `stats`; `Err` is the rejection; `Ok` gives the counter
+/// check and the raw counter value (when the message has one).
+fn check_frame(
+    m: &MappedMessage,
+    crc_on: bool,
+    counter: Option<usize>,
+    last_counter: &mut Option<u64>,
+    f: &Frame,
+    scratch: &mut [f64],
+    stats: &mut RxStats,
+) -> Result<(CounterCheck, Option<u64>), RxOutcome> {
+    let plan = &m.plan;
+    if f.rtr || f.fd != plan.fd {
+        stats.wrong_kind += 1;
+        return Err(RxOutcome::WrongKind);
+    }
+    let data = f.payload();
+    if data.len() != plan.len {
+        stats.wrong_length += 1;
+        return Err(RxOutcome::WrongLength);
+    }
+    if crc_on && !crc::verify(data) {
+        stats.bad_crc += 1;
+        return Err(RxOutcome::BadCrc);
+    }
+    if plan.decode(data, scratch).is_err() {
+        stats.wrong_length += 1;
+        return Err(RxOutcome::WrongLength);
+    }
+    let Some(c) = counter else {
+        return Ok((CounterCheck::None, None));
+    };
+    let sig = plan.signal(c);
+    let now = decode_raw(sig, data).unwrap_or(0);
+    let mask = low_mask(sig.length());
+    let check = match *last_counter {
+        None => CounterCheck::First,
+        Some(prev) if now == prev => CounterCheck::Duplicate,
+        Some(prev) => match now.wrapping_sub(prev) & mask {
+            1 => CounterCheck::InSequence,
+            step => CounterCheck::Gap {
+                missed: (step.wrapping_sub(1) & mask) as u32,
+            },
+        },
+    };
+    *last_counter = Some(now);
+    match check {
+        CounterCheck::Duplicate => stats.duplicates += 1,
+        CounterCheck::Gap { missed } => {
+            stats.counter_gaps += 1;
+            stats.frames_missed += u64::from(missed);
+        }
+        _ => {}
+    }
+    Ok((check, Some(now)))
+}
+
+// ---------------------------------------------------------------- the controller's side
+
+/// The controller-side view of the same [`Mapping`], for the simulated controller peer and as
+/// a reference client of the DBC: the messages the emulator sends ([`Mapping::tx`], e.g.
+/// `EMU_LOOP`) are decoded into [`EmulatorValues`], the messages it receives
+/// ([`Mapping::rx`]: `CTRL_LOOP`, `DRIVE_CMD`, `CTRL_HEARTBEAT`) are encoded from
+/// [`ControllerCommands`]. Same checks as [`RxSet`] (kind, length, CRC, rolling counter); no
+/// allocation per frame.
+#[derive(Debug, Clone)]
+pub struct PeerSet {
+    inputs: Box<[PeerRx]>,
+    outputs: Box<[PeerTx]>,
+    scratch: Box<[f64]>,
+    values: EmulatorValues,
+    loop_counter: Option<u32>,
+    stats: RxStats,
+}
+
+#[derive(Debug, Clone)]
+struct PeerRx {
+    m: MappedMessage,
+    key: u32,
+    counter: Option<usize>,
+    crc: bool,
+    carries_sensors: bool,
+    last_counter: Option<u64>,
+}
+
+#[derive(Debug, Clone)]
+struct PeerTx {
+    m: MappedMessage,
+    counter: Option<usize>,
+    echo: Option<usize>,
+    crc: bool,
+    carries_commands: bool,
+    sent: u64,
+}
+
+impl PeerSet {
+    /// From the emulator's mapping (the directions swap here).
+    pub fn new(mapping: &Mapping) -> PeerSet {
+        let inputs: Box<[PeerRx]> = mapping
+            .tx
+            .iter()
+            .map(|m| PeerRx {
+                key: id_key(m.plan.id, m.plan.extended),
+                counter: m.index_of(SlotKind::Counter),
+                crc: m.index_of(SlotKind::Crc).is_some(),
+                carries_sensors: m.slots.iter().any(|s| {
+                    matches!(
+                        s.kind,
+                        SlotKind::Quantity(Quantity::SensorX(_) | Quantity::SensorY(_))
+                    )
+                }),
+                last_counter: None,
+                m: m.clone(),
+            })
+            .collect();
+        let outputs: Box<[PeerTx]> = mapping
+            .rx
+            .iter()
+            .map(|m| PeerTx {
+                counter: m.index_of(SlotKind::Counter),
+                echo: m.index_of(SlotKind::EchoCounter),
+                crc: m.index_of(SlotKind::Crc).is_some(),
+                carries_commands: m
+                    .slots
+                    .iter()
+                    .any(|s| matches!(s.kind, SlotKind::Quantity(Quantity::CoilCommand(_)))),
+                sent: 0,
+                m: m.clone(),
+            })
+            .collect();
+        let n = mapping
+            .tx
+            .iter()
+            .chain(mapping.rx.iter())
+            .map(|m| m.slots.len())
+            .max()
+            .unwrap_or(0);
+        PeerSet {
+            inputs,
+            outputs,
+            scratch: vec![0.0; n].into(),
+            values: EmulatorValues::new(mapping.sensors, 2 * mapping.bearings),
+            loop_counter: None,
+            stats: RxStats::default(),
+        }
+    }
+
+    /// The newest values decoded from the emulator's frames (SI).
+    pub fn values(&self) -> &EmulatorValues {
+        &self.values
+    }
+
+    /// Rolling counter of the last accepted frame that carries sensor readings: what the
+    /// loop command must echo.
+    pub fn loop_counter(&self) -> Option<u32> {
+        self.loop_counter
+    }
+
+    /// Receive counters.
+    pub fn stats(&self) -> &RxStats {
+        &self.stats
+    }
+
+    /// Whether input message `message` carries sensor readings (the loop frame).
+    pub fn carries_sensors(&self, message: usize) -> bool {
+        self.inputs.get(message).is_some_and(|m| m.carries_sensors)
+    }
+
+    /// Number of messages the controller sends.
+    pub fn outputs(&self) -> usize {
+        self.outputs.len()
+    }
+
+    /// Name of output message `i`.
+    pub fn output_name(&self, i: usize) -> &str {
+        &self.outputs[i].m.plan.name
+    }
+
+    /// Whether output message `i` carries coil commands (sent once per sensor frame).
+    pub fn output_carries_commands(&self, i: usize) -> bool {
+        self.outputs[i].carries_commands
+    }
+
+    /// `GenMsgCycleTime` of output message `i`, ms.
+    pub fn output_cycle_ms(&self, i: usize) -> Option<u32> {
+        self.outputs[i].m.cycle_time_ms
+    }
+
+    /// CAN ids the controller receives (for kernel filters).
+    pub fn input_ids(&self) -> impl Iterator<Item = (u32, bool)> + '_ {
+        self.inputs.iter().map(|m| (m.m.plan.id, m.m.plan.extended))
+    }
+
+    /// Decodes one frame from the emulator into [`PeerSet::values`].
+    pub fn accept(&mut self, f: &Frame) -> RxOutcome {
+        let key = id_key(f.id, f.extended);
+        let Some(mi) = self.inputs.iter().position(|m| m.key == key) else {
+            self.stats.unknown_id += 1;
+            return RxOutcome::UnknownId;
+        };
+        let r = &mut self.inputs[mi];
+        let (counter, raw) = match check_frame(
+            &r.m,
+            r.crc,
+            r.counter,
+            &mut r.last_counter,
+            f,
+            &mut self.scratch,
+            &mut self.stats,
+        ) {
+            Ok(c) => c,
+            Err(rejected) => return rejected,
+        };
+        if let (true, Some(raw)) = (r.carries_sensors, raw) {
+            self.loop_counter = Some(raw as u32);
+        }
+        let v = &mut self.values;
+        for_each_quantity(&r.m.slots, &self.scratch, |q, x| match q {
+            Quantity::SensorX(s) => v.displacement_m[2 * s] = x,
+            Quantity::SensorY(s) => v.displacement_m[2 * s + 1] = x,
+            Quantity::CoilCurrent(a) => v.control_current_a[a] = x,
+            Quantity::RotorSpeedHz => v.speed_hz = x,
+            Quantity::RotorAngle => v.angle_rad = x,
+            Quantity::Step => v.step = x as u64,
+            Quantity::Touchdown => v.touchdown_mask = x as u32,
+            Quantity::Fault => v.fault_flags = x as u32,
+            _ => {}
+        });
+        self.stats.accepted += 1;
+        RxOutcome::Accepted {
+            message: mi,
+            counter,
+        }
+    }
+
+    /// Encodes output message `i` from `c` into `out`: its own rolling counter (+1 per frame),
+    /// `echo` (the emulator counter answered) in the `EchoCounter` signal, CRC last. `brs`:
+    /// bit-rate switch on FD frames. Returns the number of signals clamped to the DBC range.
+    pub fn encode(
+        &mut self,
+        i: usize,
+        c: &ControllerCommands,
+        echo: u32,
+        brs: bool,
+        out: &mut Frame,
+    ) -> usize {
+        let t = &mut self.outputs[i];
+        let plan = &t.m.plan;
+        for (k, slot) in t.m.slots.iter().enumerate() {
+            let x = match slot.kind {
+                SlotKind::Quantity(q) => match q {
+                    Quantity::CoilCommand(a) => c.control_a[a],
+                    Quantity::Bias(b) => c.bias_a[b],
+                    Quantity::SpeedCommandHz => c.speed_command_hz,
+                    Quantity::DriveEnable => f64::from(u8::from(c.drive_enable)),
+                    Quantity::CtrlState => f64::from(c.ctrl_state),
+                    Quantity::CtrlFault => f64::from(c.ctrl_fault),
+                    _ => 0.0,
+                },
+                _ => 0.0,
+            };
+            self.scratch[k] = x / slot.si_per_unit;
+        }
+        set_header(out, plan, brs);
+        out.data = [0; 64];
+        let data = &mut out.data[..plan.len];
+        let clamped = plan.encode(&self.scratch, data).unwrap_or(0);
+        if let Some(k) = t.counter {
+            let sig = plan.signal(k);
+            let _ = encode_raw(sig, t.sent & low_mask(sig.length()), data);
+        }
+        if let Some(k) = t.echo {
+            let sig = plan.signal(k);
+            let _ = encode_raw(sig, u64::from(echo) & low_mask(sig.length()), data);
+        }
+        if t.crc {
+            crc::seal(data);
+        }
+        t.sent += 1;
+        clamped
     }
 }
 
@@ -1351,5 +1614,50 @@ mod tests {
         assert!((v.speed_hz - 30.0).abs() < 1e-12);
         assert!((v.angle_rad - 1.0).abs() < 1e-9);
         assert_eq!((v.step, v.touchdown_mask), (9, 0b10));
+    }
+
+    /// The peer decodes what the emulator encodes and the emulator decodes what the peer
+    /// encodes, with the echoed counter.
+    #[test]
+    fn peer_set_is_the_mirror_of_tx_and_rx() {
+        let m = mapping();
+        let mut tx = TxSet::new(&m, 5000.0, true);
+        let mut peer = PeerSet::new(&m);
+        let mut v = EmulatorValues::new(2, 4);
+        v.displacement_m[1] = -3.2e-6;
+        v.speed_hz = 12.5;
+        v.step = 0x1234;
+        let mut frames = [Frame::classic(0, false, &[]).unwrap(); 2];
+        let n = tx.encode(&v, &mut frames).frames;
+        assert!(matches!(
+            peer.accept(&frames[0]),
+            RxOutcome::Accepted { .. }
+        ));
+        assert_eq!(n, 1);
+        assert!((peer.values().displacement_m[1] + 3.2e-6).abs() < 1e-12);
+        assert_eq!(peer.values().speed_hz, 12.5);
+        assert_eq!(peer.values().step, 0x1234);
+        assert_eq!(peer.loop_counter(), Some(0x34));
+        let mut c = ControllerCommands::new(2);
+        c.control_a[3] = -1.25;
+        c.bias_a[1] = 2.5;
+        c.speed_command_hz = 10.0;
+        c.drive_enable = true;
+        let mut rx = RxSet::new(&m);
+        let mut f = Frame::classic(0, false, &[]).unwrap();
+        for i in 0..peer.outputs() {
+            peer.encode(i, &c, 0x34, true, &mut f);
+            assert!(
+                matches!(rx.accept(&f), RxOutcome::Accepted { .. }),
+                "{}",
+                peer.output_name(i)
+            );
+        }
+        assert!(rx.carries_commands(0) && !rx.carries_commands(1));
+        let got = rx.commands();
+        assert_eq!(got.control_a[3], -1.25);
+        assert_eq!(got.bias_a[1], 2.5);
+        assert_eq!(got.echo_counter, Some(0x34));
+        assert!((got.speed_command_rad_s() - 20.0 * std::f64::consts::PI).abs() < 1e-9);
     }
 }

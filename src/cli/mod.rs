@@ -8,7 +8,10 @@ use crate::Result;
 pub mod bench;
 pub mod case_study;
 pub mod check;
+pub mod controller;
+pub mod demo;
 pub mod modes;
+pub mod run;
 pub mod simulate;
 pub mod sweep;
 
@@ -53,6 +56,12 @@ pub enum Command {
     Bench(bench::BenchArgs),
     /// Validate a rig (with its [can] section) and compute the bus load at the polling rate.
     Check(check::CheckArgs),
+    /// The real-time emulator loop against an AMB controller over CAN.
+    Run(run::RunArgs),
+    /// A simulated AMB controller (reference client of the DBC) on a CAN interface.
+    Controller(controller::ControllerArgs),
+    /// Emulator and simulated controller on this machine: lift-off and run-up, plots.
+    Demo(demo::DemoArgs),
 }
 
 /// Installs the global tracing subscriber according to the flags and `RUST_LOG`.
@@ -86,5 +95,8 @@ pub fn run(cli: Cli) -> Result<()> {
         Command::Sweep(args) => sweep::run(args),
         Command::CaseStudy(args) => case_study::run(args),
         Command::Check(args) => check::run(args),
+        Command::Run(args) => run::run(args),
+        Command::Controller(args) => controller::run(args),
+        Command::Demo(args) => demo::run(args),
     }
 }
