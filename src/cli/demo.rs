@@ -199,7 +199,7 @@ fn plot(out: &Path, csv: &Path) -> Result<Vec<String>> {
     };
     // Decimate to ≤ 4000 points per curve.
     let every = (cols[ti].len() / 4000).max(1);
-    let series = |prefix: &str, scale: f64| -> Vec<Series> {
+    let series = |prefix: &str, scale: f64, first_color: usize| -> Vec<Series> {
         names
             .iter()
             .enumerate()
@@ -213,7 +213,7 @@ fn plot(out: &Path, csv: &Path) -> Result<Vec<String>> {
                     .step_by(every)
                     .map(|(t, v)| (*t, v * scale))
                     .collect(),
-                color: PALETTE[k % PALETTE.len()],
+                color: PALETTE[(first_color + k) % PALETTE.len()],
                 markers: false,
             })
             .collect()
@@ -223,15 +223,15 @@ fn plot(out: &Path, csv: &Path) -> Result<Vec<String>> {
             "displacement",
             "Sensor displacement (lift-off, run-up)",
             "displacement, µm",
-            series("sensor_", 1e6),
+            series("sensor_", 1e6, 0),
         ),
         (
             "currents",
             "Control-current commands and bias",
             "current, A",
             {
-                let mut s = series("command_", 1.0);
-                s.extend(series("bias_", 1.0));
+                let mut s = series("command_", 1.0, 0);
+                s.extend(series("bias_", 1.0, 4));
                 s
             },
         ),
@@ -239,7 +239,7 @@ fn plot(out: &Path, csv: &Path) -> Result<Vec<String>> {
             "speed",
             "Rotor speed and speed command",
             "speed, Hz",
-            series("speed", 1.0),
+            series("speed", 1.0, 0),
         ),
     ];
     let mut files = Vec::new();
