@@ -1,7 +1,7 @@
 //! `amb-hil demo`: the emulator and the simulated controller on one machine, no hardware: over
 //! vcan0 where it is up, else over the in-process loopback of the same frames (two threads).
 //! A lift-off from rest on the touchdown bearings and a short run-up on the embedded RSM rig,
-//! in lock-step, with a summary and plots.
+//! in lock-step (`--realtime`: on absolute deadlines), with a summary and plots.
 
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -37,6 +37,10 @@ pub struct DemoArgs {
     /// `auto` (vcan0 if up, else loopback), `loopback` or an interface name.
     #[arg(long, default_value = "auto")]
     pub iface: String,
+    /// Real time (absolute deadlines, the controller answering asynchronously) instead of
+    /// lock-step; takes the scenario's 4 s of wall time.
+    #[arg(long)]
+    pub realtime: bool,
 }
 
 /// The demo's scenario: 1.5 s lift-off at standstill, run-up to 10 Hz at 5 Hz/s, 0.5 s hold.
@@ -100,7 +104,7 @@ pub fn run(args: &DemoArgs) -> Result<()> {
         other => other.to_string(),
     };
     let mut cfg = LoopConfig::new(rig.loop_rate_hz);
-    cfg.lockstep = true;
+    cfg.lockstep = !args.realtime;
     cfg.steps = (scenario.duration_s * rig.loop_rate_hz).round() as u64;
     let mut emu = Emulator::new(&rig, &scenario, cfg, &iface)?;
     let mut peer = Peer::new(
@@ -131,7 +135,12 @@ pub fn run(args: &DemoArgs) -> Result<()> {
         };
     tracing::info!(
         iface,
-        "demo: emulator and simulated controller, lock-step, {} s simulated",
+        "demo: emulator and simulated controller, {}, {} s simulated",
+        if args.realtime {
+            "real time"
+        } else {
+            "lock-step"
+        },
         scenario.duration_s
     );
     let (sinks, writer) = Writer::start(out, &emu.telemetry_header(), &iface, 1 << 16)?;

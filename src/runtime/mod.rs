@@ -201,7 +201,10 @@ impl From<RxStats> for RxStatsReport {
     }
 }
 
-/// The end-to-end loop delay τ (loop frame out → matching command in).
+/// The end-to-end loop delay τ: loop frame sent → the command echoing its counter seen by
+/// the loop. In lock-step the loop waits on the bus, so τ is the controller's round trip; in
+/// real time the loop looks at the bus once per period (at its start), so τ there is the
+/// delay the plant actually sees, rounded up to the next period start.
 #[derive(Debug, Clone, Copy, Default, PartialEq, serde::Serialize)]
 pub struct LoopDelay {
     /// τ, µs.
