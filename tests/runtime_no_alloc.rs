@@ -1,7 +1,8 @@
 //! The emulator loop allocates nothing after start-up: a counting global allocator (counting
 //! only on the loop's thread, so the peer thread and the writer may allocate) checks thousands
 //! of lock-step periods over the in-process loopback, with the simulated controller answering
-//! in another thread and telemetry plus traffic records going to the writer thread.
+//! in another thread (late, so the loop blocks in its wait every period) and telemetry plus
+//! traffic records going to the writer thread.
 
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::cell::Cell;
@@ -63,6 +64,9 @@ fn the_loop_allocates_nothing_after_start_up() {
         PeerConfig {
             lift_off: true,
             speed_profile: Some(scenario.clone()),
+            // The peer answers 20 µs late: the loop blocks in its lock-step wait every
+            // period, the path a loaded machine takes only now and then.
+            compute_delay_ns: 20_000,
             ..PeerConfig::default()
         },
     )

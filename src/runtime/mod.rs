@@ -480,6 +480,11 @@ impl Emulator {
         self.t0_mono_ns = clock.now_ns();
         self.t0_real_ns = clock::realtime_ns();
         self.started = true;
+        // One short blocking wait on this thread before anything is sent (nothing can be
+        // there yet): a channel-backed transport sets up its per-thread wait context now, not
+        // at the loop's first real wait (crossbeam allocates it lazily). A frame that does
+        // come is kept for the first drain.
+        t.wait_readable(1_000);
         self.send_outputs(t, clock, sinks);
         if self.cfg.lockstep {
             let until = self.t0_mono_ns + self.cfg.peer_wait_ns;
