@@ -232,7 +232,7 @@ pub fn run_emulator(
     let (stop_l, live_l) = (stop.clone(), live.clone());
     let result = service::supervise(
         move || {
-            let report = rt::apply(&setup)?;
+            let (report, guard) = rt::apply(&setup)?;
             let r = emu.run(
                 transport.as_mut(),
                 &MonotonicClock,
@@ -240,6 +240,7 @@ pub fn run_emulator(
                 &stop_l,
                 &live_l,
             );
+            drop(guard);
             drop(sinks);
             r.map(|mut s| {
                 s.rt = report;

@@ -1,5 +1,6 @@
 //! Optional real-time set-up of the loop thread: `SCHED_FIFO` priority, `mlockall`, CPU
-//! affinity. Each step that the system refuses (no `CAP_SYS_NICE`, `RLIMIT_MEMLOCK`, no such
+//! affinity, and (with a priority) a zero `/dev/cpu_dma_latency` request held for the run,
+//! which keeps the CPUs out of deep idle states, as `cyclictest` does. Each step that the system refuses (no `CAP_SYS_NICE`, `RLIMIT_MEMLOCK`, no such
 //! CPU) is reported once as a warning and the run goes on — or, with `require`, the run is
 //! refused with one clear error.
 
@@ -27,6 +28,8 @@ pub struct RtReport {
     pub memory_locked: bool,
     /// CPU pinned to.
     pub cpu: Option<usize>,
+    /// `/dev/cpu_dma_latency` held at 0 µs.
+    pub dma_latency_zero: bool,
     /// What was refused, in words.
     pub refused: Vec<String>,
 }
@@ -35,9 +38,17 @@ fn os_err(what: &str) -> String {
     format!("{what}: {}", std::io::Error::last_os_error())
 }
 
+/// Holds what must stay open for the run (the `/dev/cpu_dma_latency` request); drop it at the
+/// end.
+#[derive(Debug, Default)]
+pub struct RtGuard {
+    _dma_latency: Option<std::fs::File>,
+}
+
 /// Applies `s` to the calling thread.
-pub fn apply(s: &RtSetup) -> Result<RtReport> {
+pub fn apply(s: &RtSetup) -> Result<(RtReport, RtGuard)> {
     let mut r = RtReport::default();
+    let mut guard = RtGuard::default();
     if let Some(cpu) = s.cpu {
         // SAFETY: cpu_set_t is plain data; CPU_SET bounds-checks against its size below.
         let ok = unsafe {
@@ -80,6 +91,20 @@ pub fn apply(s: &RtSetup) -> Result<RtReport> {
             ));
         }
     }
+    if s.priority.is_some() {
+        use std::io::Write;
+        match std::fs::OpenOptions::new()
+            .write(true)
+            .open("/dev/cpu_dma_latency")
+            .and_then(|mut f| f.write_all(&0i32.to_ne_bytes()).map(|()| f))
+        {
+            Ok(f) => {
+                guard._dma_latency = Some(f);
+                r.dma_latency_zero = true;
+            }
+            Err(e) => r.refused.push(format!("/dev/cpu_dma_latency: {e}")),
+        }
+    }
     if !r.refused.is_empty() {
         let what = r.refused.join("; ");
         if s.require {
@@ -90,5 +115,5 @@ pub fn apply(s: &RtSetup) -> Result<RtReport> {
         }
         tracing::warn!("real-time set-up not permitted, running without it: {what}");
     }
-    Ok(r)
+    Ok((r, guard))
 }
