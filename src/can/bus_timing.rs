@@ -4,8 +4,10 @@
 //! a time, the lowest identifier first when several wait (CAN arbitration). A rehearsal over
 //! vcan0 then sees the latency and the load limits of a real bus.
 //!
-//! Time is passed in (`advance_to(now_ns)`): monotonic time in real-time runs, virtual time in
-//! lockstep runs and tests, so the model is deterministic where the run is.
+//! Time is passed in (`advance_to(now_ns)`), so the model itself is deterministic and testable
+//! on virtual time. [`PacedBus`] runs it on its own thread against the monotonic clock for a
+//! real-time run: the loop hands frames over without blocking, the thread puts them on the
+//! wire (a second socket) when their modelled last bit has left.
 
 use super::busload::{frame_time_s, Bitrates, FrameSpec};
 use super::candump::Frame;
@@ -86,6 +88,19 @@ impl<T: Transport> TimedBus<T> {
         (frame_time_s(&spec, &self.rates) * 1e9).round() as u64
     }
 
+    /// When the model next has something to do (a frame's last bit leaves, or a waiting frame
+    /// can start), ns; `None` when idle.
+    pub fn next_event_ns(&self) -> Option<u64> {
+        if let Some((_, _, done)) = self.on_wire {
+            return Some(done);
+        }
+        self.queue
+            .iter()
+            .map(|q| q.1)
+            .min()
+            .map(|t| t.max(self.wire_free_ns))
+    }
+
     /// Moves the model to `now_ns`: frames whose last bit has left by then reach the inner
     /// transport, in wire order. Time never goes back.
     pub fn advance_to(&mut self, now_ns: u64) {
@@ -142,6 +157,125 @@ impl<T: Transport> Transport for TimedBus<T> {
 
     fn stats(&self) -> TransportStats {
         self.inner.stats()
+    }
+}
+
+/// The bus timing model on its own thread, for real-time runs: `send` hands the frame to the
+/// thread through a bounded channel (never blocks; a full channel is a counted
+/// `BufferFull`), the thread queues it in a [`TimedBus`] on the monotonic clock and sends it
+/// through `tx` (its own socket) when its wire time is over. Receiving goes straight to `rx`.
+pub struct PacedBus<R> {
+    rx: R,
+    to_wire: Option<crossbeam_channel::Sender<Frame>>,
+    thread: Option<std::thread::JoinHandle<BusTimingStats>>,
+    sent: u64,
+    refused: u64,
+}
+
+impl<R: Transport> PacedBus<R> {
+    /// Starts the delivery thread; at most `capacity` frames wait for the wire.
+    pub fn spawn<S: Transport + Send + 'static>(
+        rx: R,
+        tx: S,
+        rates: Bitrates,
+        capacity: usize,
+    ) -> std::io::Result<Self> {
+        let (to_wire, from_loop) = crossbeam_channel::bounded::<Frame>(capacity.max(1));
+        let thread = std::thread::Builder::new()
+            .name("amb-hil-bus".into())
+            .spawn(move || {
+                let epoch = std::time::Instant::now();
+                let now = || epoch.elapsed().as_nanos() as u64;
+                let mut bus = TimedBus::new(tx, rates, capacity);
+                loop {
+                    bus.advance_to(now());
+                    let wait = bus
+                        .next_event_ns()
+                        .map_or(std::time::Duration::from_millis(100), |t| {
+                            std::time::Duration::from_nanos(t.saturating_sub(now()))
+                        });
+                    match from_loop.recv_timeout(wait) {
+                        Ok(frame) => {
+                            bus.advance_to(now());
+                            bus.send(&frame);
+                        }
+                        Err(crossbeam_channel::RecvTimeoutError::Timeout) => {}
+                        Err(crossbeam_channel::RecvTimeoutError::Disconnected) => {
+                            // Finish what is on the wire and queued, then stop.
+                            while let Some(t) = bus.next_event_ns() {
+                                std::thread::sleep(std::time::Duration::from_nanos(
+                                    t.saturating_sub(now()),
+                                ));
+                                bus.advance_to(now());
+                            }
+                            return bus.timing();
+                        }
+                    }
+                }
+            })?;
+        Ok(PacedBus {
+            rx,
+            to_wire: Some(to_wire),
+            thread: Some(thread),
+            sent: 0,
+            refused: 0,
+        })
+    }
+
+    /// Stops the thread after it has delivered what waits; returns the model's figures.
+    pub fn finish(mut self) -> BusTimingStats {
+        self.stop()
+    }
+
+    fn stop(&mut self) -> BusTimingStats {
+        self.to_wire = None;
+        let mut stats = self
+            .thread
+            .take()
+            .and_then(|t| t.join().ok())
+            .unwrap_or_default();
+        stats.queue_full += self.refused;
+        stats
+    }
+}
+
+impl<R> Drop for PacedBus<R> {
+    fn drop(&mut self) {
+        self.to_wire = None;
+        if let Some(t) = self.thread.take() {
+            let _ = t.join();
+        }
+    }
+}
+
+impl<R: Transport> Transport for PacedBus<R> {
+    fn send(&mut self, frame: &Frame) -> SendOutcome {
+        match self.to_wire.as_ref().map(|c| c.try_send(*frame)) {
+            Some(Ok(())) => {
+                self.sent += 1;
+                SendOutcome::Sent
+            }
+            Some(Err(crossbeam_channel::TrySendError::Full(_))) => {
+                self.refused += 1;
+                SendOutcome::BufferFull
+            }
+            _ => SendOutcome::Failed,
+        }
+    }
+
+    fn try_recv(&mut self) -> Option<RxEvent> {
+        self.rx.try_recv()
+    }
+
+    fn stats(&self) -> TransportStats {
+        let mut s = self.rx.stats();
+        s.sent = self.sent;
+        s.buffer_full += self.refused;
+        s
+    }
+
+    fn wait_readable(&mut self, timeout_ns: u64) -> bool {
+        self.rx.wait_readable(timeout_ns)
     }
 }
 
@@ -208,6 +342,26 @@ mod tests {
         bus.send(&fd(0x001, 8));
         bus.advance_to(1_000_000);
         assert_eq!(recv_ids(&mut b), vec![0x300, 0x001]);
+    }
+
+    /// On its thread and the real clock: of three frames handed over together, the first
+    /// finds the bus idle and goes at once (no pre-emption); the two that wait for it leave
+    /// lowest id first. The last arrives no earlier than the sum of the three wire times after
+    /// the first send (a lower bound only: sleeping is never early, but may be late).
+    #[test]
+    fn paced_bus_delivers_in_priority_order_after_the_wire_time() {
+        let (rx, _unused) = loopback_pair(16);
+        let (tx, mut far) = loopback_pair(16);
+        let mut bus = PacedBus::spawn(rx, tx, FD, 8).unwrap();
+        let start = std::time::Instant::now();
+        for id in [0x320, 0x110, 0x310] {
+            assert_eq!(bus.send(&fd(id, 32)), SendOutcome::Sent);
+        }
+        let stats = bus.finish();
+        let elapsed = start.elapsed().as_nanos() as u64;
+        assert_eq!(recv_ids(&mut far), vec![0x320, 0x110, 0x310]);
+        assert!(elapsed >= 3 * 78_750, "{elapsed} ns");
+        assert_eq!(stats.delivered, 3);
     }
 
     /// Offered load above 100%: the queue fills and refuses frames, counted.

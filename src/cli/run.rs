@@ -8,6 +8,7 @@ use std::sync::Arc;
 
 use clap::Args;
 
+use crate::can::bus_timing::PacedBus;
 use crate::can::transport::{loopback_pair, SocketCan, Transport};
 use crate::config::Rig;
 use crate::runtime::clock::{MonotonicClock, OverrunPolicy};
@@ -100,15 +101,33 @@ pub fn open_transport(
         message: "missing: a run over CAN needs a [can] section".into(),
     })?;
     if iface == "loopback" {
+        if can.bus_timing {
+            tracing::warn!("[can] bus_timing applies to CAN interfaces, not to the loopback");
+        }
         let (a, b) = loopback_pair(4096);
         return Ok((Box::new(a), Some(b)));
     }
-    let s = SocketCan::open(iface, can.fd, Some(ids), true).map_err(|e| {
-        Error::Usage(format!(
-            "cannot open CAN interface {iface}: {e} (is it up? `hil/vcan-test` or \
-             `ip link set {iface} up`)"
-        ))
-    })?;
+    let open = |ids: &[(u32, bool)], errors: bool| {
+        SocketCan::open(iface, can.fd, Some(ids), errors).map_err(|e| {
+            Error::Usage(format!(
+                "cannot open CAN interface {iface}: {e} (is it up? `hil/vcan-test` or \
+                 `ip link set {iface} up`)"
+            ))
+        })
+    };
+    let s = open(ids, true)?;
+    if can.bus_timing {
+        // Sends go through the bus timing model on its own thread and a second socket that
+        // receives nothing; the loop's socket keeps receiving.
+        let tx = open(&[], false)?;
+        let paced = PacedBus::spawn(s, tx, can.bitrates(), 256)
+            .map_err(|e| Error::Usage(format!("bus timing model: {e}")))?;
+        tracing::info!(
+            "bus timing model on: sends take their wire time at {:?} bit/s",
+            can.bitrates()
+        );
+        return Ok((Box::new(paced), None));
+    }
     Ok((Box::new(s), None))
 }
 
