@@ -118,7 +118,9 @@ pub fn run_scenario(
         }
         let d = &sim.plant.outputs().displacement;
         for (j, p) in peaks.iter_mut().enumerate() {
-            *p = p.max(d[2 * j].value.hypot(d[2 * j + 1].value));
+            // Squared radius per step (sqrt once at the end): hypot per step cost 3 %.
+            let (x, y) = (d[2 * j].value, d[2 * j + 1].value);
+            *p = p.max(x * x + y * y);
         }
         if k % decimation == 0 {
             layout.fill(&sim, &mut row);
@@ -149,7 +151,7 @@ pub fn run_scenario(
     let mut peak_displacement_m = serde_json::Map::new();
     let mut amplitude = serde_json::Map::new();
     for (j, name) in names.iter().enumerate() {
-        peak_displacement_m.insert(name.clone(), serde_json::json!(peaks[j]));
+        peak_displacement_m.insert(name.clone(), serde_json::json!(peaks[j].sqrt()));
         let x: Vec<f64> = rows.iter().map(|r| r[3 + 2 * j]).collect();
         let y: Vec<f64> = rows.iter().map(|r| r[4 + 2 * j]).collect();
         amplitude.insert(

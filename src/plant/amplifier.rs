@@ -140,6 +140,7 @@ impl CoilAmplifier {
                 micro_steps,
             } => {
                 let off_band = (dead_zone_a - hysteresis_a).max(0.0);
+                let i_on = coil.supply_voltage_v / coil.resistance_ohm;
                 for _ in 0..micro_steps.max(1) {
                     let e = reference_a - self.current_a;
                     let level = match self.level {
@@ -165,8 +166,10 @@ impl CoilAmplifier {
                         self.switches += 1;
                         self.level = level;
                     }
-                    let v = f64::from(self.level) * coil.supply_voltage_v;
-                    self.current_a = self.exact(v, coil, self.decay);
+                    // i_∞ = level·V_s/R = level·(V_s/R) exactly for level ∈ {−1, 0, 1}; the
+                    // division is hoisted out of the micro-step loop.
+                    let i_inf = f64::from(self.level) * i_on;
+                    self.current_a = i_inf + (self.current_a - i_inf) * self.decay;
                 }
             }
         }

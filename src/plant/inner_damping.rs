@@ -99,8 +99,29 @@ impl InnerDamping {
         f1: &mut [f64],
         f2: &mut [f64],
     ) {
+        // Two monomorphic loops: with the α test inside one loop the compiler if-converts it
+        // and evaluates powf for α = 1 too (measured: 12 % of a 10 kHz RSM step).
+        if self.alpha == 1.0 {
+            self.add_forces_as::<true>(c1, c2, c1_dot, c2_dot, angle_rad, speed_rad_s, f1, f2);
+        } else {
+            self.add_forces_as::<false>(c1, c2, c1_dot, c2_dot, angle_rad, speed_rad_s, f1, f2);
+        }
+    }
+
+    #[allow(clippy::too_many_arguments)]
+    #[inline(always)]
+    fn add_forces_as<const LINEAR: bool>(
+        &self,
+        c1: &[f64],
+        c2: &[f64],
+        c1_dot: &[f64],
+        c2_dot: &[f64],
+        angle_rad: f64,
+        speed_rad_s: f64,
+        f1: &mut [f64],
+        f2: &mut [f64],
+    ) {
         let (s, c) = angle_rad.sin_cos();
-        let linear = self.alpha == 1.0;
         let n = self.coefficient.len();
         // Equal lengths up front let the compiler drop the bounds checks in the loop.
         let (c1, c2, c1_dot, c2_dot) = (&c1[..n], &c2[..n], &c1_dot[..n], &c2_dot[..n]);
@@ -118,7 +139,7 @@ impl InnerDamping {
                 * (c1_dot[k].abs() + c2_dot[k].abs() + w_abs * (c1[k].abs() + c2[k].abs()));
             // (2) friction-type force per component, eq. (2) / (7); branch-free signs (the
             // sign of a rate is as good as random to a branch predictor).
-            let (a1, a2) = if linear {
+            let (a1, a2) = if LINEAR {
                 (q1.abs(), q2.abs())
             } else {
                 (q1.abs().powf(self.alpha), q2.abs().powf(self.alpha))

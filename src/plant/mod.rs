@@ -580,20 +580,22 @@ impl Plant {
         // Gyroscopic: F₁ −= φ'·G·C₂' + φ''·G·C₂, F₂ += φ'·G·C₁' + φ''·G·C₁.
         let (w, a) = (self.speed_rad_s, self.accel_rad_s2);
         if w != 0.0 || a != 0.0 {
-            for r in 0..n {
-                let row = &self.gyroscopic[r * n..(r + 1) * n];
+            // u = φ'·C' + φ''·C once, then G·u row by row with iterators (no bounds checks);
+            // the same products summed in the same order as term by term.
+            let (u2, u1) = (&mut self.tmp1[..n], &mut self.tmp2[..n]);
+            for k in 0..n {
+                u2[k] = w * v2[k] + a * c2[k];
+                u1[k] = w * v1[k] + a * c1[k];
+            }
+            for (r, row) in self.gyroscopic.chunks_exact(n).enumerate() {
                 let mut g1 = 0.0;
                 let mut g2 = 0.0;
-                for k in 0..n {
-                    g1 += row[k] * (w * v2[k] + a * c2[k]);
-                    g2 += row[k] * (w * v1[k] + a * c1[k]);
+                for ((g, x2), x1) in row.iter().zip(u2.iter()).zip(u1.iter()) {
+                    g1 += g * x2;
+                    g2 += g * x1;
                 }
-                self.tmp1[r] = g1;
-                self.tmp2[r] = g2;
-            }
-            for r in 0..n {
-                f1[r] -= self.tmp1[r];
-                f2[r] += self.tmp2[r];
+                f1[r] -= g1;
+                f2[r] += g2;
             }
         }
         for (shape, u) in &self.unbalances {

@@ -39,6 +39,10 @@ impl TouchdownParams {
     /// Force on the rotor for the journal motion `m` at spin speed `speed_rad_s`.
     #[inline]
     pub fn force(&self, m: &StationMotion, speed_rad_s: f64) -> ContactForce {
+        // Cheap test first (free flight is the common case): r² against the clearance².
+        if m.x * m.x + m.y * m.y < self.clearance_m * self.clearance_m * (1.0 - 1e-12) {
+            return ContactForce::default();
+        }
         let r = m.x.hypot(m.y);
         if r <= self.clearance_m {
             return ContactForce::default();
