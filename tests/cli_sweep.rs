@@ -19,6 +19,15 @@ fn amb(args: &[&str]) -> (i32, String, String) {
     )
 }
 
+/// `amb-hil sweep merge DIRS… --out OUT`: (exit code, stderr).
+fn merge(dirs: &[&Path], out: &Path) -> (i32, String) {
+    let mut a = vec!["sweep", "merge"];
+    a.extend(dirs.iter().map(|d| d.to_str().unwrap()));
+    a.extend(["--out", out.to_str().unwrap()]);
+    let (code, stdout, stderr) = amb(&a);
+    (code, stdout + &stderr)
+}
+
 fn tmp(name: &str) -> PathBuf {
     let d = std::env::temp_dir().join(format!("amb-hil-cli-sweep-{}-{name}", std::process::id()));
     let _ = std::fs::remove_dir_all(&d);
@@ -102,48 +111,24 @@ fn sweep_shards_and_merge() {
     assert_eq!(lines.count(), 4);
 
     let merged = base.join("merged");
-    let (code, out, err) = amb(&[
-        "sweep",
-        "merge",
-        s2.to_str().unwrap(),
-        s1.to_str().unwrap(),
-        "--out",
-        merged.to_str().unwrap(),
-    ]);
-    assert_eq!(code, 0, "{out}{err}");
+    let (code, err) = merge(&[&s2, &s1], &merged);
+    assert_eq!(code, 0, "{err}");
     let m: Vec<_> = rows(&merged).iter().map(physics).collect();
     let w: Vec<_> = all.iter().map(physics).collect();
     assert_eq!(m, w);
 
-    let (code, _, err) = amb(&[
-        "sweep",
-        "merge",
-        s1.to_str().unwrap(),
-        s1.to_str().unwrap(),
-        "--out",
-        merged.to_str().unwrap(),
-    ]);
-    assert_eq!(code, 2);
-    assert!(err.contains("appears twice"), "{err}");
-    let (code, _, err) = amb(&[
-        "sweep",
-        "merge",
-        s1.to_str().unwrap(),
-        "--out",
-        merged.to_str().unwrap(),
-    ]);
-    assert_eq!(code, 2);
-    assert!(err.contains("2 variant(s) missing: 1, 3"), "{err}");
-    let (code, _, err) = amb(&[
-        "sweep",
-        "merge",
-        whole.to_str().unwrap(),
-        s1.to_str().unwrap(),
-        "--out",
-        merged.to_str().unwrap(),
-    ]);
-    assert_eq!(code, 2);
-    assert!(err.contains("appears twice"), "{err}");
+    for (dirs, needle) in [
+        (vec![&s1, &s1], "appears twice"),
+        (vec![&s1], "2 variant(s) missing: 1, 3"),
+        (vec![&whole, &s1], "appears twice"),
+    ] {
+        let (code, err) = merge(
+            &dirs.iter().map(|d| d.as_path()).collect::<Vec<_>>(),
+            &merged,
+        );
+        assert_eq!(code, 2, "{err}");
+        assert!(err.contains(needle), "{err}");
+    }
     let _ = std::fs::remove_dir_all(&base);
 }
 

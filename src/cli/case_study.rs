@@ -397,42 +397,37 @@ pub fn run(args: &CaseStudyArgs) -> Result<()> {
             });
         }
     }
-    let label = |s: &SensorSpec| format!("{} {}", s.sensor, name(s.delta));
+    // One curve per (sensor, δ), points in µm.
+    let per_spec = |points: &dyn Fn(&SensorSpec) -> Vec<(f64, f64)>| -> Vec<Series> {
+        spec.iter()
+            .enumerate()
+            .map(|(i, s)| {
+                let pts = points(s).into_iter().map(|p| (p.0, p.1 * um)).collect();
+                series(
+                    format!("{} {}", s.sensor, name(s.delta)),
+                    i % PALETTE.len(),
+                    pts,
+                )
+            })
+            .collect()
+    };
     LineChart {
         title: "Fig. 5: spectrum of sensor x at 23 Hz (4 s run-up window, Hann)".into(),
         x_label: "frequency [Hz]".into(),
         y_label: "amplitude [µm]".into(),
-        series: spec
-            .iter()
-            .enumerate()
-            .map(|(i, s)| {
-                series(
-                    label(s),
-                    i % PALETTE.len(),
-                    s.spectrum.iter().map(|p| (p.0, p.1 * um)).collect(),
-                )
-            })
-            .collect(),
+        series: per_spec(&|s| s.spectrum.clone()),
     }
     .write(out, "fig5_spectrum_23hz")?;
     LineChart {
         title: format!("Fig. 6: first flexural mode ({f_flex:.1} Hz) peak in the sensor x spectra"),
         x_label: "rotation frequency [Hz]".into(),
         y_label: "peak amplitude [µm]".into(),
-        series: spec
-            .iter()
-            .enumerate()
-            .map(|(i, s)| {
-                series(
-                    label(s),
-                    i % PALETTE.len(),
-                    s.tracked
-                        .iter()
-                        .map(|q| (q.speed_hz, q.amplitude * um))
-                        .collect(),
-                )
-            })
-            .collect(),
+        series: per_spec(&|s| {
+            s.tracked
+                .iter()
+                .map(|q| (q.speed_hz, q.amplitude))
+                .collect()
+        }),
     }
     .write(out, "fig6_first_flexural_peak")?;
 

@@ -101,23 +101,22 @@ impl InnerDamping {
     ) {
         // Two monomorphic loops: with the α test inside one loop the compiler if-converts it
         // and evaluates powf for α = 1 too (measured: 12 % of a 10 kHz RSM step).
+        let state = [c1, c2, c1_dot, c2_dot];
+        let spin = (angle_rad, speed_rad_s);
         if self.alpha == 1.0 {
-            self.add_forces_as::<true>(c1, c2, c1_dot, c2_dot, angle_rad, speed_rad_s, f1, f2);
+            self.add_forces_as::<true>(state, spin, f1, f2);
         } else {
-            self.add_forces_as::<false>(c1, c2, c1_dot, c2_dot, angle_rad, speed_rad_s, f1, f2);
+            self.add_forces_as::<false>(state, spin, f1, f2);
         }
     }
 
-    #[allow(clippy::too_many_arguments)]
+    /// The loop of `add_forces` for α = 1 (`LINEAR`) or any α; state = [C₁, C₂, C₁', C₂'],
+    /// spin = (φ, φ').
     #[inline(always)]
     fn add_forces_as<const LINEAR: bool>(
         &self,
-        c1: &[f64],
-        c2: &[f64],
-        c1_dot: &[f64],
-        c2_dot: &[f64],
-        angle_rad: f64,
-        speed_rad_s: f64,
+        [c1, c2, c1_dot, c2_dot]: [&[f64]; 4],
+        (angle_rad, speed_rad_s): (f64, f64),
         f1: &mut [f64],
         f2: &mut [f64],
     ) {
