@@ -282,11 +282,13 @@ pub fn run(args: &CaseStudyArgs) -> Result<()> {
             cases.push((f, a));
         }
     }
+    // 6 s each (the first third dropped), shorter only for quick looks (--duration-scale < 0.1).
+    let sub_s = 6.0 * (10.0 * args.duration_scale).clamp(0.1, 1.0);
     let steady = parallel_map(&cases, 2, |&(f, a)| -> Result<Steady> {
         let mut e = extra.clone();
         e.extend(parse_sets(&[AMPLIFIERS[a].1.to_string()])?);
-        let run = run_scenario(&args.rig, &Scenario::constant("sub", f, 6.0), &e, false)?;
-        let (peak_m, rms_m) = Traces::of(&run, &args.sensor)?.radius_after(2.0);
+        let run = run_scenario(&args.rig, &Scenario::constant("sub", f, sub_s), &e, false)?;
+        let (peak_m, rms_m) = Traces::of(&run, &args.sensor)?.radius_after(sub_s / 3.0);
         Ok(Steady {
             speed_hz: f,
             amplifier: a,
@@ -515,12 +517,13 @@ pub fn run(args: &CaseStudyArgs) -> Result<()> {
          * Bins 1–15 Hz (0.25 Hz), δ = 0.05: median {:.2} µm, largest {:.2} µm at {:.2} Hz \
          (δ = 0.10: median {:.2} µm). Criterion \"nearly constant\": largest ≤ 2 × median → \
          **{}**.\n\
-         * Constant-speed runs, 6 s, radius after 2 s (δ = 0.05), largest / rms:\n",
+         * Constant-speed runs, {sub_s} s, radius after {:.1} s (δ = 0.05), largest / rms:\n",
         med0 * um,
         max0 * um,
         at_max,
         med1 * um,
         yes(flat),
+        sub_s / 3.0,
     );
     let _ = writeln!(
         w,
@@ -710,6 +713,17 @@ pub fn run(args: &CaseStudyArgs) -> Result<()> {
             grows_delta,
         ));
     }
+    let _ = writeln!(
+        w,
+        "## Notes\n\n\
+         * The controller's computation delay is one sample ({:.0} µs at {} Hz) and the relay \
+         switching is resolved in micro-steps of the substep: the figures depend on the polling \
+         rate; compare with a run at `--set loop.rate_hz=10000 --set loop.substeps=1`.\n\
+         * Every run is one realisation of seeded sensor noise and relay switching; single \
+         spectral lines of noise-driven modes scatter by tens of per cent between windows.\n",
+        1e6 / rig.loop_rate_hz,
+        rig.loop_rate_hz
+    );
     let _ = writeln!(w, "## Verdicts\n\n| statement | reproduced |\n|---|---|");
     for (s, ok) in &verdicts {
         let _ = writeln!(w, "| {s} | {} |", yes(*ok));
