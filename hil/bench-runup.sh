@@ -14,9 +14,9 @@ OUT=$(mktemp -d)
 trap 'rm -rf "$OUT"' EXIT
 uptime
 $B -q simulate --rig hil/rsm.toml --scenario hil/scenarios/runup-0.1hz.toml --no-plots \
-  --out "$OUT/10k" --set loop.rate_hz=10000 --set loop.substeps=1 | head -n 1
+  --out "$OUT/10k" --set loop.rate_hz=10000 --set loop.substeps=1 | sed -n 1p
 $B -q simulate --rig hil/rsm.toml --scenario hil/scenarios/runup-0.1hz.toml --no-plots \
-  --out "$OUT/5k" | head -n 1
+  --out "$OUT/5k" | sed -n 1p
 sweep() {
   local start end
   start=$(date +%s.%N)
