@@ -264,6 +264,35 @@ pub fn write_plots(dir: &Path, run: &Run) -> Result<()> {
         series,
     }
     .write(dir, "amplitude_vs_speed")?;
+    // Orbits: the last second of each sensor's (x, y).
+    let rows_per_s = run.rows.len() as f64 / run.summary.simulated_s.max(1e-9);
+    let tail = &run.rows[run
+        .rows
+        .len()
+        .saturating_sub((rows_per_s.ceil() as usize).max(2))..];
+    let series = names
+        .iter()
+        .enumerate()
+        .map(|(j, name)| Series {
+            name: name.to_string(),
+            points: tail
+                .iter()
+                .map(|r| (r[3 + 2 * j] * 1e6, r[4 + 2 * j] * 1e6))
+                .collect(),
+            color: PALETTE[(2 * j) % PALETTE.len()],
+            markers: false,
+        })
+        .collect();
+    LineChart {
+        title: format!(
+            "{} / {}: orbits, last second",
+            run.summary.rig, run.summary.scenario
+        ),
+        x_label: "x [µm]".into(),
+        y_label: "y [µm]".into(),
+        series,
+    }
+    .write(dir, "orbits")?;
     Ok(())
 }
 
