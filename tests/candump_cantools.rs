@@ -3,36 +3,16 @@
 
 mod common;
 
-use std::io::Write;
 use std::path::Path;
-use std::process::Command;
 
 use amb_hil::can::candump::{write_line_io, Frame};
 use amb_hil::can::{crc, Database, MessagePlan};
 
-/// Python with cantools (`AMB_HIL_PYTHON`, else `python3`); loud skip locally, panic in CI.
-fn cantools_python() -> Option<String> {
-    let py = std::env::var("AMB_HIL_PYTHON").unwrap_or_else(|_| "python3".into());
-    let ok = Command::new(&py)
-        .args(["-c", "import cantools"])
-        .output()
-        .is_ok_and(|o| o.status.success());
-    if ok {
-        return Some(py);
-    }
-    if std::env::var("CI").as_deref() == Ok("true") {
-        panic!("cantools not importable by {py} (set AMB_HIL_PYTHON) but CI=true");
-    }
-    let _ = std::io::stderr().write_all(
-        format!("\n*** SKIPPED: cantools not importable by {py}; set AMB_HIL_PYTHON ***\n")
-            .as_bytes(),
-    );
-    None
-}
-
 #[test]
 fn cantools_decodes_our_candump_log() {
-    let Some(py) = cantools_python() else { return };
+    let Some(py) = common::tools::python_or_skip("candump_cantools") else {
+        return;
+    };
     let dbc = Path::new(env!("CARGO_MANIFEST_DIR")).join("dbc/amb-hil-fd.dbc");
     let db = Database::from_file(&dbc).unwrap();
     let mut log = Vec::new();

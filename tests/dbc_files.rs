@@ -2,6 +2,8 @@
 //! they load in our parser and in Python cantools, are fully commented, and their layouts
 //! compile into plans that round-trip a loop frame.
 
+mod common;
+
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
@@ -9,29 +11,6 @@ use amb_hil::can::{crc, Database, MessagePlan, MuxRole};
 
 fn dbc_path(name: &str) -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("dbc").join(name)
-}
-
-/// Python with cantools: `AMB_HIL_PYTHON`, else `python3`. `None` (after a loud message) when
-/// cantools is missing locally; panics when `CI=true`, where the harness must provide it.
-fn cantools_python() -> Option<String> {
-    let py = std::env::var("AMB_HIL_PYTHON").unwrap_or_else(|_| "python3".into());
-    let ok = Command::new(&py)
-        .args(["-c", "import cantools"])
-        .output()
-        .is_ok_and(|o| o.status.success());
-    if ok {
-        return Some(py);
-    }
-    if std::env::var("CI").as_deref() == Ok("true") {
-        panic!("cantools not importable by {py} (set AMB_HIL_PYTHON) but CI=true");
-    }
-    // Written to the raw stderr handle so the test harness does not capture it.
-    let _ = std::io::Write::write_all(
-        &mut std::io::stderr(),
-        format!("\n*** SKIPPED: cantools not importable by {py}; set AMB_HIL_PYTHON ***\n")
-            .as_bytes(),
-    );
-    None
 }
 
 #[test]
@@ -143,7 +122,9 @@ fn bias_commands_in_both_databases() {
 
 #[test]
 fn default_databases_load_in_cantools() {
-    let Some(py) = cantools_python() else { return };
+    let Some(py) = common::tools::python_or_skip("dbc_files") else {
+        return;
+    };
     for name in ["amb-hil.dbc", "amb-hil-fd.dbc"] {
         let path = dbc_path(name);
         let out = Command::new(&py)

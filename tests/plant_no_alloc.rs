@@ -11,7 +11,6 @@ mod counting_alloc;
 use amb_hil::config::Rig;
 use amb_hil::plant::amb::Electromagnet;
 use amb_hil::plant::amplifier::{AmplifierKind, Coil};
-use amb_hil::plant::bearing::{BearingConfig, BearingKind};
 use amb_hil::plant::cross_coupling::CrossCoupling;
 use amb_hil::plant::imbalance::Unbalance;
 use amb_hil::plant::inner_damping::InnerDampingLaw;
@@ -28,14 +27,7 @@ fn plant_step_allocates_nothing() {
         bias_current_a: 2.5,
         max_current_a: 10.0,
     };
-    let bearings = [("lower", 6.37e5), ("upper", 9.43e5)]
-        .iter()
-        .map(|&(n, k)| BearingConfig {
-            name: n.into(),
-            assigned_stiffness_n_per_m: k,
-            kind: BearingKind::Amb(magnet),
-        })
-        .collect();
+    let bearings = plant_rigs::amb_bearings(&rig, magnet);
     let mut cfg = plant_rigs::bare_config(10_000.0, bearings);
     cfg.gravity_m_s2 = 9.81;
     cfg.external_damping_ratio = vec![0.01];

@@ -8,7 +8,6 @@ use std::f64::consts::PI;
 
 use amb_hil::config::Rig;
 use amb_hil::plant::amb::Electromagnet;
-use amb_hil::plant::bearing::{BearingConfig, BearingKind};
 use amb_hil::plant::imbalance::Unbalance;
 use amb_hil::plant::inner_damping::InnerDampingLaw;
 use amb_hil::plant::{AtStation, AxisCommand, Plant, PlantInput};
@@ -413,25 +412,14 @@ fn inner_damping_destabilizes_forward_whirl_above_the_critical_speed() {
 #[test]
 fn coils_off_rotor_rests_on_touchdown_bearings() {
     let rig = Rig::load("hil/rsm.toml".as_ref()).unwrap();
-    let modes: usize = std::env::var("PROBE_MODES")
-        .ok()
-        .and_then(|s| s.parse().ok())
-        .unwrap_or(rig.modes);
-    let model = ModalModel::build(&rig.rotor, modes).unwrap();
+    let model = ModalModel::build(&rig.rotor, rig.modes).unwrap();
     let magnet = Electromagnet {
         force_constant_n_m2_per_a2: 1.5e-4,
         gap_m: 5e-4,
         bias_current_a: 2.5,
         max_current_a: 10.0,
     };
-    let bearings = [("lower", 6.37e5), ("upper", 9.43e5)]
-        .iter()
-        .map(|&(n, k)| BearingConfig {
-            name: n.into(),
-            assigned_stiffness_n_per_m: k,
-            kind: BearingKind::Amb(magnet),
-        })
-        .collect();
+    let bearings = amb_bearings(&rig, magnet);
     let mut cfg = bare_config(10_000.0, bearings);
     cfg.gravity_m_s2 = 9.81;
     // Structural damping lets the flexural modes rung by the impact die out.
