@@ -31,13 +31,25 @@ pub enum Error {
     },
     /// The numerical model could not be built (e.g. a singular mass matrix).
     #[error("model: {0}")]
-    Model(String),
+    Model(#[from] amb_core::ModelError),
     /// A DBC database is unreadable or inconsistent (names the file, message and signal).
     #[error(transparent)]
     Dbc(#[from] crate::can::DbcError),
     /// A check failed (e.g. `amb-hil check`: the bus is overloaded).
     #[error("{0}")]
     Check(String),
+    /// A CAN interface could not be opened or set up (names the interface).
+    #[error("CAN interface {iface}: {message}")]
+    Interface {
+        /// The interface, e.g. `can0`.
+        iface: String,
+        /// What failed, with a hint.
+        message: String,
+    },
+    /// A run could not go on: no controller answered, the overrun limit was reached, the
+    /// real-time set-up that `--require-rt` demands was refused, a thread could not start.
+    #[error("{0}")]
+    Run(String),
     /// Invalid command-line input that clap could not catch (e.g. conflicting values).
     #[error("usage: {0}")]
     Usage(String),
@@ -48,8 +60,17 @@ impl Error {
     pub fn exit_code(&self) -> i32 {
         match self {
             Error::Config { .. } | Error::Usage(_) | Error::Dbc(_) => 2,
-            Error::Io { .. } | Error::Model(_) | Error::Check(_) => 1,
+            Error::Io { .. }
+            | Error::Model(_)
+            | Error::Check(_)
+            | Error::Interface { .. }
+            | Error::Run(_) => 1,
         }
+    }
+
+    /// An output file's JSON could not be produced (never expected for our own types).
+    pub fn json(path: impl Into<PathBuf>, e: serde_json::Error) -> Self {
+        Error::io(path, e.into())
     }
 
     /// Shorthand for an I/O error on `path`.

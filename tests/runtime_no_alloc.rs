@@ -73,20 +73,26 @@ fn the_loop_allocates_nothing_after_start_up() {
     .unwrap();
     let (mut a, mut b) = loopback_pair(1024);
     let dir = std::env::temp_dir().join(format!("amb-hil-no-alloc-{}", std::process::id()));
-    let (sinks, writer) =
+    let (mut sinks, writer) =
         Writer::start(&dir, &emu.telemetry_header(), "loopback", 1 << 16).unwrap();
     let stop = Arc::new(AtomicBool::new(false));
     let peer_stop = stop.clone();
     let peer_thread = std::thread::spawn(move || peer.serve(&mut b, &peer_stop, None, &mut |_| {}));
     let live = Live::default();
     let clock = MonotonicClock;
-    emu.start(&mut a, &clock, &sinks, &stop).unwrap();
+    emu.start(&mut a, &clock, &mut sinks, &stop).unwrap();
     for _ in 0..200 {
-        assert_eq!(emu.cycle(&mut a, &clock, &sinks, &live).unwrap(), Stop::No);
+        assert_eq!(
+            emu.cycle(&mut a, &clock, &mut sinks, &live).unwrap(),
+            Stop::No
+        );
     }
     COUNT_HERE.with(|c| c.set(true));
     for _ in 0..3000 {
-        assert_eq!(emu.cycle(&mut a, &clock, &sinks, &live).unwrap(), Stop::No);
+        assert_eq!(
+            emu.cycle(&mut a, &clock, &mut sinks, &live).unwrap(),
+            Stop::No
+        );
     }
     COUNT_HERE.with(|c| c.set(false));
     let n = ALLOCATIONS.load(Ordering::SeqCst);

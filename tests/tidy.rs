@@ -1,6 +1,6 @@
 //! Architecture invariants, checked rather than hoped for (see ARCHITECTURE.md):
-//! the physics core (`src/rotor`, `src/plant`, `src/control`) imports no I/O, threads, clocks
-//! or logging; every source file opens with a `//!` line saying what it is for; every path
+//! the physics core (the crate `crates/amb-core`) depends on no I/O crate and uses no OS
+//! service; every source file opens with a `//!` line saying what it is for; every path
 //! that ARCHITECTURE.md names exists.
 
 use std::path::{Path, PathBuf};
@@ -16,43 +16,92 @@ fn rust_files(dir: &Path, out: &mut Vec<PathBuf>) {
     }
 }
 
-/// Words that mean I/O, threads, wall clocks or logging in Rust source.
-const FORBIDDEN_IN_CORE: [&str; 11] = [
-    "socketcan",
+/// Crates that mean I/O, threads, async, CAN, logging or pictures: none may reach the core.
+const FORBIDDEN_IN_CORE: [&str; 12] = [
     "tokio",
-    "crossbeam",
-    "std::fs",
-    "std::net",
-    "std::thread",
-    "std::io",
-    "Instant",
-    "SystemTime",
+    "socketcan",
+    "crossbeam-channel",
     "tracing",
-    "println!",
+    "tracing-subscriber",
+    "plotters",
+    "libc",
+    "can-dbc",
+    "toml",
+    "serde_json",
+    "clap",
+    "rustfft",
 ];
 
+/// The layering is the compiler's: `amb-core` is its own crate, so it cannot name the shell.
+/// What it may not do is pull an I/O crate in; `cargo tree` shows every crate that reaches it
+/// (the rust-analyzer way of guarding a layer).
 #[test]
-fn physics_core_has_no_io() {
-    for core in ["src/rotor", "src/plant", "src/control"] {
-        let mut files = Vec::new();
-        rust_files(Path::new(core), &mut files);
-        assert!(!files.is_empty(), "{core} has no sources");
-        for f in files {
-            let text = std::fs::read_to_string(&f).unwrap();
-            // Only code counts: skip comment lines.
-            for (n, line) in text.lines().enumerate() {
-                let code = line.trim_start();
-                if code.starts_with("//") {
-                    continue;
-                }
-                for word in FORBIDDEN_IN_CORE {
-                    assert!(
-                        !code.contains(word),
-                        "{}:{}: the physics core uses `{word}`",
-                        f.display(),
-                        n + 1
-                    );
-                }
+fn physics_core_depends_on_no_io_crate() {
+    let out = std::process::Command::new(env!("CARGO"))
+        .args([
+            "tree",
+            "--offline",
+            "-p",
+            "amb-core",
+            "-e",
+            "normal",
+            "--prefix",
+            "none",
+        ])
+        .args(["--format", "{p}"])
+        .output()
+        .expect("cargo tree runs");
+    assert!(
+        out.status.success(),
+        "cargo tree failed: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let tree = String::from_utf8(out.stdout).unwrap();
+    let crates: Vec<&str> = tree
+        .lines()
+        .filter_map(|l| l.split_whitespace().next())
+        .collect();
+    assert!(
+        crates.contains(&"amb-core") && crates.contains(&"nalgebra"),
+        "{tree}"
+    );
+    for c in FORBIDDEN_IN_CORE {
+        assert!(
+            !crates.contains(&c),
+            "the physics core depends on `{c}`:\n{tree}"
+        );
+    }
+}
+
+/// Inside the core, no source reaches for the operating system through `std` either.
+#[test]
+fn physics_core_sources_use_no_os_service() {
+    const OS: [&str; 7] = [
+        "std::fs",
+        "std::net",
+        "std::thread",
+        "std::io",
+        "std::time",
+        "std::sync",
+        "println!",
+    ];
+    let mut files = Vec::new();
+    rust_files(Path::new("crates/amb-core/src"), &mut files);
+    assert!(files.len() > 10, "crates/amb-core/src has too few sources");
+    for f in files {
+        let text = std::fs::read_to_string(&f).unwrap();
+        for (n, line) in text.lines().enumerate() {
+            let code = line.trim_start();
+            if code.starts_with("//") {
+                continue;
+            }
+            for word in OS {
+                assert!(
+                    !code.contains(word),
+                    "{}:{}: the physics core uses `{word}`",
+                    f.display(),
+                    n + 1
+                );
             }
         }
     }
@@ -62,6 +111,7 @@ fn physics_core_has_no_io() {
 fn every_source_file_says_what_it_is_for() {
     let mut files = Vec::new();
     rust_files(Path::new("src"), &mut files);
+    rust_files(Path::new("crates/amb-core/src"), &mut files);
     rust_files(Path::new("tests"), &mut files);
     rust_files(Path::new("benches"), &mut files);
     for f in files {
@@ -80,7 +130,8 @@ fn architecture_names_only_paths_that_exist() {
     let mut checked = 0;
     for piece in text.split('`').skip(1).step_by(2) {
         let looks_like_path = [
-            "src/", "tests/", "hil/", "dbc/", "benches/", "systemd/", "tools/", ".ci/", "assets/",
+            "src/", "crates/", "tests/", "hil/", "dbc/", "benches/", "systemd/", "tools/", ".ci/",
+            "assets/",
         ]
         .iter()
         .any(|p| piece.starts_with(p))

@@ -111,7 +111,7 @@ impl Traces {
                 .columns
                 .iter()
                 .position(|c| c.0 == name)
-                .ok_or_else(|| Error::Usage(format!("no telemetry column `{name}`")))
+                .ok_or_else(|| Error::Run(format!("no telemetry column `{name}`")))
         };
         let (cx, cy) = (
             col(&format!("sensor_{sensor}_x"))?,
@@ -257,7 +257,7 @@ pub fn run(args: &CaseStudyArgs) -> Result<()> {
     let rig = load_rig(&args.rig, &extra)?;
     let model = ModalModel::build(&rig.rotor, rig.modes)?;
     let (mode, f_flex) = first_flexural(&model)
-        .ok_or_else(|| Error::Model("the rig's modal basis has no flexural mode".into()))?;
+        .ok_or_else(|| Error::Check("the rig's modal basis has no flexural mode".into()))?;
     let scenario = runup(args.duration_scale);
     let with = |key: &str, v: f64| {
         let mut e = extra.clone();
@@ -757,7 +757,7 @@ pub fn run(args: &CaseStudyArgs) -> Result<()> {
         verdicts: verdicts.clone(),
     };
     let path = out.join("case_study.json");
-    let text = serde_json::to_string_pretty(&json).map_err(|e| Error::Model(e.to_string()))?;
+    let text = serde_json::to_string_pretty(&json).map_err(|e| Error::json(&path, e))?;
     std::fs::write(&path, text + "\n").map_err(|e| Error::io(&path, e))?;
 
     for (r, d) in runs.iter().zip(DELTAS) {

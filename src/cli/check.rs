@@ -326,7 +326,7 @@ pub fn run(args: &CheckArgs) -> Result<()> {
     if args.json {
         println!(
             "{}",
-            serde_json::to_string_pretty(&report).map_err(|e| Error::Model(e.to_string()))?
+            serde_json::to_string_pretty(&report).map_err(|e| Error::json("stdout", e))?
         );
     } else {
         print!("{}", render(&report));

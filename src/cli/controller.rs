@@ -67,8 +67,12 @@ pub fn run(args: &ControllerArgs) -> Result<()> {
     let mut peer = Peer::new(&rig, cfg)?;
     let can = rig.can.as_ref().expect("Peer::new checked [can]");
     let iface = args.iface.clone().unwrap_or_else(|| can.interface.clone());
-    let mut t = SocketCan::open(&iface, can.fd, Some(&peer.input_ids()), false)
-        .map_err(|e| Error::Usage(format!("cannot open CAN interface {iface}: {e}")))?;
+    let mut t = SocketCan::open(&iface, can.fd, Some(&peer.input_ids()), false).map_err(|e| {
+        Error::Interface {
+            iface: iface.to_string(),
+            message: format!("cannot open: {e}"),
+        }
+    })?;
     let stop = Arc::new(AtomicBool::new(false));
     for sig in [libc::SIGINT, libc::SIGTERM] {
         // The peer has no tokio runtime: a plain flag handler via signal-safe atomics.

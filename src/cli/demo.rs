@@ -75,7 +75,7 @@ fn iface_up(name: &str) -> bool {
 }
 
 fn materialize(out: &Path) -> Result<PathBuf> {
-    let io = |p: &Path, e: std::io::Error| Error::Usage(format!("{}: {e}", p.display()));
+    let io = |p: &Path, e: std::io::Error| Error::io(p, e);
     let rig_dir = out.join("rig").join("hil");
     let dbc_dir = out.join("rig").join("dbc");
     for d in [&rig_dir, &dbc_dir] {
@@ -128,8 +128,10 @@ pub fn run(args: &DemoArgs) -> Result<()> {
                 .map(|m| (m.plan.id, m.plan.extended))
                 .collect();
             let open = |ids: &[(u32, bool)]| {
-                SocketCan::open(&iface, can.fd, Some(ids), false)
-                    .map_err(|e| Error::Usage(format!("cannot open {iface}: {e}")))
+                SocketCan::open(&iface, can.fd, Some(ids), false).map_err(|e| Error::Interface {
+                    iface: iface.clone(),
+                    message: format!("cannot open: {e}"),
+                })
             };
             (Box::new(open(&ids)?), Box::new(open(&peer.input_ids())?))
         };
@@ -143,20 +145,20 @@ pub fn run(args: &DemoArgs) -> Result<()> {
         },
         scenario.duration_s
     );
-    let (sinks, writer) = Writer::start(out, &emu.telemetry_header(), &iface, 1 << 16)?;
+    let (mut sinks, writer) = Writer::start(out, &emu.telemetry_header(), &iface, 1 << 16)?;
     let stop = Arc::new(AtomicBool::new(false));
     let peer_stop = stop.clone();
     let peer_thread = std::thread::Builder::new()
         .name("amb-hil-peer".into())
         .spawn(move || peer.serve(peer_t.as_mut(), &peer_stop, None, &mut |_| {}))
-        .map_err(|e| Error::Usage(format!("cannot start the peer thread: {e}")))?;
+        .map_err(|e| Error::Run(format!("cannot start the peer thread: {e}")))?;
     let live = Live::default();
     let never = AtomicBool::new(false);
-    let result = emu.run(emu_t.as_mut(), &MonotonicClock, &sinks, &never, &live);
+    let result = emu.run(emu_t.as_mut(), &MonotonicClock, &mut sinks, &never, &live);
     stop.store(true, Ordering::Relaxed);
     let peer_stats = peer_thread
         .join()
-        .map_err(|_| Error::Usage("the peer thread panicked".into()))?;
+        .map_err(|_| Error::Run("the peer thread panicked".into()))?;
     drop(sinks);
     let written = writer.finish()?;
     let summary = result?;
@@ -182,8 +184,7 @@ pub fn run(args: &DemoArgs) -> Result<()> {
 
 /// Reads a telemetry CSV back: header names (without units) and columns.
 pub fn read_telemetry(path: &Path) -> Result<(Vec<String>, Vec<Vec<f64>>)> {
-    let text = std::fs::read_to_string(path)
-        .map_err(|e| Error::Usage(format!("{}: {e}", path.display())))?;
+    let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
     let mut lines = text.lines();
     let names: Vec<String> = lines
         .next()

@@ -100,3 +100,18 @@ pub fn run(cli: Cli) -> Result<()> {
         Command::Demo(args) => demo::run(args),
     }
 }
+
+/// Writes `text` and a newline to stdout. A stdout that cannot take it (a closed pipe, a full
+/// disk) is said once on stderr and is not an error of the command: results that matter are
+/// written to their files first.
+pub fn print_stdout(text: &str) {
+    use std::io::Write;
+    let mut out = std::io::stdout().lock();
+    if let Err(e) = out
+        .write_all(text.as_bytes())
+        .and_then(|()| out.write_all(b"\n"))
+        .and_then(|()| out.flush())
+    {
+        tracing::warn!("stdout: {e}; the output above was not printed in full");
+    }
+}

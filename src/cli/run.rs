@@ -108,11 +108,11 @@ pub fn open_transport(
         return Ok((Box::new(a), Some(b)));
     }
     let open = |ids: &[(u32, bool)], errors: bool| {
-        SocketCan::open(iface, can.fd, Some(ids), errors).map_err(|e| {
-            Error::Usage(format!(
-                "cannot open CAN interface {iface}: {e} (is it up? `hil/vcan-test` or \
-                 `ip link set {iface} up`)"
-            ))
+        SocketCan::open(iface, can.fd, Some(ids), errors).map_err(|e| Error::Interface {
+            iface: iface.to_string(),
+            message: format!(
+                "cannot open: {e} (is it up? `hil/vcan-test` or `ip link set {iface} up`)"
+            ),
         })
     };
     let s = open(ids, true)?;
@@ -121,7 +121,7 @@ pub fn open_transport(
         // receives nothing; the loop's socket keeps receiving.
         let tx = open(&[], false)?;
         let paced = PacedBus::spawn(s, tx, can.bitrates(), 256)
-            .map_err(|e| Error::Usage(format!("bus timing model: {e}")))?;
+            .map_err(|e| Error::Run(format!("bus timing model: {e}")))?;
         tracing::info!(
             "bus timing model on: sends take their wire time at {:?} bit/s",
             can.bitrates()
@@ -132,14 +132,15 @@ pub fn open_transport(
 }
 
 /// Writes the summary JSON to stdout and, when asked, to `path`.
+///
+/// The file comes first, so a closed or full stdout cannot lose it; a stdout that cannot take
+/// the text is said once on stderr, never a panic.
 pub fn report(summary: &Summary, path: Option<&Path>) -> Result<()> {
-    let text =
-        serde_json::to_string_pretty(summary).map_err(|e| Error::Usage(format!("summary: {e}")))?;
-    println!("{text}");
+    let text = serde_json::to_string_pretty(summary).map_err(|e| Error::json("summary", e))?;
     if let Some(p) = path {
-        std::fs::write(p, format!("{text}\n"))
-            .map_err(|e| Error::Usage(format!("{}: {e}", p.display())))?;
+        std::fs::write(p, format!("{text}\n")).map_err(|e| Error::io(p, e))?;
     }
+    crate::cli::print_stdout(&text);
     Ok(())
 }
 
@@ -196,9 +197,7 @@ pub fn run(args: &RunArgs) -> Result<()> {
     let summary = run_emulator(&rig, &init, cfg, &iface, setup, args.log.as_deref())?;
     report(&summary, args.summary.as_deref())?;
     match summary.fault {
-        Some(f) => Err(Error::Model(format!(
-            "the run stopped on a plant fault: {f}"
-        ))),
+        Some(f) => Err(Error::Run(format!("the run stopped on a plant fault: {f}"))),
         None => Ok(()),
     }
 }
@@ -239,7 +238,7 @@ pub fn run_emulator(
             }
         })
     });
-    let (sinks, writer) = match log {
+    let (mut sinks, writer) = match log {
         Some(dir) => {
             let (s, w) = Writer::start(dir, &emu.telemetry_header(), iface, 1 << 16)?;
             (s, Some(w))
@@ -255,7 +254,7 @@ pub fn run_emulator(
             let r = emu.run(
                 transport.as_mut(),
                 &MonotonicClock,
-                &sinks,
+                &mut sinks,
                 &stop_l,
                 &live_l,
             );

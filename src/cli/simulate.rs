@@ -201,8 +201,7 @@ pub fn write_run(dir: &Path, run: &Run) -> Result<()> {
     }
     w.flush().map_err(io)?;
     let path = dir.join("summary.json");
-    let text =
-        serde_json::to_string_pretty(&run.summary).map_err(|e| Error::Model(e.to_string()))?;
+    let text = serde_json::to_string_pretty(&run.summary).map_err(|e| Error::json(&path, e))?;
     std::fs::write(&path, text + "\n").map_err(|e| Error::io(&path, e))
 }
 

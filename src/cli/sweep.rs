@@ -115,7 +115,7 @@ fn run_one(rig: &Path, scenario: &Scenario, axes: &[Axis], variant: usize) -> Sw
 pub fn write(dir: &Path, file: &SweepFile) -> Result<()> {
     std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, e))?;
     let path = dir.join("sweep.json");
-    let text = serde_json::to_string_pretty(file).map_err(|e| Error::Model(e.to_string()))?;
+    let text = serde_json::to_string_pretty(file).map_err(|e| Error::json(&path, e))?;
     std::fs::write(&path, text + "\n").map_err(|e| Error::io(&path, e))?;
     let path = dir.join("sweep.csv");
     std::fs::write(&path, file.csv()).map_err(|e| Error::io(&path, e))

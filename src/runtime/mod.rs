@@ -474,7 +474,7 @@ impl Emulator {
         &mut self,
         t: &mut dyn Transport,
         clock: &dyn Clock,
-        sinks: &Sinks,
+        sinks: &mut Sinks,
         stop: &AtomicBool,
     ) -> Result<()> {
         self.t0_mono_ns = clock.now_ns();
@@ -496,7 +496,7 @@ impl Emulator {
                     return Ok(());
                 }
                 if clock.now_ns() >= until {
-                    return Err(Error::Usage(format!(
+                    return Err(Error::Run(format!(
                         "lock-step: no controller answered on {} within {:.1} s (start \
                          `amb-hil controller` on the same bus)",
                         self.iface,
@@ -519,21 +519,21 @@ impl Emulator {
         }
     }
 
-    fn log(&mut self, sinks: &Sinks, dir: LogDir, frame: &Frame, now: u64) {
-        if let Some(s) = &sinks.traffic {
+    fn log(&mut self, sinks: &mut Sinks, dir: LogDir, frame: &Frame, now: u64) {
+        if sinks.records_traffic() {
             let rec = LogRecord {
                 timestamp_ns: self.log_ts(now),
                 direction: dir,
                 frame: *frame,
             };
-            if s.try_send(rec).is_err() {
+            if !sinks.traffic(&rec) {
                 self.traffic_dropped += 1;
             }
         }
     }
 
     /// Handles one received event; `true` when it is the command answering the newest frame.
-    fn handle(&mut self, ev: RxEvent, now: u64, sinks: &Sinks) -> bool {
+    fn handle(&mut self, ev: RxEvent, now: u64, sinks: &mut Sinks) -> bool {
         let f = match ev {
             RxEvent::Frame(f) => f.frame,
             RxEvent::Error(_) => {
@@ -568,7 +568,7 @@ impl Emulator {
         matched
     }
 
-    fn drain(&mut self, t: &mut dyn Transport, clock: &dyn Clock, sinks: &Sinks) -> bool {
+    fn drain(&mut self, t: &mut dyn Transport, clock: &dyn Clock, sinks: &mut Sinks) -> bool {
         let mut matched = false;
         let max = self.cfg.drain_max;
         t.drain(max, &mut |ev| {
@@ -583,7 +583,7 @@ impl Emulator {
         &mut self,
         t: &mut dyn Transport,
         clock: &dyn Clock,
-        sinks: &Sinks,
+        sinks: &mut Sinks,
         timeout_ns: u64,
     ) -> bool {
         let until = clock.now_ns() + timeout_ns;
@@ -599,7 +599,7 @@ impl Emulator {
         }
     }
 
-    fn send_outputs(&mut self, t: &mut dyn Transport, clock: &dyn Clock, sinks: &Sinks) {
+    fn send_outputs(&mut self, t: &mut dyn Transport, clock: &dyn Clock, sinks: &mut Sinks) {
         let out = self.plant.outputs();
         let mask = out.contact.iter().enumerate().fold(0u32, |m, (i, c)| {
             if c.normal_n > 0.0 {
@@ -622,13 +622,13 @@ impl Emulator {
         self.transmit(n, t, clock, sinks);
     }
 
-    fn resend_outputs(&mut self, t: &mut dyn Transport, clock: &dyn Clock, sinks: &Sinks) {
+    fn resend_outputs(&mut self, t: &mut dyn Transport, clock: &dyn Clock, sinks: &mut Sinks) {
         // The frames of the last encode are still in `frames`; only the loop frames are resent.
         let n = self.frames.len().min(1);
         self.transmit(n, t, clock, sinks);
     }
 
-    fn transmit(&mut self, n: usize, t: &mut dyn Transport, clock: &dyn Clock, sinks: &Sinks) {
+    fn transmit(&mut self, n: usize, t: &mut dyn Transport, clock: &dyn Clock, sinks: &mut Sinks) {
         let counter = self.plant.step_count() as u8;
         for i in 0..n {
             let f = self.frames[i];
@@ -644,10 +644,10 @@ impl Emulator {
         }
     }
 
-    fn telemetry(&mut self, sinks: &Sinks) {
-        let Some(s) = &sinks.telemetry else {
+    fn telemetry(&mut self, sinks: &mut Sinks) {
+        if !sinks.records_telemetry() {
             return;
-        };
+        }
         if self.cfg.telemetry_every > 1 && self.plant.step_count() % self.cfg.telemetry_every != 0 {
             return;
         }
@@ -676,9 +676,10 @@ impl Emulator {
         push(f64::from(self.values.touchdown_mask));
         push(f64::from(u8::from(self.tripped)));
         r.len = i as u8;
-        match s.try_send(*r) {
-            Ok(()) => self.telemetry_rows += 1,
-            Err(_) => self.telemetry_dropped += 1,
+        if sinks.telemetry(r) {
+            self.telemetry_rows += 1;
+        } else {
+            self.telemetry_dropped += 1;
         }
     }
 
@@ -687,7 +688,7 @@ impl Emulator {
         &mut self,
         t: &mut dyn Transport,
         clock: &dyn Clock,
-        sinks: &Sinks,
+        sinks: &mut Sinks,
         live: &Live,
     ) -> Result<Stop> {
         let t_start = clock.now_ns();
@@ -769,7 +770,7 @@ impl Emulator {
             live.overruns
                 .store(self.deadline.overruns, Ordering::Relaxed);
             if end.abort {
-                return Err(Error::Usage(format!(
+                return Err(Error::Run(format!(
                     "{} overruns (--overrun abort:{}): the loop cannot keep {} Hz here",
                     self.deadline.overruns, self.deadline.overruns, self.cfg.rate_hz
                 )));
@@ -791,7 +792,7 @@ impl Emulator {
         &mut self,
         t: &mut dyn Transport,
         clock: &dyn Clock,
-        sinks: &Sinks,
+        sinks: &mut Sinks,
         stop: &AtomicBool,
         live: &Live,
     ) -> Result<Summary> {

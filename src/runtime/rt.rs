@@ -108,7 +108,7 @@ pub fn apply(s: &RtSetup) -> Result<(RtReport, RtGuard)> {
     if !r.refused.is_empty() {
         let what = r.refused.join("; ");
         if s.require {
-            return Err(Error::Usage(format!(
+            return Err(Error::Run(format!(
                 "--require-rt: real-time set-up refused ({what}); run as root or with \
                  CAP_SYS_NICE and a large RLIMIT_MEMLOCK"
             )));

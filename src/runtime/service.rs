@@ -29,11 +29,11 @@ where
             live_loop.done.store(true, Ordering::Release);
             r
         })
-        .map_err(|e| Error::Usage(format!("cannot start the loop thread: {e}")))?;
+        .map_err(|e| Error::Run(format!("cannot start the loop thread: {e}")))?;
     let rt = tokio::runtime::Builder::new_current_thread()
         .enable_all()
         .build()
-        .map_err(|e| Error::Usage(format!("cannot start the tokio runtime: {e}")))?;
+        .map_err(|e| Error::Run(format!("cannot start the tokio runtime: {e}")))?;
     rt.block_on(async {
         use tokio::signal::unix::{signal, SignalKind};
         for kind in [SignalKind::interrupt(), SignalKind::terminate()] {
@@ -75,5 +75,5 @@ where
     });
     handle
         .join()
-        .map_err(|_| Error::Usage("the loop thread panicked".into()))?
+        .map_err(|_| Error::Run("the loop thread panicked".into()))?
 }

@@ -34,13 +34,39 @@ impl Default for TelemetryRow {
     }
 }
 
-/// The loop's ends of the channels (either may be absent: nothing is recorded then).
-#[derive(Debug, Clone, Default)]
+/// The loop's ends of the channels (either may be absent: nothing is recorded then). The loop
+/// owns it (`&mut`): a push never blocks; `false` means the record was dropped (queue full or
+/// the writer gone) and the loop counts it.
+#[derive(Debug, Default)]
 pub struct Sinks {
-    /// Telemetry rows.
-    pub telemetry: Option<Sender<TelemetryRow>>,
-    /// CAN frames both ways.
-    pub traffic: Option<Sender<LogRecord>>,
+    telemetry: Option<Sender<TelemetryRow>>,
+    traffic: Option<Sender<LogRecord>>,
+}
+
+impl Sinks {
+    /// Whether telemetry is recorded at all.
+    pub fn records_telemetry(&self) -> bool {
+        self.telemetry.is_some()
+    }
+
+    /// Whether traffic is recorded at all.
+    pub fn records_traffic(&self) -> bool {
+        self.traffic.is_some()
+    }
+
+    /// Queues one telemetry row; `false` when it was dropped (or nothing is recorded).
+    pub fn telemetry(&mut self, row: &TelemetryRow) -> bool {
+        self.telemetry
+            .as_ref()
+            .is_some_and(|s| s.try_send(*row).is_ok())
+    }
+
+    /// Queues one traffic record; `false` when it was dropped (or nothing is recorded).
+    pub fn traffic(&mut self, rec: &LogRecord) -> bool {
+        self.traffic
+            .as_ref()
+            .is_some_and(|s| s.try_send(*rec).is_ok())
+    }
 }
 
 /// What the writer wrote.
@@ -60,7 +86,7 @@ pub struct Writer {
 }
 
 fn io_err(path: &Path, e: std::io::Error) -> Error {
-    Error::Usage(format!("{}: {e}", path.display()))
+    Error::io(path, e)
 }
 
 impl Writer {
@@ -88,7 +114,7 @@ impl Writer {
         let handle = std::thread::Builder::new()
             .name("amb-hil-writer".into())
             .spawn(move || write_all(trx, lrx, tel, log, &tpath, &lpath, files))
-            .map_err(|e| Error::Usage(format!("cannot start the writer thread: {e}")))?;
+            .map_err(|e| Error::Run(format!("cannot start the writer thread: {e}")))?;
         Ok((
             Sinks {
                 telemetry: Some(ttx),
@@ -102,7 +128,7 @@ impl Writer {
     pub fn finish(self) -> Result<Written> {
         self.handle
             .join()
-            .map_err(|_| Error::Usage("the writer thread panicked".into()))?
+            .map_err(|_| Error::Run("the writer thread panicked".into()))?
     }
 }
 

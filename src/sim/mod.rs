@@ -36,7 +36,12 @@ pub fn load_rig(path: &Path, overrides_: &[(String, toml::Value)]) -> Result<Rig
             message: format!("override: {m}"),
         })?;
     }
-    let text = toml::to_string(&doc).map_err(|e| Error::Model(format!("override: {e}")))?;
+    let text = toml::to_string(&doc).map_err(|e| Error::Config {
+        file: path.to_path_buf(),
+        line: 0,
+        key: String::new(),
+        message: format!("override: {e}"),
+    })?;
     Rig::from_source(&Source {
         path: path.to_path_buf(),
         text,
@@ -77,7 +82,12 @@ pub fn controller_of(rig: &Rig) -> Result<Controller> {
             });
         }
     }
-    Controller::new(&config, &setups, rig.sensors.len(), rig.loop_rate_hz)
+    Ok(Controller::new(
+        &config,
+        &setups,
+        rig.sensors.len(),
+        rig.loop_rate_hz,
+    )?)
 }
 
 /// Rotor, bearings and controller of one offline run.

@@ -35,7 +35,7 @@ use rand_core::SeedableRng;
 use rand_xoshiro::Xoshiro256PlusPlus;
 
 use crate::rotor::{ModalModel, StationKind};
-use crate::{Error, Result};
+use crate::{ModelError, Result};
 use amplifier::{dead_zone, AmplifierConfig, CoilAmplifier, SampleLag};
 use bearing::{BearingConfig, BearingKind};
 use cross_coupling::CrossCoupling;
@@ -229,7 +229,7 @@ fn shape_of(model: &ModalModel, kind: StationKind, name: &str) -> Result<Station
         .station(kind, name)
         .map(|s| StationShape::new(s.shape.as_slice()))
         .ok_or_else(|| {
-            Error::Model(format!(
+            ModelError::Plant(format!(
                 "no {kind:?} station named `{name}` in the modal model"
             ))
         })
@@ -240,7 +240,9 @@ impl Plant {
     pub fn new(model: &ModalModel, config: &PlantConfig) -> Result<Plant> {
         let n = model.modes();
         if !(config.rate_hz.is_finite() && config.rate_hz > 0.0) || config.substeps == 0 {
-            return Err(Error::Model("rate and substeps must be positive".into()));
+            return Err(ModelError::Plant(
+                "rate and substeps must be positive".into(),
+            ));
         }
         let step_s = 1.0 / config.rate_hz;
         let substep_s = step_s / config.substeps as f64;

@@ -35,7 +35,7 @@ pub use lift_off::{LiftOff, LiftOffPhase};
 
 use crate::plant::amb::Electromagnet;
 use crate::plant::AxisCommand;
-use crate::{Error, Result};
+use crate::{ModelError, Result};
 
 /// Default computation delay, samples.
 pub const DEFAULT_DELAY_SAMPLES: usize = 1;
@@ -160,7 +160,7 @@ impl Controller {
         sensors: usize,
         rate_hz: f64,
     ) -> Result<Controller> {
-        let bad = |m: String| Err(Error::Model(format!("controller: {m}")));
+        let bad = |m: String| Err(ModelError::Controller(m));
         if !(rate_hz.is_finite() && rate_hz > 0.0) {
             return bad(format!("sample rate {rate_hz} Hz is not positive"));
         }

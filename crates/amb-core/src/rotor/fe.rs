@@ -14,7 +14,7 @@
 use nalgebra::{DMatrix, Matrix4};
 
 use super::{shear_coefficient, Joint, RotorSpec};
-use crate::{Error, Result};
+use crate::{ModelError, Result};
 
 /// Two axial positions closer than this are the same node, m.
 pub const NODE_TOLERANCE_M: f64 = 1e-9;
@@ -119,7 +119,7 @@ impl FeModel {
     /// subdivisions of each segment and at every support, station and disk position.
     pub fn build(spec: &RotorSpec) -> Result<FeModel> {
         if spec.segments.is_empty() {
-            return Err(Error::Model("the rotor has no segments".into()));
+            return Err(ModelError::Rotor("the rotor has no segments".into()));
         }
         let length_m = spec.length_m();
         let stations: Vec<f64> = spec
@@ -131,7 +131,7 @@ impl FeModel {
             .collect();
         for &z in &stations {
             if !(-NODE_TOLERANCE_M..=length_m + NODE_TOLERANCE_M).contains(&z) {
-                return Err(Error::Model(format!(
+                return Err(ModelError::Rotor(format!(
                     "position {z} m is off the rotor (0 … {length_m} m)"
                 )));
             }
@@ -263,7 +263,7 @@ impl FeModel {
         self.node_z_m
             .iter()
             .position(|&z| (z - z_m).abs() <= tol)
-            .ok_or_else(|| Error::Model(format!("no node at z = {z_m} m")))
+            .ok_or_else(|| ModelError::Rotor(format!("no node at z = {z_m} m")))
     }
 
     /// Stiffness including the assigned support springs on the displacement DOFs.

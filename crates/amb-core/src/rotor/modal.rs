@@ -8,7 +8,7 @@ use nalgebra::{DMatrix, DVector};
 
 use super::fe::FeModel;
 use super::{RotorSpec, StationSpec};
-use crate::{Error, Result};
+use crate::{ModelError, Result};
 
 /// What a named station is; the plant looks stations up by kind and name once, at start-up.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
@@ -101,7 +101,7 @@ impl ModalModel {
     pub fn from_fe(fe: &FeModel, modes: usize, stations: &[StationSpec]) -> Result<ModalModel> {
         let ndof = fe.ndof();
         if modes == 0 || modes > ndof {
-            return Err(Error::Model(format!(
+            return Err(ModelError::Basis(format!(
                 "{modes} modes requested; the mesh has {ndof} degrees of freedom per plane"
             )));
         }
@@ -110,12 +110,12 @@ impl ModalModel {
             .mass
             .clone()
             .cholesky()
-            .ok_or_else(|| Error::Model("mass matrix is not positive definite".into()))?;
+            .ok_or_else(|| ModelError::Basis("mass matrix is not positive definite".into()))?;
         let l = chol.l();
         let l_inv = l
             .clone()
             .try_inverse()
-            .ok_or_else(|| Error::Model("singular mass matrix".into()))?;
+            .ok_or_else(|| ModelError::Basis("singular mass matrix".into()))?;
         let mut a = &l_inv * &k * l_inv.transpose();
         a = (&a + a.transpose()) * 0.5;
         let eig = a.symmetric_eigen();
@@ -123,7 +123,7 @@ impl ModalModel {
         order.sort_by(|&i, &j| eig.eigenvalues[i].total_cmp(&eig.eigenvalues[j]));
         let order = &order[..modes];
         if eig.eigenvalues[order[0]] <= 0.0 {
-            return Err(Error::Model(
+            return Err(ModelError::Basis(
                 "the rotor is not held on its supports: a zero-frequency mode (add bearings or \
                  assigned stiffness)"
                     .into(),
