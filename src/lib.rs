@@ -14,9 +14,11 @@ pub mod can;
 pub mod cli;
 pub mod config;
 pub mod error;
+pub mod faults;
 pub mod plot;
 pub mod runtime;
 pub mod sim;
+pub mod supervision;
 
 pub use amb_core::{control, plant, rotor, ModelError};
 pub use error::{Error, Result};

@@ -55,13 +55,15 @@ fn rsm_fd_rig_fits_at_5_khz() {
     close(time("EMU_LOOP"), 78.75);
     close(time("CTRL_LOOP"), 53.125);
     close(time("DRIVE_CMD"), 48.125);
-    close(&r["tx_load"], 0.39375);
+    close(time("EMU_STATUS"), 48.125);
+    // Loop frames at 5 kHz plus three 10 ms frames (EMU_STATUS, DRIVE_CMD, CTRL_HEARTBEAT).
+    close(&r["tx_load"], 0.39375 + 0.0048125);
     close(&r["rx_load"], 0.265625 + 0.009625);
-    close(&r["total_load"], 0.669);
-    close(&r["max_rate_hz"], (1.0 - 0.009625) / 131.875e-6);
+    close(&r["total_load"], 0.669 + 0.0048125);
+    close(&r["max_rate_hz"], (1.0 - 3.0 * 0.0048125) / 131.875e-6);
     let (code, table, _) = check("hil/rsm.toml", &[]);
     assert_eq!(code, 0);
-    assert!(table.contains("total 66.9 % (ok)"), "{table}");
+    assert!(table.contains("total 67.4 % (ok)"), "{table}");
 }
 
 #[test]
@@ -71,7 +73,7 @@ fn rsm_fd_rig_does_not_fit_at_10_khz() {
     let lines: Vec<&str> = err.lines().collect();
     assert_eq!(lines.len(), 1, "{err}");
     assert!(
-        lines[0].contains("132.8 %") && lines[0].contains("7510 Hz"),
+        lines[0].contains("133.3 %") && lines[0].contains("7473 Hz"),
         "{err}"
     );
     assert!(out.contains("only 1 of the 2 loop frames"), "{out}");
@@ -82,12 +84,13 @@ fn classic_rig_warns_at_1_khz_and_fails_at_5_khz() {
     let (code, r) = json("hil/rsm-classic.toml", &[]);
     assert_eq!(code, 0);
     assert_eq!(r["verdict"], "warning");
-    close(&r["total_load"], 0.837);
+    // Six 135 µs loop frames at 1 kHz plus three 10 ms ones.
+    close(&r["total_load"], 0.81 + 3.0 * 0.0135);
     assert!(r["load_as_fd"].as_f64().unwrap() < 0.35);
     let (code, r) = json("hil/rsm-classic.toml", &["--rate-hz", "5000"]);
     assert_eq!(code, 1);
     assert_eq!(r["verdict"], "overload");
-    close(&r["total_load"], 4.077);
+    close(&r["total_load"], 4.05 + 3.0 * 0.0135);
     let advice = r["advice"].to_string();
     assert!(advice.contains("CAN FD"), "{advice}");
 }

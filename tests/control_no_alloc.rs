@@ -61,6 +61,7 @@ fn controller_update_allocates_nothing() {
         let mut lift = LiftOff::start(0.1, &mut c);
         let mut out = [AxisCommand::default(); 4];
         let mut measured = [0.0; 4];
+        counting_alloc::track_this_thread();
         let before = counting_alloc::allocations();
         for k in 0..5_000 {
             let t = k as f64 * 2e-4;

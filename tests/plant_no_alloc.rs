@@ -82,6 +82,7 @@ fn plant_step_allocates_nothing() {
     for _ in 0..100 {
         plant.step(&input).unwrap();
     }
+    counting_alloc::track_this_thread();
     let before = counting_alloc::allocations();
     for _ in 0..10_000 {
         plant.step(&input).unwrap();

@@ -4,7 +4,7 @@
 
 use std::path::Path;
 
-use amb_hil::can::mapping::{Quantity, SlotKind};
+use amb_hil::can::mapping::{CtrlQuantity, Quantity, SlotKind};
 use amb_hil::config::{Rig, Source};
 use amb_hil::Error;
 
@@ -63,7 +63,7 @@ fn shipped_rsm_rig_maps_everything() {
     let names = |v: &[amb_hil::can::mapping::MappedMessage]| {
         v.iter().map(|m| m.plan.name.clone()).collect::<Vec<_>>()
     };
-    assert_eq!(names(&can.mapping.tx), ["EMU_LOOP"]);
+    assert_eq!(names(&can.mapping.tx), ["EMU_LOOP", "EMU_STATUS"]);
     assert_eq!(
         names(&can.mapping.rx),
         ["CTRL_LOOP", "DRIVE_CMD", "CTRL_HEARTBEAT"]
@@ -78,7 +78,13 @@ fn shipped_rsm_rig_maps_everything() {
     let ctrl = kinds(&can.mapping.rx[0]);
     assert_eq!(ctrl[1], SlotKind::EchoCounter);
     // Rig bearings: lower (0), upper (1); axis = 2·bearing + (x 0, y 1).
-    assert_eq!(ctrl[2], SlotKind::Quantity(Quantity::CoilCommand(2)));
+    assert_eq!(
+        ctrl[2],
+        SlotKind::Quantity(Quantity::Ctrl(CtrlQuantity::CoilCommand(2)))
+    );
+    // EMU_STATUS is multiplexed: its switch selects pages 0–3.
+    assert_eq!(can.mapping.tx[1].pages, [0, 1, 2, 3]);
+    assert_eq!(kinds(&can.mapping.tx[1])[0], SlotKind::MuxSwitch);
     // um → m.
     assert_eq!(can.mapping.tx[0].slots[2].si_per_unit, 1e-6);
 }
@@ -91,7 +97,7 @@ fn dotted_keys_work_like_quoted_ones() {
         &rig_with(&format!("{FD_HEAD}\n{map}")),
     ))
     .unwrap();
-    assert_eq!(rig.can.unwrap().mapping.tx.len(), 1);
+    assert_eq!(rig.can.unwrap().mapping.tx.len(), 2);
 }
 
 #[test]
@@ -183,14 +189,22 @@ fn roles_override_and_are_checked() {
     assert_eq!(key, "can.roles.\"EMU_LOOP.Counter\"");
     assert_eq!(line, line_of(&text, "= \"crc\""));
     assert!(msg.contains("last byte"), "{msg}");
+    // The command message must echo the loop counter: taking its echo away is refused.
     let roles = "\n[can.roles]\n\"CTRL_LOOP.EchoCounter\" = \"none\"\n";
+    let (_, _, msg) = error_of(&rig_with(&format!("{FD_HEAD}\n{}{roles}", rsm_map())));
+    assert!(msg.contains("no EchoCounter"), "{msg}");
+    // `none` on another special signal: the heartbeat then has no rolling counter.
+    let roles = "\n[can.roles]\n\"CTRL_HEARTBEAT.Counter\" = \"none\"\n";
     let rig = Rig::from_source(&Source::inline(
         "x.toml",
         &rig_with(&format!("{FD_HEAD}\n{}{roles}", rsm_map())),
     ))
     .unwrap();
-    assert_eq!(
-        rig.can.unwrap().mapping.rx[0].slots[1].kind,
-        SlotKind::Unmapped
-    );
+    let can = rig.can.unwrap();
+    let hb = can
+        .mapping
+        .rx
+        .iter()
+        .find(|m| m.plan.name == "CTRL_HEARTBEAT");
+    assert_eq!(hb.unwrap().slots[1].kind, SlotKind::Unmapped);
 }

@@ -14,7 +14,7 @@ use amb_hil::can::transport::loopback_pair;
 use amb_hil::runtime::clock::MonotonicClock;
 use amb_hil::runtime::peer::{Peer, PeerConfig};
 use amb_hil::runtime::writer::Writer;
-use amb_hil::runtime::{Emulator, Live, LoopConfig, Stop};
+use amb_hil::runtime::{Emulator, Io, Live, LoopConfig, Pacing, Stop};
 use amb_hil::sim::{load_rig, Scenario};
 
 struct Counting;
@@ -57,7 +57,7 @@ fn the_loop_allocates_nothing_after_start_up() {
     let mut scenario = Scenario::constant("no-alloc", 5.0, 1.0);
     scenario.levitated = false;
     let mut cfg = LoopConfig::new(rig.loop_rate_hz);
-    cfg.lockstep = true;
+    cfg.pacing = Pacing::LOCKSTEP;
     let mut emu = Emulator::new(&rig, &scenario, cfg, "loopback").unwrap();
     let mut peer = Peer::new(
         &rig,
@@ -80,23 +80,25 @@ fn the_loop_allocates_nothing_after_start_up() {
     let peer_thread = std::thread::spawn(move || peer.serve(&mut b, &peer_stop, None, &mut |_| {}));
     let live = Live::default();
     let clock = MonotonicClock;
-    emu.start(&mut a, &clock, &mut sinks, &stop).unwrap();
+    let never = AtomicBool::new(false);
+    let mut io = Io {
+        transport: &mut a,
+        clock: &clock,
+        sinks: &mut sinks,
+        live: &live,
+        stop: &never,
+    };
+    emu.start(&mut io).unwrap();
     for _ in 0..200 {
-        assert_eq!(
-            emu.cycle(&mut a, &clock, &mut sinks, &live).unwrap(),
-            Stop::No
-        );
+        assert_eq!(emu.cycle(&mut io).unwrap(), Stop::No);
     }
     COUNT_HERE.with(|c| c.set(true));
     for _ in 0..3000 {
-        assert_eq!(
-            emu.cycle(&mut a, &clock, &mut sinks, &live).unwrap(),
-            Stop::No
-        );
+        assert_eq!(emu.cycle(&mut io).unwrap(), Stop::No);
     }
     COUNT_HERE.with(|c| c.set(false));
     let n = ALLOCATIONS.load(Ordering::SeqCst);
-    let s = emu.summary(&clock);
+    let s = emu.summary(&clock, &live);
     stop.store(true, Ordering::Relaxed);
     let answered = peer_thread.join().unwrap().answered;
     drop(sinks);

@@ -10,7 +10,7 @@ use std::path::Path;
 use std::sync::Mutex;
 use std::time::{Duration, Instant};
 
-use amb_hil::can::mapping::{CounterCheck, EmulatorValues, RxOutcome, RxSet, TxSet};
+use amb_hil::can::mapping::{CounterCheck, EmulatorEndpoint, EmulatorValues, RxOutcome};
 use amb_hil::can::traffic_log::{Direction, LogRecord, TrafficLogger};
 use amb_hil::can::transport::{
     err_class, BusEvent, RxEvent, RxFrame, SendOutcome, SocketCan, TimeSource, Transport,
@@ -99,9 +99,9 @@ fn mapped_frames_round_trip_and_the_log_decodes_in_cantools() {
     };
     let _bus = BUS.lock().unwrap_or_else(|e| e.into_inner());
     let can = rsm_can();
-    let mut tx = TxSet::new(&can.mapping, 5000.0, can.brs());
-    let mut rx = RxSet::new(&can.mapping);
-    let rx_ids: Vec<(u32, bool)> = rx.ids().collect();
+    let mut tx = EmulatorEndpoint::emulator(&can.mapping, 5000.0, can.brs());
+    let mut rx = EmulatorEndpoint::emulator(&can.mapping, 5000.0, can.brs());
+    let rx_ids: Vec<(u32, bool)> = rx.input_ids().collect();
     let emu_ids: Vec<(u32, bool)> = can
         .mapping
         .tx
@@ -115,8 +115,12 @@ fn mapped_frames_round_trip_and_the_log_decodes_in_cantools() {
     // Emulator → controller.
     let v = sample_values();
     let mut out = [Frame::classic(0, false, &[]).unwrap(); 4];
-    let rep = tx.encode(&v, &mut out);
-    assert_eq!((rep.frames, rep.clamped), (1, 0));
+    let rep = tx.encode_due(&v, v.step, &mut out);
+    assert_eq!(
+        (rep.frames, rep.clamped),
+        (2, 0),
+        "EMU_LOOP and EMU_STATUS at period 0"
+    );
     assert_eq!(emu.send(&out[0]), SendOutcome::Sent);
     let got = frames(&recv_n(&mut ctrl, 1));
     assert_eq!(
@@ -211,13 +215,13 @@ fn mapped_frames_round_trip_and_the_log_decodes_in_cantools() {
         })
         .unwrap();
     }
-    let c = rx.commands();
+    assert_eq!((rx.echo(), rx.loop_counter()), (Some(44), Some(7)));
+    let c = rx.received();
     assert_eq!(&*c.control_a, &[0.0, -0.5, 1.234, 0.0]);
     assert_eq!(&*c.bias_a, &[3.0, 2.5]);
     assert!((c.speed_command_hz - 25.05).abs() < 0.025);
     assert!(c.drive_enable);
     assert_eq!((c.ctrl_state, c.ctrl_fault), (2, 5));
-    assert_eq!((c.echo_counter, c.rx_counter), (Some(44), Some(7)));
 
     // (b) The log, decoded by cantools for real.
     let Some(py) = common::tools::python_or_skip("vcan_can_layer::cantools_decode") else {
@@ -307,8 +311,8 @@ fn bad_traffic_is_counted() {
     };
     let _bus = BUS.lock().unwrap_or_else(|e| e.into_inner());
     let can = rsm_can();
-    let mut rx = RxSet::new(&can.mapping);
-    // No kernel filter here: the unknown ids must reach RxSet to be counted.
+    let mut rx = EmulatorEndpoint::emulator(&can.mapping, 5000.0, can.brs());
+    // No kernel filter here: the unknown ids must reach the endpoint to be counted.
     let mut emu = SocketCan::open(&iface, true, None, false).unwrap();
     let mut ctrl = SocketCan::open(&iface, true, Some(&[]), false).unwrap();
     let loop_plan = &can.mapping.rx[0].plan;
@@ -346,8 +350,8 @@ fn bad_traffic_is_counted() {
             acc(CounterCheck::Gap { missed: 2 }),
             RxOutcome::UnknownId,
             RxOutcome::UnknownId,
-            RxOutcome::WrongLength,
-            RxOutcome::BadCrc,
+            RxOutcome::WrongLength { message: 0 },
+            RxOutcome::BadCrc { message: 0 },
             acc(CounterCheck::InSequence),
         ]
     );
@@ -363,5 +367,5 @@ fn bad_traffic_is_counted() {
         ),
         (5, 2, 1, 1, 1, 1)
     );
-    assert!((rx.commands().control_a[3] - 0.6).abs() < 1e-9);
+    assert!((rx.received().control_a[3] - 0.6).abs() < 1e-9);
 }

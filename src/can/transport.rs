@@ -244,6 +244,11 @@ pub trait Transport {
     fn try_recv(&mut self) -> Option<RxEvent>;
     /// The counters.
     fn stats(&self) -> TransportStats;
+    /// Frames the kernel dropped from this socket's receive queue since it was opened (0
+    /// where the transport cannot tell).
+    fn kernel_drops(&self) -> u64 {
+        0
+    }
     /// Blocks until something may be received or `timeout_ns` has passed (never spins);
     /// `true` when something is probably there. The default, for transports without a wait
     /// primitive, sleeps `min(timeout, 50 µs)` and says `true`.

@@ -12,7 +12,7 @@ use std::time::Duration;
 use clap::Args;
 
 use crate::can::transport::SocketCan;
-use crate::runtime::peer::{Peer, PeerConfig};
+use crate::runtime::peer::{Misbehaviour, Peer, PeerConfig};
 use crate::sim::{load_rig, Scenario};
 use crate::{Error, Result};
 
@@ -46,6 +46,22 @@ pub struct ControllerArgs {
     /// Print `answered N` on stdout every N answers (0: never).
     #[arg(long, default_value_t = 0)]
     pub progress_every: u64,
+    /// Do not re-arm after the emulator's safe state (ignore its status frame).
+    #[arg(long)]
+    pub no_rearm: bool,
+    /// Rehearsal: after N answers, retransmit the last loop command unchanged (a frozen
+    /// controller).
+    #[arg(long, value_name = "N")]
+    pub freeze_after: Option<u64>,
+    /// Rehearsal: after N answers, stop sending the heartbeat.
+    #[arg(long, value_name = "N")]
+    pub heartbeat_stop_after: Option<u64>,
+    /// Rehearsal: send the slow frames (drive, heartbeat) as classic CAN frames.
+    #[arg(long)]
+    pub classic_slow_frames: bool,
+    /// Rehearsal: send the slow frames with a wrong CRC.
+    #[arg(long)]
+    pub bad_crc_slow_frames: bool,
 }
 
 /// Runs the command.
@@ -63,6 +79,13 @@ pub fn run(args: &ControllerArgs) -> Result<()> {
         jitter_ns: (args.jitter_us * 1e3) as u64,
         lift_off: args.lift_off,
         speed_profile,
+        no_rearm: args.no_rearm,
+        misbehave: Misbehaviour {
+            freeze_after: args.freeze_after,
+            heartbeat_stop_after: args.heartbeat_stop_after,
+            classic_slow_frames: args.classic_slow_frames,
+            bad_crc_slow_frames: args.bad_crc_slow_frames,
+        },
     };
     let mut peer = Peer::new(&rig, cfg)?;
     let can = rig.can.as_ref().expect("Peer::new checked [can]");

@@ -104,7 +104,9 @@ pub fn run(args: &DemoArgs) -> Result<()> {
         other => other.to_string(),
     };
     let mut cfg = LoopConfig::new(rig.loop_rate_hz);
-    cfg.lockstep = !args.realtime;
+    if !args.realtime {
+        cfg.pacing = crate::runtime::Pacing::LOCKSTEP;
+    }
     cfg.steps = (scenario.duration_s * rig.loop_rate_hz).round() as u64;
     let mut emu = Emulator::new(&rig, &scenario, cfg, &iface)?;
     let mut peer = Peer::new(
@@ -154,7 +156,13 @@ pub fn run(args: &DemoArgs) -> Result<()> {
         .map_err(|e| Error::Run(format!("cannot start the peer thread: {e}")))?;
     let live = Live::default();
     let never = AtomicBool::new(false);
-    let result = emu.run(emu_t.as_mut(), &MonotonicClock, &mut sinks, &never, &live);
+    let result = emu.run(&mut crate::runtime::Io {
+        transport: emu_t.as_mut(),
+        clock: &MonotonicClock,
+        sinks: &mut sinks,
+        live: &live,
+        stop: &never,
+    });
     stop.store(true, Ordering::Relaxed);
     let peer_stats = peer_thread
         .join()

@@ -15,8 +15,12 @@ use crate::runtime::clock::{MonotonicClock, OverrunPolicy};
 use crate::runtime::notify::NoNotifier;
 use crate::runtime::rt::{self, RtSetup};
 use crate::runtime::writer::{Sinks, Writer};
-use crate::runtime::{service, Emulator, Live, LoopConfig, SafeState, Summary};
+use crate::runtime::{
+    service, Emulator, Io, Live, LoopConfig, Pacing, Summary, SupervisionSettings,
+};
 use crate::sim::{load_rig, Scenario};
+use crate::supervision::safe_state::SafeState;
+use crate::supervision::ReleasePolicy;
 use crate::{Error, Result};
 
 /// Arguments of `amb-hil run`.
@@ -46,12 +50,13 @@ pub struct RunArgs {
     /// Lock-step (virtual time): one step per matching controller answer.
     #[arg(long)]
     pub lockstep: bool,
-    /// Lock-step: wait this long for an answer before stepping anyway (counted), ms.
-    #[arg(long, default_value_t = 100.0)]
-    pub lockstep_timeout_ms: f64,
-    /// Lock-step: wait this long for the controller's first answer, s.
-    #[arg(long, default_value_t = 10.0)]
-    pub peer_wait_s: f64,
+    /// Lock-step: wait this long for an answer before stepping anyway (counted), ms
+    /// [default: 100].
+    #[arg(long, requires = "lockstep")]
+    pub lockstep_timeout_ms: Option<f64>,
+    /// Lock-step: wait this long for the controller's first answer, s [default: 10].
+    #[arg(long, requires = "lockstep")]
+    pub peer_wait_s: Option<f64>,
     /// SCHED_FIFO priority of the loop thread (1–99; also locks memory).
     #[arg(long)]
     pub rt_priority: Option<i32>,
@@ -61,15 +66,40 @@ pub struct RunArgs {
     /// Refuse to run when the real-time set-up is not permitted.
     #[arg(long)]
     pub require_rt: bool,
-    /// Overrun policy: count, skip, abort:N.
-    #[arg(long, default_value = "count")]
-    pub overrun: OverrunPolicy,
-    /// Watchdog: trip when no valid command frame came for this long of loop time, ms (0: off).
+    /// Real time: overrun policy count, skip or abort:N [default: count].
+    #[arg(long, conflicts_with = "lockstep")]
+    pub overrun: Option<OverrunPolicy>,
+    /// Watchdog: trip when no fresh command frame came for this long of loop time, ms (0: off).
     #[arg(long, default_value_t = 20.0)]
     pub watchdog_ms: f64,
-    /// Safe state of a trip: zero (control and bias 0) or hold-bias (control 0).
-    #[arg(long, default_value = "zero")]
+    /// A controller that never sends a fresh command trips after this long of loop time, s
+    /// (0: never).
+    #[arg(long, default_value_t = 2.0)]
+    pub startup_grace_s: f64,
+    /// The heartbeat counts as lost after this many missing heartbeat frames (0: not
+    /// monitored).
+    #[arg(long, default_value_t = 5)]
+    pub heartbeat_missing: u32,
+    /// Largest command counter step still fresh (1: no lost frame tolerated).
+    #[arg(long, default_value_t = 3)]
+    pub max_counter_delta: u32,
+    /// Safe state of a trip: land (per orientation: control 0, then the bias ramps down once
+    /// the rotor rests on its touchdown bearings), zero (every coil off at once) or hold-bias.
+    #[arg(long, default_value = "land")]
     pub safe_state: SafeState,
+    /// `land` on a vertical rotor: longest bias hold before the ramp, s.
+    #[arg(long, default_value_t = 1.0)]
+    pub land_hold_s: f64,
+    /// `land`: duration of the bias ramp to zero, s.
+    #[arg(long, default_value_t = 0.5)]
+    pub bias_ramp_s: f64,
+    /// Release of a trip: latched (until the controller reports `init` or the operator
+    /// re-arms, then fresh commands) or auto (fresh commands).
+    #[arg(long, default_value = "latched")]
+    pub release: ReleasePolicy,
+    /// Consecutive fresh commands that release a trip (or complete a re-arm).
+    #[arg(long, default_value_t = 10)]
+    pub rearm_frames: u32,
     /// Crossover frequency for the phase cost of the loop delay, Hz.
     #[arg(long, default_value_t = 100.0)]
     pub crossover_hz: f64,
@@ -174,13 +204,48 @@ pub fn run(args: &RunArgs) -> Result<()> {
     }
     let mut cfg = LoopConfig::new(rate);
     cfg.steps = duration.map_or(0, |d| (d * rate).round() as u64);
-    cfg.lockstep = args.lockstep;
-    cfg.lockstep_timeout_ns = (args.lockstep_timeout_ms * 1e6) as u64;
-    cfg.peer_wait_ns = (args.peer_wait_s * 1e9) as u64;
-    cfg.watchdog_steps = (args.watchdog_ms * 1e-3 * rate).round() as u64;
-    cfg.safe_state = args.safe_state;
-    cfg.overrun = args.overrun;
-    cfg.crossover_hz = args.crossover_hz;
+    cfg.pacing = if args.lockstep {
+        let timeout_ms = flag(
+            "--lockstep-timeout-ms",
+            args.lockstep_timeout_ms.unwrap_or(100.0),
+            "ms",
+            0.01,
+            600_000.0,
+        )?;
+        let wait_s = flag(
+            "--peer-wait-s",
+            args.peer_wait_s.unwrap_or(10.0),
+            "s",
+            0.001,
+            86_400.0,
+        )?;
+        Pacing::LockStep {
+            timeout_ns: (timeout_ms * 1e6) as u64,
+            peer_wait_ns: (wait_s * 1e9) as u64,
+        }
+    } else {
+        Pacing::RealTime {
+            overrun: args.overrun.unwrap_or(OverrunPolicy::Count),
+        }
+    };
+    cfg.supervision = SupervisionSettings {
+        watchdog_s: flag("--watchdog-ms", args.watchdog_ms, "ms", 0.0, 60_000.0)? * 1e-3,
+        startup_grace_s: flag(
+            "--startup-grace-s",
+            args.startup_grace_s,
+            "s",
+            0.0,
+            86_400.0,
+        )?,
+        heartbeat_missing_frames: args.heartbeat_missing,
+        max_counter_delta: args.max_counter_delta.max(1),
+        safe_state: args.safe_state,
+        land_hold_s: flag("--land-hold-s", args.land_hold_s, "s", 0.0, 3_600.0)?,
+        bias_ramp_s: flag("--bias-ramp-s", args.bias_ramp_s, "s", 0.0, 3_600.0)?,
+        release: args.release,
+        rearm_frames: args.rearm_frames,
+    };
+    cfg.crossover_hz = flag("--crossover-hz", args.crossover_hz, "Hz", 0.001, 1e6)?;
     cfg.speed_profile = scenario;
     cfg.telemetry_every = args.telemetry_every.max(1);
     let iface = args
@@ -199,6 +264,17 @@ pub fn run(args: &RunArgs) -> Result<()> {
     match summary.fault {
         Some(f) => Err(Error::Run(format!("the run stopped on a plant fault: {f}"))),
         None => Ok(()),
+    }
+}
+
+/// A flag's number: finite and in `lo … hi` `unit`, else a usage error that says so.
+fn flag(name: &str, v: f64, unit: &str, lo: f64, hi: f64) -> Result<f64> {
+    if v.is_finite() && (lo..=hi).contains(&v) {
+        Ok(v)
+    } else {
+        Err(Error::Usage(format!(
+            "{name} {v}: not in {lo} … {hi} {unit}"
+        )))
     }
 }
 
@@ -251,13 +327,13 @@ pub fn run_emulator(
     let result = service::supervise(
         move || {
             let (report, guard) = rt::apply(&setup)?;
-            let r = emu.run(
-                transport.as_mut(),
-                &MonotonicClock,
-                &mut sinks,
-                &stop_l,
-                &live_l,
-            );
+            let r = emu.run(&mut Io {
+                transport: transport.as_mut(),
+                clock: &MonotonicClock,
+                sinks: &mut sinks,
+                live: &live_l,
+                stop: &stop_l,
+            });
             drop(guard);
             drop(sinks);
             r.map(|mut s| {

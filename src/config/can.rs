@@ -56,6 +56,8 @@ pub(super) struct RawCan {
 #[derive(Debug)]
 enum Tree {
     Leaf(String),
+    /// One quantity on several signals (`["EMU_LOOP.StepCounter", "EMU_STATUS.StepCounter"]`).
+    List(Vec<String>),
     Table(Vec<(String, Tree)>),
 }
 
@@ -65,7 +67,17 @@ impl<'de> Deserialize<'de> for Tree {
         impl<'de> Visitor<'de> for V {
             type Value = Tree;
             fn expecting(&self, f: &mut fmt::Formatter) -> fmt::Result {
-                f.write_str("a string \"MESSAGE.SIGNAL\" or a table of them")
+                f.write_str("a string \"MESSAGE.SIGNAL\", a list or a table of them")
+            }
+            fn visit_seq<A: serde::de::SeqAccess<'de>>(
+                self,
+                mut a: A,
+            ) -> std::result::Result<Tree, A::Error> {
+                let mut out = Vec::new();
+                while let Some(s) = a.next_element::<String>()? {
+                    out.push(s);
+                }
+                Ok(Tree::List(out))
             }
             fn visit_str<E: serde::de::Error>(self, v: &str) -> std::result::Result<Tree, E> {
                 Ok(Tree::Leaf(v.to_owned()))
@@ -89,6 +101,7 @@ fn flatten(src: &Source, from: usize, t: &Tree) -> Vec<(String, String, usize)> 
     fn walk(prefix: &str, t: &Tree, out: &mut Vec<(String, String)>) {
         match t {
             Tree::Leaf(s) => out.push((prefix.to_owned(), s.clone())),
+            Tree::List(l) => out.extend(l.iter().map(|s| (prefix.to_owned(), s.clone()))),
             Tree::Table(entries) => {
                 for (k, v) in entries {
                     let key = if prefix.is_empty() {

@@ -1,17 +1,31 @@
 //! A fixed-bucket histogram of durations (ns), allocated once: record is O(1) and
 //! allocation-free, percentiles are read from the buckets (upper bucket edge, so a reported
 //! percentile is never below the true one by more than one bucket), min, max and mean exact.
+//!
+//! Single writer, any readers: the loop thread records with relaxed loads and stores (no
+//! lock, no read-modify-write bus lock), and the status thread reads quantiles from the same
+//! buckets while the loop runs — so the O(buckets) scan of a quantile never runs on the loop
+//! thread. A reader may see a sample in the count but not yet in its bucket; quantiles read
+//! during the run are figures for a status line, the summary reads them after the loop.
+
+use std::sync::atomic::{AtomicU64, Ordering::Relaxed};
 
 /// Duration histogram with `buckets` buckets of `bucket_ns` and an overflow count.
-#[derive(Debug, Clone)]
+#[derive(Debug)]
 pub struct Histogram {
     bucket_ns: u64,
-    counts: Box<[u64]>,
-    overflow: u64,
-    n: u64,
-    sum_ns: u128,
-    min_ns: u64,
-    max_ns: u64,
+    counts: Box<[AtomicU64]>,
+    overflow: AtomicU64,
+    n: AtomicU64,
+    sum_ns: AtomicU64,
+    min_ns: AtomicU64,
+    max_ns: AtomicU64,
+}
+
+/// `x += by` for the single writer.
+#[inline]
+fn bump(x: &AtomicU64, by: u64) {
+    x.store(x.load(Relaxed).wrapping_add(by), Relaxed);
 }
 
 /// The figures of a [`Histogram`], µs.
@@ -38,76 +52,87 @@ impl Histogram {
     pub fn new(bucket_ns: u64, buckets: usize) -> Self {
         Histogram {
             bucket_ns: bucket_ns.max(1),
-            counts: vec![0; buckets.max(1)].into(),
-            overflow: 0,
-            n: 0,
-            sum_ns: 0,
-            min_ns: u64::MAX,
-            max_ns: 0,
+            counts: (0..buckets.max(1)).map(|_| AtomicU64::new(0)).collect(),
+            overflow: AtomicU64::new(0),
+            n: AtomicU64::new(0),
+            sum_ns: AtomicU64::new(0),
+            min_ns: AtomicU64::new(u64::MAX),
+            max_ns: AtomicU64::new(0),
         }
     }
 
-    /// Adds one sample.
+    /// Adds one sample (one writer thread only).
     #[inline]
-    pub fn record(&mut self, ns: u64) {
+    pub fn record(&self, ns: u64) {
         let b = (ns / self.bucket_ns) as usize;
-        match self.counts.get_mut(b) {
-            Some(c) => *c += 1,
-            None => self.overflow += 1,
+        match self.counts.get(b) {
+            Some(c) => bump(c, 1),
+            None => bump(&self.overflow, 1),
         }
-        self.n += 1;
-        self.sum_ns += u128::from(ns);
-        self.min_ns = self.min_ns.min(ns);
-        self.max_ns = self.max_ns.max(ns);
+        bump(&self.sum_ns, ns);
+        if ns < self.min_ns.load(Relaxed) {
+            self.min_ns.store(ns, Relaxed);
+        }
+        if ns > self.max_ns.load(Relaxed) {
+            self.max_ns.store(ns, Relaxed);
+        }
+        bump(&self.n, 1);
     }
 
     /// Samples recorded.
     pub fn count(&self) -> u64 {
-        self.n
+        self.n.load(Relaxed)
     }
 
     /// Largest sample, ns (0 when empty).
     pub fn max_ns(&self) -> u64 {
-        self.max_ns
+        self.max_ns.load(Relaxed)
     }
 
-    /// Mean, ns (0 when empty).
+    /// Mean, ns (0 when empty). The sum wraps after 584 years of latency: not a concern.
     pub fn mean_ns(&self) -> f64 {
-        if self.n == 0 {
+        let n = self.count();
+        if n == 0 {
             0.0
         } else {
-            self.sum_ns as f64 / self.n as f64
+            self.sum_ns.load(Relaxed) as f64 / n as f64
         }
     }
 
     /// The `q`-quantile (0 … 1), ns: the upper edge of the bucket holding the sample of rank
     /// ⌈q·n⌉, capped at the maximum (overflow samples report the maximum).
     pub fn quantile_ns(&self, q: f64) -> u64 {
-        if self.n == 0 {
+        let n = self.count();
+        if n == 0 {
             return 0;
         }
-        let rank = ((q.clamp(0.0, 1.0) * self.n as f64).ceil() as u64).max(1);
+        let rank = ((q.clamp(0.0, 1.0) * n as f64).ceil() as u64).max(1);
         let mut seen = 0;
         for (i, c) in self.counts.iter().enumerate() {
-            seen += c;
+            seen += c.load(Relaxed);
             if seen >= rank {
-                return ((i as u64 + 1) * self.bucket_ns).min(self.max_ns);
+                return ((i as u64 + 1) * self.bucket_ns).min(self.max_ns());
             }
         }
-        self.max_ns
+        self.max_ns()
     }
 
     /// Min, mean, p50, p99, p99.9, max in µs.
     pub fn percentiles(&self) -> Percentiles {
         let us = |ns: u64| ns as f64 / 1000.0;
+        let n = self.count();
         Percentiles {
-            count: self.n,
-            min: if self.n == 0 { 0.0 } else { us(self.min_ns) },
+            count: n,
+            min: if n == 0 {
+                0.0
+            } else {
+                us(self.min_ns.load(Relaxed))
+            },
             mean: self.mean_ns() / 1000.0,
             p50: us(self.quantile_ns(0.5)),
             p99: us(self.quantile_ns(0.99)),
             p999: us(self.quantile_ns(0.999)),
-            max: us(self.max_ns),
+            max: us(self.max_ns()),
         }
     }
 }
@@ -118,7 +143,7 @@ mod tests {
 
     /// 1 … 1000 µs uniformly (each just below the whole µs) into `buckets` 1 µs buckets.
     fn uniform(buckets: usize) -> Histogram {
-        let mut h = Histogram::new(1_000, buckets);
+        let h = Histogram::new(1_000, buckets);
         for us in 1..=1000u64 {
             h.record(us * 1000 - 1);
         }
@@ -147,7 +172,7 @@ mod tests {
     fn empty_and_single() {
         let h = Histogram::new(100, 10);
         assert_eq!(h.percentiles(), Percentiles::default());
-        let mut h = Histogram::new(100, 10);
+        let h = Histogram::new(100, 10);
         h.record(250);
         let p = h.percentiles();
         assert_eq!((p.min, p.p50, p.p99, p.max), (0.25, 0.25, 0.25, 0.25));

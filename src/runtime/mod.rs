@@ -1,17 +1,23 @@
 //! The real-time runtime (I/O shell): one emulator loop that plays the rotor, its sensors and
 //! coil amplifiers against an AMB controller over a [`Transport`]. The physics core
-//! (`plant`, `rotor`, `control`) never depends on this module.
+//! (`amb-core`) never depends on this module.
 //!
 //! One period, in this fixed order ([`Emulator::cycle`]):
 //! drain the command frames that arrived (non-blocking, at most `drain_max`) →
-//! [`RxSet::accept`] (newest value per signal wins) → axis commands (or the watchdog's safe
-//! state) → plant step (the drive follows the commanded speed, or the scenario's profile) →
-//! fault check → [`EmulatorValues::fill`] + [`TxSet::encode`] → send (non-blocking, failures
-//! counted) → counters and telemetry (`try_send` only) → sleep to the next absolute deadline,
-//! or, in lock-step, wait for the controller's answer to the frame just sent.
+//! [`Endpoint::accept`](crate::can::mapping::Endpoint::accept) (newest value per signal wins)
+//! → per-frame E2E status into the [`Supervisor`] → end of the supervision period (watchdog,
+//! E2E window, heartbeat; trip or release) → axis commands (the controller's, or the safe
+//! state's) → plant faults → plant step (the drive follows the commanded speed, or the
+//! scenario's profile) → fault check → outputs into [`EmulatorValues`] → sensor faults →
+//! encode → bus faults → send (non-blocking, failures counted) → counters and telemetry
+//! (non-blocking pushes) → sleep to the next absolute deadline, or, in lock-step, wait for
+//! the controller's answer to the frame just sent.
 //!
-//! Time is integer: the step count and ns. After [`Emulator::start`] the loop does not allocate
-//! (`tests/runtime_no_alloc.rs`).
+//! The loop thread does the loop only: no logging, no lock, no allocation after
+//! [`Emulator::start`] (`tests/runtime_no_alloc.rs`). What happens becomes counters and
+//! flags in [`Live`]; the status thread ([`report_events`]) logs it.
+//!
+//! Time is integer: the step count and ns.
 
 pub mod clock;
 pub mod histogram;
@@ -21,39 +27,101 @@ pub mod rt;
 pub mod service;
 pub mod writer;
 
-use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
+use std::sync::atomic::{AtomicBool, AtomicU32, AtomicU64, Ordering};
 
 use crate::can::candump::Frame;
-use crate::can::mapping::{EmulatorValues, RxOutcome, RxSet, RxStats, TxSet};
+use crate::can::mapping::{
+    ControllerCommands, CtrlQuantity, EmulatorEndpoint, EmulatorValues, RxOutcome, RxStats,
+};
 use crate::can::traffic_log::{Direction as LogDir, LogRecord};
-use crate::can::transport::{RxEvent, Transport};
+use crate::can::transport::{RxEvent, SendOutcome, Transport};
 use crate::config::Rig;
+use crate::faults::{FaultLog, FaultSet};
 use crate::plant::{AxisCommand, Plant, PlantFault, PlantInput};
+use crate::rotor::Orientation;
 use crate::sim::{Scenario, Simulation};
+use crate::supervision::e2e::{E2eStatus, LinkState, WindowConfig};
+use crate::supervision::safe_state::{SafeSequence, SafeState};
+use crate::supervision::{
+    flags, ReleasePolicy, StatusCounts, SupervisionConfig, Supervisor, SupervisorState, Transition,
+    TripCause, TripRecord,
+};
 use crate::{Error, Result};
 use clock::{Clock, Deadline, OverrunPolicy};
 use histogram::{Histogram, Percentiles};
 use writer::{Sinks, TelemetryRow, MAX_COLUMNS};
 
-/// What the watchdog applies when the controller falls silent.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
-#[serde(rename_all = "kebab-case")]
-pub enum SafeState {
-    /// Coil control currents and bias zero: no magnetic force; the rotor drops onto the
-    /// touchdown bearings under gravity (horizontal rigs) or floats free (vertical rigs).
-    Zero,
-    /// Control currents zero, bias kept: the biased magnets' negative stiffness pulls the
-    /// rotor onto the touchdown bearings (what a dead controller with live amplifiers does).
-    HoldBias,
+/// How the loop keeps time: a setting of one mode cannot apply in the other.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Pacing {
+    /// Absolute deadlines at the loop rate.
+    RealTime {
+        /// What an overrun does.
+        overrun: OverrunPolicy,
+    },
+    /// Virtual time: a step when the command echoing the last sensor frame has arrived, or
+    /// after `timeout_ns` (counted). After a trip, the wait is at most one period, so a dead
+    /// controller never makes the loop run unpaced.
+    LockStep {
+        /// Give up waiting for an answer after this long, ns.
+        timeout_ns: u64,
+        /// How long to wait for the controller's first answer before the first step, ns.
+        peer_wait_ns: u64,
+    },
 }
 
-impl std::str::FromStr for SafeState {
-    type Err = String;
-    fn from_str(s: &str) -> std::result::Result<Self, String> {
-        match s {
-            "zero" => Ok(SafeState::Zero),
-            "hold-bias" => Ok(SafeState::HoldBias),
-            _ => Err(format!("`{s}` is not a safe state (zero, hold-bias)")),
+impl Pacing {
+    /// Lock-step with the default 100 ms timeout and 10 s first wait.
+    pub const LOCKSTEP: Pacing = Pacing::LockStep {
+        timeout_ns: 100_000_000,
+        peer_wait_ns: 10_000_000_000,
+    };
+
+    /// Whether this is lock-step.
+    pub fn is_lockstep(&self) -> bool {
+        matches!(self, Pacing::LockStep { .. })
+    }
+}
+
+/// The supervision rules' settings in SI units (converted to steps at the loop rate).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SupervisionSettings {
+    /// Trip when no fresh command came for this long of loop time, s (0: never).
+    pub watchdog_s: f64,
+    /// A controller that never answered trips after this long, s (0: never).
+    pub startup_grace_s: f64,
+    /// The heartbeat is lost after this many of its cycle times without one (0: not
+    /// monitored; the DBC's "flagged after 5 missing frames").
+    pub heartbeat_missing_frames: u32,
+    /// Largest command counter step still fresh (1: no loss allowed).
+    pub max_counter_delta: u32,
+    /// What a trip applies.
+    pub safe_state: SafeState,
+    /// Vertical `land`: longest bias hold before the ramp, s.
+    pub land_hold_s: f64,
+    /// `land`: bias ramp to zero, s.
+    pub bias_ramp_s: f64,
+    /// How a trip is released.
+    pub release: ReleasePolicy,
+    /// Consecutive fresh commands that release (or complete a re-arm).
+    pub rearm_frames: u32,
+}
+
+impl Default for SupervisionSettings {
+    /// 20 ms watchdog, 2 s start-up grace, heartbeat lost after 5 missing frames, counter
+    /// delta 3 (two lost frames tolerated), `land` (1 s hold, 0.5 s ramp), `latched` release
+    /// after 10 fresh commands.
+    fn default() -> Self {
+        SupervisionSettings {
+            watchdog_s: 0.020,
+            startup_grace_s: 2.0,
+            heartbeat_missing_frames: 5,
+            max_counter_delta: 3,
+            safe_state: SafeState::Land,
+            land_hold_s: 1.0,
+            bias_ramp_s: 0.5,
+            release: ReleasePolicy::Latched,
+            rearm_frames: 10,
         }
     }
 }
@@ -65,18 +133,10 @@ pub struct LoopConfig {
     pub rate_hz: f64,
     /// Steps to run (0: until stopped).
     pub steps: u64,
-    /// Lock-step (virtual time): advance only on the controller's matching answer.
-    pub lockstep: bool,
-    /// Lock-step: give up waiting for an answer after this long (counted), ns.
-    pub lockstep_timeout_ns: u64,
-    /// Lock-step: how long to wait for the controller's first answer before the first step, ns.
-    pub peer_wait_ns: u64,
-    /// Trip when no valid command frame came for this many steps (0: never).
-    pub watchdog_steps: u64,
-    /// What a trip applies.
-    pub safe_state: SafeState,
-    /// Overrun policy (real-time mode).
-    pub overrun: OverrunPolicy,
+    /// Real time or lock-step.
+    pub pacing: Pacing,
+    /// The supervision rules.
+    pub supervision: SupervisionSettings,
     /// Most received events handled per drain.
     pub drain_max: usize,
     /// Crossover frequency for the phase cost of the loop delay, Hz.
@@ -88,17 +148,15 @@ pub struct LoopConfig {
 }
 
 impl LoopConfig {
-    /// Defaults at `rate_hz`: real-time, 20 ms watchdog, 100 ms lock-step timeout.
+    /// Defaults at `rate_hz`: real-time (overruns counted), default supervision.
     pub fn new(rate_hz: f64) -> Self {
         LoopConfig {
             rate_hz,
             steps: 0,
-            lockstep: false,
-            lockstep_timeout_ns: 100_000_000,
-            peer_wait_ns: 10_000_000_000,
-            watchdog_steps: (0.020 * rate_hz).round() as u64,
-            safe_state: SafeState::Zero,
-            overrun: OverrunPolicy::Count,
+            pacing: Pacing::RealTime {
+                overrun: OverrunPolicy::Count,
+            },
+            supervision: SupervisionSettings::default(),
             drain_max: 64,
             crossover_hz: 100.0,
             speed_profile: None,
@@ -107,23 +165,181 @@ impl LoopConfig {
     }
 }
 
-/// Counters the status reporter reads while the loop runs (relaxed atomics).
-#[derive(Debug, Default)]
+/// Counters the status thread reads while the loop runs (relaxed atomics, one writer).
+#[derive(Debug)]
 pub struct Live {
     /// Steps done.
     pub steps: AtomicU64,
     /// Overruns.
     pub overruns: AtomicU64,
-    /// Wake-up latency p99 so far, ns (updated every 1024 steps).
+    /// Wake-up latency p99, ns: refreshed by [`Live::refresh`] on the status thread.
     pub latency_p99_ns: AtomicU64,
     /// Frames received.
     pub frames_in: AtomicU64,
     /// Frames sent.
     pub frames_out: AtomicU64,
-    /// Watchdog trips.
+    /// Trips (watchdog, heartbeat, link, operator).
     pub watchdog_trips: AtomicU64,
+    /// Releases of a trip.
+    pub releases: AtomicU64,
+    /// [`SupervisorState`] code.
+    pub supervisor: AtomicU32,
+    /// [`TripCause`] code of the last trip.
+    pub trip_cause: AtomicU32,
+    /// Step of the last supervision transition.
+    pub transition_step: AtomicU64,
+    /// The fault flags of the last frame sent.
+    pub fault_flags: AtomicU32,
+    /// Frames rejected (kind, length, CRC).
+    pub bad_frames: AtomicU64,
+    /// 1 + the index of the first received message that came with the wrong classic/FD kind
+    /// (0: none).
+    pub kind_mismatch: AtomicU32,
+    /// Frames the kernel dropped from the receive queue.
+    pub kernel_drops: AtomicU64,
+    /// Fault-injection events so far (activations and clears).
+    pub fault_events: AtomicU64,
+    /// Telemetry rows dropped.
+    pub telemetry_dropped: AtomicU64,
+    /// Wake-up latency histogram (real-time mode), shared with the status thread.
+    pub latency: Histogram,
+    /// Names of the received messages (set before the loop starts; for the reports).
+    pub inputs: std::sync::OnceLock<Vec<String>>,
     /// Set when the loop has finished.
     pub done: AtomicBool,
+}
+
+impl Default for Live {
+    fn default() -> Self {
+        Live {
+            steps: AtomicU64::new(0),
+            overruns: AtomicU64::new(0),
+            latency_p99_ns: AtomicU64::new(0),
+            frames_in: AtomicU64::new(0),
+            frames_out: AtomicU64::new(0),
+            watchdog_trips: AtomicU64::new(0),
+            releases: AtomicU64::new(0),
+            supervisor: AtomicU32::new(0),
+            trip_cause: AtomicU32::new(0),
+            transition_step: AtomicU64::new(0),
+            fault_flags: AtomicU32::new(0),
+            bad_frames: AtomicU64::new(0),
+            kind_mismatch: AtomicU32::new(0),
+            kernel_drops: AtomicU64::new(0),
+            fault_events: AtomicU64::new(0),
+            telemetry_dropped: AtomicU64::new(0),
+            // Wake-up latency: 100 ns buckets up to 10 ms.
+            latency: Histogram::new(100, 100_000),
+            inputs: std::sync::OnceLock::new(),
+            done: AtomicBool::new(false),
+        }
+    }
+}
+
+impl Live {
+    /// Recomputes the figures that need a scan (p99 latency) — on the caller's thread, never
+    /// the loop's.
+    pub fn refresh(&self) {
+        self.latency_p99_ns
+            .store(self.latency.quantile_ns(0.99), Ordering::Relaxed);
+    }
+}
+
+/// What [`report_events`] has already said.
+#[derive(Debug, Clone, Default)]
+pub struct Reported {
+    trips: u64,
+    releases: u64,
+    supervisor: u32,
+    kind_mismatch: u32,
+    kernel_drops: u64,
+    telemetry_dropped: u64,
+    fault_events: u64,
+}
+
+/// Logs what the loop decided since the last call (trips and their causes, releases,
+/// re-arming, a classic/FD mismatch once, kernel drops, lost telemetry): called by the status
+/// thread, since the loop itself never logs.
+pub fn report_events(live: &Live, seen: &mut Reported, rate_hz: f64) {
+    let l = |a: &AtomicU64| a.load(Ordering::Relaxed);
+    let step = l(&live.transition_step);
+    let t = step as f64 / rate_hz;
+    let trips = l(&live.watchdog_trips);
+    if trips > seen.trips {
+        let cause = live.trip_cause.load(Ordering::Relaxed);
+        tracing::warn!(
+            step,
+            trips,
+            "supervision: trip at {t:.4} s ({}); the safe state is applied",
+            cause_text(cause)
+        );
+        seen.trips = trips;
+    }
+    let state = live.supervisor.load(Ordering::Relaxed);
+    if state != seen.supervisor && state == SupervisorState::Rearming as u32 {
+        tracing::info!(step, "supervision: re-arm requested at {t:.4} s");
+    }
+    seen.supervisor = state;
+    let releases = l(&live.releases);
+    if releases > seen.releases {
+        tracing::info!(
+            step,
+            "supervision: released at {t:.4} s; the controller's commands apply again"
+        );
+        seen.releases = releases;
+    }
+    let mismatch = live.kind_mismatch.load(Ordering::Relaxed);
+    if mismatch != 0 && seen.kind_mismatch == 0 {
+        let name = live
+            .inputs
+            .get()
+            .and_then(|v| v.get(mismatch as usize - 1))
+            .map_or("a controller message", String::as_str);
+        tracing::warn!(
+            "{name} arrives with the wrong frame kind (classic CAN vs CAN FD, or a remote \
+             frame): it is rejected and its values do not reach the rotor; send it as the DBC \
+             says (status bit 6 FRAME_MISMATCH)"
+        );
+        seen.kind_mismatch = mismatch;
+    }
+    let drops = l(&live.kernel_drops);
+    if drops > seen.kernel_drops {
+        tracing::warn!(
+            dropped = drops,
+            "the kernel dropped {} received frames (socket receive queue full)",
+            drops - seen.kernel_drops
+        );
+        seen.kernel_drops = drops;
+    }
+    let lost = l(&live.telemetry_dropped);
+    if lost > seen.telemetry_dropped {
+        tracing::warn!(
+            dropped = lost,
+            "telemetry: {} rows dropped (the writer falls behind)",
+            lost - seen.telemetry_dropped
+        );
+        seen.telemetry_dropped = lost;
+    }
+    let ev = l(&live.fault_events);
+    if ev > seen.fault_events {
+        tracing::info!(
+            events = ev,
+            "fault injection: {} new events",
+            ev - seen.fault_events
+        );
+        seen.fault_events = ev;
+    }
+}
+
+fn cause_text(code: u32) -> &'static str {
+    match code {
+        1 => "no controller answered within the start-up grace",
+        2 => "no fresh command for the watchdog time",
+        3 => "too many bad command frames (repeated, out of sequence or bad CRC)",
+        4 => "the controller's heartbeat stopped",
+        5 => "operator",
+        _ => "unknown",
+    }
 }
 
 /// Matches the controller's `EchoCounter` to the loop frames sent: send time per 8-bit
@@ -184,6 +400,10 @@ pub struct RxStatsReport {
     pub frames_missed: u64,
     /// Repeated counters.
     pub counter_duplicates: u64,
+    /// Frames the kernel dropped from the socket's receive queue.
+    pub kernel_drops: u64,
+    /// Frames received while the commands were ignored (controller-loss fault).
+    pub ignored: u64,
 }
 
 impl From<RxStats> for RxStatsReport {
@@ -197,6 +417,8 @@ impl From<RxStats> for RxStatsReport {
             counter_gaps: s.counter_gaps,
             frames_missed: s.frames_missed,
             counter_duplicates: s.duplicates,
+            kernel_drops: 0,
+            ignored: 0,
         }
     }
 }
@@ -217,6 +439,44 @@ pub struct LoopDelay {
     pub phase_cost_deg: f64,
     /// The same at p99 τ, degrees.
     pub phase_cost_deg_p99: f64,
+}
+
+/// One trip in the summary, in steps and seconds.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
+pub struct TripReport {
+    /// Step of the trip.
+    pub step: u64,
+    /// Time of the trip, s.
+    pub time_s: f64,
+    /// Why.
+    pub cause: TripCause,
+    /// Step of the release (None: tripped at the end).
+    pub released_step: Option<u64>,
+    /// Time in the safe state, s (to the release or the end of the run).
+    pub safe_s: f64,
+}
+
+/// What the supervision decided over the run.
+#[derive(Debug, Clone, Default, serde::Serialize)]
+pub struct SupervisionReport {
+    /// State at the end.
+    pub state_end: Option<SupervisorState>,
+    /// The E2E link state at the end.
+    pub link_end: Option<LinkState>,
+    /// The safe-state policy.
+    pub safe_state: Option<SafeState>,
+    /// The release policy.
+    pub release: Option<ReleasePolicy>,
+    /// Every trip, in order.
+    pub trips: Vec<TripReport>,
+    /// Total time in the safe state, s.
+    pub safe_s: f64,
+    /// Command frames and silent periods per E2E status.
+    pub statuses: StatusCounts,
+    /// The fault flags of the last frame sent.
+    pub flags_end: u32,
+    /// The first received message that came with the wrong classic/FD kind.
+    pub kind_mismatch: Option<String>,
 }
 
 /// The figures of a run (`--summary FILE`).
@@ -258,17 +518,21 @@ pub struct Summary {
     pub touchdown_contacts: u64,
     /// Touchdown contact bits at the end.
     pub touchdown_mask_end: u32,
-    /// Watchdog trips.
+    /// Trips (watchdog, heartbeat, E2E window, operator).
     pub watchdog_trips: u64,
     /// Step of the first trip.
     pub watchdog_first_trip_step: Option<u64>,
     /// Safe state applied on a trip.
     pub safe_state: Option<SafeState>,
+    /// What the supervision decided.
+    pub supervision: SupervisionReport,
+    /// Fault injection: every event with its step.
+    pub faults: FaultLog,
     /// Telemetry rows handed to the writer.
     pub telemetry_rows: u64,
-    /// Telemetry rows dropped (writer channel full).
+    /// Telemetry rows dropped (writer queue full).
     pub telemetry_dropped: u64,
-    /// Traffic records dropped (writer channel full).
+    /// Traffic records dropped (writer queue full).
     pub traffic_dropped: u64,
     /// Loop delay.
     pub loop_delay: LoopDelay,
@@ -284,20 +548,50 @@ pub struct Summary {
     pub rt: rt::RtReport,
 }
 
-/// The emulator: plant, CAN mapping and the loop's bookkeeping, sized at start-up.
+/// What one period needs from outside: transport, clock, telemetry sinks, the shared
+/// counters and the stop flag.
+pub struct Io<'a> {
+    /// The CAN transport.
+    pub transport: &'a mut dyn Transport,
+    /// The loop's clock.
+    pub clock: &'a dyn Clock,
+    /// Telemetry and traffic sinks.
+    pub sinks: &'a mut Sinks,
+    /// Shared counters.
+    pub live: &'a Live,
+    /// Set by a signal: stop at the next period (also ends a lock-step wait).
+    pub stop: &'a AtomicBool,
+}
+
+/// Telemetry columns of the emulator: one definition drives the header and the row.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Column {
+    Time,
+    Step,
+    Speed,
+    SpeedCommand,
+    Sensor(usize),
+    Command(usize),
+    Bias(usize),
+    Current(usize),
+    Touchdown,
+    Watchdog,
+    Supervisor,
+    FaultFlags,
+    FaultsActive,
+}
+
+/// The emulator: plant, CAN endpoint and the loop's bookkeeping, sized at start-up.
 pub struct Emulator {
     plant: Plant,
-    tx: TxSet,
-    rx: RxSet,
+    endpoint: EmulatorEndpoint,
     values: EmulatorValues,
     frames: Box<[Frame]>,
     axes: Box<[AxisCommand]>,
     cfg: LoopConfig,
     period_ns: u64,
-    columns: Vec<(String, &'static str)>,
-    sensors: usize,
-    bearings: usize,
-    latency: Histogram,
+    columns: Vec<Column>,
+    header: Vec<(String, &'static str)>,
     compute: Histogram,
     tau: Histogram,
     echo: EchoMatcher,
@@ -305,22 +599,26 @@ pub struct Emulator {
     started: bool,
     t0_mono_ns: u64,
     t0_real_ns: u64,
-    last_command_step: Option<u64>,
-    tripped: bool,
-    trips: u64,
-    first_trip: Option<u64>,
+    supervisor: Supervisor,
+    heartbeat_msg: Option<usize>,
+    faults: FaultSet,
+    sends_pages: bool,
     command_age_max: u64,
     frames_in: u64,
     frames_out: u64,
     send_failures: u64,
     bus_errors: u64,
+    ignored: u64,
+    kind_mismatch: Option<usize>,
     lockstep_timeouts: u64,
     telemetry_rows: u64,
     telemetry_dropped: u64,
     traffic_dropped: u64,
     contacts_at_start: u64,
+    touchdowns: usize,
     fault: Option<PlantFault>,
     speed_cmd_hz: f64,
+    max_jitter_ns: u64,
     row: TelemetryRow,
     iface: String,
     rig_name: String,
@@ -335,11 +633,18 @@ pub enum Stop {
     Duration,
     /// The plant faulted.
     Fault,
+    /// The stop flag was set.
+    Stopped,
+}
+
+fn steps_of(s: f64, rate_hz: f64) -> u64 {
+    (s.max(0.0) * rate_hz).round() as u64
 }
 
 impl Emulator {
     /// Builds the plant from the rig and the scenario's initial state (at rest on the touchdown
-    /// bearings unless `levitated`), and the CAN sets from the rig's `[can]` mapping.
+    /// bearings unless `levitated`), the CAN endpoint from the rig's `[can]` mapping, the
+    /// supervision and the scenario's `[[fault]]`s.
     pub fn new(rig: &Rig, scenario: &Scenario, cfg: LoopConfig, iface: &str) -> Result<Emulator> {
         let can = rig.can.as_ref().ok_or_else(|| Error::Config {
             file: rig.path.clone(),
@@ -356,69 +661,128 @@ impl Emulator {
         let mut rig = rig.clone();
         rig.loop_rate_hz = cfg.rate_hz;
         let sim = Simulation::new(&rig, scenario)?;
+        let model = sim.model;
         let plant = sim.plant;
         let mapping = &can.mapping;
-        let tx = TxSet::new(mapping, cfg.rate_hz, can.brs());
-        let rx = RxSet::new(mapping);
-        let sensors = mapping.sensors;
+        let endpoint = EmulatorEndpoint::emulator(mapping, cfg.rate_hz, can.brs());
         let bearings = mapping.bearings;
         if plant.axes() != 2 * bearings {
-            return Err(Error::Usage(format!(
-                "the plant has {} AMB axes but the CAN mapping {} bearings: every bearing of a \
-                 rig run over CAN must be an AMB",
-                plant.axes(),
-                bearings
-            )));
+            return Err(Error::Config {
+                file: rig.path.clone(),
+                line: 0,
+                key: "can.map".into(),
+                message: format!(
+                    "the plant has {} AMB axes but the CAN mapping {} bearings: every bearing \
+                     of a rig run over CAN must be an AMB",
+                    plant.axes(),
+                    bearings
+                ),
+            });
         }
-        let mut columns: Vec<(String, &'static str)> = vec![
-            ("time".into(), "s"),
-            ("step".into(), "1"),
-            ("speed".into(), "Hz"),
-            ("speed_command".into(), "Hz"),
+        let mut columns = vec![
+            Column::Time,
+            Column::Step,
+            Column::Speed,
+            Column::SpeedCommand,
         ];
-        for s in &rig.sensors {
-            columns.push((format!("sensor_{}_x", s.name), "m"));
-            columns.push((format!("sensor_{}_y", s.name), "m"));
-        }
-        let bnames: Vec<&str> = rig.bearings.iter().map(|b| b.name.as_str()).collect();
-        for a in 0..2 * bearings {
-            let xy = if a % 2 == 0 { "x" } else { "y" };
-            columns.push((format!("command_{}_{xy}", bnames[a / 2]), "A"));
-        }
-        for b in &bnames[..bearings] {
-            columns.push((format!("bias_{b}"), "A"));
-        }
-        for a in 0..2 * bearings {
-            let xy = if a % 2 == 0 { "x" } else { "y" };
-            columns.push((format!("current_{}_{xy}", bnames[a / 2]), "A"));
-        }
-        columns.push(("touchdown".into(), "1"));
-        columns.push(("watchdog".into(), "1"));
+        columns.extend((0..2 * rig.sensors.len()).map(Column::Sensor));
+        columns.extend((0..2 * bearings).map(Column::Command));
+        columns.extend((0..bearings).map(Column::Bias));
+        columns.extend((0..2 * bearings).map(Column::Current));
+        columns.extend([
+            Column::Touchdown,
+            Column::Watchdog,
+            Column::Supervisor,
+            Column::FaultFlags,
+            Column::FaultsActive,
+        ]);
         if columns.len() > MAX_COLUMNS {
-            return Err(Error::Usage(format!(
-                "{} telemetry columns; at most {MAX_COLUMNS}",
-                columns.len()
-            )));
+            return Err(Error::Config {
+                file: rig.path.clone(),
+                line: 0,
+                key: "sensor".into(),
+                message: format!("{} telemetry columns; at most {MAX_COLUMNS}", columns.len()),
+            });
         }
-        let period_ns = (1e9 / cfg.rate_hz).round() as u64;
+        let bname = |a: usize| {
+            format!(
+                "{}_{}",
+                rig.bearings[a / 2].name,
+                if a % 2 == 0 { "x" } else { "y" }
+            )
+        };
+        let sname = |k: usize| {
+            format!(
+                "{}_{}",
+                rig.sensors[k / 2].name,
+                if k % 2 == 0 { "x" } else { "y" }
+            )
+        };
+        let header = columns
+            .iter()
+            .map(|c| match *c {
+                Column::Time => ("time".to_string(), "s"),
+                Column::Step => ("step".into(), "1"),
+                Column::Speed => ("speed".into(), "Hz"),
+                Column::SpeedCommand => ("speed_command".into(), "Hz"),
+                Column::Sensor(k) => (format!("sensor_{}", sname(k)), "m"),
+                Column::Command(a) => (format!("command_{}", bname(a)), "A"),
+                Column::Bias(b) => (format!("bias_{}", rig.bearings[b].name), "A"),
+                Column::Current(a) => (format!("current_{}", bname(a)), "A"),
+                Column::Touchdown => ("touchdown".into(), "1"),
+                Column::Watchdog => ("watchdog".into(), "1"),
+                Column::Supervisor => ("supervisor".into(), "1"),
+                Column::FaultFlags => ("fault_flags".into(), "1"),
+                Column::FaultsActive => ("faults_active".into(), "1"),
+            })
+            .collect();
+        let rate = cfg.rate_hz;
+        let s = cfg.supervision;
+        let heartbeat_msg = endpoint.input_carrying(CtrlQuantity::CtrlState);
+        let heartbeat_cycle_s = heartbeat_msg
+            .and_then(|i| endpoint.input_cycle_ms(i))
+            .map_or(0.010, |ms| f64::from(ms) * 1e-3);
+        let supervision = SupervisionConfig {
+            watchdog_steps: steps_of(s.watchdog_s, rate),
+            startup_grace_steps: steps_of(s.startup_grace_s, rate),
+            heartbeat_timeout_steps: match heartbeat_msg {
+                Some(_) => steps_of(
+                    f64::from(s.heartbeat_missing_frames) * heartbeat_cycle_s,
+                    rate,
+                ),
+                None => 0,
+            },
+            max_counter_delta: s.max_counter_delta.max(1),
+            window: WindowConfig::default(),
+            safe: SafeSequence {
+                policy: s.safe_state,
+                orientation: rig.rotor.orientation,
+                land_hold_steps: steps_of(s.land_hold_s, rate),
+                bias_ramp_steps: steps_of(s.bias_ramp_s, rate),
+            },
+            release: s.release,
+            rearm_frames: s.rearm_frames,
+        };
+        let faults = FaultSet::new(&scenario.faults, &rig, &model, &plant, &endpoint, rate)?;
+        let period_ns = (1e9 / rate).round() as u64;
         let contacts_at_start = plant.contacts_started();
+        let touchdowns = plant.outputs().contact.len();
+        let sends_pages = (0..endpoint.outputs()).any(|i| endpoint.output_has_pages(i));
+        let frames = faults.frame_capacity(endpoint.max_frames().max(1));
         Ok(Emulator {
-            frames: vec![
-                Frame::classic(0, false, &[]).expect("empty frame");
-                tx.max_frames().max(1)
-            ]
-            .into(),
+            frames: vec![Frame::classic(0, false, &[]).expect("empty frame"); frames].into(),
             axes: vec![AxisCommand::default(); plant.axes()].into(),
-            values: EmulatorValues::new(sensors, 2 * bearings),
+            values: EmulatorValues::new(rig.sensors.len(), 2 * bearings),
+            supervisor: Supervisor::new(supervision, plant.axes()),
+            heartbeat_msg,
+            faults,
+            sends_pages,
             plant,
-            tx,
-            rx,
+            endpoint,
             period_ns,
             columns,
-            sensors,
-            bearings,
-            // Wake-up latency: 100 ns buckets up to 10 ms; compute: same; τ: 1 µs up to 100 ms.
-            latency: Histogram::new(100, 100_000),
+            header,
+            // Compute time: 100 ns buckets up to 10 ms; τ: 1 µs up to 100 ms.
             compute: Histogram::new(100, 100_000),
             tau: Histogram::new(1_000, 100_000),
             echo: EchoMatcher::default(),
@@ -426,22 +790,22 @@ impl Emulator {
             started: false,
             t0_mono_ns: 0,
             t0_real_ns: 0,
-            last_command_step: None,
-            tripped: false,
-            trips: 0,
-            first_trip: None,
             command_age_max: 0,
             frames_in: 0,
             frames_out: 0,
             send_failures: 0,
             bus_errors: 0,
+            ignored: 0,
+            kind_mismatch: None,
             lockstep_timeouts: 0,
             telemetry_rows: 0,
             telemetry_dropped: 0,
             traffic_dropped: 0,
             contacts_at_start,
+            touchdowns,
             fault: None,
             speed_cmd_hz: 0.0,
+            max_jitter_ns: 0,
             row: TelemetryRow::default(),
             iface: iface.to_owned(),
             rig_name: rig.name.clone(),
@@ -451,11 +815,18 @@ impl Emulator {
 
     /// Telemetry CSV header: `name [unit]` per column.
     pub fn telemetry_header(&self) -> String {
-        self.columns
+        self.header
             .iter()
             .map(|(n, u)| format!("{n} [{u}]"))
             .collect::<Vec<_>>()
             .join(",")
+    }
+
+    /// Names of the messages the emulator receives (for [`report_events`]).
+    pub fn input_names(&self) -> Vec<String> {
+        (0..self.endpoint.inputs())
+            .map(|i| self.endpoint.input_name(i).to_string())
+            .collect()
     }
 
     /// The plant.
@@ -463,56 +834,70 @@ impl Emulator {
         &self.plant
     }
 
-    /// Watchdog trips so far.
+    /// The supervisor.
+    pub fn supervisor(&self) -> &Supervisor {
+        &self.supervisor
+    }
+
+    /// The fault injection.
+    pub fn faults_mut(&mut self) -> &mut FaultSet {
+        &mut self.faults
+    }
+
+    /// Trips so far.
     pub fn watchdog_trips(&self) -> u64 {
-        self.trips
+        self.supervisor.trips()
+    }
+
+    /// Asks the supervisor to re-arm (the operator's `rearm`).
+    pub fn request_rearm(&mut self) {
+        self.supervisor.request_rearm();
     }
 
     /// Sends the initial outputs (step 0) and, in lock-step, waits for the controller's first
-    /// answer (re-sending every lock-step timeout) before the first step.
-    pub fn start(
-        &mut self,
-        t: &mut dyn Transport,
-        clock: &dyn Clock,
-        sinks: &mut Sinks,
-        stop: &AtomicBool,
-    ) -> Result<()> {
-        self.t0_mono_ns = clock.now_ns();
+    /// answer (re-sending the same frame every lock-step timeout) before the first step.
+    pub fn start(&mut self, io: &mut Io) -> Result<()> {
+        let _ = io.live.inputs.set(self.input_names());
+        self.t0_mono_ns = io.clock.now_ns();
         self.t0_real_ns = clock::realtime_ns();
         self.started = true;
         // One short blocking wait on this thread before anything is sent (nothing can be
         // there yet): a channel-backed transport sets up its per-thread wait context now, not
         // at the loop's first real wait (crossbeam allocates it lazily). A frame that does
         // come is kept for the first drain.
-        t.wait_readable(1_000);
-        self.send_outputs(t, clock, sinks);
-        if self.cfg.lockstep {
-            let until = self.t0_mono_ns + self.cfg.peer_wait_ns;
+        io.transport.wait_readable(1_000);
+        self.send_outputs(io);
+        if let Pacing::LockStep {
+            timeout_ns,
+            peer_wait_ns,
+        } = self.cfg.pacing
+        {
+            let until = self.t0_mono_ns + peer_wait_ns;
             loop {
-                if self.wait_answer(t, clock, sinks, self.cfg.lockstep_timeout_ns) {
+                if self.wait_answer(io, timeout_ns) {
                     break;
                 }
-                if stop.load(Ordering::Relaxed) {
+                if io.stop.load(Ordering::Relaxed) {
                     return Ok(());
                 }
-                if clock.now_ns() >= until {
+                if io.clock.now_ns() >= until {
                     return Err(Error::Run(format!(
                         "lock-step: no controller answered on {} within {:.1} s (start \
                          `amb-hil controller` on the same bus)",
                         self.iface,
-                        self.cfg.peer_wait_ns as f64 / 1e9
+                        peer_wait_ns as f64 / 1e9
                     )));
                 }
                 // Nobody listened yet: send the same frame again (same step and counter).
-                self.resend_outputs(t, clock, sinks);
+                self.resend_loop_frame(io);
             }
         }
-        self.deadline = Deadline::new(clock.now_ns(), self.period_ns);
+        self.deadline = Deadline::new(io.clock.now_ns(), self.period_ns);
         Ok(())
     }
 
     fn log_ts(&self, now_mono: u64) -> u64 {
-        if self.cfg.lockstep {
+        if self.cfg.pacing.is_lockstep() {
             self.t0_real_ns + self.plant.step_count() * self.period_ns
         } else {
             self.t0_real_ns + now_mono.saturating_sub(self.t0_mono_ns)
@@ -543,19 +928,49 @@ impl Emulator {
         };
         self.frames_in += 1;
         self.log(sinks, LogDir::Rx, &f, now);
-        let RxOutcome::Accepted { message, .. } = self.rx.accept(&f) else {
-            return false;
-        };
-        if !self.rx.carries_commands(message) {
+        if self.faults.commands_ignored() {
+            // Controller loss: the emulator plays deaf. Counted, not decoded.
+            self.ignored += 1;
+            self.faults.count_ignored();
             return false;
         }
         let step = self.plant.step_count();
-        self.last_command_step = Some(step);
-        if self.tripped {
-            self.tripped = false;
-            tracing::info!(step, "watchdog: valid commands again, safe state released");
+        let message = match self.endpoint.accept(&f) {
+            RxOutcome::Accepted { message, counter } => {
+                let status = E2eStatus::of(counter, self.supervisor.config().max_counter_delta);
+                if self.endpoint.input_is_loop(message) {
+                    self.supervisor.command_frame(step, status);
+                } else if Some(message) == self.heartbeat_msg {
+                    let state = self.endpoint.received().ctrl_state;
+                    self.supervisor.heartbeat_frame(step, status, state);
+                } else if !status.is_fresh() {
+                    self.supervisor.latch(flags::COUNTER_ERROR);
+                }
+                message
+            }
+            RxOutcome::UnknownId => return false,
+            RxOutcome::BadCrc { message } => {
+                if self.endpoint.input_is_loop(message) {
+                    self.supervisor.command_frame(step, E2eStatus::WrongCrc);
+                } else {
+                    self.supervisor.latch(flags::CRC_ERROR);
+                }
+                return false;
+            }
+            RxOutcome::WrongKind { message } => {
+                self.kind_mismatch.get_or_insert(message);
+                self.supervisor.latch(flags::FRAME_MISMATCH);
+                return false;
+            }
+            RxOutcome::WrongLength { .. } => {
+                self.supervisor.latch(flags::FRAME_MISMATCH);
+                return false;
+            }
+        };
+        if !self.endpoint.input_is_loop(message) {
+            return false;
         }
-        let Some(e) = self.rx.commands().echo_counter else {
+        let Some(e) = self.endpoint.echo() else {
             return false;
         };
         let e = (e & 0xFF) as u8;
@@ -568,38 +983,35 @@ impl Emulator {
         matched
     }
 
-    fn drain(&mut self, t: &mut dyn Transport, clock: &dyn Clock, sinks: &mut Sinks) -> bool {
+    fn drain(&mut self, io: &mut Io) -> bool {
         let mut matched = false;
         let max = self.cfg.drain_max;
-        t.drain(max, &mut |ev| {
+        let clock = io.clock;
+        let sinks = &mut *io.sinks;
+        io.transport.drain(max, &mut |ev| {
             let now = clock.now_ns();
             matched |= self.handle(ev, now, sinks);
         });
         matched
     }
 
-    /// Lock-step: drains until the answer to the newest frame came or `timeout_ns` passed.
-    fn wait_answer(
-        &mut self,
-        t: &mut dyn Transport,
-        clock: &dyn Clock,
-        sinks: &mut Sinks,
-        timeout_ns: u64,
-    ) -> bool {
-        let until = clock.now_ns() + timeout_ns;
+    /// Lock-step: drains until the answer to the newest frame came, `timeout_ns` passed or
+    /// the stop flag is set (checked at least every 20 ms).
+    fn wait_answer(&mut self, io: &mut Io, timeout_ns: u64) -> bool {
+        let until = io.clock.now_ns().saturating_add(timeout_ns);
         loop {
-            if self.drain(t, clock, sinks) {
+            if self.drain(io) {
                 return true;
             }
-            let now = clock.now_ns();
-            if now >= until {
+            let now = io.clock.now_ns();
+            if now >= until || io.stop.load(Ordering::Relaxed) {
                 return false;
             }
-            t.wait_readable(until - now);
+            io.transport.wait_readable((until - now).min(20_000_000));
         }
     }
 
-    fn send_outputs(&mut self, t: &mut dyn Transport, clock: &dyn Clock, sinks: &mut Sinks) {
+    fn send_outputs(&mut self, io: &mut Io) {
         let out = self.plant.outputs();
         let mask = out.contact.iter().enumerate().fold(0u32, |m, (i, c)| {
             if c.normal_n > 0.0 {
@@ -608,39 +1020,70 @@ impl Emulator {
                 m
             }
         });
-        let faults = u32::from(self.tripped) | if self.fault.is_some() { 0x10 } else { 0 };
-        self.values.fill(
+        let step = self.plant.step_count();
+        let v = &mut self.values;
+        v.fill_plant(
             &out.displacement,
             &out.coil_current,
             self.plant.speed_rad_s(),
             self.plant.angle_rad(),
-            self.plant.step_count(),
-            mask,
-            faults,
+            step,
         );
-        let n = self.tx.encode(&self.values, &mut self.frames).frames;
-        self.transmit(n, t, clock, sinks);
+        v.touchdown_mask = mask;
+        let mut extra = 0;
+        if self.fault.is_some() {
+            extra |= flags::MODEL_DIVERGED;
+        }
+        if self.faults.any_active() {
+            extra |= flags::FAULT_INJECTED;
+        }
+        v.fault_flags = self.supervisor.flags(step) | extra;
+        v.supervisor = self.supervisor.state() as u32;
+        v.trip_cause = self.supervisor.cause() as u32;
+        v.trips = self.supervisor.trips();
+        v.loop_rate_hz = self.cfg.rate_hz;
+        v.overruns = self.deadline.overruns;
+        v.max_jitter_s = self.max_jitter_ns as f64 * 1e-9;
+        let rx = self.endpoint.stats();
+        v.bad_frames = rx.bad_crc + rx.wrong_kind + rx.wrong_length;
+        let c = self.supervisor.counts();
+        v.counter_errors = c.repeated + c.wrong_sequence;
+        v.rx_dropped = io.transport.kernel_drops();
+        v.faults_active = self.faults.active_mask();
+        self.faults.apply_sensors(step, &mut self.values);
+        let rep = self
+            .endpoint
+            .encode_due(&self.values, step, &mut self.frames);
+        if rep.pages & 1 != 0 || !self.sends_pages {
+            // The latched events went out in a page-0 status frame (or there is none).
+            self.supervisor.clear_latched();
+        }
+        if rep.pages & 0b10 != 0 {
+            self.max_jitter_ns = 0;
+        }
+        let n = self.faults.apply_bus(step, &mut self.frames, rep.frames);
+        self.transmit(0, n, io);
     }
 
-    fn resend_outputs(&mut self, t: &mut dyn Transport, clock: &dyn Clock, sinks: &mut Sinks) {
-        // The frames of the last encode are still in `frames`; only the loop frames are resent.
+    fn resend_loop_frame(&mut self, io: &mut Io) {
+        // The frames of the last encode are still in `frames`; only the loop frame is resent.
         let n = self.frames.len().min(1);
-        self.transmit(n, t, clock, sinks);
+        self.transmit(0, n, io);
     }
 
-    fn transmit(&mut self, n: usize, t: &mut dyn Transport, clock: &dyn Clock, sinks: &mut Sinks) {
+    fn transmit(&mut self, from: usize, n: usize, io: &mut Io) {
         let counter = self.plant.step_count() as u8;
-        for i in 0..n {
+        for i in from..n {
             let f = self.frames[i];
-            let now = clock.now_ns();
-            match t.send(&f) {
-                crate::can::transport::SendOutcome::Sent => self.frames_out += 1,
+            let now = io.clock.now_ns();
+            match io.transport.send(&f) {
+                SendOutcome::Sent => self.frames_out += 1,
                 _ => self.send_failures += 1,
             }
             if i == 0 {
                 self.echo.sent(counter, now);
             }
-            self.log(sinks, LogDir::Tx, &f, now);
+            self.log(io.sinks, LogDir::Tx, &f, now);
         }
     }
 
@@ -652,30 +1095,24 @@ impl Emulator {
             return;
         }
         let r = &mut self.row;
-        let mut i = 0;
-        let mut push = |v: f64| {
-            r.values[i] = v;
-            i += 1;
-        };
-        push(self.plant.time_s());
-        push(self.plant.step_count() as f64);
-        push(self.plant.speed_rad_s() / std::f64::consts::TAU);
-        push(self.speed_cmd_hz);
-        for d in self.values.displacement_m.iter().take(2 * self.sensors) {
-            push(*d);
+        for (slot, c) in r.values.iter_mut().zip(self.columns.iter()) {
+            *slot = match *c {
+                Column::Time => self.plant.time_s(),
+                Column::Step => self.plant.step_count() as f64,
+                Column::Speed => self.plant.speed_rad_s() / std::f64::consts::TAU,
+                Column::SpeedCommand => self.speed_cmd_hz,
+                Column::Sensor(k) => self.values.displacement_m[k],
+                Column::Command(a) => self.axes[a].control_a,
+                Column::Bias(b) => self.axes[2 * b].bias_a,
+                Column::Current(a) => self.values.control_current_a[a],
+                Column::Touchdown => f64::from(self.values.touchdown_mask),
+                Column::Watchdog => f64::from(u8::from(!self.supervisor.applies_commands())),
+                Column::Supervisor => f64::from(self.values.supervisor),
+                Column::FaultFlags => f64::from(self.values.fault_flags),
+                Column::FaultsActive => f64::from(self.values.faults_active),
+            };
         }
-        for a in self.axes.iter() {
-            push(a.control_a);
-        }
-        for b in 0..self.bearings {
-            push(self.axes[2 * b].bias_a);
-        }
-        for c in self.values.control_current_a.iter() {
-            push(*c);
-        }
-        push(f64::from(self.values.touchdown_mask));
-        push(f64::from(u8::from(self.tripped)));
-        r.len = i as u8;
+        r.len = self.columns.len() as u8;
         if sinks.telemetry(r) {
             self.telemetry_rows += 1;
         } else {
@@ -683,142 +1120,153 @@ impl Emulator {
         }
     }
 
+    fn publish(&self, live: &Live, transition: Transition) {
+        let r = Ordering::Relaxed;
+        match transition {
+            Transition::None => {}
+            Transition::Tripped(cause) => {
+                live.trip_cause.store(cause as u32, r);
+                live.watchdog_trips.store(self.supervisor.trips(), r);
+                live.transition_step.store(self.plant.step_count(), r);
+            }
+            Transition::Released => {
+                live.releases.fetch_add(1, r);
+                live.transition_step.store(self.plant.step_count(), r);
+            }
+            Transition::Armed | Transition::RearmRequested => {
+                live.transition_step.store(self.plant.step_count(), r);
+            }
+        }
+        live.supervisor.store(self.supervisor.state() as u32, r);
+    }
+
     /// One period (see the module doc). Allocation-free.
-    pub fn cycle(
-        &mut self,
-        t: &mut dyn Transport,
-        clock: &dyn Clock,
-        sinks: &mut Sinks,
-        live: &Live,
-    ) -> Result<Stop> {
-        let t_start = clock.now_ns();
-        // 1–2. Command frames that arrived, newest value per signal wins.
-        self.drain(t, clock, sinks);
-        // Watchdog, in loop time (steps).
+    pub fn cycle(&mut self, io: &mut Io) -> Result<Stop> {
+        let t_start = io.clock.now_ns();
+        // 1–2. Frames that arrived, newest value per signal wins, statuses to the supervisor.
+        self.drain(io);
+        // 3. Supervision: the rules at the end of the receive part of the period.
         let step = self.plant.step_count();
-        if let Some(last) = self.last_command_step {
-            if !self.tripped
-                && self.cfg.watchdog_steps > 0
-                && step.saturating_sub(last) > self.cfg.watchdog_steps
-            {
-                self.tripped = true;
-                self.trips += 1;
-                self.first_trip.get_or_insert(step);
-                live.watchdog_trips.store(self.trips, Ordering::Relaxed);
-                tracing::warn!(
-                    step,
-                    silent_steps = step - last,
-                    safe_state = ?self.cfg.safe_state,
-                    "watchdog: no valid command frame for {} ms of loop time; safe state applied",
-                    self.cfg.watchdog_steps as f64 * 1e3 / self.cfg.rate_hz
-                );
-            }
-        }
-        // 3. Axis commands (the lag and the amplifiers are in the plant).
-        if self.tripped {
-            for a in self.axes.iter_mut() {
-                a.control_a = 0.0;
-                if self.cfg.safe_state == SafeState::Zero {
-                    a.bias_a = 0.0;
-                }
-            }
-        } else {
-            self.rx.commands().axis_commands(&mut self.axes);
-        }
-        // 4. Plant step; the drive follows the profile or the commanded speed.
+        let all_touching = self.touchdowns > 0
+            && self.values.touchdown_mask.count_ones() as usize == self.touchdowns;
+        let transition = self
+            .supervisor
+            .end_period(step, all_touching, self.endpoint.received());
+        self.publish(io.live, transition);
+        // 4. Axis commands: the controller's, or the safe state's.
+        let commands: &ControllerCommands = self.endpoint.received();
+        self.supervisor
+            .axis_commands(step, commands, &mut self.axes);
+        // 5. Plant faults (actuation, mechanics) of this step.
+        self.faults
+            .apply_plant(step, &mut self.plant, &mut self.axes, io.live);
+        // 6. Plant step; the drive follows the profile or the commanded speed (coasting down
+        // in the safe state).
         let t_next = self.plant.time_s() + self.plant.step_s();
         self.speed_cmd_hz = match &self.cfg.speed_profile {
             Some(p) => p.speed_hz(t_next),
-            None if self.tripped => 0.0,
-            None => self.rx.commands().speed_command_rad_s() / std::f64::consts::TAU,
+            None if !self.supervisor.applies_commands() => 0.0,
+            None => commands.speed_command_rad_s() / std::f64::consts::TAU,
         };
         let result = self.plant.step(&PlantInput {
             axes: &self.axes,
             speed_command_rad_s: self.speed_cmd_hz * std::f64::consts::TAU,
         });
-        // 5. Fault check.
+        // 7. Fault check: the controller hears about it in one last frame.
         if let Err(f) = result {
             self.fault = Some(f);
-            tracing::error!("plant fault: {f}; the run stops");
+            self.send_outputs(io);
             return Ok(Stop::Fault);
         }
-        // 6–7. Outputs → frames → bus.
-        self.send_outputs(t, clock, sinks);
-        // 8. Counters and telemetry.
-        self.telemetry(sinks);
+        // 8. Outputs → frames → bus.
+        self.send_outputs(io);
+        // 9. Counters and telemetry.
+        self.telemetry(io.sinks);
+        let live = io.live;
         let steps = self.plant.step_count();
-        live.steps.store(steps, Ordering::Relaxed);
-        live.frames_in.store(self.frames_in, Ordering::Relaxed);
-        live.frames_out.store(self.frames_out, Ordering::Relaxed);
-        if steps % 1024 == 0 {
-            live.latency_p99_ns
-                .store(self.latency.quantile_ns(0.99), Ordering::Relaxed);
+        let r = Ordering::Relaxed;
+        live.steps.store(steps, r);
+        live.frames_in.store(self.frames_in, r);
+        live.frames_out.store(self.frames_out, r);
+        live.fault_flags.store(self.values.fault_flags, r);
+        live.bad_frames.store(self.values.bad_frames, r);
+        live.kernel_drops.store(self.values.rx_dropped, r);
+        live.telemetry_dropped.store(self.telemetry_dropped, r);
+        if let Some(m) = self.kind_mismatch {
+            live.kind_mismatch.store(m as u32 + 1, r);
         }
-        let now = clock.now_ns();
+        let now = io.clock.now_ns();
         self.compute.record(now.saturating_sub(t_start));
         let done = self.cfg.steps > 0 && steps >= self.cfg.steps;
-        // 9. Wait: for the answer (lock-step) or the next absolute deadline.
-        if self.cfg.lockstep {
-            if !done
-                && !self.tripped
-                && !self.wait_answer(t, clock, sinks, self.cfg.lockstep_timeout_ns)
-            {
-                self.lockstep_timeouts += 1;
+        if done {
+            return Ok(Stop::Duration);
+        }
+        if io.stop.load(r) {
+            return Ok(Stop::Stopped);
+        }
+        // 10. Wait: for the answer (lock-step) or the next absolute deadline.
+        match self.cfg.pacing {
+            Pacing::LockStep { timeout_ns, .. } => {
+                let armed = self.supervisor.applies_commands();
+                let wait = if armed {
+                    timeout_ns
+                } else {
+                    timeout_ns.min(self.period_ns)
+                };
+                if !self.wait_answer(io, wait) && armed && !io.stop.load(r) {
+                    self.lockstep_timeouts += 1;
+                }
             }
-        } else {
-            let end = self.deadline.finish_period(now, self.cfg.overrun);
-            live.overruns
-                .store(self.deadline.overruns, Ordering::Relaxed);
-            if end.abort {
-                return Err(Error::Run(format!(
-                    "{} overruns (--overrun abort:{}): the loop cannot keep {} Hz here",
-                    self.deadline.overruns, self.deadline.overruns, self.cfg.rate_hz
-                )));
-            }
-            if !done {
-                clock.sleep_until(self.deadline.next_ns);
-                let woke = clock.now_ns();
-                self.latency
-                    .record(woke.saturating_sub(self.deadline.next_ns));
+            Pacing::RealTime { overrun } => {
+                let end = self.deadline.finish_period(now, overrun);
+                live.overruns.store(self.deadline.overruns, r);
+                if end.overrun {
+                    self.supervisor.latch(flags::OVERRUN);
+                }
+                if end.abort {
+                    return Err(Error::Run(format!(
+                        "{} overruns (--overrun abort:{}): the loop cannot keep {} Hz here",
+                        self.deadline.overruns, self.deadline.overruns, self.cfg.rate_hz
+                    )));
+                }
+                io.clock.sleep_until(self.deadline.next_ns);
+                let late = io.clock.now_ns().saturating_sub(self.deadline.next_ns);
+                live.latency.record(late);
+                self.max_jitter_ns = self.max_jitter_ns.max(late);
                 self.deadline.advance();
             }
         }
-        Ok(if done { Stop::Duration } else { Stop::No })
+        Ok(Stop::No)
     }
 
     /// Runs [`Emulator::start`] and cycles until the steps are done, `stop` is set or the
     /// plant faults; returns the summary.
-    pub fn run(
-        &mut self,
-        t: &mut dyn Transport,
-        clock: &dyn Clock,
-        sinks: &mut Sinks,
-        stop: &AtomicBool,
-        live: &Live,
-    ) -> Result<Summary> {
-        self.start(t, clock, sinks, stop)?;
+    pub fn run(&mut self, io: &mut Io) -> Result<Summary> {
+        self.start(io)?;
         let ended = loop {
-            if stop.load(Ordering::Relaxed) {
+            if io.stop.load(Ordering::Relaxed) {
                 break "stopped";
             }
-            match self.cycle(t, clock, sinks, live) {
+            match self.cycle(io) {
                 Ok(Stop::No) => {}
                 Ok(Stop::Duration) => break "duration",
                 Ok(Stop::Fault) => break "fault",
+                Ok(Stop::Stopped) => break "stopped",
                 Err(e) => {
-                    live.done.store(true, Ordering::Relaxed);
+                    io.live.done.store(true, Ordering::Relaxed);
                     return Err(e);
                 }
             }
         };
-        let mut s = self.summary(clock);
+        let mut s = self.summary(io.clock, io.live);
         s.ended_by = ended.into();
         Ok(s)
     }
 
     /// The figures so far.
-    pub fn summary(&self, clock: &dyn Clock) -> Summary {
+    pub fn summary(&self, clock: &dyn Clock, live: &Live) -> Summary {
         let steps = self.plant.step_count();
+        let rate = self.cfg.rate_hz;
         let wall_s = if self.started {
             clock.now_ns().saturating_sub(self.t0_mono_ns) as f64 / 1e9
         } else {
@@ -826,21 +1274,26 @@ impl Emulator {
         };
         let tau = self.tau.percentiles();
         let fc = self.cfg.crossover_hz;
-        let mask = self
-            .plant
-            .outputs()
-            .contact
+        let sup = &self.supervisor;
+        let trips: Vec<TripReport> = sup
+            .records()
             .iter()
-            .enumerate()
-            .fold(
-                0u32,
-                |m, (i, c)| if c.normal_n > 0.0 { m | 1 << i } else { m },
-            );
+            .map(|r: &TripRecord| TripReport {
+                step: r.step,
+                time_s: r.step as f64 / rate,
+                cause: r.cause,
+                released_step: r.released_step,
+                safe_s: (r.released_step.unwrap_or(steps) - r.step) as f64 / rate,
+            })
+            .collect();
+        let mut rx: RxStatsReport = (*self.endpoint.stats()).into();
+        rx.ignored = self.ignored;
+        rx.kernel_drops = self.values.rx_dropped;
         Summary {
             rig: self.rig_name.clone(),
             iface: self.iface.clone(),
-            lockstep: self.cfg.lockstep,
-            rate_hz: self.cfg.rate_hz,
+            lockstep: self.cfg.pacing.is_lockstep(),
+            rate_hz: rate,
             steps,
             simulated_s: self.plant.time_s(),
             wall_s,
@@ -851,17 +1304,31 @@ impl Emulator {
             },
             overruns: self.deadline.overruns,
             skipped_periods: self.deadline.skipped,
-            latency_us: self.latency.percentiles(),
+            latency_us: live.latency.percentiles(),
             compute_us: self.compute.percentiles(),
             frames_in: self.frames_in,
             frames_out: self.frames_out,
             send_failures: self.send_failures,
             bus_errors: self.bus_errors,
             touchdown_contacts: self.plant.contacts_started() - self.contacts_at_start,
-            touchdown_mask_end: mask,
-            watchdog_trips: self.trips,
-            watchdog_first_trip_step: self.first_trip,
-            safe_state: (self.trips > 0).then_some(self.cfg.safe_state),
+            touchdown_mask_end: self.values.touchdown_mask,
+            watchdog_trips: sup.trips(),
+            watchdog_first_trip_step: sup.records().first().map(|r| r.step),
+            safe_state: (sup.trips() > 0).then_some(sup.config().safe.policy),
+            supervision: SupervisionReport {
+                state_end: Some(sup.state()),
+                link_end: Some(sup.link()),
+                safe_state: Some(sup.config().safe.policy),
+                release: Some(sup.config().release),
+                trips,
+                safe_s: sup.safe_steps() as f64 / rate,
+                statuses: sup.counts(),
+                flags_end: self.values.fault_flags,
+                kind_mismatch: self
+                    .kind_mismatch
+                    .map(|m| self.endpoint.input_name(m).to_string()),
+            },
+            faults: self.faults.log(rate),
             telemetry_rows: self.telemetry_rows,
             telemetry_dropped: self.telemetry_dropped,
             traffic_dropped: self.traffic_dropped,
@@ -873,11 +1340,26 @@ impl Emulator {
                 phase_cost_deg_p99: 360.0 * fc * tau.p99 * 1e-6,
             },
             lockstep_timeouts: self.lockstep_timeouts,
-            rx: (*self.rx.stats()).into(),
+            rx,
             fault: self.fault.map(|f| f.to_string()),
             ended_by: String::new(),
             rt: rt::RtReport::default(),
         }
+    }
+}
+
+/// The orientation's default safe state, for messages.
+pub fn describe_safe_state(s: SafeState, o: Orientation) -> &'static str {
+    match (s, o) {
+        (SafeState::Land, Orientation::Horizontal) => {
+            "control currents 0, bias ramped to 0: gravity lands the rotor"
+        }
+        (SafeState::Land, Orientation::Vertical) => {
+            "control currents 0, bias held until the rotor rests on its touchdown bearings, \
+             then ramped to 0"
+        }
+        (SafeState::Zero, _) => "all coil currents 0 at once",
+        (SafeState::HoldBias, _) => "control currents 0, bias kept",
     }
 }
 
@@ -901,12 +1383,5 @@ mod tests {
         m.sent(0, 4_000);
         assert_eq!(m.answered(0, 4_100), (true, Some(100)));
         assert_eq!(m.answered(255, 4_200), (false, Some(1_200)));
-    }
-
-    #[test]
-    fn policies_parse() {
-        assert_eq!("zero".parse::<SafeState>(), Ok(SafeState::Zero));
-        assert_eq!("hold-bias".parse::<SafeState>(), Ok(SafeState::HoldBias));
-        assert!("drop".parse::<SafeState>().is_err());
     }
 }

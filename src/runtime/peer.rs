@@ -1,8 +1,9 @@
 //! The simulated AMB controller: a reference client of the DBC that behaves like controller
 //! firmware. Per sensor frame from the emulator (`EMU_LOOP`):
 //!
-//! 1. decode it with the controller-side view of the rig's mapping ([`PeerSet`]): sensor
-//!    displacements in m, the emulator's step counter and rolling counter;
+//! 1. decode it with the controller's end of the rig's mapping ([`PeerEndpoint`]): sensor
+//!    displacements in m, the emulator's step counter, rolling counter and — where the rig
+//!    maps `EMU_STATUS` — what the emulator's supervision decided;
 //! 2. lift-off sequence ([`LiftOff`]: the bias ramps from 0 to nominal, then centred
 //!    levitation) and the control law ([`Controller::update`], the same law the offline
 //!    simulation runs, with its computation delay);
@@ -15,12 +16,17 @@
 //! Time is the emulator's: the step counter of the sensor frame, so the peer is as
 //! deterministic as the emulator in lock-step. A repeated step (the emulator re-sending its
 //! first frame while waiting for us) is not answered twice.
+//!
+//! Re-arming, as the interface document describes it for firmware: when the emulator reports
+//! its safe state (`SupervisorState` 2 or 3), the controller goes to state `init` (0) with zero
+//! currents — which requests the re-arm — and keeps answering; once the emulator reports
+//! `armed` (1) again, it starts a new lift-off.
 
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
 
 use crate::can::candump::Frame;
-use crate::can::mapping::{ControllerCommands, PeerSet, RxOutcome};
+use crate::can::mapping::{ControllerCommands, PeerEndpoint, RxOutcome};
 use crate::can::transport::{RxEvent, Transport};
 use crate::config::Rig;
 use crate::control::{Controller, LiftOff, LiftOffPhase};
@@ -52,6 +58,26 @@ pub struct PeerConfig {
     pub lift_off: bool,
     /// Speed command profile (time = the emulator's step time); None: 0 Hz, drive off.
     pub speed_profile: Option<Scenario>,
+    /// Do not re-arm after the emulator's safe state (keep controlling as if nothing
+    /// happened: what a firmware that ignores the status frame does).
+    pub no_rearm: bool,
+    /// Ways to misbehave, for rehearsing the emulator's supervision.
+    pub misbehave: Misbehaviour,
+}
+
+/// How the simulated controller can misbehave (each `None`/`false` = behaves).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct Misbehaviour {
+    /// After this many answers, retransmit the last loop command unchanged (same counter and
+    /// echo): a frozen controller whose CAN peripheral keeps sending.
+    pub freeze_after: Option<u64>,
+    /// After this many answers, stop sending the heartbeat.
+    pub heartbeat_stop_after: Option<u64>,
+    /// Send the slow frames (drive, heartbeat) as classic CAN frames (on an FD bus: the wrong
+    /// kind).
+    pub classic_slow_frames: bool,
+    /// Send the slow frames with a wrong CRC.
+    pub bad_crc_slow_frames: bool,
 }
 
 /// What the peer did.
@@ -67,11 +93,20 @@ pub struct PeerStats {
     pub send_failures: u64,
     /// Frames rejected (CRC, length, kind) or unknown.
     pub rejected: u64,
+    /// Re-arm sequences run after the emulator's safe state.
+    pub rearms: u64,
+}
+
+/// The controller state as the heartbeat carries it.
+fn is_heartbeat(set: &PeerEndpoint, i: usize) -> bool {
+    set.output_carrying(i, crate::can::mapping::CtrlQuantity::CtrlState)
 }
 
 /// The simulated controller.
 pub struct Peer {
-    set: PeerSet,
+    set: PeerEndpoint,
+    waiting_rearm: bool,
+    lift_off_ramp_s: f64,
     controller: Controller,
     lift_off: Option<LiftOff>,
     commands: ControllerCommands,
@@ -80,10 +115,10 @@ pub struct Peer {
     cfg: PeerConfig,
     step_s: f64,
     slow_every: Box<[u64]>,
-    brs: bool,
     last_step: Option<u64>,
     rng: u64,
     frame: Frame,
+    loop_frame: Frame,
     stats: PeerStats,
 }
 
@@ -103,7 +138,7 @@ impl Peer {
                 &mut controller,
             )
         });
-        let set = PeerSet::new(&can.mapping);
+        let set = PeerEndpoint::peer(&can.mapping, rig.loop_rate_hz, can.brs());
         let slow_every = (0..set.outputs())
             .map(|i| {
                 let ms = set.output_cycle_ms(i).unwrap_or(SLOW_FRAME_MS);
@@ -115,8 +150,9 @@ impl Peer {
             measured: vec![0.0; 2 * can.mapping.sensors].into(),
             axes: vec![AxisCommand::default(); controller.axes()].into(),
             step_s: 1.0 / rig.loop_rate_hz,
-            brs: can.brs(),
             set,
+            waiting_rearm: false,
+            lift_off_ramp_s: rig.controller.as_ref().map_or(1.0, |c| c.lift_off_ramp_s),
             controller,
             lift_off,
             slow_every,
@@ -124,6 +160,7 @@ impl Peer {
             last_step: None,
             rng: 0x9E37_79B9_7F4A_7C15,
             frame: Frame::classic(0, false, &[]).expect("empty frame"),
+            loop_frame: Frame::classic(0, false, &[]).expect("empty frame"),
             stats: PeerStats::default(),
         })
     }
@@ -156,10 +193,10 @@ impl Peer {
             self.stats.rejected += 1;
             return false;
         };
-        if !self.set.carries_sensors(message) {
+        if !self.set.input_is_loop(message) {
             return false;
         }
-        let step = self.set.values().step;
+        let step = self.set.received().step;
         if self.last_step == Some(step) {
             self.stats.repeats += 1;
             return false;
@@ -168,11 +205,27 @@ impl Peer {
         self.last_step = Some(step);
         // The control law on the decoded displacements (SI).
         self.measured
-            .copy_from_slice(&self.set.values().displacement_m[..self.measured.len()]);
+            .copy_from_slice(&self.set.received().displacement_m[..self.measured.len()]);
+        let emulator = self.set.received().supervisor;
+        if !self.cfg.no_rearm {
+            if !self.waiting_rearm && (emulator == 2 || emulator == 3) {
+                // The emulator applies its safe state: stop, report `init` (requests the
+                // re-arm) and wait for `armed`.
+                self.waiting_rearm = true;
+                self.stats.rearms += 1;
+            } else if self.waiting_rearm && emulator == 1 {
+                self.waiting_rearm = false;
+                self.controller.reset();
+                self.lift_off = Some(LiftOff::start(self.lift_off_ramp_s, &mut self.controller));
+            }
+        }
         if let Some(l) = &mut self.lift_off {
             l.advance(&mut self.controller);
         }
         self.controller.update(&self.measured, &mut self.axes);
+        if self.waiting_rearm {
+            self.axes.fill(AxisCommand::default());
+        }
         for (c, a) in self.commands.control_a.iter_mut().zip(self.axes.iter()) {
             *c = a.control_a;
         }
@@ -188,6 +241,7 @@ impl Peer {
             .map_or(0.0, |p| p.speed_hz(t_apply));
         self.commands.drive_enable = self.cfg.speed_profile.is_some();
         self.commands.ctrl_state = match self.lift_off.map(|l| l.phase()) {
+            _ if self.waiting_rearm => state::INIT,
             Some(LiftOffPhase::Ramp) => state::LIFT_OFF,
             _ => state::LEVITATING,
         };
@@ -196,25 +250,44 @@ impl Peer {
             std::thread::sleep(Duration::from_nanos(wait));
         }
         let echo = self.set.loop_counter().unwrap_or(0);
+        let m = self.cfg.misbehave;
+        let n = self.stats.answered;
         // Slow frames first (when due), the loop command last.
         for i in 0..self.set.outputs() {
-            if !self.set.output_carries_commands(i) && (first || step % self.slow_every[i] == 0) {
-                self.send(i, echo, t);
+            if self.set.output_is_loop(i) || !(first || step % self.slow_every[i] == 0) {
+                continue;
             }
+            if is_heartbeat(&self.set, i) && m.heartbeat_stop_after.is_some_and(|k| n >= k) {
+                continue;
+            }
+            self.set
+                .encode(i, &self.commands, u64::from(echo), &mut self.frame);
+            if m.classic_slow_frames && self.frame.len <= 8 {
+                self.frame.fd = false;
+                self.frame.brs = false;
+            }
+            if m.bad_crc_slow_frames && self.frame.len > 0 {
+                self.frame.data[usize::from(self.frame.len) - 1] ^= 0xFF;
+            }
+            self.transmit(self.frame, t);
         }
         for i in 0..self.set.outputs() {
-            if self.set.output_carries_commands(i) {
-                self.send(i, echo, t);
+            if !self.set.output_is_loop(i) {
+                continue;
             }
+            // Frozen: the last loop command again, counter and echo unchanged.
+            if m.freeze_after.is_none_or(|k| n < k) {
+                self.set
+                    .encode(i, &self.commands, u64::from(echo), &mut self.loop_frame);
+            }
+            self.transmit(self.loop_frame, t);
         }
         self.stats.answered += 1;
         true
     }
 
-    fn send(&mut self, i: usize, echo: u32, t: &mut dyn Transport) {
-        self.set
-            .encode(i, &self.commands, echo, self.brs, &mut self.frame);
-        match t.send(&self.frame) {
+    fn transmit(&mut self, f: Frame, t: &mut dyn Transport) {
+        match t.send(&f) {
             crate::can::transport::SendOutcome::Sent => self.stats.sent += 1,
             _ => self.stats.send_failures += 1,
         }

@@ -52,10 +52,15 @@ where
         }
         notifier.ready();
         let mut ticks = 0u32;
+        let mut seen = super::Reported::default();
         while !live.done.load(Ordering::Acquire) {
             tokio::time::sleep(Duration::from_millis(50)).await;
             ticks += 1;
+            // What the loop decided (trips, releases, mismatches) is logged here, never on
+            // the loop thread.
+            super::report_events(&live, &mut seen, rate_hz);
             if ticks % 20 == 0 {
+                live.refresh();
                 let steps = live.steps.load(Ordering::Relaxed);
                 let line = format!(
                     "steps {steps} ({:.2} s simulated), overruns {}, latency p99 {:.1} µs, \
@@ -71,6 +76,7 @@ where
                 notifier.status(&line);
             }
         }
+        super::report_events(&live, &mut seen, rate_hz);
         notifier.stopping();
     });
     handle

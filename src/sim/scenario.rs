@@ -40,6 +40,8 @@ struct RawScenario {
     #[serde(default)]
     set: toml::Table,
     output: Option<RawOutput>,
+    #[serde(default)]
+    fault: Vec<crate::faults::spec::RawFault>,
 }
 
 #[derive(Debug, Deserialize)]
@@ -137,6 +139,8 @@ pub struct Scenario {
     pub decimation: usize,
     /// Include modal coordinates in the telemetry.
     pub modal_telemetry: bool,
+    /// What goes wrong (`[[fault]]`; the emulator plays them, offline runs refuse them).
+    pub faults: Vec<crate::faults::FaultSpec>,
 }
 
 impl Scenario {
@@ -158,6 +162,7 @@ impl Scenario {
             overrides: vec![],
             decimation: 10,
             modal_telemetry: false,
+            faults: vec![],
         }
     }
 
@@ -250,6 +255,7 @@ impl Scenario {
             overrides,
             decimation,
             modal_telemetry,
+            faults: crate::faults::spec::parse(src, &raw.fault)?,
         })
     }
 
