@@ -14,7 +14,7 @@ use crate::config::Rig;
 use crate::runtime::clock::{MonotonicClock, OverrunPolicy};
 use crate::runtime::notify::NoNotifier;
 use crate::runtime::rt::{self, RtSetup};
-use crate::runtime::writer::{Sinks, Writer};
+use crate::runtime::writer::{Sinks, Writer, Written};
 use crate::runtime::{service, Emulator, Live, LoopConfig, SafeState, Summary};
 use crate::sim::{load_rig, Scenario};
 use crate::{Error, Result};
@@ -131,11 +131,35 @@ pub fn open_transport(
     Ok((Box::new(s), None))
 }
 
+/// What the writer thread wrote, in the summary of `amb-hil run --log DIR` (key `log`).
+#[derive(Debug, Clone, serde::Serialize)]
+pub struct LogFigures {
+    /// Telemetry rows written to `telemetry.csv`.
+    pub telemetry_rows_written: u64,
+    /// Traffic lines written to `traffic.log`.
+    pub traffic_lines_written: u64,
+    /// Telemetry rows the writer could not write (I/O error), beside `telemetry_dropped`
+    /// (ring full, counted by the loop).
+    pub telemetry_lost: u64,
+    /// Traffic records the writer could not write (I/O error).
+    pub traffic_lost: u64,
+    /// The first write error, naming the file.
+    pub error: Option<String>,
+}
+
+/// The summary of `amb-hil run`: the loop's figures and, with `--log`, the writer's.
+#[derive(Debug, serde::Serialize)]
+struct RunReport<'a> {
+    #[serde(flatten)]
+    summary: &'a Summary,
+    log: Option<LogFigures>,
+}
+
 /// Writes the summary JSON to stdout and, when asked, to `path`.
 ///
 /// The file comes first, so a closed or full stdout cannot lose it; a stdout that cannot take
 /// the text is said once on stderr, never a panic.
-pub fn report(summary: &Summary, path: Option<&Path>) -> Result<()> {
+pub fn report<S: serde::Serialize>(summary: &S, path: Option<&Path>) -> Result<()> {
     let text = serde_json::to_string_pretty(summary).map_err(|e| Error::json("summary", e))?;
     if let Some(p) = path {
         std::fs::write(p, format!("{text}\n")).map_err(|e| Error::io(p, e))?;
@@ -194,16 +218,47 @@ pub fn run(args: &RunArgs) -> Result<()> {
         lock_memory: args.rt_priority.is_some(),
         require: args.require_rt,
     };
-    let summary = run_emulator(&rig, &init, cfg, &iface, setup, args.log.as_deref())?;
-    report(&summary, args.summary.as_deref())?;
-    match summary.fault {
-        Some(f) => Err(Error::Run(format!("the run stopped on a plant fault: {f}"))),
-        None => Ok(()),
+    let (summary, written) = run_emulator(&rig, &init, cfg, &iface, setup, args.log.as_deref())?;
+    let log = written.as_ref().map(|w| LogFigures {
+        telemetry_rows_written: w.telemetry_rows,
+        traffic_lines_written: w.traffic_lines,
+        telemetry_lost: w.telemetry_lost,
+        traffic_lost: w.traffic_lost,
+        error: w
+            .error_path
+            .as_ref()
+            .zip(w.error.as_ref())
+            .map(|(p, e)| format!("{}: {e}", p.display())),
+    });
+    report(
+        &RunReport {
+            summary: &summary,
+            log,
+        },
+        args.summary.as_deref(),
+    )?;
+    if let Some(f) = summary.fault {
+        return Err(Error::Run(format!("the run stopped on a plant fault: {f}")));
     }
+    // A log that could not be written is an I/O error naming the file, after the summary.
+    if let Some(w) = written {
+        if let (Some(p), Some(e)) = (w.error_path, w.error) {
+            return Err(Error::io(
+                p,
+                std::io::Error::other(format!(
+                    "{e} ({} telemetry rows and {} traffic records not written)",
+                    w.telemetry_lost, w.traffic_lost
+                )),
+            ));
+        }
+    }
+    Ok(())
 }
 
 /// Builds the emulator, opens `iface`, starts the writer (with `log`) and runs the loop on its
-/// own thread under the tokio supervisor.
+/// own thread under the tokio supervisor. Returns the summary and, with `log`, what the
+/// writer wrote (its I/O errors are in it, not an `Err`: the caller reports them after the
+/// summary).
 pub fn run_emulator(
     rig: &Rig,
     init: &Scenario,
@@ -211,7 +266,7 @@ pub fn run_emulator(
     iface: &str,
     setup: RtSetup,
     log: Option<&Path>,
-) -> Result<Summary> {
+) -> Result<(Summary, Option<Written>)> {
     let rate = cfg.rate_hz;
     let mut emu = Emulator::new(rig, init, cfg, iface)?;
     let ids: Vec<(u32, bool)> = rig
@@ -274,19 +329,25 @@ pub fn run_emulator(
     if let Some(h) = sink {
         let _ = h.join();
     }
-    if let Some(w) = writer {
-        let written = w.finish()?;
-        tracing::info!(
-            rows = written.telemetry_rows,
-            frames = written.traffic_lines,
-            "wrote {}",
-            written
-                .files
-                .iter()
-                .map(|p| p.display().to_string())
-                .collect::<Vec<_>>()
-                .join(", ")
-        );
-    }
-    result
+    let written = match writer {
+        Some(w) => {
+            let written = w.finish()?;
+            tracing::info!(
+                rows = written.telemetry_rows,
+                frames = written.traffic_lines,
+                rows_lost = written.telemetry_lost,
+                frames_lost = written.traffic_lost,
+                "wrote {}",
+                written
+                    .files
+                    .iter()
+                    .map(|p| p.display().to_string())
+                    .collect::<Vec<_>>()
+                    .join(", ")
+            );
+            Some(written)
+        }
+        None => None,
+    };
+    result.map(|s| (s, written))
 }
