@@ -12,7 +12,7 @@ use crate::can::bus_timing::PacedBus;
 use crate::can::transport::{loopback_pair, SocketCan, Transport};
 use crate::config::Rig;
 use crate::runtime::clock::{MonotonicClock, OverrunPolicy};
-use crate::runtime::notify::NoNotifier;
+use crate::runtime::notify::SdNotifier;
 use crate::runtime::rt::{self, RtSetup};
 use crate::runtime::writer::{Sinks, Writer, Written};
 use crate::runtime::{service, Emulator, Live, LoopConfig, SafeState, Summary};
@@ -323,7 +323,7 @@ pub fn run_emulator(
         rate,
         stop,
         live,
-        &NoNotifier,
+        &SdNotifier::from_env(),
     );
     sink_stop.store(true, std::sync::atomic::Ordering::Relaxed);
     if let Some(h) = sink {
