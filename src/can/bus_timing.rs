@@ -158,6 +158,10 @@ impl<T: Transport> Transport for TimedBus<T> {
     fn stats(&self) -> TransportStats {
         self.inner.stats()
     }
+
+    fn kernel_drops(&self) -> u64 {
+        self.inner.kernel_drops()
+    }
 }
 
 /// The bus timing model on its own thread, for real-time runs: `send` hands the frame to the
@@ -272,6 +276,11 @@ impl<R: Transport> Transport for PacedBus<R> {
         s.sent = self.sent;
         s.buffer_full += self.refused;
         s
+    }
+
+    /// The receiving socket's drops (the loop receives through it).
+    fn kernel_drops(&self) -> u64 {
+        self.rx.kernel_drops()
     }
 
     fn wait_readable(&mut self, timeout_ns: u64) -> bool {

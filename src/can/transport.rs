@@ -1,6 +1,6 @@
 //! Frame transport behind one trait: SocketCAN (classic or FD socket, kernel receive filters,
-//! kernel timestamps, error frames as typed events), an in-process loopback pair and a
-//! `candump -l` replay source. The runtime takes a `&mut dyn Transport`, so tests swap the
+//! kernel timestamps, the kernel's receive-queue drop counter, error frames as typed events),
+//! an in-process loopback pair and a `candump -l` replay source. The runtime takes a `&mut dyn Transport`, so tests swap the
 //! real bus for loopback or a replayed log without changing a line.
 //!
 //! Per-period contract: [`Transport::send`] never blocks (a full queue is a counted
@@ -14,8 +14,8 @@ use std::time::{Instant, SystemTime};
 use crossbeam_channel::{Receiver, Sender, TryRecvError, TrySendError};
 use socketcan::id::{FdFlags, CAN_EFF_FLAG, CAN_EFF_MASK, CAN_RTR_FLAG, CAN_SFF_MASK};
 use socketcan::{
-    CanAnyFrame, CanFdFrame, CanFdSocket, CanFilter, CanFrame, CanSocket, EmbeddedFrame,
-    ExtendedId, Frame as _, Id, Socket, SocketOptions, StandardId,
+    CanFdFrame, CanFdSocket, CanFilter, CanFrame, CanSocket, EmbeddedFrame, ExtendedId, Id, Socket,
+    SocketOptions, StandardId,
 };
 
 use super::candump::{self, Frame};
@@ -251,6 +251,13 @@ pub trait Transport {
         std::thread::sleep(std::time::Duration::from_nanos(timeout_ns.min(50_000)));
         true
     }
+    /// Frames the kernel dropped because this endpoint's receive queue was full (SocketCAN:
+    /// `SO_RXQ_OVFL`), monotonic. As the kernel reports it with each received frame, drops
+    /// after the last frame read show with the next one. 0 where nothing can be dropped
+    /// unseen (loopback counts its refusals at the sender; replay).
+    fn kernel_drops(&self) -> u64 {
+        0
+    }
     /// Receives up to `max` events, calling `f` for each; returns how many.
     fn drain(&mut self, max: usize, f: &mut dyn FnMut(RxEvent)) -> usize {
         let mut n = 0;
@@ -279,10 +286,16 @@ enum Sock {
     Fd(CanFdSocket),
 }
 
-/// A SocketCAN raw socket, non-blocking, with receive filters and kernel timestamps.
+/// A SocketCAN raw socket, non-blocking, with receive filters, kernel timestamps and the
+/// kernel's drop counter (`SO_RXQ_OVFL`), received with our own `recvmsg(2)` so that both
+/// control messages are read from each frame without allocation.
 pub struct SocketCan {
     sock: Sock,
     stats: TransportStats,
+    /// The last `SO_RXQ_OVFL` value seen (the kernel's 32-bit, wrapping counter).
+    drops_raw: u32,
+    /// Drops accumulated from it (no wrap).
+    drops: u64,
 }
 
 /// Kernel filter accepting exactly data frames with `id` (and its id kind).
@@ -300,7 +313,8 @@ pub fn exact_filter(id: u32, extended: bool) -> CanFilter {
 impl SocketCan {
     /// Opens `iface` (an FD socket when `fd`), non-blocking. `ids`: receive only these
     /// (id, extended) data frames (`None`: everything). `error_frames`: also receive every
-    /// error class as [`RxEvent::Error`]. Kernel receive timestamps are switched on.
+    /// error class as [`RxEvent::Error`]. Kernel receive timestamps and the kernel's
+    /// receive-queue drop counter ([`Transport::kernel_drops`]) are switched on.
     pub fn open(
         iface: &str,
         fd: bool,
@@ -315,6 +329,8 @@ impl SocketCan {
         let s = SocketCan {
             sock,
             stats: TransportStats::default(),
+            drops_raw: 0,
+            drops: 0,
         };
         s.with_opts(|o| {
             if let Some(ids) = ids {
@@ -331,11 +347,83 @@ impl SocketCan {
             }
             o.set_recv_timestamp(true)
         })?;
+        s.set_int_option(libc::SO_RXQ_OVFL, 1)?;
         match &s.sock {
             Sock::Classic(c) => c.set_nonblocking(true)?,
             Sock::Fd(f) => f.set_nonblocking(true)?,
         }
         Ok(s)
+    }
+
+    /// Sets the socket's receive buffer (`SO_RCVBUF`; the kernel doubles it and applies its
+    /// minimum, about 4.6 KiB), bytes. Larger keeps bursts; smaller drops sooner.
+    pub fn set_recv_buffer(&self, bytes: usize) -> io::Result<()> {
+        self.set_int_option(libc::SO_RCVBUF, i32::try_from(bytes).unwrap_or(i32::MAX))
+    }
+
+    fn set_int_option(&self, name: libc::c_int, value: i32) -> io::Result<()> {
+        // SAFETY: a valid int option value and its size, on our own socket.
+        let rc = unsafe {
+            libc::setsockopt(
+                self.raw_fd(),
+                libc::SOL_SOCKET,
+                name,
+                (&value as *const i32).cast(),
+                std::mem::size_of::<i32>() as libc::socklen_t,
+            )
+        };
+        if rc == 0 {
+            Ok(())
+        } else {
+            Err(io::Error::last_os_error())
+        }
+    }
+
+    /// One `recvmsg(2)`: the frame bytes into `buf`, the kernel timestamp and the drop counter
+    /// from the control messages. Returns the byte count (16: classic, 72: FD).
+    fn recv_raw(&mut self, buf: &mut RawFrame) -> io::Result<(usize, Option<u64>)> {
+        let mut iov = libc::iovec {
+            iov_base: buf.0.as_mut_ptr().cast(),
+            iov_len: buf.0.len(),
+        };
+        let mut ctrl = CtrlBuf([0; CTRL_BYTES]);
+        // SAFETY: msghdr is plain data; zeroed is a valid empty header.
+        let mut msg: libc::msghdr = unsafe { std::mem::zeroed() };
+        msg.msg_iov = &mut iov;
+        msg.msg_iovlen = 1;
+        msg.msg_control = ctrl.0.as_mut_ptr().cast();
+        msg.msg_controllen = ctrl.0.len() as _;
+        // SAFETY: iov and control buffer outlive the call; sizes are theirs.
+        let n = unsafe { libc::recvmsg(self.raw_fd(), &mut msg, libc::MSG_DONTWAIT) };
+        if n < 0 {
+            return Err(io::Error::last_os_error());
+        }
+        let mut ts = None;
+        // SAFETY: walking the control messages the kernel wrote into `ctrl`, with the libc
+        // macros, reading each payload unaligned and only when its length covers it.
+        unsafe {
+            let mut c = libc::CMSG_FIRSTHDR(&msg);
+            while !c.is_null() {
+                let len = (*c).cmsg_len as usize;
+                let data = libc::CMSG_DATA(c);
+                let ts_len = libc::CMSG_LEN(std::mem::size_of::<libc::timespec>() as u32) as usize;
+                let u32_len = libc::CMSG_LEN(4) as usize;
+                match ((*c).cmsg_level, (*c).cmsg_type) {
+                    (libc::SOL_SOCKET, libc::SCM_TIMESTAMPNS) if len >= ts_len => {
+                        let t = std::ptr::read_unaligned(data.cast::<libc::timespec>());
+                        ts = Some(t.tv_sec as u64 * 1_000_000_000 + t.tv_nsec as u64);
+                    }
+                    (libc::SOL_SOCKET, libc::SO_RXQ_OVFL) if len >= u32_len => {
+                        let v = std::ptr::read_unaligned(data.cast::<u32>());
+                        self.drops += u64::from(v.wrapping_sub(self.drops_raw));
+                        self.drops_raw = v;
+                    }
+                    _ => {}
+                }
+                c = libc::CMSG_NXTHDR(&msg, c);
+            }
+        }
+        Ok((n as usize, ts))
     }
 
     fn raw_fd(&self) -> std::os::fd::RawFd {
@@ -395,25 +483,45 @@ fn send_error(e: &io::Error) -> SendOutcome {
     }
 }
 
-/// Our frame from a socketcan frame (`None` for error frames, handled by the caller).
-fn from_any(any: &CanAnyFrame) -> Option<Frame> {
-    let word = any.id_word();
+/// `CAN_MTU` and `CANFD_MTU` of `<linux/can.h>`: bytes of a classic and an FD frame.
+const CAN_MTU: usize = 16;
+const CANFD_MTU: usize = 72;
+/// Error-frame flag of the identifier word, and the mask of its class bits.
+const CAN_ERR_FLAG: u32 = 0x2000_0000;
+const CAN_ERR_MASK: u32 = 0x1FFF_FFFF;
+/// `CANFD_BRS`, `CANFD_ESI` flags of an FD frame.
+const CANFD_BRS: u8 = 0x01;
+const CANFD_ESI: u8 = 0x02;
+
+/// A `struct canfd_frame` (or the first 16 bytes: `struct can_frame`), as the kernel writes it.
+#[repr(C, align(8))]
+struct RawFrame([u8; CANFD_MTU]);
+
+/// Control-message space: `SCM_TIMESTAMPNS` (a timespec) and `SO_RXQ_OVFL` (a u32), with
+/// headroom for ones we ignore (a control buffer too small would truncate them: MSG_CTRUNC).
+const CTRL_BYTES: usize = 256;
+#[repr(C, align(8))]
+struct CtrlBuf([u8; CTRL_BYTES]);
+
+/// Our frame from the raw bytes (`n`: 16 classic, 72 FD; identifier word, `len`, FD flags,
+/// data). `None` for a size or length the kernel never produces.
+fn from_raw(word: u32, len: usize, flags: u8, data: &[u8], n: usize) -> Option<Frame> {
     let extended = word & CAN_EFF_FLAG != 0;
     let id = word & if extended { CAN_EFF_MASK } else { CAN_SFF_MASK };
-    match any {
-        CanAnyFrame::Normal(f) => Frame::classic(id, extended, f.data()),
-        CanAnyFrame::Remote(f) => {
+    match n {
+        CAN_MTU if word & CAN_RTR_FLAG != 0 => {
             let mut fr = Frame::classic(id, extended, &[])?;
             fr.rtr = true;
-            fr.len = f.dlc().min(8) as u8;
+            fr.len = len.min(8) as u8;
             Some(fr)
         }
-        CanAnyFrame::Fd(f) => {
-            let mut fr = Frame::fd(id, extended, f.is_brs(), f.data())?;
-            fr.esi = f.is_esi();
+        CAN_MTU => Frame::classic(id, extended, data.get(..len)?),
+        CANFD_MTU => {
+            let mut fr = Frame::fd(id, extended, flags & CANFD_BRS != 0, data.get(..len)?)?;
+            fr.esi = flags & CANFD_ESI != 0;
             Some(fr)
         }
-        CanAnyFrame::Error(_) => None,
+        _ => None,
     }
 }
 
@@ -454,13 +562,8 @@ impl Transport for SocketCan {
     }
 
     fn try_recv(&mut self) -> Option<RxEvent> {
-        let r = match &self.sock {
-            Sock::Fd(s) => s.read_frame_with_timestamps(),
-            Sock::Classic(s) => s
-                .read_frame_with_timestamps()
-                .map(|(f, t)| (CanAnyFrame::from(f), t)),
-        };
-        let (any, ts) = match r {
+        let mut buf = RawFrame([0; CANFD_MTU]);
+        let (n, ts) = match self.recv_raw(&mut buf) {
             Ok(x) => x,
             Err(e) if e.kind() == io::ErrorKind::WouldBlock => return None,
             Err(_) => {
@@ -468,22 +571,24 @@ impl Transport for SocketCan {
                 return None;
             }
         };
-        let (timestamp_ns, source) = match ts.socket {
-            Some(t) => (system_ns(t), TimeSource::Kernel),
+        let (timestamp_ns, source) = match ts {
+            Some(t) => (t, TimeSource::Kernel),
             None => (system_ns(SystemTime::now()), TimeSource::Host),
         };
-        if let CanAnyFrame::Error(e) = &any {
+        let b = &buf.0;
+        let word = u32::from_ne_bytes([b[0], b[1], b[2], b[3]]);
+        let len = usize::from(b[4]);
+        if n == CAN_MTU && word & CAN_ERR_FLAG != 0 {
             self.stats.error_frames += 1;
             let mut data = [0u8; 8];
-            let d = e.data();
-            data[..d.len().min(8)].copy_from_slice(&d[..d.len().min(8)]);
+            data.copy_from_slice(&b[8..16]);
             return Some(RxEvent::Error(ErrorFrame {
-                class: e.error_bits(),
+                class: word & CAN_ERR_MASK,
                 data,
                 timestamp_ns,
             }));
         }
-        match from_any(&any) {
+        match from_raw(word, len, b[5], &b[8..], n) {
             Some(frame) => {
                 self.stats.received += 1;
                 Some(RxEvent::Frame(RxFrame {
@@ -497,6 +602,10 @@ impl Transport for SocketCan {
                 None
             }
         }
+    }
+
+    fn kernel_drops(&self) -> u64 {
+        self.drops
     }
 
     fn stats(&self) -> TransportStats {
