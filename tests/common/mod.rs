@@ -2,5 +2,6 @@
 //! and uses only what it needs, hence the `dead_code` allowance.
 #![allow(dead_code)]
 
+pub mod notify;
 pub mod tools;
 pub mod vcan;
