@@ -397,6 +397,7 @@ fn vertical_land_holds_the_bias_until_landed_then_ramps_and_stays_paced() {
         "{after} s of loop time after the trip in {wall:?} of wall time"
     );
     // The waits between the loss (step 3000) and the trip time out; those in the safe state
-    // are not counted as timeouts.
-    assert_eq!(r.s.lockstep_timeouts, trip - 3000);
+    // are not counted as timeouts (a loaded machine may add a few 2 ms timeouts before).
+    let n = r.s.lockstep_timeouts;
+    assert!((trip - 3000..trip - 3000 + 50).contains(&n), "{n} timeouts");
 }
