@@ -1,6 +1,7 @@
 //! The plant step allocates nothing: a counting global allocator in this test binary (its own
 //! process, so no other test's allocations are counted) checks every step after start-up,
-//! with all force elements on and the relay amplifier.
+//! with all force elements on and the relay amplifier, first healthy, then with every fault
+//! active (setting them included).
 
 #[path = "support/plant_rigs.rs"]
 mod plant_rigs;
@@ -12,6 +13,7 @@ use amb_hil::config::Rig;
 use amb_hil::plant::amb::Electromagnet;
 use amb_hil::plant::amplifier::{AmplifierKind, Coil};
 use amb_hil::plant::cross_coupling::CrossCoupling;
+use amb_hil::plant::faults::AxisFault;
 use amb_hil::plant::imbalance::Unbalance;
 use amb_hil::plant::inner_damping::InnerDampingLaw;
 use amb_hil::plant::{AtStation, AxisCommand, Plant, PlantInput};
@@ -70,6 +72,15 @@ fn plant_step_allocates_nothing() {
         },
     }];
     cfg.touchdowns = plant_rigs::rsm_touchdowns(&["lower", "upper"]);
+    cfg.load_stations = vec![(StationKind::Bearing, "upper".into())];
+    cfg.fault_unbalances = vec![AtStation {
+        kind: StationKind::Bearing,
+        station: "lower".into(),
+        element: Unbalance {
+            magnitude_kg_m: 2e-3,
+            phase_rad: 1.0,
+        },
+    }];
     let mut plant = Plant::new(&model, &cfg).unwrap();
     let axes = [AxisCommand {
         bias_a: 2.5,
@@ -89,4 +100,54 @@ fn plant_step_allocates_nothing() {
     let after = counting_alloc::allocations();
     assert_eq!(after - before, 0, "the plant step allocated");
     assert!(plant.contacts_started() > 0, "touchdown exercised");
+
+    // Every fault at once: coil open, amplifier dead, reduced limit with supply sag, base
+    // acceleration, a load, the fault unbalance and a displaced catcher.
+    let before = counting_alloc::allocations();
+    plant
+        .set_axis_fault(
+            0,
+            AxisFault {
+                coil_open: [true, false],
+                ..AxisFault::HEALTHY
+            },
+        )
+        .unwrap();
+    plant
+        .set_axis_fault(
+            1,
+            AxisFault {
+                amplifier_dead: true,
+                ..AxisFault::HEALTHY
+            },
+        )
+        .unwrap();
+    plant
+        .set_axis_fault(
+            2,
+            AxisFault {
+                current_limit_a: Some(2.0),
+                supply_scale: 0.6,
+                ..AxisFault::HEALTHY
+            },
+        )
+        .unwrap();
+    plant.set_base_acceleration(0.5, -1.5).unwrap();
+    plant.set_load(0, 200.0, -100.0).unwrap();
+    plant.set_fault_unbalance(0, 1.0).unwrap();
+    plant.set_touchdown_offset(1, 5e-5, -1e-4).unwrap();
+    assert!(
+        plant.set_load(3, 0.0, 0.0).is_err(),
+        "errors allocate nothing either"
+    );
+    for _ in 0..10_000 {
+        plant.step(&input).unwrap();
+    }
+    let after = counting_alloc::allocations();
+    assert!(plant.any_fault());
+    assert_eq!(
+        after - before,
+        0,
+        "the plant step allocated with faults active"
+    );
 }

@@ -728,6 +728,9 @@ pub(super) fn build(
         unbalances,
         touchdowns,
         cross_couplings,
+        // Fault stations are the scenario's business (the fault layer adds them).
+        load_stations: vec![],
+        fault_unbalances: vec![],
         inner_damping,
         external_damping_ratio,
         gravity_m_s2: if horizontal { gravity } else { 0.0 },

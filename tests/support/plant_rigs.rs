@@ -8,6 +8,7 @@ use amb_hil::plant::amb::Electromagnet;
 use amb_hil::plant::amplifier::{AmplifierConfig, AmplifierKind, Coil};
 use amb_hil::plant::bearing::{BearingConfig, BearingKind};
 use amb_hil::plant::sensor::Channel;
+use amb_hil::plant::station::StationShape;
 use amb_hil::plant::touchdown::TouchdownParams;
 use amb_hil::plant::{AtStation, DriveConfig, PlantConfig, SensorConfig};
 use amb_hil::rotor::{
@@ -99,6 +100,8 @@ pub fn bare_config(rate_hz: f64, bearings: Vec<BearingConfig>) -> PlantConfig {
         unbalances: vec![],
         touchdowns: vec![],
         cross_couplings: vec![],
+        load_stations: vec![],
+        fault_unbalances: vec![],
         inner_damping: None,
         external_damping_ratio: vec![],
         gravity_m_s2: 0.0,
@@ -216,4 +219,52 @@ pub fn rsm_touchdowns(bearings: &[&str]) -> Vec<AtStation<TouchdownParams>> {
             },
         })
         .collect()
+}
+
+/// A short, stiff steel rotor (0.5 m, 100 mm, 10 Timoshenko elements, ≈ 30.8 kg) on two soft
+/// supports `a` (z = 0.05 m) and `b` (z = 0.45 m) of assigned stiffness `assigned` each:
+/// symmetric, so translation and tilt decouple, and with `assigned` ≪ the shaft's bending
+/// stiffness (≈ 10⁸ N/m) its two lowest modes are rigid-body ones. Stations: `c` (force, at
+/// the centre, 0.25 m), `off` (force, 0.1 m), `s` (sensor, 0.25 m). `modes` up to 22 (the
+/// full basis: 11 nodes × (w, β)).
+pub fn short_rotor(modes: usize, assigned: f64) -> ModalModel {
+    let spec = RotorSpec {
+        orientation: Orientation::Horizontal,
+        segments: vec![Segment {
+            length_m: 0.5,
+            outer_diameter_m: 0.1,
+            inner_diameter_m: 0.0,
+            elements: 10,
+            material: Material::STEEL,
+            joint: Joint::Rigid,
+        }],
+        disks: vec![],
+        supports: ["a", "b"]
+            .iter()
+            .zip([0.05, 0.45])
+            .map(|(n, z)| Support {
+                name: n.to_string(),
+                position_m: z,
+                assigned_stiffness_n_per_m: assigned,
+            })
+            .collect(),
+        stations: [
+            ("c", StationKind::Force, 0.25),
+            ("off", StationKind::Force, 0.1),
+            ("s", StationKind::Sensor, 0.25),
+        ]
+        .iter()
+        .map(|&(name, kind, z)| StationSpec {
+            name: name.into(),
+            kind,
+            position_m: z,
+        })
+        .collect(),
+    };
+    ModalModel::build(&spec, modes).unwrap()
+}
+
+/// Mode values of a station of a model (panics if missing: test rigs only).
+pub fn shape(model: &ModalModel, kind: StationKind, name: &str) -> StationShape {
+    StationShape::new(model.station(kind, name).unwrap().shape.as_slice())
 }

@@ -4,6 +4,13 @@
 //! L·di/dt = V − R·i, integrated in micro-steps fine enough for its switching). A lag of whole
 //! samples between command and amplifier input ("lag in forming of control signal") and an
 //! input dead zone sit in front of all three.
+//!
+//! Coil faults ([`CoilFault`], set by the plant from its axis faults): an open coil carries no
+//! current at once (a broken circuit; its stored energy ½·L·i² goes into the arc within
+//! microseconds, far below a substep); a dead amplifier (both switches off) lets the current
+//! freewheel through the bridge diodes against the supply, L·di/dt = −V_s − R·i, down to zero
+//! (ideal amplifier: zero at once); a reduced limit acts as the configured one (reference and
+//! current clamped); a supply sag scales V_s in L·di/dt = V − R·i (ideal amplifier: no effect).
 
 /// Electrical model of one coil with its supply.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -70,11 +77,46 @@ pub fn dead_zone(u: f64, d: f64) -> f64 {
     }
 }
 
+/// What is wrong with one coil and its amplifier; `Default` = healthy.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct CoilFault {
+    /// The coil's circuit is open: no current whatever the amplifier does.
+    pub open: bool,
+    /// The amplifier is dead: its switches are off, the current freewheels down to zero.
+    pub amplifier_dead: bool,
+    /// Reduced current limit, A (None = the configured limit; a larger value has no effect).
+    pub current_limit_a: Option<f64>,
+    /// Supply voltage as a share of nominal, 1.0 = healthy.
+    pub supply_scale: f64,
+}
+
+impl CoilFault {
+    /// No fault.
+    pub const HEALTHY: CoilFault = CoilFault {
+        open: false,
+        amplifier_dead: false,
+        current_limit_a: None,
+        supply_scale: 1.0,
+    };
+}
+
+impl Default for CoilFault {
+    fn default() -> Self {
+        CoilFault::HEALTHY
+    }
+}
+
 /// State of one coil and its amplifier, with per-substep constants precomputed.
 #[derive(Debug, Clone, Copy)]
 pub struct CoilAmplifier {
     kind: AmplifierKind,
     max_current_a: f64,
+    /// Current limit in force: the configured one or a fault's smaller one, A.
+    limit_a: f64,
+    /// Supply as a share of nominal (1.0 healthy).
+    supply_scale: f64,
+    open: bool,
+    dead: bool,
     /// Coil current, A.
     pub current_a: f64,
     /// Relay output level −1, 0, +1 (0 for other kinds).
@@ -106,6 +148,10 @@ impl CoilAmplifier {
         CoilAmplifier {
             kind: config.kind,
             max_current_a: config.max_current_a,
+            limit_a: config.max_current_a,
+            supply_scale: 1.0,
+            open: false,
+            dead: false,
             current_a: initial_a.clamp(0.0, config.max_current_a),
             level: 0,
             switches: 0,
@@ -114,10 +160,59 @@ impl CoilAmplifier {
         }
     }
 
+    /// Applies a coil fault (between steps); [`CoilFault::HEALTHY`] restores the configured
+    /// amplifier exactly. The current is left as it is: the next [`CoilAmplifier::advance`]
+    /// moves it as the faulty circuit does.
+    pub fn set_fault(&mut self, fault: CoilFault) {
+        self.open = fault.open;
+        self.dead = fault.amplifier_dead;
+        self.limit_a = fault
+            .current_limit_a
+            .map_or(self.max_current_a, |l| l.clamp(0.0, self.max_current_a));
+        self.supply_scale = fault.supply_scale;
+    }
+
+    /// Current limit in force, A.
+    pub fn limit_a(&self) -> f64 {
+        self.limit_a
+    }
+
+    /// The current this coil holds at steady state for the reference `reference_a`, A: the
+    /// reference within 0 … limit, at most what the (sagged) supply drives through R, and
+    /// zero with the coil open or the amplifier dead. (For the relay amplifier the steady
+    /// state is a switching cycle around the reference; this is its centre.)
+    pub fn steady_current_a(&self, reference_a: f64) -> f64 {
+        if self.open || self.dead {
+            return 0.0;
+        }
+        let i = reference_a.clamp(0.0, self.limit_a);
+        match self.kind {
+            AmplifierKind::Ideal => i,
+            AmplifierKind::Linear { coil, .. } | AmplifierKind::Relay { coil, .. } => {
+                i.min(coil.supply_voltage_v * self.supply_scale / coil.resistance_ohm)
+            }
+        }
+    }
+
+    /// Puts the coil at its steady current for `reference_a` (a static initial state), the
+    /// relay at rest (level 0).
+    pub fn set_steady(&mut self, reference_a: f64) {
+        self.current_a = self.steady_current_a(reference_a);
+        self.level = 0;
+    }
+
     /// Advances the coil by one plant substep towards the reference current `reference_a`.
     #[inline]
     pub fn advance(&mut self, reference_a: f64) {
-        let reference_a = reference_a.clamp(0.0, self.max_current_a);
+        let reference_a = reference_a.clamp(0.0, self.limit_a);
+        if self.open {
+            self.current_a = 0.0;
+            return;
+        }
+        if self.dead {
+            self.freewheel();
+            return;
+        }
         match self.kind {
             AmplifierKind::Ideal => self.current_a = reference_a,
             AmplifierKind::Linear { bandwidth_hz, coil } => {
@@ -126,7 +221,8 @@ impl CoilAmplifier {
                 let di = (reference_a - self.current_a) * (1.0 - (-wb * self.dt_micro_s).exp());
                 let v_needed =
                     coil.inductance_h * di / self.dt_micro_s + coil.resistance_ohm * self.current_a;
-                let v = v_needed.clamp(-coil.supply_voltage_v, coil.supply_voltage_v);
+                let supply = coil.supply_voltage_v * self.supply_scale;
+                let v = v_needed.clamp(-supply, supply);
                 if v == v_needed {
                     self.current_a += di;
                 } else {
@@ -140,7 +236,7 @@ impl CoilAmplifier {
                 micro_steps,
             } => {
                 let off_band = (dead_zone_a - hysteresis_a).max(0.0);
-                let i_on = coil.supply_voltage_v / coil.resistance_ohm;
+                let i_on = coil.supply_voltage_v * self.supply_scale / coil.resistance_ohm;
                 for _ in 0..micro_steps.max(1) {
                     let e = reference_a - self.current_a;
                     let level = match self.level {
@@ -173,7 +269,27 @@ impl CoilAmplifier {
                 }
             }
         }
-        self.current_a = self.current_a.clamp(0.0, self.max_current_a);
+        self.current_a = self.current_a.clamp(0.0, self.limit_a);
+    }
+
+    /// A dead amplifier: the current freewheels through the bridge diodes against the supply,
+    /// L·di/dt = −V − R·i (exact over each interval, stopping at zero: the diodes block).
+    fn freewheel(&mut self) {
+        self.level = 0;
+        let (coil, intervals) = match self.kind {
+            AmplifierKind::Ideal => {
+                self.current_a = 0.0;
+                return;
+            }
+            AmplifierKind::Linear { coil, .. } => (coil, 1),
+            AmplifierKind::Relay {
+                coil, micro_steps, ..
+            } => (coil, micro_steps.max(1)),
+        };
+        let i_inf = -coil.supply_voltage_v * self.supply_scale / coil.resistance_ohm;
+        for _ in 0..intervals {
+            self.current_a = (i_inf + (self.current_a - i_inf) * self.decay).max(0.0);
+        }
     }
 
     /// Exact solution of L·di/dt = V − R·i over one step with decay e^{−RΔt/L}.
@@ -198,6 +314,11 @@ impl SampleLag {
             buffer: vec![initial; samples].into_boxed_slice(),
             head: 0,
         }
+    }
+
+    /// Fills the whole lag with `value` (a steady command: every delayed sample equals it).
+    pub fn fill(&mut self, value: f64) {
+        self.buffer.fill(value);
     }
 
     /// Pushes the newest command and returns the one `samples` steps old.

@@ -18,6 +18,14 @@
 //! round-off; a static equilibrium is an exact fixed point with zero velocity, so
 //! velocity-dependent forces (damping, friction signs) never see a spurious rate.
 //!
+//! Faults ([`faults`]): the shell sets actuation faults per AMB axis and mechanical faults
+//! (base acceleration, loads, fault unbalances, touchdown offsets) between steps; the step
+//! stays allocation-free with all of them active, and with none set it is bit-identical to a
+//! plant that never heard of faults.
+//!
+//! Initial states: [`Plant::settle`] puts the rotor in the static equilibrium of given axis
+//! commands (Newton on the modal static balance).
+//!
 //! Invariants: [`Plant::step`] allocates nothing, takes no lock and does no I/O; all storage
 //! is sized in [`Plant::new`]. Same configuration, inputs and seed give bit-identical output.
 
@@ -25,9 +33,11 @@ pub mod amb;
 pub mod amplifier;
 pub mod bearing;
 pub mod cross_coupling;
+pub mod faults;
 pub mod imbalance;
 pub mod inner_damping;
 pub mod sensor;
+mod settle;
 pub mod station;
 pub mod touchdown;
 
@@ -39,9 +49,11 @@ use crate::{ModelError, Result};
 use amplifier::{dead_zone, AmplifierConfig, CoilAmplifier, SampleLag};
 use bearing::{BearingConfig, BearingKind};
 use cross_coupling::CrossCoupling;
+use faults::{AxisFault, FaultError, MechanicalFaults};
 use imbalance::Unbalance;
 use inner_damping::{InnerDamping, InnerDampingLaw};
 use sensor::{Channel, Reading};
+pub use settle::Settled;
 use station::{StationMotion, StationShape};
 use touchdown::{ContactForce, TouchdownParams};
 
@@ -93,6 +105,11 @@ pub struct PlantConfig {
     pub touchdowns: Vec<AtStation<TouchdownParams>>,
     /// Cross-coupled stiffnesses.
     pub cross_couplings: Vec<AtStation<CrossCoupling>>,
+    /// Stations where the shell may apply external loads ([`Plant::set_load`]); default none.
+    pub load_stations: Vec<(StationKind, String)>,
+    /// Unbalances that appear only when a fault sets them ([`Plant::set_fault_unbalance`]):
+    /// part loss; absent at start. Default none.
+    pub fault_unbalances: Vec<AtStation<Unbalance>>,
     /// Inner damping (None = off).
     pub inner_damping: Option<InnerDampingLaw>,
     /// Non-rotating (external) modal damping ratio ζ_e per mode (last value repeats; empty = 0).
@@ -195,6 +212,9 @@ pub struct Plant {
     cross_couplings: Vec<(StationShape, CrossCoupling)>,
     inner_damping: Option<InnerDamping>,
     inner_damping_enabled: bool,
+    // Faults in force.
+    axis_faults: Box<[AxisFault]>,
+    faults: MechanicalFaults,
     // Actuation.
     amplifier: AmplifierConfig,
     coils: Box<[CoilAmplifier]>,
@@ -264,6 +284,17 @@ impl Plant {
         let unbalances = place(model, &config.unbalances)?;
         let touchdowns = place(model, &config.touchdowns)?;
         let cross_couplings = place(model, &config.cross_couplings)?;
+        let load_shapes = config
+            .load_stations
+            .iter()
+            .map(|(kind, name)| shape_of(model, *kind, name))
+            .collect::<Result<Vec<_>>>()?;
+        let faults = MechanicalFaults::new(
+            model.translation_mass.as_slice(),
+            load_shapes,
+            place(model, &config.fault_unbalances)?,
+            config.touchdowns.len(),
+        );
         let sensors = config
             .sensors
             .iter()
@@ -335,6 +366,8 @@ impl Plant {
                 .as_ref()
                 .map(|law| InnerDamping::new(law, model.mass_kg, model.omega_sq.as_slice())),
             inner_damping_enabled: config.inner_damping.is_some(),
+            axis_faults: vec![AxisFault::HEALTHY; axes].into_boxed_slice(),
+            faults,
             amplifier: config.amplifier,
             coils,
             lags,
@@ -434,6 +467,113 @@ impl Plant {
         self.inner_damping_enabled = enabled && self.inner_damping.is_some();
         self.inner_f1.fill(0.0);
         self.inner_f2.fill(0.0);
+    }
+
+    /// Sets what is wrong with AMB axis `axis` (bearing-major, x then y); takes effect from
+    /// the next step ([`AxisFault::HEALTHY`] clears it). See [`faults::AxisFault`] for how
+    /// each fault acts on the coil currents.
+    pub fn set_axis_fault(&mut self, axis: usize, fault: AxisFault) -> Result<(), FaultError> {
+        let a = faults::index("AMB axis", axis, self.axes())?;
+        fault.validate()?;
+        self.axis_faults[a] = fault;
+        self.coils[2 * a].set_fault(fault.coil(0));
+        self.coils[2 * a + 1].set_fault(fault.coil(1));
+        Ok(())
+    }
+
+    /// The fault of AMB axis `axis` (None beyond the plant's axes).
+    pub fn axis_fault(&self, axis: usize) -> Option<AxisFault> {
+        self.axis_faults.get(axis).copied()
+    }
+
+    /// Base (seismic) acceleration of the frame that carries bearings, sensors and touchdown
+    /// bearings, m/s², fixed-frame x and y, held until changed: acts on the rotor as −m·a
+    /// (modal −a·Φᵀ M e); the plant's displacements stay relative to the frame.
+    pub fn set_base_acceleration(&mut self, ax_m_s2: f64, ay_m_s2: f64) -> Result<(), FaultError> {
+        let ax = faults::finite("base acceleration x, m/s²", ax_m_s2)?;
+        let ay = faults::finite("base acceleration y, m/s²", ay_m_s2)?;
+        self.faults.base_acceleration_m_s2 = (ax, ay);
+        Ok(())
+    }
+
+    /// The base acceleration in force, m/s².
+    pub fn base_acceleration_m_s2(&self) -> (f64, f64) {
+        self.faults.base_acceleration_m_s2
+    }
+
+    /// External force (fx, fy), N, at load station `load` (index into
+    /// [`PlantConfig::load_stations`]), held over every step until changed: a shock impulse is
+    /// a force over k steps, impulse F·k·h.
+    pub fn set_load(&mut self, load: usize, fx_n: f64, fy_n: f64) -> Result<(), FaultError> {
+        let j = faults::index("load station", load, self.faults.counts().0)?;
+        let fx = faults::finite("load x, N", fx_n)?;
+        let fy = faults::finite("load y, N", fy_n)?;
+        self.faults.loads_n[j] = (fx, fy);
+        Ok(())
+    }
+
+    /// The force at load station `load`, N (None beyond the load stations).
+    pub fn load_n(&self, load: usize) -> Option<(f64, f64)> {
+        self.faults.loads_n.get(load).copied()
+    }
+
+    /// Scale of fault unbalance `j` ([`PlantConfig::fault_unbalances`]): 0 = absent (the
+    /// initial value), 1 = present (part loss); the force is scale·U·(φ'²…) as any unbalance.
+    pub fn set_fault_unbalance(&mut self, j: usize, scale: f64) -> Result<(), FaultError> {
+        let j = faults::index("fault unbalance", j, self.faults.counts().1)?;
+        if !(scale.is_finite() && scale >= 0.0) {
+            return Err(FaultError::OutOfRange {
+                what: "fault-unbalance scale (finite, ≥ 0)",
+                value: scale,
+            });
+        }
+        self.faults.unbalance_scale[j] = scale;
+        Ok(())
+    }
+
+    /// The scale of fault unbalance `j` (None beyond them).
+    pub fn fault_unbalance(&self, j: usize) -> Option<f64> {
+        self.faults.unbalance_scale.get(j).copied()
+    }
+
+    /// Displaces touchdown bearing `j`'s centre by (dx, dy), m (a rub: the catcher closes in
+    /// on the orbit; contact begins where the journal's distance from the displaced centre
+    /// exceeds the clearance).
+    pub fn set_touchdown_offset(
+        &mut self,
+        j: usize,
+        dx_m: f64,
+        dy_m: f64,
+    ) -> Result<(), FaultError> {
+        let j = faults::index("touchdown bearing", j, self.touchdowns.len())?;
+        let dx = faults::finite("touchdown offset x, m", dx_m)?;
+        let dy = faults::finite("touchdown offset y, m", dy_m)?;
+        self.faults.touchdown_offset_m[j] = (dx, dy);
+        Ok(())
+    }
+
+    /// The centre offset of touchdown bearing `j`, m (None beyond them).
+    pub fn touchdown_offset_m(&self, j: usize) -> Option<(f64, f64)> {
+        self.faults.touchdown_offset_m.get(j).copied()
+    }
+
+    /// True when any fault is in force (an axis fault or a mechanical one).
+    pub fn any_fault(&self) -> bool {
+        self.axis_faults.iter().any(|f| !f.is_healthy()) || self.faults.any()
+    }
+
+    /// Clears every fault: healthy axes, no base acceleration, no loads, fault unbalances
+    /// absent, catchers centred.
+    pub fn clear_faults(&mut self) {
+        for a in 0..self.axes() {
+            self.axis_faults[a] = AxisFault::HEALTHY;
+            self.coils[2 * a].set_fault(AxisFault::HEALTHY.coil(0));
+            self.coils[2 * a + 1].set_fault(AxisFault::HEALTHY.coil(1));
+        }
+        self.faults.base_acceleration_m_s2 = (0.0, 0.0);
+        self.faults.loads_n.fill((0.0, 0.0));
+        self.faults.unbalance_scale.fill(0.0);
+        self.faults.touchdown_offset_m.fill((0.0, 0.0));
     }
 
     /// Outputs of the last step.
@@ -622,7 +762,12 @@ impl Plant {
         }
         let mut touching = false;
         for (j, (shape, td)) in self.touchdowns.iter().enumerate() {
-            let contact = td.force(&shape.motion(c1, c2, v1, v2), w);
+            // Relative to the catcher's centre (displaced by a rub fault; x − 0 is x exactly).
+            let mut motion = shape.motion(c1, c2, v1, v2);
+            let (dx, dy) = self.faults.touchdown_offset_m[j];
+            motion.x -= dx;
+            motion.y -= dy;
+            let contact = td.force(&motion, w);
             touching |= contact.normal_n > 0.0;
             self.outputs.contact[j] = contact;
             shape.add_force(f1, contact.fx);
@@ -654,6 +799,8 @@ impl Plant {
                 f2[k] += self.inner_f2[k];
             }
         }
+        // Base acceleration, loads and fault unbalances: nothing at all when none is set.
+        self.faults.add_forces(f1, f2, sin_cos, w, a);
     }
 
     fn sample_outputs(&mut self) {

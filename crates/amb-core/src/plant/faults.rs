@@ -1,0 +1,218 @@
+//! Faults injected into the plant between steps: actuation faults of an AMB axis (coil open,
+//! amplifier dead, reduced current limit, supply sag; the coil physics is in
+//! `amplifier.rs`) and mechanical ones — base (seismic) acceleration of the frame, external
+//! loads at registered stations, fault unbalances (part loss) and displaced touchdown
+//! bearings (a rub). Everything is sized in `Plant::new`; setting a fault is a few stores, and
+//! the step stays allocation-free with every fault active. With no fault set, the step does
+//! exactly the arithmetic it did before faults existed (bit-identical output).
+//!
+//! Base acceleration: the frame that carries bearings, sensors and catchers accelerates with
+//! a(t); the plant's coordinates are relative to the frame (gaps, sensor readings and contacts
+//! are relative), so the rotor feels the inertial load −M·e·a, modal −a·Φᵀ M e — the same
+//! translation participation as gravity.
+
+use super::amplifier::CoilFault;
+use super::imbalance::Unbalance;
+use super::station::StationShape;
+
+/// What is wrong with one AMB axis's actuation; `Default` = healthy.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct AxisFault {
+    /// Coil open (+ coil, − coil): that coil carries no current whatever its amplifier does
+    /// (zero at once: a broken circuit).
+    pub coil_open: [bool; 2],
+    /// The axis's amplifier is dead: both coils' currents freewheel down to zero through the
+    /// bridge diodes, L·di/dt = −V_s − R·i (ideal amplifier: zero at once).
+    pub amplifier_dead: bool,
+    /// Reduced current limit, A (None = the configured limit; a larger value changes nothing).
+    pub current_limit_a: Option<f64>,
+    /// Supply voltage as a share of nominal (sag), 1.0 = healthy; scales V in L·di/dt = V − R·i
+    /// of the relay and linear amplifiers (no effect on the ideal one).
+    pub supply_scale: f64,
+}
+
+impl AxisFault {
+    /// A healthy axis.
+    pub const HEALTHY: AxisFault = AxisFault {
+        coil_open: [false, false],
+        amplifier_dead: false,
+        current_limit_a: None,
+        supply_scale: 1.0,
+    };
+
+    /// True when nothing is wrong.
+    pub fn is_healthy(&self) -> bool {
+        *self == AxisFault::HEALTHY
+    }
+
+    /// The fault of the + coil (`side` 0) or the − coil (`side` 1).
+    pub fn coil(&self, side: usize) -> CoilFault {
+        CoilFault {
+            open: self.coil_open[side],
+            amplifier_dead: self.amplifier_dead,
+            current_limit_a: self.current_limit_a,
+            supply_scale: self.supply_scale,
+        }
+    }
+
+    pub(crate) fn validate(&self) -> Result<(), FaultError> {
+        if let Some(l) = self.current_limit_a {
+            if !(l.is_finite() && l >= 0.0) {
+                return Err(FaultError::OutOfRange {
+                    what: "current limit, A (finite, ≥ 0)",
+                    value: l,
+                });
+            }
+        }
+        if !(self.supply_scale.is_finite() && self.supply_scale >= 0.0) {
+            return Err(FaultError::OutOfRange {
+                what: "supply share (finite, ≥ 0)",
+                value: self.supply_scale,
+            });
+        }
+        Ok(())
+    }
+}
+
+impl Default for AxisFault {
+    fn default() -> Self {
+        AxisFault::HEALTHY
+    }
+}
+
+/// Why a fault could not be set: the plant is left unchanged. No allocation, so the shell can
+/// set faults from inside its real-time loop.
+#[derive(Debug, Clone, Copy, PartialEq, thiserror::Error)]
+pub enum FaultError {
+    /// An index beyond the plant's axes, loads, fault unbalances or touchdown bearings.
+    #[error("no {what} {index}: the plant has {count}")]
+    NoSuch {
+        /// What was indexed ("AMB axis", "load station", …).
+        what: &'static str,
+        /// The index given.
+        index: usize,
+        /// How many there are.
+        count: usize,
+    },
+    /// A value that is not finite or outside its physical range.
+    #[error("{what}: {value} is out of range")]
+    OutOfRange {
+        /// The quantity, with its unit and range.
+        what: &'static str,
+        /// The value given.
+        value: f64,
+    },
+}
+
+/// The mechanical faults in force, with the stations they act at (built once).
+#[derive(Debug, Clone)]
+pub(crate) struct MechanicalFaults {
+    /// Φᵀ M e of the modal model, kg.
+    translation_mass: Box<[f64]>,
+    /// Base acceleration (x, y), m/s².
+    pub(crate) base_acceleration_m_s2: (f64, f64),
+    load_shapes: Box<[StationShape]>,
+    /// Force (x, y) at each load station, N.
+    pub(crate) loads_n: Box<[(f64, f64)]>,
+    unbalances: Box<[(StationShape, Unbalance)]>,
+    /// (sin β, cos β) of each fault unbalance.
+    unbalance_phase: Box<[(f64, f64)]>,
+    /// Scale of each fault unbalance (0 absent, 1 present).
+    pub(crate) unbalance_scale: Box<[f64]>,
+    /// Centre offset (x, y) of each touchdown bearing, m.
+    pub(crate) touchdown_offset_m: Box<[(f64, f64)]>,
+}
+
+impl MechanicalFaults {
+    pub(crate) fn new(
+        translation_mass: &[f64],
+        load_shapes: Vec<StationShape>,
+        unbalances: Vec<(StationShape, Unbalance)>,
+        touchdowns: usize,
+    ) -> Self {
+        MechanicalFaults {
+            translation_mass: translation_mass.into(),
+            base_acceleration_m_s2: (0.0, 0.0),
+            loads_n: vec![(0.0, 0.0); load_shapes.len()].into_boxed_slice(),
+            load_shapes: load_shapes.into_boxed_slice(),
+            unbalance_phase: unbalances
+                .iter()
+                .map(|(_, u)| u.phase_rad.sin_cos())
+                .collect(),
+            unbalance_scale: vec![0.0; unbalances.len()].into_boxed_slice(),
+            unbalances: unbalances.into_boxed_slice(),
+            touchdown_offset_m: vec![(0.0, 0.0); touchdowns].into_boxed_slice(),
+        }
+    }
+
+    /// Loads, fault unbalances.
+    pub(crate) fn counts(&self) -> (usize, usize) {
+        (self.load_shapes.len(), self.unbalances.len())
+    }
+
+    /// True when any mechanical fault is in force.
+    pub(crate) fn any(&self) -> bool {
+        self.base_acceleration_m_s2 != (0.0, 0.0)
+            || self.loads_n.iter().any(|l| *l != (0.0, 0.0))
+            || self.unbalance_scale.iter().any(|s| *s != 0.0)
+            || self.touchdown_offset_m.iter().any(|o| *o != (0.0, 0.0))
+    }
+
+    /// Adds the base-acceleration load, the external loads and the fault unbalances to the
+    /// generalized forces, at rotor angle (sin φ, cos φ), speed φ' and acceleration φ''.
+    /// Terms that are not in force are skipped, so no fault adds no arithmetic.
+    #[inline]
+    pub(crate) fn add_forces(
+        &self,
+        f1: &mut [f64],
+        f2: &mut [f64],
+        (sp, cp): (f64, f64),
+        speed_rad_s: f64,
+        accel_rad_s2: f64,
+    ) {
+        let (ax, ay) = self.base_acceleration_m_s2;
+        if ax != 0.0 || ay != 0.0 {
+            for ((a, b), mt) in f1.iter_mut().zip(f2.iter_mut()).zip(&self.translation_mass) {
+                *a -= ax * mt;
+                *b -= ay * mt;
+            }
+        }
+        for (shape, &(fx, fy)) in self.load_shapes.iter().zip(self.loads_n.iter()) {
+            if fx != 0.0 || fy != 0.0 {
+                shape.add_force(f1, fx);
+                shape.add_force(f2, fy);
+            }
+        }
+        for (((shape, u), &(sb, cb)), &scale) in self
+            .unbalances
+            .iter()
+            .zip(self.unbalance_phase.iter())
+            .zip(self.unbalance_scale.iter())
+        {
+            if scale != 0.0 {
+                let theta = (sp * cb + cp * sb, cp * cb - sp * sb);
+                let (fx, fy) = u.force_at(theta, speed_rad_s, accel_rad_s2);
+                shape.add_force(f1, scale * fx);
+                shape.add_force(f2, scale * fy);
+            }
+        }
+    }
+}
+
+/// A finite value, or the error naming it.
+pub(crate) fn finite(what: &'static str, value: f64) -> Result<f64, FaultError> {
+    if value.is_finite() {
+        Ok(value)
+    } else {
+        Err(FaultError::OutOfRange { what, value })
+    }
+}
+
+/// An index below `count`, or the error naming it.
+pub(crate) fn index(what: &'static str, index: usize, count: usize) -> Result<usize, FaultError> {
+    if index < count {
+        Ok(index)
+    } else {
+        Err(FaultError::NoSuch { what, index, count })
+    }
+}
