@@ -17,7 +17,7 @@ use crate::config::{overrides, Rig, Source};
 use crate::control::{BearingSetup, Controller, LiftOff};
 use crate::plant::bearing::BearingKind;
 use crate::plant::{AxisCommand, Plant, PlantFault, PlantInput};
-use crate::rotor::{ModalModel, StationKind};
+use crate::rotor::ModalModel;
 use crate::{Error, Result};
 pub use scenario::Scenario;
 
@@ -120,28 +120,13 @@ impl Simulation {
         let lift_off = if scenario.levitated {
             None
         } else {
-            // At rest on the touchdown bearings: the rigid-body modes 1–2 put every bearing at
-            // −0.9·clearance in y (and a little off in x), as after a drop.
-            let clearance = plant_cfg
-                .touchdowns
-                .iter()
-                .map(|t| t.element.clearance_m)
-                .fold(f64::INFINITY, f64::min);
-            if clearance.is_finite() && n >= 2 {
-                let b: Vec<_> = model.stations_of(StationKind::Bearing).take(2).collect();
-                if b.len() == 2 {
-                    let (a11, a12, a21, a22) =
-                        (b[0].shape[0], b[0].shape[1], b[1].shape[0], b[1].shape[1]);
-                    let det = a11 * a22 - a12 * a21;
-                    let solve = |t: f64| ((t * a22 - a12 * t) / det, (a11 * t - t * a21) / det);
-                    let (y0, y1) = solve(-0.9 * clearance);
-                    let (x0, x1) = solve(0.3 * clearance);
-                    c2[0] = y0;
-                    c2[1] = y1;
-                    c1[0] = x0;
-                    c1[1] = x1;
-                }
-            }
+            // At rest on the touchdown bearings: the static equilibrium with the coils off
+            // (`Plant::settle`): a horizontal rotor lies on its catchers under gravity; a
+            // vertical one has no radial load and stands centred, its only equilibrium.
+            plant.settle(&vec![AxisCommand::default(); plant.axes()])?;
+            let (s1, s2) = plant.modal_coordinates();
+            c1.copy_from_slice(s1);
+            c2.copy_from_slice(s2);
             Some(LiftOff::start(
                 rig.controller.as_ref().map_or(1.0, |c| c.lift_off_ramp_s),
                 &mut controller,

@@ -160,24 +160,26 @@ impl Plant {
                 self.static_residual(&trial, &mut rm);
                 jac.set_column(k, &((&rp - &rm) / (2.0 * JACOBIAN_STEP_M)));
             }
-            let Some(mut step) = jac.clone().lu().solve(&(-&*r)) else {
+            let Some(step) = jac.clone().lu().solve(&(-&*r)) else {
                 return it;
             };
+            // Share t of the full Newton step taken: along it the linearized residual falls
+            // by t·‖r‖, of which the line search asks a small part (Armijo).
             let largest = self.largest_station_motion_m(&step);
+            let mut t = 1.0;
             if largest > cap_m {
-                step *= cap_m / largest;
+                t = cap_m / largest;
             }
-            let mut alpha = 1.0;
             let mut accepted = false;
             for _ in 0..MAX_HALVINGS {
                 trial.copy_from(x);
-                trial.axpy(alpha, &step, 1.0);
+                trial.axpy(t, &step, 1.0);
                 self.static_residual(&trial, &mut rp);
-                if rp.norm() < (1.0 - 1e-4 * alpha) * norm {
+                if rp.norm() < (1.0 - 1e-4 * t) * norm {
                     accepted = true;
                     break;
                 }
-                alpha *= 0.5;
+                t *= 0.5;
             }
             if !accepted {
                 self.static_residual(x, r);
