@@ -20,6 +20,15 @@ pub enum Error {
         /// What is wrong, in words.
         message: String,
     },
+    /// A rig value set by an override (a `--set` flag, a built-in scenario) is wrong: names
+    /// the override (`--set inner_damping.log_decrament=0.1: unknown field …`).
+    #[error("{origin}: {message}")]
+    Override {
+        /// The override as given, e.g. `--set bearing[1].gap=4e-4`.
+        origin: String,
+        /// What is wrong, in words.
+        message: String,
+    },
     /// A file could not be read or written.
     #[error("{}: {source}", path.display())]
     Io {
@@ -59,7 +68,7 @@ impl Error {
     /// Process exit code: 2 for usage and configuration errors, 1 for everything else.
     pub fn exit_code(&self) -> i32 {
         match self {
-            Error::Config { .. } | Error::Usage(_) | Error::Dbc(_) => 2,
+            Error::Config { .. } | Error::Override { .. } | Error::Usage(_) | Error::Dbc(_) => 2,
             Error::Io { .. }
             | Error::Model(_)
             | Error::Check(_)

@@ -19,8 +19,9 @@ use std::sync::{Arc, Mutex, OnceLock};
 
 use amb_hil::cli::case_study::{distinct_peak, first_flexural, flexural_band, Traces, EXCLUDE_HZ};
 use amb_hil::cli::simulate::{parse_sets, run_scenario};
+use amb_hil::config::load_rig;
 use amb_hil::rotor::ModalModel;
-use amb_hil::sim::{analysis, load_rig, Scenario};
+use amb_hil::sim::{analysis, Scenario};
 
 const SECONDS: f64 = 8.0;
 const SETTLE: f64 = 2.0;

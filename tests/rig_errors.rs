@@ -72,17 +72,17 @@ fn bad_rig_files_name_line_and_key() {
         ("TOML syntax", edit("length = 0.5\nouter_diameter = 0.05", "length = = 0.5\nouter_diameter = 0.05"), 5, "rotor.segment[0].length", "invalid"),
         ("unknown key", edit("outer_diameter = 0.05", "outer_diameter = 0.05\nlenght = 3"), 7, "rotor.segment[0].lenght", "unknown field"),
         ("missing key", edit("outer_diameter = 0.06\n", ""), 8, "rotor.segment[1].outer_diameter", "missing field"),
-        ("negative length", edit("length = 0.5", "length = -0.5"), 5, "rotor.segment[0].length", "positive"),
+        ("negative length", edit("length = 0.5", "length = -0.5"), 5, "rotor.segment[0].length", "-0.5 m is not in 0.001 … 100 m"),
         ("inner ≥ outer", edit("inner_diameter = 0.02", "inner_diameter = 0.06"), 11, "rotor.segment[1].inner_diameter", "less than"),
         ("position off the rotor", edit("position = 0.9", "position = 1.5"), 20, "bearing[1].position", "off the rotor"),
-        ("fewer than one mode", edit("modes = 4", "modes = 0"), 29, "model.modes", "not 1"),
+        ("fewer than one mode", edit("modes = 4", "modes = 0"), 29, "model.modes", "0 is not in 1 … 200"),
         ("unknown bearing of a sensor", edit("bearing = \"a\"", "bearing = \"c\""), 26, "sensor[0].bearing", "no [[bearing]]"),
         ("wrong type", edit("assigned_stiffness = 1e6", "assigned_stiffness = \"stiff\""), 16, "bearing[0].assigned_stiffness", "invalid type"),
         ("bad orientation", edit("\"horizontal\"", "\"diagonal\""), 2, "rotor.orientation", "not one of"),
         ("duplicate bearing name", edit("name = \"b\"", "name = \"a\""), 19, "bearing[1].name", "twice"),
         ("unknown section", format!("{GOOD}\n[rotr]\nx = 1\n"), 31, "rotr", "unknown field"),
-        ("bad clutch", edit("outer_diameter = 0.05\n", "outer_diameter = 0.05\n[rotor.segment.clutch]\nlateral_stiffness = 1e8\nangular_stiffness = 0\n"), 9, "rotor.segment[0].clutch.angular_stiffness", "positive"),
-        ("bad material", format!("{GOOD}\n[rotor.material]\npoisson_ratio = 0.7\n"), 32, "rotor.material.poisson_ratio", "(−1, 0.5)"),
+        ("bad clutch", edit("outer_diameter = 0.05\n", "outer_diameter = 0.05\n[rotor.segment.clutch]\nlateral_stiffness = 1e8\nangular_stiffness = 0\n"), 9, "rotor.segment[0].clutch.angular_stiffness", "0 N·m/rad is not in"),
+        ("bad material", format!("{GOOD}\n[rotor.material]\npoisson_ratio = 0.7\n"), 32, "rotor.material.poisson_ratio", "0.7 is not in 0 … 0.49"),
     ];
     assert!(cases.len() >= 8);
     for (what, text, line, key, word) in cases {

@@ -11,11 +11,12 @@ use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 use std::sync::Arc;
 
 use amb_hil::can::transport::loopback_pair;
+use amb_hil::config::load_rig;
 use amb_hil::runtime::clock::MonotonicClock;
 use amb_hil::runtime::peer::{Peer, PeerConfig};
 use amb_hil::runtime::writer::Writer;
 use amb_hil::runtime::{Emulator, Live, LoopConfig, Stop};
-use amb_hil::sim::{load_rig, Scenario};
+use amb_hil::sim::Scenario;
 
 struct Counting;
 static ALLOCATIONS: AtomicUsize = AtomicUsize::new(0);

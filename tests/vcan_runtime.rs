@@ -20,7 +20,8 @@ use std::sync::Mutex;
 use std::time::{Duration, Instant};
 
 use amb_hil::cli::demo::read_telemetry;
-use amb_hil::sim::{load_rig, Scenario, Simulation};
+use amb_hil::config::load_rig;
+use amb_hil::sim::{Scenario, Simulation};
 
 static BUS: Mutex<()> = Mutex::new(());
 const BIN: &str = env!("CARGO_BIN_EXE_amb-hil");

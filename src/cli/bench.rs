@@ -5,8 +5,14 @@ use std::path::PathBuf;
 
 use clap::Args;
 
+use crate::config::range::{flag, flag_int, ranges, Range};
 use crate::config::Rig;
 use crate::Result;
+
+/// A count flag as `i64` for the range check (saturating: larger is out of range anyway).
+fn count(n: impl TryInto<i64>) -> i64 {
+    n.try_into().unwrap_or(i64::MAX)
+}
 
 /// Arguments of `amb-hil bench`.
 #[derive(Debug, Args)]
@@ -33,21 +39,25 @@ pub struct BenchArgs {
 
 /// Runs the command.
 pub fn run(args: &BenchArgs) -> Result<()> {
+    let blocks = flag_int("--blocks", count(args.blocks), Range::new(1.0, 1000.0, ""))? as usize;
+    let steps = flag_int("--steps", count(args.steps), Range::new(1.0, 1e8, ""))? as u64;
+    let rate = args
+        .rate_hz
+        .map(|r| flag("--rate-hz", r, ranges::LOOP_RATE_HZ))
+        .transpose()?;
+    let substeps = args
+        .substeps
+        .map(|s| flag_int("--substeps", count(s), ranges::SUBSTEPS))
+        .transpose()?;
     let mut rig = Rig::load(&args.rig)?;
-    if let Some(rate) = args.rate_hz {
-        if !(rate.is_finite() && rate > 0.0) {
-            return Err(crate::Error::Usage(
-                "--rate-hz must be a positive number".into(),
-            ));
-        }
+    if let Some(rate) = rate {
         rig.loop_rate_hz = rate;
     }
-    if let Some(substeps) = args.substeps {
-        rig.substeps = substeps.max(1);
+    if let Some(substeps) = substeps {
+        rig.substeps = substeps as usize;
     }
     let relay = !args.ideal;
-    let (on, off, levitated) =
-        crate::bench::inner_damping_ratio(&rig, relay, args.blocks.max(1), args.steps.max(1))?;
+    let (on, off, levitated) = crate::bench::inner_damping_ratio(&rig, relay, blocks, steps)?;
     let period_ns = 1e9 / rig.loop_rate_hz;
     println!(
         "rig {}: {} modes, {} Hz, {} substeps, all forces, {} amplifier",

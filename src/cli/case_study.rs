@@ -15,12 +15,14 @@ use clap::Args;
 use serde::Serialize;
 
 use crate::cli::simulate::{parse_sets, run_scenario, Run};
+use crate::config::range::{flag, Range};
+use crate::config::{load_rig, Override};
 use crate::plot::{LineChart, Series, PALETTE};
 use crate::rotor::{campbell, ModalModel, ModeKind};
 use crate::sim::analysis::{self, TrackedPeak};
 use crate::sim::scenario::SpeedSegment;
 use crate::sim::sweep::parallel_map;
-use crate::sim::{load_rig, Scenario};
+use crate::sim::Scenario;
 use crate::{Error, Result};
 
 /// The two inner-damping log decrements of the paper.
@@ -250,9 +252,11 @@ fn mean(v: impl Iterator<Item = f64>) -> f64 {
 
 /// Runs the command.
 pub fn run(args: &CaseStudyArgs) -> Result<()> {
-    if !(args.duration_scale.is_finite() && args.duration_scale > 0.0) {
-        return Err(Error::Usage("--duration-scale must be positive".into()));
-    }
+    flag(
+        "--duration-scale",
+        args.duration_scale,
+        Range::new(1e-3, 10.0, ""),
+    )?;
     let extra = parse_sets(&args.set)?;
     let rig = load_rig(&args.rig, &extra)?;
     let model = ModalModel::build(&rig.rotor, rig.modes)?;
@@ -261,7 +265,7 @@ pub fn run(args: &CaseStudyArgs) -> Result<()> {
     let scenario = runup(args.duration_scale);
     let with = |key: &str, v: f64| {
         let mut e = extra.clone();
-        e.push((key.to_string(), toml::Value::Float(v)));
+        e.push(Override::builtin("case study", key, &toml::Value::Float(v)));
         e
     };
     let start = Instant::now();

@@ -12,8 +12,9 @@ use std::time::Duration;
 use clap::Args;
 
 use crate::can::transport::SocketCan;
+use crate::config::load_rig;
 use crate::runtime::peer::{Peer, PeerConfig};
-use crate::sim::{load_rig, Scenario};
+use crate::sim::Scenario;
 use crate::{Error, Result};
 
 /// Arguments of `amb-hil controller`.

@@ -11,13 +11,14 @@ use std::time::Instant;
 use clap::Args;
 
 use crate::can::transport::{SocketCan, Transport};
+use crate::config::{load_rig, Override};
 use crate::plot::{LineChart, Series, PALETTE};
 use crate::runtime::clock::MonotonicClock;
 use crate::runtime::peer::{Peer, PeerConfig};
 use crate::runtime::writer::Writer;
 use crate::runtime::{Emulator, Live, LoopConfig};
 use crate::sim::scenario::SpeedSegment;
-use crate::sim::{load_rig, Scenario};
+use crate::sim::Scenario;
 use crate::{Error, Result};
 
 /// The RSM rig and its DBC, embedded: the demo runs on a fresh machine from the binary alone.
@@ -60,9 +61,10 @@ pub fn demo_scenario() -> Scenario {
             hold_s: 0.5,
         },
     ];
-    s.overrides = vec![(
-        "drive.max_acceleration_hz_per_s".into(),
-        toml::Value::Float(5.0),
+    s.overrides = vec![Override::builtin(
+        "demo scenario",
+        "drive.max_acceleration_hz_per_s",
+        &toml::Value::Float(5.0),
     )];
     s
 }

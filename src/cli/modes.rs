@@ -6,7 +6,11 @@ use std::path::PathBuf;
 use clap::Args;
 use serde::Serialize;
 
+use crate::config::range::{flag, Range};
 use crate::config::Rig;
+
+/// Range of `--max-speed-hz`: the rotation speeds of the scenario files.
+pub const MAX_SPEED_HZ: Range = Range::new(0.1, 2000.0, "Hz");
 use crate::rotor::{campbell, ModalModel, ModeKind, StationKind};
 use crate::{Error, Result};
 
@@ -60,11 +64,7 @@ fn values(
 
 /// Runs the command.
 pub fn run(args: &ModesArgs) -> Result<()> {
-    if !(args.max_speed_hz.is_finite() && args.max_speed_hz > 0.0) {
-        return Err(Error::Usage(
-            "--max-speed-hz must be a positive number".into(),
-        ));
-    }
+    flag("--max-speed-hz", args.max_speed_hz, MAX_SPEED_HZ)?;
     let rig = Rig::load(&args.rig)?;
     let model = ModalModel::build(&rig.rotor, rig.modes)?;
     let speeds: Vec<f64> = (0..=30)

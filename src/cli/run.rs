@@ -10,13 +10,14 @@ use clap::Args;
 
 use crate::can::bus_timing::PacedBus;
 use crate::can::transport::{loopback_pair, SocketCan, Transport};
+use crate::config::load_rig;
 use crate::config::Rig;
 use crate::runtime::clock::{MonotonicClock, OverrunPolicy};
 use crate::runtime::notify::NoNotifier;
 use crate::runtime::rt::{self, RtSetup};
 use crate::runtime::writer::{Sinks, Writer};
 use crate::runtime::{service, Emulator, Live, LoopConfig, SafeState, Summary};
-use crate::sim::{load_rig, Scenario};
+use crate::sim::Scenario;
 use crate::{Error, Result};
 
 /// Arguments of `amb-hil run`.

@@ -8,10 +8,10 @@ use std::time::Instant;
 use clap::Args;
 use serde::Serialize;
 
-use crate::config::overrides;
+use crate::config::{load_rig, Override, Rig};
 use crate::plot::{LineChart, Series, PALETTE};
 use crate::rotor::StationKind;
-use crate::sim::{analysis, load_rig, telemetry::Layout, Scenario, Simulation};
+use crate::sim::{analysis, telemetry::Layout, Scenario, Simulation};
 use crate::{Error, Result};
 
 /// Arguments of `amb-hil simulate`.
@@ -63,18 +63,48 @@ pub struct Summary {
     pub warnings: Vec<String>,
 }
 
-/// Parses `KEY=VALUE` overrides.
-pub fn parse_sets(sets: &[String]) -> Result<Vec<(String, toml::Value)>> {
+/// Parses `KEY=VALUE` overrides (`--set` flags).
+pub fn parse_sets(sets: &[String]) -> Result<Vec<Override>> {
     sets.iter()
         .map(|s| {
             let (k, v) = s
                 .split_once('=')
                 .ok_or_else(|| Error::Usage(format!("--set `{s}`: expected KEY=VALUE")))?;
-            let value = overrides::parse_value(v.trim())
-                .map_err(|m| Error::Usage(format!("--set {k}: {m}")))?;
-            Ok((k.trim().to_string(), value))
+            Override::flag(k, v)
         })
         .collect()
+}
+
+/// Loads the rig of a run (the scenario's overrides, then `extra`) and checks what the run
+/// needs of it beyond the rig file: the plant sections, the built-in controller, the
+/// scenario's initial modes against the rig's modes and the telemetry memory. No model is
+/// built, so this is cheap.
+pub fn prepare(rig_path: &Path, scenario: &Scenario, extra: &[Override]) -> Result<Rig> {
+    let mut all = scenario.overrides.clone();
+    all.extend_from_slice(extra);
+    let rig = load_rig(rig_path, &all)?;
+    rig.plant_config()?;
+    crate::sim::controller_of(&rig)?;
+    check_scenario(&rig, scenario)?;
+    Ok(rig)
+}
+
+/// What a scenario asks of a rig: its initial modes among the rig's modes, its telemetry
+/// within memory at the rig's rate.
+pub fn check_scenario(rig: &Rig, scenario: &Scenario) -> Result<()> {
+    scenario.check_memory(rig.loop_rate_hz)?;
+    if let Some(m) = scenario.initial_modes.iter().find(|m| m.mode >= rig.modes) {
+        let at = scenario
+            .duration_at
+            .as_ref()
+            .map_or(scenario.name.clone(), |(p, _)| p.display().to_string());
+        return Err(Error::Usage(format!(
+            "{at}: initial mode {} but the rig keeps {} modes ([model] modes)",
+            m.mode + 1,
+            rig.modes
+        )));
+    }
+    Ok(())
 }
 
 /// A finished run: summary and the telemetry kept in memory (decimated).
@@ -92,12 +122,10 @@ pub struct Run {
 pub fn run_scenario(
     rig_path: &Path,
     scenario: &Scenario,
-    extra: &[(String, toml::Value)],
+    extra: &[Override],
     progress: bool,
 ) -> Result<Run> {
-    let mut all = scenario.overrides.clone();
-    all.extend_from_slice(extra);
-    let rig = load_rig(rig_path, &all)?;
+    let rig = prepare(rig_path, scenario, extra)?;
     let mut sim = Simulation::new(&rig, scenario)?;
     for w in sim.plant.warnings() {
         tracing::warn!("{w}");
@@ -328,5 +356,14 @@ pub fn run(args: &SimulateArgs) -> Result<()> {
         );
     }
     println!("  wrote {}", args.out.display());
-    Ok(())
+    match &s.fault {
+        // A diverged plant is a failed run, as in `amb-hil run`; the outputs up to it stay.
+        Some(f) => Err(Error::Run(format!(
+            "{} / {}: {f} (outputs up to it in {})",
+            s.rig,
+            s.scenario,
+            args.out.display()
+        ))),
+        None => Ok(()),
+    }
 }

@@ -8,7 +8,8 @@ use std::time::Instant;
 
 use clap::{Args, Subcommand};
 
-use crate::cli::simulate::run_scenario;
+use crate::cli::simulate::{prepare, run_scenario};
+use crate::config::range::{flag_int, Range};
 use crate::sim::sweep::{self, Axis, Shard, SweepFile, SweepMeta, SweepRow};
 use crate::sim::Scenario;
 use crate::{Error, Result};
@@ -61,7 +62,8 @@ pub struct MergeArgs {
 }
 
 /// Runs the variants `indices` of a sweep on `jobs` threads; rows in ascending variant order.
-/// A variant that fails to start (bad override value) gets a row with its error as `fault`.
+/// A variant that fails to start gets a row with its error as `fault` (`not run: …`); one
+/// whose plant state diverged has the plant fault there.
 pub fn run_variants(
     rig: &Path,
     scenario: &Scenario,
@@ -78,7 +80,7 @@ pub fn run_variants(
 
 fn run_one(rig: &Path, scenario: &Scenario, axes: &[Axis], variant: usize) -> SweepRow {
     let sets = sweep::variant(axes, variant);
-    let values = sets.iter().map(|(_, v)| v.to_string()).collect();
+    let values = sets.iter().map(|o| o.text.clone()).collect();
     let start = Instant::now();
     match run_scenario(rig, scenario, &sets, false) {
         Ok(run) => {
@@ -148,22 +150,27 @@ pub fn run(args: &SweepArgs) -> Result<()> {
     let scenario_path = args.scenario.as_ref().ok_or_else(missing)?;
     let out = args.out.as_ref().ok_or_else(missing)?;
     let scenario = Scenario::load(scenario_path)?;
-    let axes = args
-        .set
-        .iter()
-        .map(|s| sweep::parse_axis(s))
-        .collect::<Result<Vec<_>>>()?;
+    let axes = sweep::parse_axes(&args.set)?;
     let shard = match &args.shard {
         Some(s) => Shard::parse(s)?,
         None => Shard::ALL,
     };
     let jobs = match args.jobs {
-        Some(0) => return Err(Error::Usage("--jobs must be ≥ 1".into())),
-        Some(j) => j,
+        Some(j) => flag_int("--jobs", j as i64, Range::new(1.0, 1024.0, ""))? as usize,
         None => std::thread::available_parallelism().map_or(1, |n| n.get()),
     };
     let total = sweep::variant_count(&axes);
+    if total > MAX_VARIANTS {
+        return Err(Error::Usage(format!(
+            "sweep: {total} variants; at most {MAX_VARIANTS} in one sweep (split it)"
+        )));
+    }
     let indices = shard.indices(total);
+    // Every variant's configuration first (cheap: no model is built): a misspelled key or a
+    // value out of range is a usage error before anything runs, not a sweep of failed rows.
+    for &i in &indices {
+        prepare(rig, &scenario, &sweep::variant(&axes, i))?;
+    }
     let start = Instant::now();
     let rows = run_variants(rig, &scenario, &axes, &indices, jobs);
     let wall = start.elapsed().as_secs_f64();
@@ -196,5 +203,25 @@ pub fn run(args: &SweepArgs) -> Result<()> {
         faults,
         out.display()
     );
-    Ok(())
+    let failed: Vec<String> = file
+        .rows
+        .iter()
+        .filter_map(|r| {
+            r.fault
+                .as_ref()
+                .map(|f| format!("variant {} ({}): {f}", r.variant, r.values.join(", ")))
+        })
+        .collect();
+    match failed.first() {
+        None => Ok(()),
+        Some(first) => Err(Error::Run(format!(
+            "sweep: {} of {} variant(s) failed or did not run (see {}); first: {first}",
+            failed.len(),
+            file.rows.len(),
+            out.join("sweep.csv").display()
+        ))),
+    }
 }
+
+/// Variants of one sweep at most (each keeps a summary row in memory).
+pub const MAX_VARIANTS: usize = 100_000;

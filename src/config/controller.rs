@@ -29,6 +29,7 @@
 use serde::Deserialize;
 use toml::Spanned;
 
+use super::range::{ranges, Range};
 use super::Source;
 use crate::control::{ControllerConfig, Law, NotchConfig, NotchSpec};
 use crate::control::{
@@ -82,22 +83,15 @@ pub(super) fn controller(
     bearings: &[Support],
     rate_hz: f64,
 ) -> Result<ControllerConfig> {
-    // Where to point errors about the table as a whole: its first header.
-    let offset = src.text.find("[controller").unwrap_or(0);
-    let non_negative = |v: &Option<Spanned<f64>>, key: &str| -> Result<f64> {
-        match v {
-            None => Ok(0.0),
-            Some(v) if v.get_ref().is_finite() && *v.get_ref() >= 0.0 => Ok(*v.get_ref()),
-            Some(v) => Err(src.error_at(v, key, format!("must be ≥ 0, not {}", v.get_ref()))),
-        }
-    };
-    let positive = |v: &Spanned<f64>, key: &str| -> Result<f64> {
-        let x = *v.get_ref();
-        if x.is_finite() && x > 0.0 {
-            Ok(x)
-        } else {
-            Err(src.error_at(v, key, format!("must be a positive number, not {x}")))
-        }
+    // Where to point errors about the table as a whole: its first header (or the override
+    // that made it).
+    let offset = src
+        .text
+        .find("[controller")
+        .or_else(|| src.override_offset("controller"))
+        .unwrap_or(0);
+    let opt = |v: &Option<Spanned<f64>>, key: &str, default: f64, range: Range| {
+        src.number_or(v, key, default, range)
     };
     let law_name = raw.law.as_ref().map_or("linear", |l| l.get_ref().as_str());
     let missing = |table: &str| {
@@ -115,23 +109,45 @@ pub(super) fn controller(
                 stiffness_n_per_m: l
                     .stiffness
                     .as_ref()
-                    .map(|k| positive(k, "controller.linear.stiffness"))
+                    .map(|k| {
+                        src.number(
+                            k,
+                            "controller.linear.stiffness",
+                            ranges::CONTROL_STIFFNESS_N_PER_M,
+                        )
+                    })
                     .transpose()?,
-                damping_n_s_per_m: non_negative(
-                    &Some(l.damping.clone()),
+                damping_n_s_per_m: src.number(
+                    &l.damping,
                     "controller.linear.damping",
+                    ranges::CONTROL_DAMPING_N_S_PER_M,
                 )?,
-                integral_n_per_m_s: non_negative(&l.integral, "controller.linear.integral")?,
+                integral_n_per_m_s: opt(
+                    &l.integral,
+                    "controller.linear.integral",
+                    0.0,
+                    ranges::CONTROL_INTEGRAL_N_PER_M_S,
+                )?,
             }
         }
         "pid" => {
             let p = raw.pid.as_ref().ok_or_else(|| missing("pid"))?;
             Law::Pid {
-                proportional_a_per_m: positive(&p.proportional, "controller.pid.proportional")?,
-                integral_a_per_m_s: non_negative(&p.integral, "controller.pid.integral")?,
-                derivative_a_s_per_m: non_negative(
-                    &Some(p.derivative.clone()),
+                proportional_a_per_m: src.number(
+                    &p.proportional,
+                    "controller.pid.proportional",
+                    ranges::PID_P_A_PER_M,
+                )?,
+                integral_a_per_m_s: opt(
+                    &p.integral,
+                    "controller.pid.integral",
+                    0.0,
+                    ranges::PID_I_A_PER_M_S,
+                )?,
+                derivative_a_s_per_m: src.number(
+                    &p.derivative,
                     "controller.pid.derivative",
+                    ranges::PID_D_A_S_PER_M,
                 )?,
             }
         }
@@ -149,28 +165,29 @@ pub(super) fn controller(
     };
     let delay_samples = match &raw.delay_samples {
         None => DEFAULT_DELAY_SAMPLES,
-        Some(v) if (0..=MAX_DELAY_SAMPLES as i64).contains(v.get_ref()) => *v.get_ref() as usize,
-        Some(v) => {
-            return Err(src.error_at(
-                v,
-                "controller.delay_samples",
-                format!("must be 0 … {MAX_DELAY_SAMPLES}"),
-            ))
-        }
+        Some(v) => src.count(
+            v,
+            "controller.delay_samples",
+            Range::new(0.0, MAX_DELAY_SAMPLES as f64, ""),
+        )?,
     };
     let nyquist = 0.5 * rate_hz;
-    let velocity_cutoff_hz = match &raw.velocity_cutoff_hz {
-        None => DEFAULT_VELOCITY_CUTOFF_HZ,
-        Some(v) => positive(v, "controller.velocity_cutoff_hz")?,
-    };
-    let lift_off_ramp_s = match &raw.lift_off_ramp_s {
-        None => DEFAULT_LIFT_OFF_RAMP_S,
-        Some(v) => non_negative(&Some(v.clone()), "controller.lift_off_ramp_s")?,
-    };
+    let velocity_cutoff_hz = opt(
+        &raw.velocity_cutoff_hz,
+        "controller.velocity_cutoff_hz",
+        DEFAULT_VELOCITY_CUTOFF_HZ,
+        ranges::CUTOFF_HZ,
+    )?;
+    let lift_off_ramp_s = opt(
+        &raw.lift_off_ramp_s,
+        "controller.lift_off_ramp_s",
+        DEFAULT_LIFT_OFF_RAMP_S,
+        ranges::RAMP_S,
+    )?;
     let mut notches = Vec::with_capacity(raw.notch.len());
     for (i, n) in raw.notch.iter().enumerate() {
         let key = |k: &str| format!("controller.notch[{i}].{k}");
-        let f = positive(&n.frequency_hz, &key("frequency_hz"))?;
+        let f = src.number(&n.frequency_hz, &key("frequency_hz"), ranges::NOTCH_HZ)?;
         if f >= nyquist {
             return Err(src.error_at(
                 &n.frequency_hz,
@@ -180,7 +197,7 @@ pub(super) fn controller(
         }
         let depth_db = match &n.depth_db {
             None => f64::INFINITY,
-            Some(d) => positive(d, &key("depth_db"))?,
+            Some(d) => src.number(d, &key("depth_db"), ranges::NOTCH_DEPTH_DB)?,
         };
         let bearing = match &n.bearing {
             None => None,
@@ -196,7 +213,7 @@ pub(super) fn controller(
         notches.push(NotchConfig {
             spec: NotchSpec {
                 frequency_hz: f,
-                width_hz: positive(&n.width_hz, &key("width_hz"))?,
+                width_hz: src.number(&n.width_hz, &key("width_hz"), ranges::NOTCH_WIDTH_HZ)?,
                 depth_db,
             },
             bearing,

@@ -8,6 +8,7 @@
 use serde::Deserialize;
 use toml::Spanned;
 
+use super::range::{ranges, Range};
 use super::Source;
 use crate::plant::amb::Electromagnet;
 use crate::plant::amplifier::{AmplifierConfig, AmplifierKind, Coil};
@@ -172,39 +173,53 @@ pub(super) struct RawPlant<'a> {
     pub seed: Option<&'a Spanned<i64>>,
 }
 
-fn get(
-    src: &Source,
-    v: &Option<Spanned<f64>>,
-    key: &str,
-    default: f64,
-    min_exclusive: Option<f64>,
-) -> Result<f64> {
-    match v {
-        None => Ok(default),
-        Some(s) => {
-            let x = *s.get_ref();
-            let ok = x.is_finite() && min_exclusive.is_none_or(|m| x > m);
-            if ok {
-                Ok(x)
-            } else {
-                let bound = min_exclusive.map_or("finite".to_string(), |m| format!("> {m}"));
-                Err(src.error_at(s, key, format!("must be {bound}, not {x}")))
-            }
-        }
-    }
-}
-
+/// A key the section needs: its value in `range`, or a "missing" error at `at` (deferred by
+/// the rig until a command needs the plant).
 fn required(
     src: &Source,
     v: &Option<Spanned<f64>>,
     key: &str,
+    range: Range,
     at: &Spanned<String>,
     why: &str,
 ) -> Result<f64> {
     match v {
-        Some(_) => get(src, v, key, 0.0, Some(0.0)),
+        Some(v) => src.number(v, key, range),
         None => Err(src.error_at(at, key, format!("missing: {why}"))),
     }
+}
+
+/// A per-mode list (`log_decrement`, `external_ratio`): one value for every mode, or exactly
+/// one per kept mode; each in `range`.
+fn per_mode(
+    src: &Source,
+    v: &Spanned<OneOrMany>,
+    key: &str,
+    range: Range,
+    modes: usize,
+) -> Result<Vec<f64>> {
+    let list = v.get_ref().to_vec();
+    if list.len() != 1 && list.len() != modes {
+        return Err(src.error_at(
+            v,
+            key,
+            format!(
+                "{} values for {modes} modes: give one value (all modes) or one per mode",
+                list.len()
+            ),
+        ));
+    }
+    for (i, x) in list.iter().enumerate() {
+        range.check(*x).map_err(|m| {
+            let what = if list.len() == 1 {
+                m
+            } else {
+                format!("mode {}: {m}", i + 1)
+            };
+            src.error_at(v, key, what)
+        })?;
+    }
+    Ok(list)
 }
 
 /// Outer radius of the rotor at `z_m` (the segment there), m.
@@ -248,7 +263,8 @@ pub(super) fn stations(raw: &RawPlant) -> Vec<StationSpec> {
     out
 }
 
-/// Validates the plant sections. `loop_rate_hz` and `substeps` come from `[loop]`.
+/// Validates the plant sections. `loop_rate_hz` and `substeps` come from `[loop]`, `modes`
+/// from `[model]` (per-mode lists have one value or one per mode).
 #[allow(clippy::too_many_arguments)]
 pub(super) fn build(
     src: &Source,
@@ -259,9 +275,9 @@ pub(super) fn build(
     length_m: f64,
     loop_rate_hz: f64,
     substeps: usize,
+    modes: usize,
 ) -> Result<PlantConfig> {
     // Amplifier first: AMB current limits default to it.
-    let amp = raw.amplifier;
     let amp_key = |k: &str| format!("amplifier.{k}");
     let none = RawAmplifier {
         kind: None,
@@ -276,60 +292,65 @@ pub(super) fn build(
         input_dead_zone: None,
         max_current: None,
     };
-    let a = amp.unwrap_or(&none);
-    let max_current_a = get(
-        src,
+    let a = raw.amplifier.unwrap_or(&none);
+    let num = |v: &Option<Spanned<f64>>, key: &str, default: f64, range: Range| {
+        src.number_or(v, key, default, range)
+    };
+    let max_current_a = num(
         &a.max_current,
         &amp_key("max_current"),
         10.0,
-        Some(0.0),
+        ranges::CURRENT_A,
     )?;
     let coil = || -> Result<Coil> {
         Ok(Coil {
-            inductance_h: get(src, &a.inductance, &amp_key("inductance"), 0.01, Some(0.0))?,
-            resistance_ohm: get(src, &a.resistance, &amp_key("resistance"), 0.5, Some(0.0))?,
-            supply_voltage_v: get(
-                src,
+            inductance_h: num(
+                &a.inductance,
+                &amp_key("inductance"),
+                0.01,
+                ranges::INDUCTANCE_H,
+            )?,
+            resistance_ohm: num(
+                &a.resistance,
+                &amp_key("resistance"),
+                0.5,
+                ranges::RESISTANCE_OHM,
+            )?,
+            supply_voltage_v: num(
                 &a.supply_voltage,
                 &amp_key("supply_voltage"),
                 150.0,
-                Some(0.0),
+                ranges::SUPPLY_VOLTAGE_V,
             )?,
         })
     };
     let kind = match a.kind.as_ref().map(|k| k.get_ref().as_str()) {
         None | Some("ideal") => AmplifierKind::Ideal,
         Some("linear") => AmplifierKind::Linear {
-            bandwidth_hz: get(
-                src,
+            bandwidth_hz: num(
                 &a.bandwidth_hz,
                 &amp_key("bandwidth_hz"),
                 1000.0,
-                Some(0.0),
+                ranges::BANDWIDTH_HZ,
             )?,
             coil: coil()?,
         },
         Some("relay") => {
-            let dead_zone_a = get(
-                src,
+            let dead_zone_a = num(
                 &a.dead_zone,
                 &amp_key("dead_zone"),
                 0.05,
-                Some(-1e-300),
+                ranges::CURRENT_BAND_A,
             )?;
-            let hysteresis_a = get(
-                src,
+            let hysteresis_a = num(
                 &a.hysteresis,
                 &amp_key("hysteresis"),
                 0.0,
-                Some(-1e-300),
+                ranges::CURRENT_BAND_A,
             )?;
             let micro_steps = match &a.micro_steps {
                 None => 10,
-                Some(v) if (1..=10_000).contains(v.get_ref()) => *v.get_ref() as usize,
-                Some(v) => {
-                    return Err(src.error_at(v, &amp_key("micro_steps"), "must be 1 … 10000"))
-                }
+                Some(v) => src.count(v, &amp_key("micro_steps"), ranges::MICRO_STEPS)?,
             };
             AmplifierKind::Relay {
                 coil: coil()?,
@@ -349,18 +370,16 @@ pub(super) fn build(
     };
     let lag_samples = match &a.lag_samples {
         None => 0,
-        Some(v) if (0..=1000).contains(v.get_ref()) => *v.get_ref() as usize,
-        Some(v) => return Err(src.error_at(v, &amp_key("lag_samples"), "must be 0 … 1000")),
+        Some(v) => src.count(v, &amp_key("lag_samples"), ranges::LAG_SAMPLES)?,
     };
     let amplifier = AmplifierConfig {
         kind,
         lag_samples,
-        input_dead_zone_a: get(
-            src,
+        input_dead_zone_a: num(
             &a.input_dead_zone,
             &amp_key("input_dead_zone"),
             0.0,
-            Some(-1e-300),
+            ranges::CURRENT_BAND_A,
         )?,
         max_current_a,
     };
@@ -373,39 +392,40 @@ pub(super) fn build(
             None | Some("amb") => {
                 let why =
                     "an AMB needs gap, bias_current and force_constant (or turns and pole_area)";
-                let gap_m = required(src, &dev.gap, &key("gap"), name, why)?;
-                let bias_current_a =
-                    required(src, &dev.bias_current, &key("bias_current"), name, why)?;
-                let pole_angle = get(
+                let gap_m = required(src, &dev.gap, &key("gap"), ranges::GAP_M, name, why)?;
+                let bias_current_a = required(
                     src,
+                    &dev.bias_current,
+                    &key("bias_current"),
+                    ranges::CURRENT_A,
+                    name,
+                    why,
+                )?;
+                let pole_angle = num(
                     &dev.pole_angle_deg,
                     &key("pole_angle_deg"),
                     22.5,
-                    Some(-90.0),
+                    ranges::POLE_ANGLE_DEG,
                 )?;
-                if pole_angle >= 90.0 {
-                    return Err(src.error_at(
-                        dev.pole_angle_deg.as_ref().expect("given"),
-                        &key("pole_angle_deg"),
-                        "must be below 90°",
-                    ));
-                }
                 let cos = pole_angle.to_radians().cos();
                 let k = match (&dev.force_constant, &dev.turns, &dev.pole_area) {
-                    (Some(_), None, None) => {
-                        get(
-                            src,
-                            &dev.force_constant,
+                    (Some(f), None, None) => {
+                        src.number(
+                            f,
                             &key("force_constant"),
-                            0.0,
-                            Some(0.0),
+                            ranges::FORCE_CONSTANT_N_M2_PER_A2,
                         )? * cos
                     }
-                    (None, Some(_), Some(_)) => Electromagnet::force_constant_from_winding(
-                        get(src, &dev.turns, &key("turns"), 0.0, Some(0.0))?,
-                        get(src, &dev.pole_area, &key("pole_area"), 0.0, Some(0.0))?,
-                        pole_angle.to_radians(),
-                    ),
+                    (None, Some(turns), Some(area)) => {
+                        let k = Electromagnet::force_constant_from_winding(
+                            src.number(turns, &key("turns"), ranges::TURNS)?,
+                            src.number(area, &key("pole_area"), ranges::POLE_AREA_M2)?,
+                            pole_angle.to_radians(),
+                        );
+                        ranges::FORCE_CONSTANT_N_M2_PER_A2.check(k).map_err(|m| {
+                            src.error_at(turns, &key("turns"), format!("force constant {m}"))
+                        })?
+                    }
                     (Some(f), _, _) => {
                         return Err(src.error_at(
                             f,
@@ -421,12 +441,11 @@ pub(super) fn build(
                         ))
                     }
                 };
-                let max = get(
-                    src,
+                let max = num(
                     &dev.max_current,
                     &key("max_current"),
                     max_current_a,
-                    Some(0.0),
+                    ranges::CURRENT_A,
                 )?;
                 if bias_current_a > max {
                     return Err(src.error_at(
@@ -443,14 +462,18 @@ pub(super) fn build(
                 })
             }
             Some("linear") => BearingKind::Linear {
-                stiffness_n_per_m: get(
-                    src,
+                stiffness_n_per_m: num(
                     &dev.stiffness,
                     &key("stiffness"),
                     support.assigned_stiffness_n_per_m,
-                    Some(-1e-300),
+                    ranges::BEARING_STIFFNESS_N_PER_M,
                 )?,
-                damping_n_s_per_m: get(src, &dev.damping, &key("damping"), 0.0, Some(-1e-300))?,
+                damping_n_s_per_m: num(
+                    &dev.damping,
+                    &key("damping"),
+                    0.0,
+                    ranges::DAMPING_N_S_PER_M,
+                )?,
             },
             Some(other) => {
                 let k = dev.kind.as_ref().expect("matched Some");
@@ -468,24 +491,46 @@ pub(super) fn build(
         });
     }
 
+    /// Ranges of a measurement channel: offset, noise, resolution, range.
+    struct ChannelRanges {
+        offset: Range,
+        noise: Range,
+        resolution: Range,
+        range: Range,
+    }
     let channel = |c: &RawChannel,
                    key: &dyn Fn(&str) -> String,
                    resolution: f64,
-                   range: f64|
+                   range: f64,
+                   r: &ChannelRanges|
      -> Result<Channel> {
-        Ok(Channel {
-            gain: get(src, &c.gain, &key("gain"), 1.0, None)?,
-            offset: get(src, &c.offset, &key("offset"), 0.0, None)?,
-            noise_rms: get(src, &c.noise, &key("noise"), 0.0, Some(-1e-300))?,
-            resolution: get(
-                src,
-                &c.resolution,
-                &key("resolution"),
-                resolution,
-                Some(0.0),
-            )?,
-            range: get(src, &c.range, &key("range"), range, Some(0.0))?,
-        })
+        let ch = Channel {
+            gain: num(&c.gain, &key("gain"), 1.0, ranges::GAIN)?,
+            offset: num(&c.offset, &key("offset"), 0.0, r.offset)?,
+            noise_rms: num(&c.noise, &key("noise"), 0.0, r.noise)?,
+            resolution: num(&c.resolution, &key("resolution"), resolution, r.resolution)?,
+            range: num(&c.range, &key("range"), range, r.range)?,
+        };
+        // Readings are i32 ADC counts: range / resolution must fit.
+        if ch.range / ch.resolution > ranges::MAX_COUNTS {
+            let at = c.range.as_ref().or(c.resolution.as_ref());
+            let message = format!(
+                "range {} / resolution {} is more than 2³¹ − 1 ADC counts",
+                super::range::num(ch.range),
+                super::range::num(ch.resolution)
+            );
+            return Err(match at {
+                Some(v) => src.error_at(v, &key("range"), message),
+                None => src.error_at_offset(0, &key("range"), message),
+            });
+        }
+        Ok(ch)
+    };
+    let displacement = ChannelRanges {
+        offset: ranges::SENSOR_OFFSET_M,
+        noise: ranges::SENSOR_NOISE_M,
+        resolution: ranges::SENSOR_RESOLUTION_M,
+        range: ranges::SENSOR_RANGE_M,
     };
     let mut sensors = Vec::new();
     for (i, s) in raw.sensors.iter().enumerate() {
@@ -504,6 +549,7 @@ pub(super) fn build(
                 &key,
                 DEFAULT_SENSOR_RESOLUTION_M,
                 DEFAULT_SENSOR_RANGE_M,
+                &displacement,
             )?,
         });
     }
@@ -513,6 +559,12 @@ pub(super) fn build(
         &|k| format!("current_sensor.{k}"),
         1e-3,
         2.0 * max_current_a,
+        &ChannelRanges {
+            offset: ranges::CURRENT_OFFSET_A,
+            noise: ranges::CURRENT_NOISE_A,
+            resolution: ranges::CURRENT_RESOLUTION_A,
+            range: ranges::CURRENT_RANGE_A,
+        },
     )?;
 
     let on_rotor = |v: &Spanned<f64>, key: &str| src.position_on_rotor(v, key, length_m);
@@ -549,13 +601,7 @@ pub(super) fn build(
                 ))
             }
         };
-        let clearance_m = get(
-            src,
-            &Some(t.clearance.clone()),
-            &key("clearance"),
-            0.0,
-            Some(0.0),
-        )?;
+        let clearance_m = src.number(&t.clearance, &key("clearance"), ranges::CLEARANCE_M)?;
         if let Some(BearingKind::Amb(m)) = bearings
             .iter()
             .find(|b| b.name == station && kind == StationKind::Bearing)
@@ -572,32 +618,30 @@ pub(super) fn build(
                 ));
             }
         }
+        let journal_default = radius_at(segments, z)
+            .clamp(ranges::JOURNAL_RADIUS_M.min, ranges::JOURNAL_RADIUS_M.max);
         touchdowns.push(AtStation {
             kind,
             station,
             element: TouchdownParams {
                 clearance_m,
-                contact_stiffness_n_per_m: get(
-                    src,
-                    &Some(t.contact_stiffness.clone()),
+                contact_stiffness_n_per_m: src.number(
+                    &t.contact_stiffness,
                     &key("contact_stiffness"),
-                    0.0,
-                    Some(0.0),
+                    ranges::CONTACT_STIFFNESS_N_PER_M,
                 )?,
-                contact_damping_n_s_per_m: get(
-                    src,
+                contact_damping_n_s_per_m: num(
                     &t.contact_damping,
                     &key("contact_damping"),
                     0.0,
-                    Some(-1e-300),
+                    ranges::DAMPING_N_S_PER_M,
                 )?,
-                friction_coefficient: get(src, &t.friction, &key("friction"), 0.1, Some(-1e-300))?,
-                journal_radius_m: get(
-                    src,
+                friction_coefficient: num(&t.friction, &key("friction"), 0.1, ranges::FRICTION)?,
+                journal_radius_m: num(
                     &t.journal_radius,
                     &key("journal_radius"),
-                    radius_at(segments, z),
-                    Some(0.0),
+                    journal_default,
+                    ranges::JOURNAL_RADIUS_M,
                 )?,
             },
         });
@@ -610,14 +654,13 @@ pub(super) fn build(
             kind: StationKind::Force,
             station: format!("unbalance{i}"),
             element: Unbalance {
-                magnitude_kg_m: get(
-                    src,
-                    &Some(u.magnitude.clone()),
+                magnitude_kg_m: src.number(
+                    &u.magnitude,
                     &key("magnitude"),
-                    0.0,
-                    Some(-1e-300),
+                    ranges::UNBALANCE_KG_M,
                 )?,
-                phase_rad: get(src, &u.phase_deg, &key("phase_deg"), 0.0, None)?.to_radians(),
+                phase_rad: num(&u.phase_deg, &key("phase_deg"), 0.0, ranges::PHASE_DEG)?
+                    .to_radians(),
             },
         });
     }
@@ -629,12 +672,10 @@ pub(super) fn build(
             kind: StationKind::Force,
             station: format!("cross_coupling{i}"),
             element: CrossCoupling {
-                stiffness_n_per_m: get(
-                    src,
-                    &Some(c.stiffness.clone()),
+                stiffness_n_per_m: src.number(
+                    &c.stiffness,
                     &key("stiffness"),
-                    0.0,
-                    None,
+                    ranges::CROSS_STIFFNESS_N_PER_M,
                 )?,
             },
         });
@@ -643,39 +684,31 @@ pub(super) fn build(
         None => None,
         Some(d) => {
             let law = match (&d.log_decrement, &d.chi, &d.alpha) {
-                (Some(ld), None, None) => {
-                    let v = ld.get_ref().to_vec();
-                    if v.is_empty() || v.iter().any(|x| !(x.is_finite() && *x >= 0.0 && *x < 2.0)) {
-                        return Err(src.error_at(
-                            ld,
-                            "inner_damping.log_decrement",
-                            "each δ must be in 0 … 2",
-                        ));
-                    }
-                    InnerDampingLaw::LogDecrement(v)
-                }
+                (Some(ld), None, None) => InnerDampingLaw::LogDecrement(per_mode(
+                    src,
+                    ld,
+                    "inner_damping.log_decrement",
+                    ranges::LOG_DECREMENT,
+                    modes,
+                )?),
                 (None, Some(chi), Some(alpha)) => InnerDampingLaw::Friction {
-                    chi: get(
-                        src,
-                        &Some(chi.clone()),
-                        "inner_damping.chi",
-                        0.0,
-                        Some(-1e-300),
-                    )?,
-                    alpha: get(
-                        src,
-                        &Some(alpha.clone()),
-                        "inner_damping.alpha",
-                        0.0,
-                        Some(0.0),
-                    )?,
+                    chi: src.number(chi, "inner_damping.chi", ranges::CHI)?,
+                    alpha: src.number(alpha, "inner_damping.alpha", ranges::ALPHA)?,
                 },
-                (Some(ld), _, _) => {
-                    return Err(src.error_at(
-                        ld,
-                        "inner_damping.log_decrement",
-                        "give log_decrement, or chi and alpha, not both",
-                    ))
+                (Some(ld), chi, alpha) => {
+                    // At the friction-law key: of two ways to give the law, it is the one
+                    // that switches (e.g. an override of a rig that has log_decrement).
+                    let (at, key) = match (chi, alpha) {
+                        (Some(c), _) => (c.span().start, "inner_damping.chi"),
+                        (None, Some(a)) => (a.span().start, "inner_damping.alpha"),
+                        (None, None) => (ld.span().start, "inner_damping.log_decrement"),
+                    };
+                    return Err(src.error_at_offset(
+                        at,
+                        key,
+                        "give log_decrement, or chi and alpha, not both (an override that \
+                         switches the law sets the table: inner_damping = { chi = …, alpha = … })",
+                    ));
                 }
                 (None, Some(v), None) | (None, None, Some(v)) => {
                     return Err(src.error_at(v, "inner_damping", "chi and alpha go together"))
@@ -687,36 +720,29 @@ pub(super) fn build(
     };
     let external_damping_ratio = match raw.damping {
         None => vec![],
-        Some(d) => {
-            let v = d.external_ratio.get_ref().to_vec();
-            if v.iter().any(|x| !(x.is_finite() && *x >= 0.0 && *x < 1.0)) {
-                return Err(src.error_at(
-                    &d.external_ratio,
-                    "damping.external_ratio",
-                    "each ζ must be in 0 … 1",
-                ));
-            }
-            v
-        }
+        Some(d) => per_mode(
+            src,
+            &d.external_ratio,
+            "damping.external_ratio",
+            ranges::DAMPING_RATIO,
+            modes,
+        )?,
     };
     let gravity = match raw.gravity {
         None => STANDARD_GRAVITY_M_S2,
-        Some(g) => get(src, &Some(g.clone()), "model.gravity", 0.0, Some(-1e-300))?,
+        Some(g) => src.number(g, "model.gravity", ranges::GRAVITY_M_S2)?,
     };
     let drive_hz_per_s = match raw.drive {
         None => 1.0,
-        Some(d) => get(
-            src,
-            &Some(d.max_acceleration_hz_per_s.clone()),
+        Some(d) => src.number(
+            &d.max_acceleration_hz_per_s,
             "drive.max_acceleration_hz_per_s",
-            0.0,
-            Some(0.0),
+            ranges::DRIVE_HZ_PER_S,
         )?,
     };
     let seed = match raw.seed {
         None => 1,
-        Some(s) if *s.get_ref() >= 0 => *s.get_ref() as u64,
-        Some(s) => return Err(src.error_at(s, "model.seed", "must be ≥ 0")),
+        Some(s) => src.integer(s, "model.seed", ranges::SEED)? as u64,
     };
     Ok(PlantConfig {
         rate_hz: loop_rate_hz,

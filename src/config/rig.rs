@@ -8,6 +8,7 @@ use serde::Deserialize;
 use toml::Spanned;
 
 use super::plant::{self, RawBearing, RawSensor};
+use super::range::ranges;
 use super::Source;
 use crate::plant::PlantConfig;
 use crate::rotor::{
@@ -165,6 +166,7 @@ pub struct Rig {
 /// A plant error kept until a command needs the plant.
 #[derive(Debug, Clone)]
 struct Deferred {
+    file: std::path::PathBuf,
     line: usize,
     key: String,
     message: String,
@@ -177,7 +179,7 @@ impl Rig {
     /// The plant configuration, or the error naming what the rig file lacks for it.
     pub fn plant_config(&self) -> Result<PlantConfig> {
         self.plant.clone().map_err(|d| Error::Config {
-            file: self.path.clone(),
+            file: d.file,
             line: d.line,
             key: d.key,
             message: d.message,
@@ -214,16 +216,20 @@ impl Rig {
             return Err(src.error_at(&rotor.orientation, "rotor.segment", "no segments"));
         }
         let mut segments = Vec::with_capacity(rotor.segment.len());
+        let mut total_elements = 0usize;
         for (i, s) in rotor.segment.iter().enumerate() {
             let key = |k: &str| format!("rotor.segment[{i}].{k}");
-            let length_m = positive(src, &s.length, &key("length"))?;
-            let outer = positive(src, &s.outer_diameter, &key("outer_diameter"))?;
+            let length_m = src.number(&s.length, &key("length"), ranges::SEGMENT_LENGTH_M)?;
+            let outer = src.number(
+                &s.outer_diameter,
+                &key("outer_diameter"),
+                ranges::DIAMETER_M,
+            )?;
             let inner = match &s.inner_diameter {
                 None => 0.0,
                 Some(v) => {
-                    if !(v.get_ref().is_finite() && *v.get_ref() >= 0.0) {
-                        return Err(src.error_at(v, &key("inner_diameter"), "must be ≥ 0"));
-                    }
+                    let bore = super::Range::new(0.0, ranges::DIAMETER_M.max, "m");
+                    src.number(v, &key("inner_diameter"), bore)?;
                     if *v.get_ref() >= outer {
                         return Err(src.error_at(
                             v,
@@ -238,25 +244,39 @@ impl Rig {
                 }
             };
             let elements = match &s.elements {
+                // ≤ 100 m / 0.1 m = 1000: the total is checked below.
                 None => ((length_m / DEFAULT_ELEMENT_LENGTH_M).ceil() as usize).max(2),
-                Some(v) if (1..=10_000).contains(v.get_ref()) => *v.get_ref() as usize,
-                Some(v) => {
-                    return Err(src.error_at(v, &key("elements"), "must be 1 … 10000"));
-                }
+                Some(v) => src.count(v, &key("elements"), ranges::ELEMENTS)?,
             };
+            total_elements += elements;
+            if total_elements > ranges::MAX_TOTAL_ELEMENTS {
+                let at = s
+                    .elements
+                    .as_ref()
+                    .map_or(s.length.span().start, |e| e.span().start);
+                return Err(src.error_at_offset(
+                    at,
+                    &key("elements"),
+                    format!(
+                        "the rotor would have {total_elements} or more finite elements; at most {} \
+                         (the eigen-analysis is dense; set `elements` per segment)",
+                        ranges::MAX_TOTAL_ELEMENTS
+                    ),
+                ));
+            }
             let mat = material(src, &key("material"), base, s.material.as_ref())?;
             let joint = match &s.clutch {
                 None => Joint::Rigid,
                 Some(c) => Joint::Clutch {
-                    lateral_stiffness_n_per_m: positive(
-                        src,
+                    lateral_stiffness_n_per_m: src.number(
                         &c.lateral_stiffness,
                         &key("clutch.lateral_stiffness"),
+                        ranges::CLUTCH_LATERAL_N_PER_M,
                     )?,
-                    angular_stiffness_nm_per_rad: positive(
-                        src,
+                    angular_stiffness_nm_per_rad: src.number(
                         &c.angular_stiffness,
                         &key("clutch.angular_stiffness"),
+                        ranges::CLUTCH_ANGULAR_NM_PER_RAD,
                     )?,
                 },
             };
@@ -277,12 +297,16 @@ impl Rig {
             disks.push(Disk {
                 name: d.name.clone().unwrap_or_else(|| format!("disk{i}")),
                 position_m: on_rotor(&d.position, &key("position"))?,
-                mass_kg: positive(src, &d.mass, &key("mass"))?,
-                polar_inertia_kg_m2: non_negative(src, &d.polar_inertia, &key("polar_inertia"))?,
-                diametral_inertia_kg_m2: non_negative(
-                    src,
+                mass_kg: src.number(&d.mass, &key("mass"), ranges::DISK_MASS_KG)?,
+                polar_inertia_kg_m2: src.number(
+                    &d.polar_inertia,
+                    &key("polar_inertia"),
+                    ranges::DISK_INERTIA_KG_M2,
+                )?,
+                diametral_inertia_kg_m2: src.number(
                     &d.diametral_inertia,
                     &key("diametral_inertia"),
+                    ranges::DISK_INERTIA_KG_M2,
                 )?,
             });
         }
@@ -296,10 +320,10 @@ impl Rig {
             bearings.push(Support {
                 name,
                 position_m: on_rotor(&b.position, &key("position"))?,
-                assigned_stiffness_n_per_m: positive(
-                    src,
+                assigned_stiffness_n_per_m: src.number(
                     &b.assigned_stiffness,
                     &key("assigned_stiffness"),
+                    ranges::ASSIGNED_STIFFNESS_N_PER_M,
                 )?,
             });
         }
@@ -333,23 +357,28 @@ impl Rig {
                 bearing,
             });
         }
-        let modes = *raw.model.modes.get_ref();
-        let max_modes = 200;
-        if !(1..=max_modes).contains(&modes) {
+        let modes = src.count(&raw.model.modes, "model.modes", ranges::MODES)?;
+        // Two DOFs (w, β) per node per plane: a node more than elements, and one more at
+        // each flexible clutch (it joins two nodes).
+        let clutches = segments[..segments.len() - 1]
+            .iter()
+            .filter(|s| matches!(s.joint, Joint::Clutch { .. }))
+            .count();
+        let dofs = 2 * (total_elements + 1 + clutches);
+        if modes > dofs {
             return Err(src.error_at(
                 &raw.model.modes,
                 "model.modes",
-                format!("{modes} is not 1 … {max_modes}"),
+                format!("{modes} modes but the mesh has only {dofs} degrees of freedom per plane"),
             ));
         }
         let (loop_rate_hz, substeps) = match &raw.loop_ {
             None => (DEFAULT_LOOP_RATE_HZ, 1),
             Some(l) => {
-                let rate = positive(src, &l.rate_hz, "loop.rate_hz")?;
+                let rate = src.number(&l.rate_hz, "loop.rate_hz", ranges::LOOP_RATE_HZ)?;
                 let substeps = match &l.substeps {
                     None => 1,
-                    Some(v) if (1..=1000).contains(v.get_ref()) => *v.get_ref() as usize,
-                    Some(v) => return Err(src.error_at(v, "loop.substeps", "must be 1 … 1000")),
+                    Some(v) => src.count(v, "loop.substeps", ranges::SUBSTEPS)?,
                 };
                 (rate, substeps)
             }
@@ -399,14 +428,23 @@ impl Rig {
             length_m,
             loop_rate_hz,
             substeps,
+            modes,
         );
         // A value error in a plant section is an error of the file; only missing sections
         // are deferred until a command needs the plant.
         let plant = match plant {
             Ok(p) => Ok(p),
             Err(Error::Config {
-                line, key, message, ..
-            }) if message.starts_with("missing") => Err(Deferred { line, key, message }),
+                file,
+                line,
+                key,
+                message,
+            }) if message.starts_with("missing") => Err(Deferred {
+                file,
+                line,
+                key,
+                message,
+            }),
             Err(e) => return Err(e),
         };
         let name = raw
@@ -436,7 +474,7 @@ impl Rig {
             },
             bearings,
             sensors,
-            modes: modes as usize,
+            modes,
             loop_rate_hz,
             substeps,
             plant,
@@ -444,24 +482,6 @@ impl Rig {
             controller,
             can,
         })
-    }
-}
-
-fn positive(src: &Source, v: &Spanned<f64>, key: &str) -> Result<f64> {
-    let x = *v.get_ref();
-    if x.is_finite() && x > 0.0 {
-        Ok(x)
-    } else {
-        Err(src.error_at(v, key, format!("must be a positive number, not {x}")))
-    }
-}
-
-fn non_negative(src: &Source, v: &Spanned<f64>, key: &str) -> Result<f64> {
-    let x = *v.get_ref();
-    if x.is_finite() && x >= 0.0 {
-        Ok(x)
-    } else {
-        Err(src.error_at(v, key, format!("must be ≥ 0, not {x}")))
     }
 }
 
@@ -488,40 +508,46 @@ fn material(
     raw: Option<&RawMaterial>,
 ) -> Result<Material> {
     let Some(raw) = raw else { return Ok(base) };
-    let get = |v: &Option<Spanned<f64>>, k: &str, default: f64| -> Result<f64> {
-        match v {
-            None => Ok(default),
-            Some(v) => positive(src, v, &format!("{key}.{k}")),
-        }
-    };
-    let e = get(
+    let k = |name: &str| format!("{key}.{name}");
+    let e = src.number_or(
         &raw.youngs_modulus,
-        "youngs_modulus",
+        &k("youngs_modulus"),
         base.youngs_modulus_pa,
+        ranges::YOUNGS_MODULUS_PA,
     )?;
-    let rho = get(&raw.density, "density", base.density_kg_per_m3)?;
+    let rho = src.number_or(
+        &raw.density,
+        &k("density"),
+        base.density_kg_per_m3,
+        ranges::DENSITY_KG_PER_M3,
+    )?;
     let (nu, g) = match (&raw.poisson_ratio, &raw.shear_modulus) {
         (Some(nu), Some(_)) => {
             return Err(src.error_at(
                 nu,
-                &format!("{key}.poisson_ratio"),
+                &k("poisson_ratio"),
                 "give poisson_ratio or shear_modulus, not both",
             ))
         }
         (Some(nu), None) => {
-            let x = *nu.get_ref();
-            if !(x > -1.0 && x < 0.5) {
-                return Err(src.error_at(
-                    nu,
-                    &format!("{key}.poisson_ratio"),
-                    "must be in (−1, 0.5)",
-                ));
-            }
+            let x = src.number(nu, &k("poisson_ratio"), ranges::POISSON_RATIO)?;
             (x, e / (2.0 * (1.0 + x)))
         }
-        (None, Some(g)) => {
-            let g = positive(src, g, &format!("{key}.shear_modulus"))?;
-            (e / (2.0 * g) - 1.0, g)
+        (None, Some(gv)) => {
+            let g = src.number(gv, &k("shear_modulus"), ranges::SHEAR_MODULUS_PA)?;
+            // G = E / (2(1 + ν)) must give a Poisson's ratio in its range.
+            let nu = e / (2.0 * g) - 1.0;
+            if let Err(m) = ranges::POISSON_RATIO.check(nu) {
+                return Err(src.error_at(
+                    gv,
+                    &k("shear_modulus"),
+                    format!(
+                        "with youngs_modulus {} Pa it gives a Poisson's ratio: {m}",
+                        super::range::num(e)
+                    ),
+                ));
+            }
+            (nu, g)
         }
         (None, None) => (base.poisson_ratio, e / (2.0 * (1.0 + base.poisson_ratio))),
     };

@@ -11,42 +11,13 @@ pub mod scenario;
 pub mod sweep;
 pub mod telemetry;
 
-use std::path::Path;
-
-use crate::config::{overrides, Rig, Source};
+use crate::config::Rig;
 use crate::control::{BearingSetup, Controller, LiftOff};
 use crate::plant::bearing::BearingKind;
 use crate::plant::{AxisCommand, Plant, PlantFault, PlantInput};
 use crate::rotor::{ModalModel, StationKind};
 use crate::{Error, Result};
 pub use scenario::Scenario;
-
-/// Loads a rig with the scenario's (and the caller's) overrides applied to its document.
-pub fn load_rig(path: &Path, overrides_: &[(String, toml::Value)]) -> Result<Rig> {
-    let src = Source::read(path)?;
-    if overrides_.is_empty() {
-        return Rig::from_source(&src);
-    }
-    let mut doc: toml::Table = src.parse()?;
-    for (key, value) in overrides_ {
-        overrides::set(&mut doc, key, value.clone()).map_err(|m| Error::Config {
-            file: path.to_path_buf(),
-            line: 0,
-            key: key.clone(),
-            message: format!("override: {m}"),
-        })?;
-    }
-    let text = toml::to_string(&doc).map_err(|e| Error::Config {
-        file: path.to_path_buf(),
-        line: 0,
-        key: String::new(),
-        message: format!("override: {e}"),
-    })?;
-    Rig::from_source(&Source {
-        path: path.to_path_buf(),
-        text,
-    })
-}
 
 /// The controller of a rig: one axis pair per AMB bearing, each driven by the sensor that
 /// serves that bearing.

@@ -16,20 +16,23 @@
 //! index = 3                     # 1-based mode number
 //! displacement_x = 1e-5         # m of modal coordinate
 //! velocity_y = 0.0
-//! [set]                         # overrides of rig values
-//! "inner_damping.log_decrement" = 0.1
+//! [set]                         # overrides of rig values (dotted keys set one value;
+//! "inner_damping.log_decrement" = 0.1    # a table value replaces the whole table:)
+//! # "inner_damping" = { chi = 0.02, alpha = 1.5 }
 //! [output]
 //! decimation = 10               # one telemetry row every N steps
 //! modal = false                 # add modal coordinates to the telemetry
 //! ```
 
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 use serde::Deserialize;
 use toml::Spanned;
 
+use crate::config::overrides::{check_key, Origin, Override};
+use crate::config::range::ranges;
 use crate::config::Source;
-use crate::Result;
+use crate::{Error, Result};
 
 #[derive(Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -37,8 +40,9 @@ struct RawScenario {
     scenario: RawMeta,
     speed: Option<RawSpeed>,
     initial: Option<RawInitial>,
+    /// Read from the document with its spans (see `overrides`); only checked to be there.
     #[serde(default)]
-    set: toml::Table,
+    set: Option<serde::de::IgnoredAny>,
     output: Option<RawOutput>,
 }
 
@@ -78,10 +82,10 @@ struct RawInitial {
 #[serde(deny_unknown_fields)]
 struct RawMode {
     index: Spanned<i64>,
-    displacement_x: Option<f64>,
-    displacement_y: Option<f64>,
-    velocity_x: Option<f64>,
-    velocity_y: Option<f64>,
+    displacement_x: Option<Spanned<f64>>,
+    displacement_y: Option<Spanned<f64>>,
+    velocity_x: Option<Spanned<f64>>,
+    velocity_y: Option<Spanned<f64>>,
 }
 
 #[derive(Debug, Deserialize)]
@@ -131,12 +135,16 @@ pub struct Scenario {
     pub levitated: bool,
     /// Initial modal states.
     pub initial_modes: Vec<InitialMode>,
-    /// Rig overrides (dotted key, TOML value), applied before the rig is validated.
-    pub overrides: Vec<(String, toml::Value)>,
+    /// Rig overrides (dotted key, TOML value, line in the scenario), applied to the rig
+    /// document before it is validated.
+    pub overrides: Vec<Override>,
     /// One telemetry row every this many steps.
     pub decimation: usize,
     /// Include modal coordinates in the telemetry.
     pub modal_telemetry: bool,
+    /// The scenario file and the line of `duration_s`, for errors found when the scenario
+    /// meets a rig (`None` for built-in scenarios).
+    pub duration_at: Option<(PathBuf, usize)>,
 }
 
 impl Scenario {
@@ -158,40 +166,62 @@ impl Scenario {
             overrides: vec![],
             decimation: 10,
             modal_telemetry: false,
+            duration_at: None,
         }
+    }
+
+    /// Telemetry rows of a run at `rate_hz` (one every `decimation` steps, plus the first).
+    pub fn telemetry_rows(&self, rate_hz: f64) -> u64 {
+        (self.duration_s * rate_hz).round() as u64 / self.decimation.max(1) as u64 + 1
+    }
+
+    /// Checks that a run at `rate_hz` keeps at most [`ranges::MAX_TELEMETRY_ROWS`] telemetry
+    /// rows in memory; the error names the scenario's `duration_s`.
+    pub fn check_memory(&self, rate_hz: f64) -> Result<()> {
+        let rows = self.telemetry_rows(rate_hz);
+        if rows <= ranges::MAX_TELEMETRY_ROWS {
+            return Ok(());
+        }
+        let message = format!(
+            "{} s at {} Hz with output.decimation {} is {rows} telemetry rows; at most {} \
+             (raise output.decimation or shorten the run)",
+            self.duration_s,
+            rate_hz,
+            self.decimation,
+            ranges::MAX_TELEMETRY_ROWS
+        );
+        Err(match &self.duration_at {
+            Some((file, line)) => Error::Config {
+                file: file.clone(),
+                line: *line,
+                key: "scenario.duration_s".into(),
+                message,
+            },
+            None => Error::Usage(format!("scenario {}: {message}", self.name)),
+        })
     }
 
     /// Validates a scenario text.
     pub fn from_source(src: &Source) -> Result<Scenario> {
         let raw: RawScenario = src.parse()?;
         let d = &raw.scenario.duration_s;
-        if !(d.get_ref().is_finite() && *d.get_ref() > 0.0) {
-            return Err(src.error_at(d, "scenario.duration_s", "must be a positive number"));
-        }
+        let duration_s = src.number(d, "scenario.duration_s", ranges::DURATION_S)?;
         let mut segments = Vec::new();
         let mut start_hz = 0.0;
         if let Some(speed) = &raw.speed {
             if let Some(s) = &speed.start_hz {
-                start_hz = finite(src, s, "speed.start_hz")?;
+                start_hz = src.number(s, "speed.start_hz", ranges::SPEED_HZ)?;
             }
             for (i, seg) in speed.segment.iter().enumerate() {
                 let key = |k: &str| format!("speed.segment[{i}].{k}");
                 let rate = match &seg.rate_hz_per_s {
                     None => None,
-                    Some(r) if *r.get_ref() > 0.0 && r.get_ref().is_finite() => Some(*r.get_ref()),
-                    Some(r) => {
-                        return Err(src.error_at(r, &key("rate_hz_per_s"), "must be positive"))
-                    }
-                };
-                let hold_s = match &seg.hold_s {
-                    None => 0.0,
-                    Some(h) if *h.get_ref() >= 0.0 && h.get_ref().is_finite() => *h.get_ref(),
-                    Some(h) => return Err(src.error_at(h, &key("hold_s"), "must be ≥ 0")),
+                    Some(r) => Some(src.number(r, &key("rate_hz_per_s"), ranges::RAMP_HZ_PER_S)?),
                 };
                 segments.push(SpeedSegment {
-                    to_hz: finite(src, &seg.to_hz, &key("to_hz"))?,
+                    to_hz: src.number(&seg.to_hz, &key("to_hz"), ranges::SPEED_HZ)?,
                     rate_hz_per_s: rate,
-                    hold_s,
+                    hold_s: src.number_or(&seg.hold_s, &key("hold_s"), 0.0, ranges::HOLD_S)?,
                 });
             }
         }
@@ -200,35 +230,40 @@ impl Scenario {
         if let Some(init) = &raw.initial {
             levitated = init.levitated.unwrap_or(true);
             for (i, m) in init.mode.iter().enumerate() {
-                let idx = *m.index.get_ref();
-                if idx < 1 {
-                    return Err(src.error_at(
-                        &m.index,
-                        &format!("initial.mode[{i}].index"),
-                        "modes count from 1",
-                    ));
-                }
+                let key = |k: &str| format!("initial.mode[{i}].{k}");
+                let idx = src.integer(&m.index, &key("index"), ranges::MODES)?;
+                let x = |v: &Option<Spanned<f64>>, k: &str, r| src.number_or(v, &key(k), 0.0, r);
                 initial_modes.push(InitialMode {
                     mode: idx as usize - 1,
                     displacement_m: (
-                        m.displacement_x.unwrap_or(0.0),
-                        m.displacement_y.unwrap_or(0.0),
+                        x(
+                            &m.displacement_x,
+                            "displacement_x",
+                            ranges::MODAL_DISPLACEMENT_M,
+                        )?,
+                        x(
+                            &m.displacement_y,
+                            "displacement_y",
+                            ranges::MODAL_DISPLACEMENT_M,
+                        )?,
                     ),
-                    velocity_m_s: (m.velocity_x.unwrap_or(0.0), m.velocity_y.unwrap_or(0.0)),
+                    velocity_m_s: (
+                        x(&m.velocity_x, "velocity_x", ranges::MODAL_VELOCITY_M_S)?,
+                        x(&m.velocity_y, "velocity_y", ranges::MODAL_VELOCITY_M_S)?,
+                    ),
                 });
             }
         }
-        let mut overrides = Vec::new();
-        flatten("", &raw.set, &mut overrides);
+        let overrides = match raw.set {
+            None => Vec::new(),
+            Some(_) => set_overrides(src)?,
+        };
         let (decimation, modal_telemetry) = match &raw.output {
             None => (10, false),
             Some(o) => {
                 let dec = match &o.decimation {
                     None => 10,
-                    Some(v) if (1..=1_000_000).contains(v.get_ref()) => *v.get_ref() as usize,
-                    Some(v) => {
-                        return Err(src.error_at(v, "output.decimation", "must be 1 … 1000000"))
-                    }
+                    Some(v) => src.count(v, "output.decimation", ranges::DECIMATION)?,
                 };
                 (dec, o.modal.unwrap_or(false))
             }
@@ -242,7 +277,7 @@ impl Scenario {
         Ok(Scenario {
             name,
             description: raw.scenario.description.clone().unwrap_or_default(),
-            duration_s: *d.get_ref(),
+            duration_s,
             start_hz,
             segments,
             levitated,
@@ -250,6 +285,7 @@ impl Scenario {
             overrides,
             decimation,
             modal_telemetry,
+            duration_at: Some((src.path.clone(), src.line_of(d.span().start))),
         })
     }
 
@@ -277,26 +313,69 @@ impl Scenario {
     }
 }
 
-/// `[set]` keys may be dotted TOML tables or quoted dotted strings; both become dotted keys.
-fn flatten(prefix: &str, table: &toml::Table, out: &mut Vec<(String, toml::Value)>) {
-    for (k, v) in table {
-        let key = if prefix.is_empty() {
-            k.clone()
-        } else {
-            format!("{prefix}.{k}")
-        };
-        match v {
-            toml::Value::Table(t) => flatten(&key, t, out),
-            other => out.push((key, other.clone())),
+/// The `[set]` table as overrides, each with its line. Dotted keys and `[set.x]` tables
+/// name single values (`model.seed = 3`, `"inner_damping.log_decrement" = 0.1`, quoted keys
+/// may hold dots and `[i]` indices); an inline-table value replaces the whole table
+/// (`"inner_damping" = { chi = 0.02, alpha = 1.5 }`).
+fn set_overrides(src: &Source) -> Result<Vec<Override>> {
+    let doc = src.document()?;
+    let mut out = Vec::new();
+    if let Some(item) = doc.as_table().get("set") {
+        match item {
+            toml_edit::Item::Table(t) => {
+                for (k, v) in t.iter() {
+                    collect(src, k, v, &mut out)?;
+                }
+            }
+            toml_edit::Item::Value(toml_edit::Value::InlineTable(t)) => {
+                for (k, v) in t.iter() {
+                    collect(src, k, &toml_edit::Item::Value(v.clone()), &mut out)?;
+                }
+            }
+            _ => {
+                return Err(src.error_at_offset(
+                    item.span().map_or(0, |s| s.start),
+                    "set",
+                    "must be a table of rig keys",
+                ))
+            }
         }
     }
+    Ok(out)
 }
 
-fn finite(src: &Source, v: &Spanned<f64>, key: &str) -> Result<f64> {
-    if v.get_ref().is_finite() {
-        Ok(*v.get_ref())
-    } else {
-        Err(src.error_at(v, key, "must be a finite number"))
+fn collect(src: &Source, key: &str, item: &toml_edit::Item, out: &mut Vec<Override>) -> Result<()> {
+    match item {
+        toml_edit::Item::Table(t) => {
+            for (k, v) in t.iter() {
+                collect(src, &format!("{key}.{k}"), v, out)?;
+            }
+            Ok(())
+        }
+        toml_edit::Item::Value(v) => {
+            let span = v.span().unwrap_or(0..0);
+            let line = src.line_of(span.start);
+            let text = src.text.get(span.clone()).unwrap_or_default().trim();
+            let origin = Origin::File {
+                path: src.path.clone(),
+                line,
+            };
+            let ov = Override {
+                key: key.to_string(),
+                text: text.to_string(),
+                origin,
+            };
+            if let Err(m) = check_key(key) {
+                return Err(ov.error("", &m));
+            }
+            out.push(ov);
+            Ok(())
+        }
+        other => Err(src.error_at_offset(
+            other.span().map_or(0, |s| s.start),
+            &format!("set.{key}"),
+            "an array of tables cannot be set; set its elements' keys (`key[i].name`)",
+        )),
     }
 }
 

@@ -9,7 +9,7 @@
 
 use serde::{Deserialize, Serialize};
 
-use crate::config::overrides;
+use crate::config::overrides::{self, Override};
 use crate::{Error, Result};
 
 /// One swept key and its values (TOML, as typed).
@@ -27,9 +27,7 @@ pub fn parse_axis(text: &str) -> Result<Axis> {
         .split_once('=')
         .ok_or_else(|| Error::Usage(format!("--set `{text}`: expected KEY=V1,V2,…")))?;
     let key = k.trim().to_string();
-    if key.is_empty() {
-        return Err(Error::Usage(format!("--set `{text}`: empty key")));
-    }
+    overrides::check_key(&key).map_err(|m| Error::Usage(format!("--set `{text}`: {m}")))?;
     let values = v
         .split(',')
         .map(|s| {
@@ -39,20 +37,43 @@ pub fn parse_axis(text: &str) -> Result<Axis> {
     Ok(Axis { key, values })
 }
 
+/// Parses every `--set KEY=V1,V2,…`; a key given twice is refused (its variants would be
+/// run with one value and labelled with another).
+pub fn parse_axes(texts: &[String]) -> Result<Vec<Axis>> {
+    let mut axes: Vec<Axis> = Vec::with_capacity(texts.len());
+    for t in texts {
+        let axis = parse_axis(t)?;
+        if axes.iter().any(|a| a.key == axis.key) {
+            return Err(Error::Usage(format!(
+                "--set {}: the key is given twice; give all its values in one --set {}=V1,V2,…",
+                axis.key, axis.key
+            )));
+        }
+        axes.push(axis);
+    }
+    Ok(axes)
+}
+
 /// Number of variants of the product (1 for no axes: the scenario as it is).
 pub fn variant_count(axes: &[Axis]) -> usize {
     axes.iter().map(|a| a.values.len()).product()
 }
 
-/// The overrides of variant `index` (see the module doc for the numbering).
-pub fn variant(axes: &[Axis], index: usize) -> Vec<(String, toml::Value)> {
+/// The overrides of variant `index` (see the module doc for the numbering), as `--set`
+/// flags of one value each.
+pub fn variant(axes: &[Axis], index: usize) -> Vec<Override> {
     let mut rest = index;
-    let mut out = vec![(String::new(), toml::Value::Boolean(false)); axes.len()];
-    for (a, axis) in axes.iter().enumerate().rev() {
+    let mut out: Vec<Override> = Vec::with_capacity(axes.len());
+    for axis in axes.iter().rev() {
         let n = axis.values.len();
-        out[a] = (axis.key.clone(), axis.values[rest % n].clone());
+        out.push(Override {
+            key: axis.key.clone(),
+            text: axis.values[rest % n].to_string(),
+            origin: overrides::Origin::Flag,
+        });
         rest /= n;
     }
+    out.reverse();
     out
 }
 
@@ -288,9 +309,9 @@ mod tests {
         assert!(variant(&[], 0).is_empty());
         for i in 0..6 {
             let v = variant(&a, i);
-            assert_eq!(v[0].1, a[0].values[i / 3]);
-            assert_eq!(v[1].1, a[1].values[i % 3]);
-            assert_eq!(v[1].0, "amplifier.dead_zone");
+            assert_eq!(v[0].value().unwrap(), a[0].values[i / 3]);
+            assert_eq!(v[1].value().unwrap(), a[1].values[i % 3]);
+            assert_eq!(v[1].key, "amplifier.dead_zone");
         }
         // All distinct.
         let all: Vec<_> = (0..6).map(|i| variant(&a, i)).collect();
@@ -323,6 +344,20 @@ mod tests {
             assert!(Shard::parse(bad).is_err(), "{bad}");
         }
         assert!(parse_axis("novalue").is_err());
+        assert!(parse_axis("=1,2").is_err());
+    }
+
+    /// The same key twice is refused, not run with one value and labelled with the other.
+    #[test]
+    fn a_key_given_twice_is_refused() {
+        let texts = |v: &[&str]| v.iter().map(|s| s.to_string()).collect::<Vec<_>>();
+        let e = parse_axes(&texts(&["a=1,2", "b=3", "a=3"])).unwrap_err();
+        assert_eq!(e.exit_code(), 2);
+        assert!(
+            e.to_string().contains("--set a: the key is given twice"),
+            "{e}"
+        );
+        assert_eq!(parse_axes(&texts(&["a=1,2", "b=3"])).unwrap().len(), 2);
     }
 
     fn file(shard: Shard, variants: &[usize]) -> SweepFile {
