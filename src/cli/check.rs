@@ -11,13 +11,18 @@
 //! Verdict: above 100 % the command fails (exit 1, one line); above 70 % it warns; either way
 //! it says what would fit: the highest polling rate, FD instead of classic, fewer loop frames.
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 use clap::Args;
 use serde::Serialize;
 
 use crate::can::busload::{frame_time_s, Bitrates, FrameSpec};
-use crate::config::{CanConfig, Rig};
+use crate::cli::simulate::check_scenario;
+use crate::config::range::{flag, ranges};
+use crate::config::{load_rig, CanConfig, Rig};
+use crate::plant::Plant;
+use crate::rotor::ModalModel;
+use crate::sim::{controller_of, Scenario};
 use crate::{Error, Result};
 
 /// Load above which `check` warns.
@@ -38,6 +43,30 @@ pub struct CheckArgs {
     /// Polling rate to check instead of the rig's `[loop] rate_hz`, Hz.
     #[arg(long, value_name = "HZ")]
     pub rate_hz: Option<f64>,
+    /// Scenario to check with the rig (its overrides, initial state, duration), as
+    /// `simulate` and `run` would use it.
+    #[arg(long)]
+    pub scenario: Option<PathBuf>,
+}
+
+/// Everything `simulate` and `run` validate before they start, without running: the rig
+/// file (every section, the DBC and its mapping), with the scenario's overrides if one is
+/// given; the modal model and the plant built from it (the model's own checks: stations on
+/// the mesh, the modal basis); the built-in controller; the scenario against the rig
+/// (initial modes, telemetry memory). A rig that passes fails later only for a reason
+/// outside its files (the interface, the machine).
+pub fn validate(rig_path: &Path, scenario: Option<&Scenario>) -> Result<Rig> {
+    let rig = load_rig(rig_path, scenario.map_or(&[][..], |s| &s.overrides[..]))?;
+    let plant = rig.plant_config()?;
+    if rig.controller.is_some() {
+        controller_of(&rig)?;
+    }
+    if let Some(s) = scenario {
+        check_scenario(&rig, s)?;
+    }
+    let model = ModalModel::build(&rig.rotor, rig.modes)?;
+    Plant::new(&model, &plant)?;
+    Ok(rig)
 }
 
 /// One message of the frame set.
@@ -308,18 +337,24 @@ pub fn render(r: &BusReport) -> String {
 
 /// Runs `amb-hil check`.
 pub fn run(args: &CheckArgs) -> Result<()> {
-    let rig = Rig::load(&args.rig)?;
-    let rate = args.rate_hz.unwrap_or(rig.loop_rate_hz);
-    if !(rate.is_finite() && rate > 0.0) {
-        return Err(Error::Usage(format!(
-            "--rate-hz {rate} is not a positive rate"
-        )));
+    if let Some(r) = args.rate_hz {
+        flag("--rate-hz", r, ranges::LOOP_RATE_HZ)?;
     }
-    let Some(can) = &rig.can else {
-        println!(
-            "rig {}: valid; it has no [can] section, so there is no bus load to check",
+    let scenario = args.scenario.as_deref().map(Scenario::load).transpose()?;
+    let rig = validate(&args.rig, scenario.as_ref())?;
+    let rate = args.rate_hz.unwrap_or(rig.loop_rate_hz);
+    if rig.controller.is_none() {
+        tracing::warn!(
+            "rig {}: no [controller] section: `simulate`, `demo` and `amb-hil controller` need one",
             rig.name
         );
+    }
+    let Some(can) = &rig.can else {
+        crate::cli::print_stdout(&format!(
+            "rig {}: valid; it has no [can] section (`run` needs one), so there is no bus load \
+             to check",
+            rig.name
+        ));
         return Ok(());
     };
     let report = bus_report(&rig.name, can, rate);
