@@ -150,3 +150,187 @@ fn default_databases_load_in_cantools() {
         );
     }
 }
+
+const HEAD: &str = "VERSION \"\"\n\nNS_ :\n\nBS_:\n\nBU_: EMU CTRL\n\n";
+
+/// DBC layouts that cantools' strict mode rejects (and one it accepts): (what, body, a piece
+/// of our error, or None when the file is valid).
+fn strict_cases() -> Vec<(&'static str, String, Option<&'static str>)> {
+    let sg = |name: &str, mux: &str, at: &str| {
+        format!(" SG_ {name} {mux} : {at} (1,0) [0|0] \"\" CTRL\n")
+    };
+    vec![
+        (
+            "overlap",
+            format!(
+                "BO_ 1 M: 8 EMU\n{}{}",
+                sg("A", "", "0|8@1+"),
+                sg("B", "", "7|8@1+")
+            ),
+            Some("message M, signal B: overlaps signal A (bit 7)"),
+        ),
+        (
+            "overlap over the CRC byte",
+            format!(
+                "BO_ 1 M: 8 EMU\n{}{}",
+                sg("V", "", "50|8@1+"),
+                sg("Crc", "", "56|8@1+")
+            ),
+            Some("signal Crc: overlaps signal V"),
+        ),
+        (
+            "Motorola overlap",
+            format!(
+                "BO_ 1 M: 8 EMU\n{}{}",
+                sg("A", "", "7|12@0+"),
+                sg("B", "", "12|4@1+")
+            ),
+            Some("signal B: overlaps signal A (bit 12)"),
+        ),
+        (
+            "multiplexor overlaps a multiplexed signal",
+            format!(
+                "BO_ 1 M: 8 EMU\n{}{}",
+                sg("P", "M", "0|4@1+"),
+                sg("A", "m0", "2|8@1+")
+            ),
+            Some("signal A: overlaps signal P"),
+        ),
+        (
+            "multiplexed signals of one value overlap",
+            format!(
+                "BO_ 1 M: 8 EMU\n{}{}{}",
+                sg("P", "M", "0|4@1+"),
+                sg("A", "m1", "8|16@1+"),
+                sg("B", "m1", "16|16@1+")
+            ),
+            Some("signal B: overlaps signal A"),
+        ),
+        (
+            "plain signal over a multiplexed one",
+            format!(
+                "BO_ 1 M: 8 EMU\n{}{}{}",
+                sg("P", "M", "0|4@1+"),
+                sg("A", "m0", "8|16@1+"),
+                sg("B", "", "16|16@1+")
+            ),
+            Some("signal B: overlaps signal A"),
+        ),
+        (
+            "signal beyond the message length",
+            format!("BO_ 1 M: 4 EMU\n{}", sg("A", "", "24|16@1+")),
+            Some("signal A: signal does not fit a 4-byte frame"),
+        ),
+        (
+            "standard id above 0x7FF",
+            "BO_ 2048 M: 8 EMU\n".into(),
+            Some("message M: CAN id 2048 (0x800) is out of range for a standard frame"),
+        ),
+        (
+            "extended id above 0x1FFFFFFF",
+            "BO_ 3758096385 M: 8 EMU\n".into(),
+            Some("out of range for an extended frame"),
+        ),
+        (
+            "duplicate id",
+            "BO_ 1 M: 8 EMU\nBO_ 1 N: 8 EMU\n".into(),
+            Some("message N: duplicate CAN id 0x1 (also used by message M)"),
+        ),
+        (
+            "multiplexed signals of different values share bits",
+            format!(
+                "BO_ 1 M: 8 EMU\n{}{}{}",
+                sg("P", "M", "0|4@1+"),
+                sg("A", "m0", "8|16@1+"),
+                sg("B", "m1", "16|16@1+")
+            ),
+            None,
+        ),
+    ]
+}
+
+/// Each layout cantools' strict mode rejects is refused at load with one line naming the
+/// file, the message and the signal; the legitimate multiplexed overlap loads.
+#[test]
+fn layouts_cantools_strict_rejects_are_refused() {
+    for (what, body, expect) in strict_cases() {
+        let r = Database::parse(&format!("{HEAD}{body}"), Path::new("x.dbc"));
+        match (expect, r) {
+            (None, Ok(_)) => {}
+            (None, Err(e)) => panic!("{what}: refused: {e}"),
+            (Some(_), Ok(_)) => panic!("{what}: accepted"),
+            (Some(piece), Err(e)) => {
+                let e = e.to_string();
+                assert!(e.starts_with("x.dbc: message "), "{what}: {e}");
+                assert!(e.contains(piece), "{what}: `{e}` lacks `{piece}`");
+                assert!(!e.contains('\n'), "{what}: {e}");
+            }
+        }
+    }
+}
+
+/// cantools (strict) agrees on every case of the table.
+#[test]
+fn cantools_strict_agrees() {
+    let Some(py) = common::tools::python_or_skip("dbc_files strict") else {
+        return;
+    };
+    let dir = std::env::temp_dir().join(format!("amb-hil-strict-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    for (i, (what, body, expect)) in strict_cases().into_iter().enumerate() {
+        if what == "duplicate id" {
+            // cantools overwrites the earlier message (a warning, not an error); we refuse.
+            continue;
+        }
+        let path = dir.join(format!("c{i}.dbc"));
+        std::fs::write(&path, format!("{HEAD}{body}")).unwrap();
+        let out = Command::new(&py)
+            .args([
+                "-c",
+                "import sys, cantools\ncantools.database.load_file(sys.argv[1], strict=True)",
+            ])
+            .arg(&path)
+            .output()
+            .unwrap();
+        assert_eq!(
+            out.status.success(),
+            expect.is_none(),
+            "{what}: cantools says {}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+    }
+    std::fs::remove_dir_all(dir).ok();
+}
+
+/// Through the binary: a rig whose DBC has overlapping signals fails `check` with exit 2
+/// and one line naming the rig line, the DBC, the message and the signal.
+#[test]
+fn check_refuses_a_rig_with_an_overlapping_dbc() {
+    let dir = std::env::temp_dir().join(format!("amb-hil-dbc-rig-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let fd = std::fs::read_to_string(dbc_path("amb-hil-fd.dbc")).unwrap();
+    // CTRL_LOOP's EchoCounter moved onto the first command's bits.
+    let bad = fd.replace("SG_ EchoCounter : 8|8@1+", "SG_ EchoCounter : 16|8@1+");
+    assert_ne!(bad, fd);
+    std::fs::write(dir.join("bad.dbc"), bad).unwrap();
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let rig = std::fs::read_to_string(root.join("hil/rsm.toml"))
+        .unwrap()
+        .replace("../dbc/amb-hil-fd.dbc", "bad.dbc");
+    std::fs::write(dir.join("rig.toml"), rig).unwrap();
+    let out = Command::new(env!("CARGO_BIN_EXE_amb-hil"))
+        .args(["-q", "check", "--rig"])
+        .arg(dir.join("rig.toml"))
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{err}");
+    assert_eq!(err.trim_end().lines().count(), 1, "{err}");
+    assert!(err.contains("rig.toml:"), "{err}");
+    assert!(err.contains("can.dbc"), "{err}");
+    assert!(
+        err.contains("bad.dbc: message CTRL_LOOP, signal UpperCmdX: overlaps signal EchoCounter"),
+        "{err}"
+    );
+    std::fs::remove_dir_all(dir).ok();
+}

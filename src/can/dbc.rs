@@ -130,7 +130,7 @@ impl Database {
     /// Parses and validates DBC `text`; `file` is only used in error messages.
     pub fn parse(text: &str, file: &Path) -> Result<Self, DbcError> {
         let dbc = can_dbc::Dbc::try_from(text).map_err(|e| syntax_error(file, &e))?;
-        convert(&dbc, file)
+        convert(&dbc, text, file)
     }
 
     /// The message called `name`.
@@ -206,7 +206,75 @@ pub(crate) fn signal_end_bit(start_bit: u64, length: u64, order: ByteOrder) -> u
     }
 }
 
-fn convert(dbc: &can_dbc::Dbc, file: &Path) -> Result<Database, DbcError> {
+/// Vector's pseudo message that holds signals belonging to no message; not a frame.
+const INDEPENDENT_SIGNALS: &str = "VECTOR__INDEPENDENT_SIG_MSG";
+
+/// The `BO_` identifiers as written, with the message names, in file order. `can-dbc`
+/// truncates a standard id to 16 bits and masks an extended one to 29, so a range check
+/// needs the text.
+fn raw_ids(text: &str) -> Vec<(u64, &str)> {
+    text.lines()
+        .filter_map(|l| {
+            let mut it = l.trim_start().strip_prefix("BO_ ")?.split_whitespace();
+            let id = it.next()?.parse().ok()?;
+            let name = it.next()?.trim_end_matches(':');
+            Some((id, name))
+        })
+        .collect()
+}
+
+/// The payload bits of a signal as bit masks (bit b of byte k is bit 8k + b), or the first
+/// bit that falls outside `size_bytes`. Motorola signals run from their MSB (the start bit)
+/// down through the byte, then on at bit 7 of the next byte (the DBC "sawtooth").
+pub(crate) fn signal_bits(
+    start_bit: u64,
+    length: u64,
+    order: ByteOrder,
+    size_bytes: usize,
+) -> Result<[u64; 8], u64> {
+    let mut mask = [0u64; 8];
+    let mut pos = start_bit;
+    for _ in 0..length {
+        if pos >= 8 * size_bytes as u64 {
+            return Err(pos);
+        }
+        mask[(pos / 64) as usize] |= 1 << (pos % 64);
+        pos = match order {
+            ByteOrder::LittleEndian => pos + 1,
+            ByteOrder::BigEndian if pos % 8 == 0 => pos + 15,
+            ByteOrder::BigEndian => pos - 1,
+        };
+    }
+    Ok(mask)
+}
+
+/// The first bit two masks share.
+fn shared_bit(a: &[u64; 8], b: &[u64; 8]) -> Option<u16> {
+    a.iter().zip(b).enumerate().find_map(|(w, (x, y))| {
+        let both = x & y;
+        (both != 0).then(|| (64 * w as u32 + both.trailing_zeros()) as u16)
+    })
+}
+
+/// cantools' strict rule: no two signals share a bit, unless both are multiplexed signals of
+/// different multiplexer values; the multiplexor switch shares no bit with anything.
+fn check_overlaps(m: &Message, masks: &[[u64; 8]]) -> Result<(), (usize, usize, u16)> {
+    for (i, a) in m.signals.iter().enumerate() {
+        for (j, b) in m.signals.iter().enumerate().take(i) {
+            if let (MuxRole::Multiplexed(x), MuxRole::Multiplexed(y)) = (a.mux, b.mux) {
+                if x != y {
+                    continue;
+                }
+            }
+            if let Some(bit) = shared_bit(&masks[i], &masks[j]) {
+                return Err((i, j, bit));
+            }
+        }
+    }
+    Ok(())
+}
+
+fn convert(dbc: &can_dbc::Dbc, text: &str, file: &Path) -> Result<Database, DbcError> {
     let msg_err = |m: &str, problem| DbcError::Message {
         file: file.to_path_buf(),
         message: m.to_owned(),
@@ -227,7 +295,36 @@ fn convert(dbc: &can_dbc::Dbc, file: &Path) -> Result<Database, DbcError> {
 
     let mut messages = Vec::with_capacity(dbc.messages.len());
     let mut seen: HashMap<(u32, bool), String> = HashMap::new();
+    let mut names: HashMap<&str, ()> = HashMap::new();
+    let raw = raw_ids(text);
+    let mut next_raw = 0;
     for m in &dbc.messages {
+        if m.name == INDEPENDENT_SIGNALS {
+            continue;
+        }
+        // The identifier as written (the `BO_` lines in order; can-dbc keeps their order).
+        if let Some(k) = raw[next_raw.min(raw.len())..]
+            .iter()
+            .position(|(_, n)| *n == m.name)
+        {
+            let (raw_id, _) = raw[next_raw + k];
+            next_raw += k + 1;
+            let extended = raw_id & (1 << 31) != 0;
+            let id = raw_id & !(1 << 31);
+            if id > if extended { 0x1FFF_FFFF } else { 0x7FF } {
+                return Err(msg_err(
+                    &m.name,
+                    DbcProblem::IdOutOfRange {
+                        raw: raw_id,
+                        id,
+                        extended,
+                    },
+                ));
+            }
+        }
+        if names.insert(m.name.as_str(), ()).is_some() {
+            return Err(msg_err(&m.name, DbcProblem::DuplicateName));
+        }
         let (id, extended) = match m.id {
             can_dbc::MessageId::Standard(id) => (u32::from(id), false),
             can_dbc::MessageId::Extended(id) => (id, true),
@@ -246,6 +343,7 @@ fn convert(dbc: &can_dbc::Dbc, file: &Path) -> Result<Database, DbcError> {
         }
         let size_bytes = m.size as usize;
         let mut signals = Vec::with_capacity(m.signals.len());
+        let mut masks: Vec<[u64; 8]> = Vec::with_capacity(m.signals.len());
         for s in &m.signals {
             let err = |p| sig_err(&m.name, &s.name, p);
             if s.size == 0 {
@@ -258,17 +356,17 @@ fn convert(dbc: &can_dbc::Dbc, file: &Path) -> Result<Database, DbcError> {
                 can_dbc::ByteOrder::LittleEndian => ByteOrder::LittleEndian,
                 can_dbc::ByteOrder::BigEndian => ByteOrder::BigEndian,
             };
-            // Motorola start bits in the last byte that run past the frame, or Intel past
-            // the end: the signal does not fit.
-            if s.start_bit >= 8 * m.size
-                || signal_end_bit(s.start_bit, s.size, byte_order) > 8 * m.size
-            {
+            // Every bit inside the payload (Motorola signals run down and on to the next
+            // byte, Intel ones up).
+            let bits = signal_bits(s.start_bit, s.size, byte_order, size_bytes);
+            if bits.is_err() || signal_end_bit(s.start_bit, s.size, byte_order) > 8 * m.size {
                 return Err(err(DbcProblem::SignalOutsideFrame {
                     size_bytes,
                     start_bit: s.start_bit,
                     length: s.size,
                 }));
             }
+            masks.push(bits.unwrap_or_default());
             let ext = dbc.extended_value_type_for_signal(m.id, &s.name);
             let value_type = match (ext, s.value_type) {
                 (Some(can_dbc::SignalExtendedValueType::IEEEfloat32Bit), _) => ValueType::Float32,
@@ -361,7 +459,7 @@ fn convert(dbc: &can_dbc::Dbc, file: &Path) -> Result<Database, DbcError> {
             || dbc
                 .message_attribute(m.id, "VFrameFormat")
                 .map_or(fd_default, is_fd_format);
-        messages.push(Message {
+        let message = Message {
             id,
             extended,
             fd,
@@ -371,7 +469,18 @@ fn convert(dbc: &can_dbc::Dbc, file: &Path) -> Result<Database, DbcError> {
             signals,
             cycle_time_ms,
             comment: dbc.message_comment(m.id).map(str::to_owned),
-        });
+        };
+        if let Err((i, j, bit)) = check_overlaps(&message, &masks) {
+            return Err(sig_err(
+                &message.name,
+                &message.signals[i].name,
+                DbcProblem::Overlap {
+                    other: message.signals[j].name.clone(),
+                    bit,
+                },
+            ));
+        }
+        messages.push(message);
     }
     for v in &dbc.signal_extended_value_type_list {
         let (id, extended) = match v.message_id {
@@ -469,6 +578,53 @@ mod tests {
         let e = err("BO_ 1 M 8 EMU\n");
         assert!(e.starts_with("t.dbc:"), "{e}");
         assert!(!e.contains('\n'), "{e}");
+    }
+
+    /// cantools' strict mode: overlapping signals (also over the CRC byte, and Motorola
+    /// signals walked through the sawtooth) are refused; multiplexed signals of different
+    /// multiplexer values may share bits; the multiplexor switch may share none.
+    #[test]
+    fn overlapping_signals_are_refused_unless_multiplexed_apart() {
+        let e = err("BO_ 1 M: 8 EMU\n SG_ A : 0|8@1+ (1,0) [0|0] \"\" CTRL\n SG_ B : 4|8@1+ (1,0) [0|0] \"\" CTRL\n");
+        assert_eq!(e, "t.dbc: message M, signal B: overlaps signal A (bit 4)");
+        let e = err("BO_ 1 M: 8 EMU\n SG_ V : 48|16@1+ (1,0) [0|0] \"\" CTRL\n SG_ Crc : 56|8@1+ (1,0) [0|0] \"\" CTRL\n");
+        assert!(e.contains("signal Crc: overlaps signal V (bit 56)"), "{e}");
+        // Motorola 12 bits from bit 7: bits 7…0 of byte 0 and 7…4 of byte 1 (15…12).
+        let e = err("BO_ 1 M: 8 EMU\n SG_ A : 7|12@0+ (1,0) [0|0] \"\" CTRL\n SG_ B : 12|4@1+ (1,0) [0|0] \"\" CTRL\n");
+        assert!(e.contains("signal B: overlaps signal A (bit 12)"), "{e}");
+        load("BO_ 1 M: 8 EMU\n SG_ A : 7|12@0+ (1,0) [0|0] \"\" CTRL\n SG_ B : 8|4@1+ (1,0) [0|0] \"\" CTRL\n")
+            .unwrap();
+        // Different multiplexer values: fine; the same value: not; the switch: never.
+        let mux = |a: &str, b: &str| {
+            format!("BO_ 1 M: 8 EMU\n SG_ P M : 0|4@1+ (1,0) [0|0] \"\" CTRL\n SG_ A {a} : 8|16@1+ (1,0) [0|0] \"\" CTRL\n SG_ B {b} : 16|16@1+ (1,0) [0|0] \"\" CTRL\n")
+        };
+        load(&mux("m0", "m1")).unwrap();
+        assert!(err(&mux("m1", "m1")).contains("signal B: overlaps signal A"));
+        assert!(err(&mux("m0", "")).contains("signal B: overlaps signal A"));
+        let e = err("BO_ 1 M: 8 EMU\n SG_ P M : 0|4@1+ (1,0) [0|0] \"\" CTRL\n SG_ A m0 : 2|8@1+ (1,0) [0|0] \"\" CTRL\n");
+        assert!(e.contains("signal A: overlaps signal P (bit 2)"), "{e}");
+    }
+
+    /// Standard ids have 11 bits, extended ids 29 (bit 31 marks them); names are unique.
+    #[test]
+    fn identifiers_out_of_range_and_duplicate_names_are_refused() {
+        let e = err("BO_ 2048 M: 8 EMU\n");
+        assert_eq!(
+            e,
+            "t.dbc: message M: CAN id 2048 (0x800) is out of range for a standard frame (11 bits, ≤ 0x7FF; extended ids have bit 31 set)"
+        );
+        // 70000 would be truncated to 16 bits (4464) by the parser: refused, not wrapped.
+        assert!(err("BO_ 70000 M: 8 EMU\n").contains("0x11170"));
+        load("BO_ 2047 M: 8 EMU\n").unwrap();
+        load("BO_ 2684354559 M: 8 EMU\n").unwrap(); // 0x80000000 | 0x1FFFFFFF
+        let e = err("BO_ 3758096385 M: 8 EMU\n"); // 0x80000000 | 0x60000001
+        assert!(e.contains("out of range for an extended frame"), "{e}");
+        let e = err("BO_ 1 M: 8 EMU\nBO_ 2 M: 8 EMU\n");
+        assert_eq!(e, "t.dbc: message M: message name used twice");
+        // Vector's pseudo message of unattached signals is not a frame.
+        let db = load("BO_ 3221225472 VECTOR__INDEPENDENT_SIG_MSG: 0 Vector__XXX\n SG_ X : 0|8@1+ (1,0) [0|0] \"\" CTRL\n")
+            .unwrap();
+        assert!(db.messages.is_empty());
     }
 
     #[test]

@@ -51,6 +51,29 @@ pub enum DbcProblem {
         /// Name of the earlier message with the same id.
         other: String,
     },
+    /// A message identifier out of its range: standard ids are 11 bits (≤ 0x7FF), extended
+    /// ids 29 bits (≤ 0x1FFFFFFF; the DBC sets bit 31 to mark them).
+    #[error("CAN id {raw} (0x{id:X}) is out of range for {}", if *extended { "an extended frame (29 bits, ≤ 0x1FFFFFFF)" } else { "a standard frame (11 bits, ≤ 0x7FF; extended ids have bit 31 set)" })]
+    IdOutOfRange {
+        /// The identifier as written in the DBC.
+        raw: u64,
+        /// The identifier without the extended flag.
+        id: u64,
+        /// Bit 31 was set: an extended identifier.
+        extended: bool,
+    },
+    /// Two messages with the same name.
+    #[error("message name used twice")]
+    DuplicateName,
+    /// Two signals share a bit, and they are not multiplexed signals of different multiplexer
+    /// values (which are never in one frame together).
+    #[error("overlaps signal {other} (bit {bit})")]
+    Overlap {
+        /// The earlier signal.
+        other: String,
+        /// A shared bit, in the DBC's numbering (byte × 8 + bit in the byte).
+        bit: u16,
+    },
     /// Two signals of one message with the same name.
     #[error("duplicate signal name")]
     DuplicateSignal,
