@@ -141,6 +141,21 @@ fn sweep_refuses_bad_shards_and_sets() {
             "expected KEY=V1",
         ),
         (vec!["--jobs", "0"], "--jobs"),
+        // The same key twice would run one value and label another.
+        (
+            vec!["--set", "model.seed=1,2", "--set", "model.seed=3"],
+            "--set model.seed: the key is given twice",
+        ),
+        // A misspelled key is refused before anything runs, naming the flag.
+        (
+            vec!["--set", "inner_damping.log_decrament=0.05,0.1"],
+            "--set inner_damping.log_decrament=0.05: unknown field `log_decrament`",
+        ),
+        // A value out of its range, in any variant.
+        (
+            vec!["--set", "loop.rate_hz=5000,1e9"],
+            "--set loop.rate_hz=1e9: 1e9 Hz is not in 1 … 100000 Hz",
+        ),
     ] {
         let mut a = vec![
             "sweep",
@@ -154,6 +169,56 @@ fn sweep_refuses_bad_shards_and_sets() {
         a.extend(args);
         let (code, _, err) = amb(&a);
         assert_eq!(code, 2, "{err}");
+        assert_eq!(err.trim_end().lines().count(), 1, "{err}");
         assert!(err.contains(needle), "{err}");
     }
+}
+
+/// A variant whose plant state diverged is reported as such in its row, and the sweep exits
+/// 1 (after writing its table) instead of looking like a success.
+#[test]
+fn sweep_with_a_diverged_variant_exits_1() {
+    let base = tmp("diverged");
+    let scenario = base.join("short.toml");
+    std::fs::write(
+        &scenario,
+        "[scenario]\nname = \"short\"\nduration_s = 0.05\n[speed]\nstart_hz = 0.0\n",
+    )
+    .unwrap();
+    let out = base.join("out");
+    // A linear lower bearing of 1e11 N/m at one substep: ω·h ≈ 4.5, the explicit step
+    // diverges; 1e6 N/m is harmless.
+    let (code, stdout, stderr) = amb(&[
+        "sweep",
+        "--rig",
+        "hil/rsm.toml",
+        "--scenario",
+        scenario.to_str().unwrap(),
+        "--set",
+        "bearing[0].type=\"linear\"",
+        "--set",
+        "bearing[0].stiffness=1e6,1e11",
+        "--set",
+        "loop.substeps=1",
+        "--jobs",
+        "1",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert_eq!(code, 1, "{stdout}{stderr}");
+    assert!(
+        stderr.contains("sweep: 1 of 2 variant(s) failed or did not run"),
+        "{stderr}"
+    );
+    let r = rows(&out);
+    assert!(r[0]["fault"].is_null(), "{:?}", r[0]);
+    assert!(
+        r[1]["fault"]
+            .as_str()
+            .unwrap()
+            .contains("plant state is not finite"),
+        "{:?}",
+        r[1]
+    );
+    let _ = std::fs::remove_dir_all(&base);
 }

@@ -123,3 +123,287 @@ fn binary_reports_one_line_and_exit_code() {
     assert!(!err.contains("panicked"), "{err}");
     std::fs::remove_dir_all(dir).ok();
 }
+
+/// Every number has a physical range, and the message says the value, the range and the
+/// unit: (what, text, line, key, the whole message).
+#[test]
+fn numbers_out_of_their_physical_range_name_value_range_and_unit() {
+    let material = |v: &str| format!("{GOOD}\n[rotor.material]\ndensity = {v}\n");
+    let cases: Vec<(&str, String, usize, &str, &str)> = vec![
+        (
+            "huge density",
+            material("1e30"),
+            32,
+            "rotor.material.density",
+            "1e30 kg/m³ is not in 100 … 100000 kg/m³",
+        ),
+        (
+            "NaN density",
+            material("nan"),
+            32,
+            "rotor.material.density",
+            "nan kg/m³ is not in 100 … 100000 kg/m³",
+        ),
+        (
+            "infinite density",
+            material("inf"),
+            32,
+            "rotor.material.density",
+            "inf kg/m³ is not in 100 … 100000 kg/m³",
+        ),
+        (
+            "huge rate",
+            format!("{GOOD}\n[loop]\nrate_hz = 1e12\n"),
+            32,
+            "loop.rate_hz",
+            "1e12 Hz is not in 1 … 100000 Hz",
+        ),
+        (
+            "NaN stiffness",
+            edit("assigned_stiffness = 1e6", "assigned_stiffness = nan"),
+            16,
+            "bearing[0].assigned_stiffness",
+            "nan N/m is not in 100 … 1e11 N/m",
+        ),
+        (
+            "too many elements",
+            edit(
+                "outer_diameter = 0.05",
+                "outer_diameter = 0.05\nelements = 5000",
+            ),
+            7,
+            "rotor.segment[0].elements",
+            "5000 is not in 1 … 200",
+        ),
+        (
+            "modes beyond the mesh",
+            edit(
+                "outer_diameter = 0.05",
+                "outer_diameter = 0.05\nelements = 1",
+            )
+            .replace(
+                "outer_diameter = 0.06",
+                "outer_diameter = 0.06\nelements = 1",
+            )
+            .replace("modes = 4", "modes = 7"),
+            31,
+            "model.modes",
+            "7 modes but the mesh has only 6 degrees of freedom per plane",
+        ),
+        (
+            "infinite position",
+            edit("position = 0.9", "position = inf"),
+            20,
+            "bearing[1].position",
+            "inf m is off the rotor (0 … 1 m)",
+        ),
+    ];
+    for (what, text, line, key, message) in cases {
+        let (l, k, m) = error_of(&text);
+        assert_eq!((l, k.as_str(), m.as_str()), (line, key, message), "{what}");
+    }
+}
+
+/// A per-mode list has one value (all modes) or one per kept mode (`[model] modes = 4`).
+#[test]
+fn per_mode_lists_of_the_wrong_length_are_refused() {
+    for (section, key) in [
+        (
+            "[inner_damping]\nlog_decrement",
+            "inner_damping.log_decrement",
+        ),
+        ("[damping]\nexternal_ratio", "damping.external_ratio"),
+    ] {
+        // Linear bearings: the plant needs nothing more.
+        let amb = GOOD.replace(
+            "assigned_stiffness = 1e6\n",
+            "assigned_stiffness = 1e6\ntype = \"linear\"\n",
+        );
+        let rig = |list: &str| {
+            let text = format!("{amb}\n{section} = {list}\n");
+            Rig::from_source(&Source::inline("bad.toml", &text)).map(|r| r.plant_config())
+        };
+        assert!(rig("[0.1, 0.1, 0.1, 0.1]").unwrap().is_ok(), "{key}");
+        assert!(rig("0.1").unwrap().is_ok(), "{key}");
+        for bad in ["[0.1, 0.1]", "[0.1, 0.1, 0.1, 0.1, 0.1]", "[]"] {
+            match rig(bad) {
+                Err(Error::Config {
+                    line,
+                    key: k,
+                    message,
+                    ..
+                }) => {
+                    assert_eq!((line, k.as_str()), (34, key), "{bad}");
+                    assert!(message.contains("for 4 modes: give one value"), "{message}");
+                }
+                other => panic!("{key} = {bad}: {other:?}"),
+            }
+        }
+        match rig("[0.1, 0.1, nan, 0.1]") {
+            Err(Error::Config { message, .. }) => {
+                assert!(
+                    message.starts_with("mode 3: nan is not in 0 …"),
+                    "{message}"
+                )
+            }
+            other => panic!("{key}: {other:?}"),
+        }
+    }
+}
+
+fn rsm() -> std::path::PathBuf {
+    std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("hil/rsm.toml")
+}
+
+/// An error caused by an override names the override, never a line of the rig file that
+/// the user did not write.
+#[test]
+fn override_errors_name_the_override() {
+    use amb_hil::config::{load_rig, Override};
+    let flag = |k: &str, v: &str| Override::flag(k, v).unwrap();
+    let e = load_rig(&rsm(), &[flag("inner_damping.log_decrament", "0.1")]).unwrap_err();
+    assert!(
+        e.to_string()
+            .starts_with("--set inner_damping.log_decrament=0.1: unknown field `log_decrament`"),
+        "{e}"
+    );
+    assert_eq!(e.exit_code(), 2);
+    let e = load_rig(&rsm(), &[flag("rotor.material.density", "1e30")]).unwrap_err();
+    assert_eq!(
+        e.to_string(),
+        "--set rotor.material.density=1e30: 1e30 kg/m³ is not in 100 … 100000 kg/m³"
+    );
+    let e = load_rig(&rsm(), &[flag("bearing[7].gap", "1e-3")]).unwrap_err();
+    assert_eq!(
+        e.to_string(),
+        "--set bearing[7].gap=1e-3: `bearing[7]`: the rig has 2"
+    );
+    let e = load_rig(&rsm(), &[flag("controller.pid.proportional", "1")]).unwrap_err();
+    assert!(
+        e.to_string()
+            .starts_with("--set controller.pid.proportional=1: controller.pid.derivative: missing"),
+        "{e}"
+    );
+    // A file value an override of its table made wrong says which override.
+    let e = load_rig(&rsm(), &[flag("bearing[0].max_current", "2")]).unwrap_err();
+    assert!(e.to_string().contains("hil/rsm.toml:"), "{e}");
+    assert!(
+        e.to_string()
+            .ends_with("bearing[0].bias_current: 3 A is above max_current 2 A (with --set bearing[0].max_current=2)"),
+        "{e}"
+    );
+    // The same values without overrides are fine, and a good override is applied.
+    let rig = load_rig(&rsm(), &[flag("bearing[1].gap", "4e-4")]).unwrap();
+    let plant = rig.plant_config().unwrap();
+    match plant.bearings[1].kind {
+        amb_hil::plant::bearing::BearingKind::Amb(m) => assert_eq!(m.gap_m, 4e-4),
+        other => panic!("{other:?}"),
+    }
+}
+
+/// A scenario's `[set]`: a dotted key sets a value, a table value replaces the table (the
+/// RSM rig's log_decrement law becomes the friction law), and an error names the scenario's
+/// line and `set."key"`.
+#[test]
+fn scenario_set_replaces_tables_and_names_its_line() {
+    use amb_hil::config::load_rig;
+    use amb_hil::plant::inner_damping::InnerDampingLaw;
+    use amb_hil::sim::Scenario;
+    let scenario = |set: &str| {
+        let text = format!("[scenario]\nduration_s = 1.0\n\n[set]\n{set}\n");
+        Scenario::from_source(&Source::inline("hil/scenarios/x.toml", &text)).unwrap()
+    };
+    let s = scenario("\"inner_damping\" = { chi = 0.02, alpha = 1.5 }\nmodel.seed = 7");
+    let rig = load_rig(&rsm(), &s.overrides).unwrap();
+    let plant = rig.plant_config().unwrap();
+    assert_eq!(
+        plant.inner_damping,
+        Some(InnerDampingLaw::Friction {
+            chi: 0.02,
+            alpha: 1.5
+        })
+    );
+    assert_eq!(plant.seed, 7);
+    let s = scenario("model.seed = 7\n\"inner_damping.chi\" = 0.1");
+    let e = load_rig(&rsm(), &s.overrides).unwrap_err().to_string();
+    assert!(
+        e.starts_with("hil/scenarios/x.toml:6: set.\"inner_damping.chi\": give log_decrement, or chi and alpha, not both"),
+        "{e}"
+    );
+    let s = scenario("\"inner_damping\" = { chi = 0.02, alpha = 99.0 }");
+    let e = load_rig(&rsm(), &s.overrides).unwrap_err().to_string();
+    assert_eq!(
+        e,
+        "hil/scenarios/x.toml:5: set.inner_damping: inner_damping.alpha: 99 is not in 0.1 … 5"
+    );
+}
+
+/// Bad scenario files: one error naming the file, the line and the key.
+#[test]
+fn bad_scenario_files_name_line_and_key() {
+    use amb_hil::sim::Scenario;
+    let cases = [
+        (
+            "duration_s = 1e300",
+            2,
+            "scenario.duration_s",
+            "1e300 s is not in 0.001 … 86400 s",
+        ),
+        (
+            "duration_s = nan",
+            2,
+            "scenario.duration_s",
+            "nan s is not in",
+        ),
+        (
+            "duration_s = 1\n[speed]\nstart_hz = inf",
+            4,
+            "speed.start_hz",
+            "inf Hz is not in -2000 … 2000 Hz",
+        ),
+        (
+            "duration_s = 1\n[[speed.segment]]\nto_hz = 10\nrate_hz_per_s = 0",
+            5,
+            "speed.segment[0].rate_hz_per_s",
+            "0 Hz/s is not in",
+        ),
+        (
+            "duration_s = 1\n[[initial.mode]]\nindex = 1\ndisplacement_x = nan",
+            5,
+            "initial.mode[0].displacement_x",
+            "nan m is not in",
+        ),
+        (
+            "duration_s = 1\n[output]\ndecimation = 0",
+            4,
+            "output.decimation",
+            "0 is not in 1 … 1e6",
+        ),
+        (
+            "duration_s = 1\n[set]\n\"a..b\" = 1",
+            4,
+            "set.\"a..b\"",
+            "is not a key",
+        ),
+        ("duration = 1", 2, "scenario.duration", "unknown field"),
+    ];
+    for (body, line, key, piece) in cases {
+        let text = format!("[scenario]\n{body}\n");
+        match Scenario::from_source(&Source::inline("s.toml", &text)) {
+            Err(Error::Config {
+                file,
+                line: l,
+                key: k,
+                message,
+            }) => {
+                assert_eq!(file.to_str(), Some("s.toml"));
+                assert_eq!((l, k.as_str()), (line, key), "{body}: {message}");
+                assert!(
+                    message.contains(piece),
+                    "{body}: `{message}` lacks `{piece}`"
+                );
+            }
+            other => panic!("{body}: {other:?}"),
+        }
+    }
+}

@@ -19,6 +19,20 @@ pub struct Axis {
     pub key: String,
     /// The values, in the order given.
     pub values: Vec<toml::Value>,
+    /// The values as typed (what errors and rows show; absent in older files: then the
+    /// values' TOML rendering).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub texts: Vec<String>,
+}
+
+impl Axis {
+    /// Value `j` as typed.
+    pub fn text(&self, j: usize) -> String {
+        self.texts
+            .get(j)
+            .cloned()
+            .unwrap_or_else(|| self.values[j].to_string())
+    }
 }
 
 /// Parses `KEY=V1,V2,…` (scalar values; commas separate them).
@@ -28,13 +42,12 @@ pub fn parse_axis(text: &str) -> Result<Axis> {
         .ok_or_else(|| Error::Usage(format!("--set `{text}`: expected KEY=V1,V2,…")))?;
     let key = k.trim().to_string();
     overrides::check_key(&key).map_err(|m| Error::Usage(format!("--set `{text}`: {m}")))?;
-    let values = v
-        .split(',')
-        .map(|s| {
-            overrides::parse_value(s.trim()).map_err(|m| Error::Usage(format!("--set {key}: {m}")))
-        })
+    let texts: Vec<String> = v.split(',').map(|s| s.trim().to_string()).collect();
+    let values = texts
+        .iter()
+        .map(|s| overrides::parse_value(s).map_err(|m| Error::Usage(format!("--set {key}: {m}"))))
         .collect::<Result<Vec<_>>>()?;
-    Ok(Axis { key, values })
+    Ok(Axis { key, values, texts })
 }
 
 /// Parses every `--set KEY=V1,V2,…`; a key given twice is refused (its variants would be
@@ -68,7 +81,7 @@ pub fn variant(axes: &[Axis], index: usize) -> Vec<Override> {
         let n = axis.values.len();
         out.push(Override {
             key: axis.key.clone(),
-            text: axis.values[rest % n].to_string(),
+            text: axis.text(rest % n),
             origin: overrides::Origin::Flag,
         });
         rest /= n;
