@@ -108,6 +108,12 @@ pub enum LineError {
     /// Bad payload hex, odd digit count, or a length classic/FD cannot carry.
     #[error("bad payload")]
     Data,
+    /// A line longer than any candump line ([`MAX_READ`] bytes); skipped.
+    #[error("line longer than {MAX_READ} bytes")]
+    TooLong,
+    /// A line that is not UTF-8 text.
+    #[error("line is not UTF-8 text")]
+    Encoding,
 }
 
 const HEX: &[u8; 16] = b"0123456789ABCDEF";
@@ -340,10 +346,16 @@ pub fn parse_line(line: &str) -> Result<LogLine<'_>, LineError> {
     })
 }
 
-/// Line-by-line reader of a candump log; reuses one line buffer.
+/// Longest line the [`Reader`] keeps, bytes: a longer one (not a candump line) is skipped to
+/// its end and reported as [`LineError::TooLong`], so a log without newlines cannot make the
+/// reader hold it all.
+pub const MAX_READ: usize = 4 * MAX_LINE;
+
+/// Line-by-line reader of a candump log; reuses one line buffer of at most [`MAX_READ`]
+/// bytes.
 pub struct Reader<R> {
     inner: R,
-    line: String,
+    line: Vec<u8>,
     line_no: usize,
 }
 
@@ -352,7 +364,7 @@ impl<R: BufRead> Reader<R> {
     pub fn new(inner: R) -> Self {
         Reader {
             inner,
-            line: String::with_capacity(MAX_LINE),
+            line: Vec::with_capacity(MAX_READ),
             line_no: 0,
         }
     }
@@ -363,25 +375,85 @@ impl<R: BufRead> Reader<R> {
     }
 
     /// The next non-blank line: `Ok(None)` at end of input, `Ok(Some(Err(_)))` for a line
-    /// that does not parse (the caller may skip it; see [`Reader::line_no`]).
+    /// that does not parse, is not UTF-8 or is longer than [`MAX_READ`] (the caller may skip
+    /// it; see [`Reader::line_no`]).
     pub fn next_line(&mut self) -> io::Result<Option<Result<LogLine<'_>, LineError>>> {
         loop {
             self.line.clear();
-            if self.inner.read_line(&mut self.line)? == 0 {
+            let (n, too_long) = read_bounded(&mut self.inner, &mut self.line, MAX_READ)?;
+            if n == 0 {
                 return Ok(None);
             }
             self.line_no += 1;
-            if !self.line.trim().is_empty() {
-                break;
+            if too_long {
+                return Ok(Some(Err(LineError::TooLong)));
+            }
+            match std::str::from_utf8(&self.line) {
+                Err(_) => return Ok(Some(Err(LineError::Encoding))),
+                Ok(t) if t.trim().is_empty() => continue,
+                Ok(_) => break,
             }
         }
-        Ok(Some(parse_line(&self.line)))
+        match std::str::from_utf8(&self.line) {
+            Ok(t) => Ok(Some(parse_line(t))),
+            Err(_) => Ok(Some(Err(LineError::Encoding))),
+        }
+    }
+}
+
+/// Reads one line (through its `\n`) into `out`, keeping at most `max` bytes; returns the
+/// bytes consumed and whether the line was longer than `max` (then `out` holds nothing).
+fn read_bounded<R: BufRead>(r: &mut R, out: &mut Vec<u8>, max: usize) -> io::Result<(usize, bool)> {
+    let mut total = 0;
+    let mut too_long = false;
+    loop {
+        let avail = match r.fill_buf() {
+            Ok(b) => b,
+            Err(e) if e.kind() == io::ErrorKind::Interrupted => continue,
+            Err(e) => return Err(e),
+        };
+        if avail.is_empty() {
+            return Ok((total, too_long));
+        }
+        let (take, done) = match avail.iter().position(|&b| b == b'\n') {
+            Some(i) => (i + 1, true),
+            None => (avail.len(), false),
+        };
+        if !too_long {
+            if out.len() + take > max {
+                too_long = true;
+                out.clear();
+            } else {
+                out.extend_from_slice(&avail[..take]);
+            }
+        }
+        r.consume(take);
+        total += take;
+        if done {
+            return Ok((total, too_long));
+        }
     }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// A log without newlines (a fuzzed or corrupt file) is skipped line by line with at
+    /// most `MAX_READ` bytes held; invalid UTF-8 is a line error; the next line still reads.
+    #[test]
+    fn reader_memory_is_bounded_by_one_line() {
+        let mut log = vec![b'a'; 10 * 1024 * 1024];
+        log.extend_from_slice(b"\n\xff\xfe\n(1.000001) vcan0 123#01\n");
+        let mut r = Reader::new(io::BufReader::new(&log[..]));
+        assert!(matches!(r.next_line(), Ok(Some(Err(LineError::TooLong)))));
+        assert!(r.line.capacity() <= MAX_READ, "{}", r.line.capacity());
+        assert!(matches!(r.next_line(), Ok(Some(Err(LineError::Encoding)))));
+        let l = r.next_line().unwrap().unwrap().unwrap();
+        assert_eq!((l.frame.id, l.timestamp_us), (0x123, 1_000_001));
+        assert_eq!(r.line_no(), 3);
+        assert!(r.next_line().unwrap().is_none());
+    }
 
     fn line(ts: u64, iface: &str, f: &Frame) -> String {
         let mut s = String::new();
