@@ -330,6 +330,13 @@ fn scenario_set_replaces_tables_and_names_its_line() {
         e.starts_with("hil/scenarios/x.toml:6: set.\"inner_damping.chi\": give log_decrement, or chi and alpha, not both"),
         "{e}"
     );
+    // A CAN mapping entry set by the scenario: the mapping's error is the override's.
+    let s = scenario("can.map.sensor.upper.x = \"EMU_LOOP.Nope\"");
+    let e = load_rig(&rsm(), &s.overrides).unwrap_err().to_string();
+    assert_eq!(
+        e,
+        "hil/scenarios/x.toml:5: set.\"can.map.sensor.upper.x\": message EMU_LOOP has no signal `Nope`"
+    );
     let s = scenario("\"inner_damping\" = { chi = 0.02, alpha = 99.0 }");
     let e = load_rig(&rsm(), &s.overrides).unwrap_err().to_string();
     assert_eq!(

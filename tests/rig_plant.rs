@@ -140,8 +140,9 @@ fn bad_plant_values_name_line_and_key() {
                 amb,
                 "[inner_damping]\nlog_decrement = 0.1\nchi = 0.05\nalpha = 1.0\n",
             ),
-            "log_decrement",
-            "inner_damping.log_decrement",
+            // At the friction-law key: the one a switching override would have set.
+            "chi = 0.05",
+            "inner_damping.chi",
         ),
         (
             "bad bearing type",

@@ -84,8 +84,9 @@ impl<'de> Deserialize<'de> for Tree {
 
 /// Flattens into (dotted key, value, byte offset of the value). `toml` 0.8 gives no spans
 /// inside tables made by dotted keys, so each value is located by searching for its quoted
-/// text after the table's start `from` (the table header or its first key).
-fn flatten(src: &Source, from: usize, t: &Tree) -> Vec<(String, String, usize)> {
+/// text after the table's start `from` (the table header or its first key), or — for a
+/// value an override of `table.KEY` set — at that override.
+fn flatten(src: &Source, table: &str, from: usize, t: &Tree) -> Vec<(String, String, usize)> {
     fn walk(prefix: &str, t: &Tree, out: &mut Vec<(String, String)>) {
         match t {
             Tree::Leaf(s) => out.push((prefix.to_owned(), s.clone())),
@@ -105,9 +106,14 @@ fn flatten(src: &Source, from: usize, t: &Tree) -> Vec<(String, String, usize)> 
     walk("", t, &mut flat);
     flat.into_iter()
         .map(|(k, v)| {
-            let at = src.text[from.min(src.text.len())..]
-                .find(&format!("\"{v}\""))
-                .map_or(from, |i| from + i);
+            let at = src
+                .override_offset(&format!("{table}.{k}"))
+                .or_else(|| {
+                    src.text[from.min(src.text.len())..]
+                        .find(&format!("\"{v}\""))
+                        .map(|i| from + i)
+                })
+                .unwrap_or(from);
             (k, v, at)
         })
         .collect()
@@ -236,9 +242,9 @@ pub(super) fn validate(
         .as_ref()
         .map_or_else(|| DEFAULT_NODE.to_owned(), |n| n.get_ref().clone());
 
-    let entries = flatten(src, raw.map.span().start, raw.map.get_ref());
+    let entries = flatten(src, "can.map", raw.map.span().start, raw.map.get_ref());
     let role_entries = match &raw.roles {
-        Some(r) => flatten(src, r.span().start, r.get_ref()),
+        Some(r) => flatten(src, "can.roles", r.span().start, r.get_ref()),
         None => Vec::new(),
     };
     let map: Vec<MapRequest> = entries

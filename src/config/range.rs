@@ -113,10 +113,11 @@ pub mod ranges {
     pub const ELEMENTS: Range = Range::new(1.0, 200.0, "");
     /// Finite elements of the whole rotor: the eigen-analysis is dense, O(n³).
     pub const MAX_TOTAL_ELEMENTS: usize = 400;
-    /// Stiffness of a flexible clutch, lateral.
-    pub const CLUTCH_LATERAL_N_PER_M: Range = Range::new(1.0, 1e12, "N/m");
+    /// Stiffness of a flexible clutch, lateral (up to 10⁶ × a shaft's, which stands in for
+    /// a rigid joint).
+    pub const CLUTCH_LATERAL_N_PER_M: Range = Range::new(1.0, 1e18, "N/m");
     /// Stiffness of a flexible clutch, angular.
-    pub const CLUTCH_ANGULAR_NM_PER_RAD: Range = Range::new(1e-3, 1e12, "N·m/rad");
+    pub const CLUTCH_ANGULAR_NM_PER_RAD: Range = Range::new(1e-3, 1e16, "N·m/rad");
     /// Mass of a rigid disk.
     pub const DISK_MASS_KG: Range = Range::new(1e-6, 1e6, "kg");
     /// Polar or diametral inertia of a disk.
