@@ -18,11 +18,12 @@
 #[path = "support/plant_rigs.rs"]
 mod plant_rigs;
 
+use amb_hil::config::{load_rig, Override};
 use amb_hil::plant::amplifier::{AmplifierKind, Coil};
 use amb_hil::plant::station::StationShape;
 use amb_hil::plant::{AxisCommand, Plant, PlantConfig, PlantInput};
 use amb_hil::rotor::{ModalModel, StationKind};
-use amb_hil::sim::{load_rig, Scenario, Simulation};
+use amb_hil::sim::{Scenario, Simulation};
 use plant_rigs::*;
 
 /// Largest displacement change of any station over a hold, m.
@@ -217,14 +218,8 @@ fn a_rotor_that_nothing_holds_has_no_rest() {
 fn simulation_starts_a_lift_off_from_rest() {
     let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("hil/rsm.toml");
     let horizontal = [
-        (
-            "rotor.orientation".to_string(),
-            toml::Value::String("horizontal".into()),
-        ),
-        (
-            "inner_damping.enabled".to_string(),
-            toml::Value::Boolean(false),
-        ),
+        Override::flag("rotor.orientation", "\"horizontal\"").unwrap(),
+        Override::flag("inner_damping.enabled", "false").unwrap(),
     ];
     for (overrides, what) in [(&[][..], "vertical"), (&horizontal[..], "horizontal")] {
         let rig = load_rig(&path, overrides).unwrap();

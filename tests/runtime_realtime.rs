@@ -12,11 +12,12 @@ use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use amb_hil::can::candump::Frame;
 use amb_hil::can::mapping::{ControllerCommands, PeerEndpoint, RxOutcome};
 use amb_hil::can::transport::{loopback_pair, Loopback, RxEvent, Transport};
+use amb_hil::config::load_rig;
 use amb_hil::config::Rig;
 use amb_hil::runtime::clock::{Clock, OverrunPolicy};
 use amb_hil::runtime::writer::Sinks;
 use amb_hil::runtime::{Emulator, Io, Live, LoopConfig, Pacing, Stop};
-use amb_hil::sim::{load_rig, Scenario};
+use amb_hil::sim::Scenario;
 
 const RATE_HZ: f64 = 5000.0;
 const PERIOD_NS: u64 = 200_000;

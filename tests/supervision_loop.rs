@@ -17,12 +17,13 @@ use std::time::{Duration, Instant};
 
 use amb_hil::can::transport::loopback_pair;
 use amb_hil::cli::demo::read_telemetry;
+use amb_hil::config::load_rig;
 use amb_hil::config::Source;
 use amb_hil::runtime::clock::MonotonicClock;
 use amb_hil::runtime::peer::{Misbehaviour, Peer, PeerConfig, PeerStats};
 use amb_hil::runtime::writer::Writer;
 use amb_hil::runtime::{Emulator, Io, Live, LoopConfig, Pacing, Summary};
-use amb_hil::sim::{load_rig, Scenario};
+use amb_hil::sim::Scenario;
 use amb_hil::supervision::{flags, ReleasePolicy};
 
 const RATE_HZ: f64 = 5000.0;

@@ -10,6 +10,7 @@ use clap::Args;
 
 use crate::can::bus_timing::PacedBus;
 use crate::can::transport::{loopback_pair, SocketCan, Transport};
+use crate::config::load_rig;
 use crate::config::Rig;
 use crate::runtime::clock::{MonotonicClock, OverrunPolicy};
 use crate::runtime::notify::SdNotifier;
@@ -18,7 +19,7 @@ use crate::runtime::writer::{Sinks, Writer, Written};
 use crate::runtime::{
     service, Emulator, Io, Live, LoopConfig, Pacing, Summary, SupervisionSettings,
 };
-use crate::sim::{load_rig, Scenario};
+use crate::sim::Scenario;
 use crate::supervision::safe_state::SafeState;
 use crate::supervision::ReleasePolicy;
 use crate::{Error, Result};
