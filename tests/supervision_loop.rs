@@ -10,114 +10,14 @@
 //! state holds the bias until the rotor rests on its touchdown bearings, then ramps it to zero;
 //! after a trip the lock-step loop stays paced.
 
-use std::path::{Path, PathBuf};
-use std::sync::atomic::{AtomicBool, Ordering};
-use std::sync::Arc;
+#[path = "support/loop_run.rs"]
+mod loop_run;
+
 use std::time::{Duration, Instant};
 
-use amb_hil::can::transport::loopback_pair;
-use amb_hil::cli::demo::read_telemetry;
-use amb_hil::config::load_rig;
-use amb_hil::config::Source;
-use amb_hil::runtime::clock::MonotonicClock;
-use amb_hil::runtime::peer::{Misbehaviour, Peer, PeerConfig, PeerStats};
-use amb_hil::runtime::writer::Writer;
-use amb_hil::runtime::{Emulator, Io, Live, LoopConfig, Pacing, Summary};
-use amb_hil::sim::Scenario;
+use amb_hil::runtime::peer::{Misbehaviour, PeerConfig};
 use amb_hil::supervision::{flags, ReleasePolicy};
-
-const RATE_HZ: f64 = 5000.0;
-
-struct Run {
-    s: Summary,
-    names: Vec<String>,
-    cols: Vec<Vec<f64>>,
-    peer: PeerStats,
-}
-
-impl Run {
-    fn col(&self, name: &str) -> &[f64] {
-        let i = self
-            .names
-            .iter()
-            .position(|n| n == name)
-            .unwrap_or_else(|| panic!("no column {name} in {:?}", self.names));
-        &self.cols[i]
-    }
-
-    fn json(&self) -> serde_json::Value {
-        serde_json::to_value(&self.s).unwrap()
-    }
-}
-
-fn rig_path() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("hil/rsm.toml")
-}
-
-/// A scenario from TOML text (with `[[fault]]`s where a test needs them).
-fn scenario(text: &str) -> Scenario {
-    Scenario::from_source(&Source::inline("test-scenario.toml", text)).unwrap()
-}
-
-/// At rest on the touchdown bearings, lifting off, `duration_s` at 5 Hz.
-fn lift_off(duration_s: f64, extra: &str) -> Scenario {
-    scenario(&format!(
-        "[scenario]\nname = \"t\"\nduration_s = {duration_s}\n[speed]\nstart_hz = 5.0\n\
-         [initial]\nlevitated = false\n{extra}"
-    ))
-}
-
-/// Runs the loop in lock-step against the simulated controller until the scenario ends.
-fn run(name: &str, sc: Scenario, edit: impl FnOnce(&mut LoopConfig), peer_cfg: PeerConfig) -> Run {
-    let rig = load_rig(&rig_path(), &sc.overrides).unwrap();
-    let mut cfg = LoopConfig::new(RATE_HZ);
-    cfg.pacing = Pacing::LockStep {
-        timeout_ns: 2_000_000,
-        peer_wait_ns: 20_000_000_000,
-    };
-    cfg.steps = (sc.duration_s * RATE_HZ).round() as u64;
-    edit(&mut cfg);
-    let mut emu = Emulator::new(&rig, &sc, cfg, "loopback").unwrap();
-    let mut peer = Peer::new(
-        &rig,
-        PeerConfig {
-            lift_off: !sc.levitated,
-            ..peer_cfg
-        },
-    )
-    .unwrap();
-    let dir = std::env::temp_dir().join(format!("amb-hil-sup-{name}-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
-    let (mut sinks, writer) =
-        Writer::start(&dir, &emu.telemetry_header(), "loopback", 1 << 18).unwrap();
-    let (mut a, mut b) = loopback_pair(4096);
-    let stop = Arc::new(AtomicBool::new(false));
-    let peer_stop = stop.clone();
-    let peer_thread = std::thread::spawn(move || peer.serve(&mut b, &peer_stop, None, &mut |_| {}));
-    let live = Live::default();
-    let never = AtomicBool::new(false);
-    let s = emu
-        .run(&mut Io {
-            transport: &mut a,
-            clock: &MonotonicClock,
-            sinks: &mut sinks,
-            live: &live,
-            stop: &never,
-        })
-        .unwrap();
-    stop.store(true, Ordering::Relaxed);
-    let peer = peer_thread.join().unwrap();
-    drop(sinks);
-    writer.finish().unwrap();
-    let (names, cols) = read_telemetry(&dir.join("telemetry.csv")).unwrap();
-    let _ = std::fs::remove_dir_all(&dir);
-    Run {
-        s,
-        names,
-        cols,
-        peer,
-    }
-}
+use loop_run::{lift_off, run, Run, RATE_HZ};
 
 fn step_of_trip(r: &Run) -> u64 {
     r.json()["supervision"]["trips"][0]["step"]

@@ -4,7 +4,7 @@
 //! processes on the same interface and reads back their summary and telemetry. The tests share
 //! the bus, so they run one at a time (a mutex); every wait is bounded.
 //!
-//! (a) lift-off from rest on the touchdown bearings to centred levitation;
+//! (a) lift-off from rest (coils off) to centred levitation;
 //! (b) run-up to 25 Hz (at 5 Hz/s, shortened from the rig's 1 Hz/s) without touchdown contact;
 //! (c) the same rig and scenario offline (`sim::Simulation`) and over vcan0 give the same
 //!     traces within a tolerance the DBC resolution implies;
@@ -132,9 +132,10 @@ impl Traces {
     }
 }
 
-/// (a) From rest on the touchdown bearings (−0.9 × 250 µm in y) to centred levitation: after
-/// the 1 s bias ramp and 1 s more, every sensor within ±10 µm over the last 0.5 s and no
-/// contact at the end.
+/// (a) From rest to centred levitation: the vertical rotor with its coils off rests where the
+/// static balance puts it (`Plant::settle`: centred, its only equilibrium with no radial
+/// load); the controller's bias ramp starts from zero current; after the 1 s ramp and 1 s
+/// more, every sensor within ±10 µm over the last 0.5 s and no contact at the end.
 #[test]
 fn lift_off_from_the_touchdown_bearings_to_centred_levitation() {
     let Some(iface) = common::vcan::vcan_iface_or_skip("lift_off") else {
@@ -157,10 +158,8 @@ fn lift_off_from_the_touchdown_bearings_to_centred_levitation() {
     assert_eq!(s["touchdown_mask_end"], 0);
     let t = Traces::read(&dir);
     let y0 = t.col("sensor_lower_y")[0];
-    assert!(
-        y0 < -150e-6,
-        "starts on the touchdown bearing: lower y {y0} m"
-    );
+    assert!(y0.abs() < 1e-6, "starts at rest, centred: lower y {y0} m");
+    assert_eq!(t.col("bias_lower")[0], 0.0, "the bias ramp starts from 0 A");
     let time = t.col("time");
     for (k, c) in t.sensors().iter().enumerate() {
         let worst = time

@@ -1,6 +1,6 @@
 //! `amb-hil demo`: the emulator and the simulated controller on one machine, no hardware: over
 //! vcan0 where it is up, else over the in-process loopback of the same frames (two threads).
-//! A lift-off from rest on the touchdown bearings and a short run-up on the embedded RSM rig,
+//! A lift-off from rest (coils off) and a short run-up on the embedded RSM rig,
 //! in lock-step (`--realtime`: on absolute deadlines), with a summary and plots.
 
 use std::path::{Path, PathBuf};
@@ -47,7 +47,7 @@ pub struct DemoArgs {
 /// The demo's scenario: 1.5 s lift-off at standstill, run-up to 10 Hz at 5 Hz/s, 0.5 s hold.
 pub fn demo_scenario() -> Scenario {
     let mut s = Scenario::constant("demo", 0.0, 4.0);
-    s.description = "lift-off from the touchdown bearings, run-up to 10 Hz".into();
+    s.description = "lift-off from rest, run-up to 10 Hz".into();
     s.levitated = false;
     s.segments = vec![
         SpeedSegment {

@@ -125,6 +125,16 @@ pub fn run_scenario(
     extra: &[Override],
     progress: bool,
 ) -> Result<Run> {
+    if let Some(f) = scenario.faults.first() {
+        return Err(Error::Config {
+            file: f.file.clone(),
+            line: f.line,
+            key: "fault".into(),
+            message: "faults are played by the emulator (`amb-hil run`, `hil/rehearsal`): an \
+                      offline run has no bus or controller to fail"
+                .into(),
+        });
+    }
     let rig = prepare(rig_path, scenario, extra)?;
     let mut sim = Simulation::new(&rig, scenario)?;
     for w in sim.plant.warnings() {

@@ -21,8 +21,10 @@ use crate::can::codec::{decode_raw, encode_raw};
 use crate::can::crc;
 use crate::can::mapping::{EmulatorEndpoint, EmulatorValues};
 use crate::config::Rig;
-use crate::plant::{AxisCommand, Plant};
-use crate::rotor::ModalModel;
+use crate::plant::faults::AxisFault;
+use crate::plant::imbalance::Unbalance;
+use crate::plant::{AtStation, AxisCommand, Plant, PlantConfig};
+use crate::rotor::{ModalModel, StationKind};
 use crate::runtime::Live;
 use crate::{Error, Result};
 pub use spec::{FaultKind, FaultSpec, Trigger, MAX_FAULTS};
@@ -85,12 +87,96 @@ pub enum Command {
 
 #[derive(Debug, Clone, Copy, PartialEq)]
 enum Act {
-    /// Sensor reading `k` (2·sensor + axis).
+    /// Sensor readings, bit k = reading k (2·sensor + axis).
     Sensor { mask: u64 },
     /// Frames with this id.
     Bus { id: u32, all: bool, out: usize },
+    /// AMB axes, bit a = axis a; `side` 0/1 = the + / − coil (coil faults).
+    Axis { mask: u64, side: usize },
+    /// Fault unbalance or load station `j` of the plant (in `[[fault]]` order).
+    Station { j: usize },
+    /// The frame's acceleration.
+    Base,
+    /// Touchdown bearing `j`.
+    Touchdown { j: usize },
     /// No target.
     None,
+}
+
+/// Whether a kind acts on the plant (between steps) rather than on values or frames.
+fn acts_on_plant(k: &FaultKind) -> bool {
+    matches!(
+        k,
+        FaultKind::CoilOpen
+            | FaultKind::AmplifierDead
+            | FaultKind::CurrentLimit { .. }
+            | FaultKind::SupplySag { .. }
+            | FaultKind::Unbalance { .. }
+            | FaultKind::Impulse { .. }
+            | FaultKind::BaseExcitation { .. }
+            | FaultKind::Rub { .. }
+    )
+}
+
+fn spec_error(s: &FaultSpec, message: String) -> Error {
+    Error::Config {
+        file: s.file.clone(),
+        line: s.line,
+        key: format!("fault `{}`.target", s.name),
+        message,
+    }
+}
+
+/// The station a `rotor.unbalance` or `rotor.impulse` targets: `disk.<name>`,
+/// `bearing.<name>` or `sensor.<name>`.
+fn station_of(s: &FaultSpec, model: &ModalModel) -> Result<(StationKind, String)> {
+    let (kind, name) = match s.target.split_once('.') {
+        Some(("disk", n)) => (StationKind::Disk, n),
+        Some(("bearing", n)) => (StationKind::Bearing, n),
+        Some(("sensor", n)) => (StationKind::Sensor, n),
+        _ => {
+            return Err(spec_error(
+                s,
+                format!(
+                    "`{}`: a rotor fault targets disk.<name>, bearing.<name> or sensor.<name>",
+                    s.target
+                ),
+            ))
+        }
+    };
+    if model.station(kind, name).is_none() {
+        return Err(spec_error(
+            s,
+            format!("the rotor has no {kind:?} station `{name}`"),
+        ));
+    }
+    Ok((kind, name.to_string()))
+}
+
+/// Registers what the plant must size for the faults (fault unbalances, load stations), in
+/// `[[fault]]` order; [`FaultSet::new`] finds them by the same order.
+pub fn register(specs: &[FaultSpec], model: &ModalModel, cfg: &mut PlantConfig) -> Result<()> {
+    for s in specs {
+        match s.kind {
+            FaultKind::Unbalance {
+                magnitude_kg_m,
+                phase_rad,
+            } => {
+                let (kind, station) = station_of(s, model)?;
+                cfg.fault_unbalances.push(AtStation {
+                    kind,
+                    station,
+                    element: Unbalance {
+                        magnitude_kg_m,
+                        phase_rad,
+                    },
+                });
+            }
+            FaultKind::Impulse { .. } => cfg.load_stations.push(station_of(s, model)?),
+            _ => {}
+        }
+    }
+    Ok(())
 }
 
 #[derive(Debug, Clone)]
@@ -123,6 +209,12 @@ pub struct FaultSet {
     ignore: bool,
     extra_frames: usize,
     counter_plans: Box<[Option<(crate::can::codec::SignalPlan, bool)>]>,
+    /// A plant fault started or ended: recompute what the plant gets.
+    plant_dirty: bool,
+    /// A base excitation was active last step.
+    base_active: bool,
+    axes: usize,
+    touchdowns: usize,
 }
 
 fn target_error(rig: &Rig, s: &FaultSpec, message: String) -> Error {
@@ -135,19 +227,22 @@ fn target_error(rig: &Rig, s: &FaultSpec, message: String) -> Error {
 }
 
 impl FaultSet {
-    /// Resolves the faults' targets against the rig and the emulator's messages. `_model`
-    /// and `_plant` are where the mechanical and actuation faults will be resolved.
+    /// Resolves the faults' targets against the rig, its plant (built with [`register`]) and
+    /// the emulator's messages.
     pub fn new(
         specs: &[FaultSpec],
         rig: &Rig,
-        _model: &ModalModel,
-        _plant: &Plant,
+        plant: &Plant,
         endpoint: &EmulatorEndpoint,
         rate_hz: f64,
     ) -> Result<FaultSet> {
         let channels = 2 * rig.sensors.len();
         let mut faults = Vec::new();
         let mut extra_frames = 0;
+        let (mut unbalances, mut loads) = (0, 0);
+        let axes = plant.axes();
+        let touchdowns = plant.outputs().contact.len();
+        let bearings: Vec<&str> = rig.bearings.iter().map(|b| b.name.as_str()).collect();
         let loop_out = (0..endpoint.outputs()).find(|&i| endpoint.output_is_loop(i));
         for s in specs {
             let act = match &s.kind {
@@ -241,6 +336,81 @@ impl FaultSet {
                     Act::Bus { id, all, out }
                 }
                 FaultKind::ControllerLoss => Act::None,
+                FaultKind::CoilOpen
+                | FaultKind::AmplifierDead
+                | FaultKind::CurrentLimit { .. }
+                | FaultKind::SupplySag { .. } => {
+                    let parts: Vec<&str> = s.target.split('.').collect();
+                    let bearing = |n: &str| {
+                        bearings
+                            .iter()
+                            .position(|b| *b == n)
+                            .filter(|b| 2 * b + 1 < axes)
+                            .ok_or_else(|| {
+                                target_error(rig, s, format!("no AMB [[bearing]] named `{n}`"))
+                            })
+                    };
+                    let axis = |b: usize, xy: &str| match xy {
+                        "x" => Ok(2 * b),
+                        "y" => Ok(2 * b + 1),
+                        _ => Err(target_error(rig, s, format!("axis `{xy}` is not x or y"))),
+                    };
+                    let coil = matches!(s.kind, FaultKind::CoilOpen);
+                    let (mask, side) = match (parts.as_slice(), coil) {
+                        (["all"], false) => ((1u64 << axes) - 1, 0),
+                        (["coil", b], false) => (0b11 << (2 * bearing(b)?), 0),
+                        (["coil", b, xy], false) => (1 << axis(bearing(b)?, xy)?, 0),
+                        (["coil", b, xy, pm @ ("plus" | "minus")], true) => {
+                            (1 << axis(bearing(b)?, xy)?, usize::from(*pm == "minus"))
+                        }
+                        _ => {
+                            return Err(target_error(
+                                rig,
+                                s,
+                                format!(
+                                    "`{}`: {} targets {}",
+                                    s.target,
+                                    s.kind.name(),
+                                    if coil {
+                                        "coil.<bearing>.<x|y>.plus|minus"
+                                    } else {
+                                        "coil.<bearing>, coil.<bearing>.<x|y> or all"
+                                    }
+                                ),
+                            ))
+                        }
+                    };
+                    Act::Axis { mask, side }
+                }
+                FaultKind::Unbalance { .. } => {
+                    unbalances += 1;
+                    Act::Station { j: unbalances - 1 }
+                }
+                FaultKind::Impulse { .. } => {
+                    loads += 1;
+                    Act::Station { j: loads - 1 }
+                }
+                FaultKind::BaseExcitation { .. } => Act::Base,
+                FaultKind::Rub { .. } => {
+                    let j = s
+                        .target
+                        .strip_prefix("touchdown.")
+                        .and_then(|k| k.parse::<usize>().ok())
+                        .filter(|j| *j < touchdowns)
+                        .ok_or_else(|| {
+                            target_error(
+                                rig,
+                                s,
+                                format!(
+                                    "`{}`: a rub targets touchdown.<k>, k = 0 … {} in \
+                                     [[touchdown]] order",
+                                    s.target,
+                                    touchdowns.saturating_sub(1)
+                                ),
+                            )
+                        })?;
+                    Act::Touchdown { j }
+                }
             };
             let periods = match s.kind {
                 FaultKind::BusDelay { periods } => periods,
@@ -271,6 +441,10 @@ impl FaultSet {
             .collect();
         Ok(FaultSet {
             faults: faults.into(),
+            plant_dirty: false,
+            base_active: false,
+            axes,
+            touchdowns,
             events: Vec::with_capacity(MAX_EVENTS),
             events_not_listed: 0,
             active_mask: 0,
@@ -342,6 +516,9 @@ impl FaultSet {
         } else {
             f.active_since = None;
         }
+        if acts_on_plant(&f.spec.kind) {
+            self.plant_dirty = true;
+        }
         self.event(step, i, on, rate_hz);
         self.refresh();
     }
@@ -378,10 +555,19 @@ impl FaultSet {
                     Trigger::AtSpeed(hz) => speed_hz >= hz,
                     Trigger::Manual => false,
                 };
-            let end = f
-                .active_since
-                .zip(f.duration_steps)
-                .is_some_and(|(since, d)| step >= since + d);
+            let end = f.active_since.is_some_and(|since| {
+                let series_end = match &f.spec.kind {
+                    FaultKind::BaseExcitation { series, .. } => {
+                        series.last().map(|l| since + (l.0 * rate_hz).ceil() as u64)
+                    }
+                    _ => None,
+                };
+                f.duration_steps
+                    .map(|d| since + d)
+                    .into_iter()
+                    .chain(series_end)
+                    .any(|end| step >= end)
+            });
             if start {
                 self.set_active(i, step, true, rate_hz);
             } else if end {
@@ -414,6 +600,108 @@ impl FaultSet {
             live.fault_events
                 .store(after, std::sync::atomic::Ordering::Relaxed);
         }
+        if self.plant_dirty {
+            self.plant_dirty = false;
+            self.apply_plant_faults(plant);
+        }
+        self.apply_base(step, plant, rate);
+    }
+
+    /// Sets what the active plant faults make of each axis, load, unbalance and catcher
+    /// (healthy where none is active). The values were validated at start-up, so the
+    /// plant's checks cannot refuse them.
+    fn apply_plant_faults(&self, plant: &mut Plant) {
+        for a in 0..self.axes {
+            let mut af = AxisFault::HEALTHY;
+            for f in self.faults.iter().filter(|f| f.active_since.is_some()) {
+                let Act::Axis { mask, side } = f.act else {
+                    continue;
+                };
+                if mask & (1 << a) == 0 {
+                    continue;
+                }
+                match f.spec.kind {
+                    FaultKind::CoilOpen => af.coil_open[side] = true,
+                    FaultKind::AmplifierDead => af.amplifier_dead = true,
+                    FaultKind::CurrentLimit { limit_a } => {
+                        af.current_limit_a =
+                            Some(af.current_limit_a.map_or(limit_a, |l| l.min(limit_a)));
+                    }
+                    FaultKind::SupplySag { supply_scale } => {
+                        af.supply_scale = af.supply_scale.min(supply_scale)
+                    }
+                    _ => {}
+                }
+            }
+            let _ = plant.set_axis_fault(a, af);
+        }
+        for j in 0..self.touchdowns {
+            let (mut dx, mut dy) = (0.0, 0.0);
+            for f in self.faults.iter().filter(|f| f.active_since.is_some()) {
+                if let (
+                    Act::Touchdown { j: k },
+                    FaultKind::Rub {
+                        offset_m,
+                        direction_rad,
+                    },
+                ) = (f.act, &f.spec.kind)
+                {
+                    if k == j {
+                        dx += offset_m * direction_rad.cos();
+                        dy += offset_m * direction_rad.sin();
+                    }
+                }
+            }
+            let _ = plant.set_touchdown_offset(j, dx, dy);
+        }
+        for f in self.faults.iter() {
+            let on = f.active_since.is_some();
+            match (f.act, &f.spec.kind) {
+                (Act::Station { j }, FaultKind::Unbalance { .. }) => {
+                    let _ = plant.set_fault_unbalance(j, if on { 1.0 } else { 0.0 });
+                }
+                (
+                    Act::Station { j },
+                    FaultKind::Impulse {
+                        force_n,
+                        direction_rad,
+                    },
+                ) => {
+                    let f = if on { *force_n } else { 0.0 };
+                    let _ = plant.set_load(j, f * direction_rad.cos(), f * direction_rad.sin());
+                }
+                _ => {}
+            }
+        }
+    }
+
+    /// The frame's acceleration this step: the sum of the active base excitations.
+    fn apply_base(&mut self, step: u64, plant: &mut Plant, rate_hz: f64) {
+        let (mut ax, mut ay) = (0.0, 0.0);
+        let mut any = false;
+        for f in self.faults.iter() {
+            let (Some(since), FaultKind::BaseExcitation { sine, series }) =
+                (f.active_since, &f.spec.kind)
+            else {
+                continue;
+            };
+            any = true;
+            let t = (step - since) as f64 / rate_hz;
+            if let Some((amp, hz, dir)) = sine {
+                let a = amp * (std::f64::consts::TAU * hz * t).sin();
+                ax += a * dir.cos();
+                ay += a * dir.sin();
+            } else if let Some(k) = series.windows(2).position(|w| t < w[1].0) {
+                let (a, b) = (series[k], series[k + 1]);
+                let u = ((t - a.0) / (b.0 - a.0)).clamp(0.0, 1.0);
+                ax += a.1 + u * (b.1 - a.1);
+                ay += a.2 + u * (b.2 - a.2);
+            }
+        }
+        if any || self.base_active {
+            let _ = plant.set_base_acceleration(ax, ay);
+        }
+        self.base_active = any;
     }
 
     /// Sensor faults on the readings about to be encoded.

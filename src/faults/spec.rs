@@ -37,6 +37,15 @@ pub struct RawFault {
     jump: Option<Spanned<i64>>,
     id: Option<Spanned<i64>>,
     frames_per_period: Option<Spanned<i64>>,
+    limit_a: Option<Spanned<f64>>,
+    supply_scale: Option<Spanned<f64>>,
+    magnitude_kg_m: Option<Spanned<f64>>,
+    phase_deg: Option<Spanned<f64>>,
+    force_n: Option<Spanned<f64>>,
+    direction_deg: Option<Spanned<f64>>,
+    amplitude_m_s2: Option<Spanned<f64>>,
+    frequency_hz: Option<Spanned<f64>>,
+    csv: Option<Spanned<String>>,
     seed: Option<u64>,
 }
 
@@ -105,6 +114,54 @@ pub enum FaultKind {
     },
     /// `controller.loss`: the emulator ignores everything the controller sends.
     ControllerLoss,
+    /// `coil.open`: one coil (target `coil.<b>.<x|y>.plus|minus`) carries no current.
+    CoilOpen,
+    /// `amplifier.dead`: the axis's amplifier (target `coil.<b>.<x|y>` or `coil.<b>`) drives
+    /// nothing; its coils' currents freewheel to zero.
+    AmplifierDead,
+    /// `amplifier.limit`: the current limit drops to `limit_a`.
+    CurrentLimit {
+        /// The reduced limit, A.
+        limit_a: f64,
+    },
+    /// `amplifier.sag`: the supply voltage drops to `supply_scale` of nominal.
+    SupplySag {
+        /// Share of the nominal supply voltage, 0 … 1.
+        supply_scale: f64,
+    },
+    /// `rotor.unbalance`: an unbalance appears at a station (target `disk.<name>`,
+    /// `bearing.<name>` or `sensor.<name>`): a part lost.
+    Unbalance {
+        /// Mass times eccentricity, kg·m.
+        magnitude_kg_m: f64,
+        /// Angular position on the rotor, rad.
+        phase_rad: f64,
+    },
+    /// `rotor.impulse`: a force `force_n` at a station in the fixed-frame direction
+    /// `direction_deg`, for the fault's duration (default one step): a shock.
+    Impulse {
+        /// Force while active, N.
+        force_n: f64,
+        /// Direction from x towards y, rad.
+        direction_rad: f64,
+    },
+    /// `base.excitation`: the frame accelerates (a seismic load): a sine of `amplitude_m_s2`
+    /// at `frequency_hz` in `direction_deg`, or a series from `csv` (columns: time s, ax, ay
+    /// m/s²; linear between rows; the fault ends with the series).
+    BaseExcitation {
+        /// Sine: amplitude, m/s², frequency, Hz, direction, rad.
+        sine: Option<(f64, f64, f64)>,
+        /// Series: (t s, ax, ay), ascending in t.
+        series: Vec<(f64, f64, f64)>,
+    },
+    /// `touchdown.rub`: touchdown bearing `touchdown.<k>` is displaced by `offset_m` in the
+    /// direction `direction_deg`, closing in on the orbit.
+    Rub {
+        /// Displacement of the catcher's centre, m.
+        offset_m: f64,
+        /// Direction from x towards y, rad.
+        direction_rad: f64,
+    },
 }
 
 impl FaultKind {
@@ -126,6 +183,14 @@ impl FaultKind {
             FaultKind::BusStop => "bus.stop",
             FaultKind::BusBabble { .. } => "bus.babble",
             FaultKind::ControllerLoss => "controller.loss",
+            FaultKind::CoilOpen => "coil.open",
+            FaultKind::AmplifierDead => "amplifier.dead",
+            FaultKind::CurrentLimit { .. } => "amplifier.limit",
+            FaultKind::SupplySag { .. } => "amplifier.sag",
+            FaultKind::Unbalance { .. } => "rotor.unbalance",
+            FaultKind::Impulse { .. } => "rotor.impulse",
+            FaultKind::BaseExcitation { .. } => "base.excitation",
+            FaultKind::Rub { .. } => "touchdown.rub",
         }
     }
 }
@@ -156,7 +221,9 @@ pub struct FaultSpec {
     pub duration_s: Option<f64>,
     /// Seed of its random choices (drop, noise, babble).
     pub seed: u64,
-    /// Line of its `kind` in the scenario file (for errors found later).
+    /// The scenario file and the line of its `kind` (for errors found later).
+    pub file: std::path::PathBuf,
+    /// The line.
     pub line: usize,
 }
 
@@ -212,6 +279,15 @@ fn parse_one(src: &Source, i: usize, f: &RawFault) -> Result<FaultSpec> {
                 Err(src.error_at(x, &key(k), format!("{} is not in {lo} … {hi}", x.get_ref())))
             }
         };
+    let opt_deg = |v: &Option<Spanned<f64>>, k: &str| -> Result<f64> {
+        match v {
+            None => Ok(0.0),
+            Some(x) if x.get_ref().is_finite() && x.get_ref().abs() <= 360.0 => {
+                Ok(x.get_ref().to_radians())
+            }
+            Some(x) => Err(src.error_at(x, &key(k), "must be in −360 … 360°")),
+        }
+    };
     let kind = match f.kind.get_ref().as_str() {
         "sensor.stuck" => FaultKind::SensorStuck {
             value_m: need(&f.value_m, "value_m", "m", -1.0, 1.0)?,
@@ -248,6 +324,48 @@ fn parse_one(src: &Source, i: usize, f: &RawFault) -> Result<FaultSpec> {
                 as usize,
         },
         "controller.loss" => FaultKind::ControllerLoss,
+        "coil.open" => FaultKind::CoilOpen,
+        "amplifier.dead" => FaultKind::AmplifierDead,
+        "amplifier.limit" => FaultKind::CurrentLimit {
+            limit_a: need(&f.limit_a, "limit_a", "A", 0.0, 1000.0)?,
+        },
+        "amplifier.sag" => FaultKind::SupplySag {
+            supply_scale: need(&f.supply_scale, "supply_scale", "", 0.0, 1.0)?,
+        },
+        "rotor.unbalance" => FaultKind::Unbalance {
+            magnitude_kg_m: need(&f.magnitude_kg_m, "magnitude_kg_m", "kg·m", 0.0, 10.0)?,
+            phase_rad: opt_deg(&f.phase_deg, "phase_deg")?,
+        },
+        "rotor.impulse" => FaultKind::Impulse {
+            force_n: need(&f.force_n, "force_n", "N", -1e7, 1e7)?,
+            direction_rad: opt_deg(&f.direction_deg, "direction_deg")?,
+        },
+        "base.excitation" => match (&f.csv, &f.amplitude_m_s2) {
+            (Some(c), None) => FaultKind::BaseExcitation {
+                sine: None,
+                series: read_series(src, c, &key("csv"))?,
+            },
+            (None, Some(_)) => FaultKind::BaseExcitation {
+                sine: Some((
+                    need(&f.amplitude_m_s2, "amplitude_m_s2", "m/s²", 0.0, 1000.0)?,
+                    need(&f.frequency_hz, "frequency_hz", "Hz", 0.0, 10_000.0)?,
+                    opt_deg(&f.direction_deg, "direction_deg")?,
+                )),
+                series: Vec::new(),
+            },
+            _ => {
+                return Err(src.error_at(
+                    &f.kind,
+                    &key("kind"),
+                    "base.excitation needs `csv` (a series) or `amplitude_m_s2` and \
+                     `frequency_hz` (a sine), not both",
+                ))
+            }
+        },
+        "touchdown.rub" => FaultKind::Rub {
+            offset_m: need(&f.offset_m, "offset_m", "m", -0.1, 0.1)?,
+            direction_rad: opt_deg(&f.direction_deg, "direction_deg")?,
+        },
         other => {
             return Err(src.error_at(
                 &f.kind,
@@ -255,7 +373,8 @@ fn parse_one(src: &Source, i: usize, f: &RawFault) -> Result<FaultSpec> {
                 format!(
                     "`{other}` is not a fault kind (sensor.stuck|offset|gain|noise|dropout|\
                      saturation|sign, bus.drop|delay|duplicate|counter|crc|stop|babble, \
-                     controller.loss)"
+                     controller.loss, coil.open, amplifier.dead|limit|sag, rotor.unbalance|\
+                     impulse, base.excitation, touchdown.rub)"
                 ),
             ))
         }
@@ -307,6 +426,55 @@ fn parse_one(src: &Source, i: usize, f: &RawFault) -> Result<FaultSpec> {
         trigger,
         duration_s,
         seed: f.seed.unwrap_or(0x5EED_0000 + i as u64),
+        file: src.path.clone(),
         line: src.line_of(f.kind.span().start),
     })
+}
+
+/// Most rows of a base-excitation series.
+const MAX_SERIES_ROWS: usize = 1_000_000;
+
+/// Reads a base-excitation series: `time_s, ax_m_s2, ay_m_s2` per line (a header line and
+/// `#` comments skipped), times ascending, relative to the scenario file.
+fn read_series(src: &Source, file: &Spanned<String>, key: &str) -> Result<Vec<(f64, f64, f64)>> {
+    let path = src
+        .path
+        .parent()
+        .unwrap_or(std::path::Path::new("."))
+        .join(file.get_ref());
+    let text = std::fs::read_to_string(&path)
+        .map_err(|e| src.error_at(file, key, format!("{}: {e}", path.display())))?;
+    let mut out = Vec::new();
+    for (n, line) in text.lines().enumerate() {
+        let line = line.trim();
+        if line.is_empty() || line.starts_with('#') {
+            continue;
+        }
+        let v: Vec<f64> = line
+            .split(',')
+            .map(|x| x.trim().parse::<f64>())
+            .collect::<std::result::Result<_, _>>()
+            .unwrap_or_default();
+        let bad = |m: &str| src.error_at(file, key, format!("{}:{}: {m}", path.display(), n + 1));
+        match v.as_slice() {
+            [] if out.is_empty() => continue, // a header
+            [t, ax, ay] if [t, ax, ay].iter().all(|x| x.is_finite()) => {
+                if out.last().is_some_and(|l: &(f64, f64, f64)| *t <= l.0) {
+                    return Err(bad("times must ascend"));
+                }
+                if ax.abs() > 1000.0 || ay.abs() > 1000.0 {
+                    return Err(bad("acceleration beyond ±1000 m/s²"));
+                }
+                out.push((*t, *ax, *ay));
+            }
+            _ => return Err(bad("expected `time_s, ax_m_s2, ay_m_s2`")),
+        }
+        if out.len() > MAX_SERIES_ROWS {
+            return Err(bad("more than 1 000 000 rows"));
+        }
+    }
+    if out.len() < 2 {
+        return Err(src.error_at(file, key, format!("{}: fewer than 2 rows", path.display())));
+    }
+    Ok(out)
 }

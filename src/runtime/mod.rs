@@ -570,7 +570,10 @@ enum Column {
     Step,
     Speed,
     SpeedCommand,
+    /// The plant's reading (before sensor faults).
     Sensor(usize),
+    /// The reading sent to the controller (after sensor faults).
+    Sent(usize),
     Command(usize),
     Bias(usize),
     Current(usize),
@@ -661,7 +664,6 @@ impl Emulator {
         let mut rig = rig.clone();
         rig.loop_rate_hz = cfg.rate_hz;
         let sim = Simulation::new(&rig, scenario)?;
-        let model = sim.model;
         let plant = sim.plant;
         let mapping = &can.mapping;
         let endpoint = EmulatorEndpoint::emulator(mapping, cfg.rate_hz, can.brs());
@@ -686,6 +688,7 @@ impl Emulator {
             Column::SpeedCommand,
         ];
         columns.extend((0..2 * rig.sensors.len()).map(Column::Sensor));
+        columns.extend((0..2 * rig.sensors.len()).map(Column::Sent));
         columns.extend((0..2 * bearings).map(Column::Command));
         columns.extend((0..bearings).map(Column::Bias));
         columns.extend((0..2 * bearings).map(Column::Current));
@@ -726,6 +729,7 @@ impl Emulator {
                 Column::Speed => ("speed".into(), "Hz"),
                 Column::SpeedCommand => ("speed_command".into(), "Hz"),
                 Column::Sensor(k) => (format!("sensor_{}", sname(k)), "m"),
+                Column::Sent(k) => (format!("sent_{}", sname(k)), "m"),
                 Column::Command(a) => (format!("command_{}", bname(a)), "A"),
                 Column::Bias(b) => (format!("bias_{}", rig.bearings[b].name), "A"),
                 Column::Current(a) => (format!("current_{}", bname(a)), "A"),
@@ -763,7 +767,7 @@ impl Emulator {
             release: s.release,
             rearm_frames: s.rearm_frames,
         };
-        let faults = FaultSet::new(&scenario.faults, &rig, &model, &plant, &endpoint, rate)?;
+        let faults = FaultSet::new(&scenario.faults, &rig, &plant, &endpoint, rate)?;
         let period_ns = (1e9 / rate).round() as u64;
         let contacts_at_start = plant.contacts_started();
         let touchdowns = plant.outputs().contact.len();
@@ -1101,7 +1105,8 @@ impl Emulator {
                 Column::Step => self.plant.step_count() as f64,
                 Column::Speed => self.plant.speed_rad_s() / std::f64::consts::TAU,
                 Column::SpeedCommand => self.speed_cmd_hz,
-                Column::Sensor(k) => self.values.displacement_m[k],
+                Column::Sensor(k) => self.plant.outputs().displacement[k].value,
+                Column::Sent(k) => self.values.displacement_m[k],
                 Column::Command(a) => self.axes[a].control_a,
                 Column::Bias(b) => self.axes[2 * b].bias_a,
                 Column::Current(a) => self.values.control_current_a[a],

@@ -83,6 +83,7 @@ impl Simulation {
         let mut plant_cfg = rig.plant_config()?;
         plant_cfg.rate_hz = rig.loop_rate_hz;
         plant_cfg.substeps = rig.substeps;
+        crate::faults::register(&scenario.faults, &model, &mut plant_cfg)?;
         let mut plant = Plant::new(&model, &plant_cfg)?;
         let mut controller = controller_of(rig)?;
         let n = model.modes();
