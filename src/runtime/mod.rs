@@ -39,7 +39,7 @@ use crate::config::Rig;
 use crate::faults::{FaultLog, FaultSet};
 use crate::plant::{AxisCommand, Plant, PlantFault, PlantInput};
 use crate::rotor::Orientation;
-use crate::sim::{Scenario, Simulation};
+use crate::sim::{build_plant, Scenario};
 use crate::supervision::e2e::{E2eStatus, LinkState, WindowConfig};
 use crate::supervision::safe_state::{SafeSequence, SafeState};
 use crate::supervision::{
@@ -663,8 +663,7 @@ impl Emulator {
         }
         let mut rig = rig.clone();
         rig.loop_rate_hz = cfg.rate_hz;
-        let sim = Simulation::new(&rig, scenario)?;
-        let plant = sim.plant;
+        let (_, plant) = build_plant(&rig, scenario)?;
         let mapping = &can.mapping;
         let endpoint = EmulatorEndpoint::emulator(mapping, cfg.rate_hz, can.brs());
         let bearings = mapping.bearings;

@@ -76,49 +76,55 @@ pub struct Simulation {
     total_steps: u64,
 }
 
+/// The modal model and the plant of a run in the scenario's initial state — what the
+/// emulator needs, without the built-in controller (the controller under test is on the bus).
+pub fn build_plant(rig: &Rig, scenario: &Scenario) -> Result<(ModalModel, Plant)> {
+    let model = ModalModel::build(&rig.rotor, rig.modes)?;
+    let mut plant_cfg = rig.plant_config()?;
+    plant_cfg.rate_hz = rig.loop_rate_hz;
+    plant_cfg.substeps = rig.substeps;
+    crate::faults::register(&scenario.faults, &model, &mut plant_cfg)?;
+    let mut plant = Plant::new(&model, &plant_cfg)?;
+    let n = model.modes();
+    let (mut c1, mut c2, mut v1, mut v2) = (vec![0.0; n], vec![0.0; n], vec![0.0; n], vec![0.0; n]);
+    if !scenario.levitated {
+        // At rest on the touchdown bearings: the static equilibrium with the coils off
+        // (`Plant::settle`): a horizontal rotor lies on its catchers under gravity; a
+        // vertical one has no radial load and stands centred, its only equilibrium.
+        plant.settle(&vec![AxisCommand::default(); plant.axes()])?;
+        let (s1, s2) = plant.modal_coordinates();
+        c1.copy_from_slice(s1);
+        c2.copy_from_slice(s2);
+    }
+    for m in &scenario.initial_modes {
+        if m.mode >= n {
+            return Err(Error::Usage(format!(
+                "initial mode {} but the rig keeps {n} modes",
+                m.mode + 1
+            )));
+        }
+        c1[m.mode] += m.displacement_m.0;
+        c2[m.mode] += m.displacement_m.1;
+        v1[m.mode] += m.velocity_m_s.0;
+        v2[m.mode] += m.velocity_m_s.1;
+    }
+    plant.set_modal_state(&c1, &c2, &v1, &v2);
+    let w0 = 2.0 * std::f64::consts::PI * scenario.speed_hz(0.0);
+    plant.set_spin(0.0, w0);
+    Ok((model, plant))
+}
+
 impl Simulation {
     /// Builds the run: modal model, plant, controller, initial state of the scenario.
     pub fn new(rig: &Rig, scenario: &Scenario) -> Result<Simulation> {
-        let model = ModalModel::build(&rig.rotor, rig.modes)?;
-        let mut plant_cfg = rig.plant_config()?;
-        plant_cfg.rate_hz = rig.loop_rate_hz;
-        plant_cfg.substeps = rig.substeps;
-        crate::faults::register(&scenario.faults, &model, &mut plant_cfg)?;
-        let mut plant = Plant::new(&model, &plant_cfg)?;
+        let (model, plant) = build_plant(rig, scenario)?;
         let mut controller = controller_of(rig)?;
-        let n = model.modes();
-        let (mut c1, mut c2, mut v1, mut v2) =
-            (vec![0.0; n], vec![0.0; n], vec![0.0; n], vec![0.0; n]);
-        let lift_off = if scenario.levitated {
-            None
-        } else {
-            // At rest on the touchdown bearings: the static equilibrium with the coils off
-            // (`Plant::settle`): a horizontal rotor lies on its catchers under gravity; a
-            // vertical one has no radial load and stands centred, its only equilibrium.
-            plant.settle(&vec![AxisCommand::default(); plant.axes()])?;
-            let (s1, s2) = plant.modal_coordinates();
-            c1.copy_from_slice(s1);
-            c2.copy_from_slice(s2);
-            Some(LiftOff::start(
+        let lift_off = (!scenario.levitated).then(|| {
+            LiftOff::start(
                 rig.controller.as_ref().map_or(1.0, |c| c.lift_off_ramp_s),
                 &mut controller,
-            ))
-        };
-        for m in &scenario.initial_modes {
-            if m.mode >= n {
-                return Err(Error::Usage(format!(
-                    "initial mode {} but the rig keeps {n} modes",
-                    m.mode + 1
-                )));
-            }
-            c1[m.mode] += m.displacement_m.0;
-            c2[m.mode] += m.displacement_m.1;
-            v1[m.mode] += m.velocity_m_s.0;
-            v2[m.mode] += m.velocity_m_s.1;
-        }
-        plant.set_modal_state(&c1, &c2, &v1, &v2);
-        let w0 = 2.0 * std::f64::consts::PI * scenario.speed_hz(0.0);
-        plant.set_spin(0.0, w0);
+            )
+        });
         let total_steps = (scenario.duration_s * rig.loop_rate_hz).round() as u64;
         Ok(Simulation {
             measured: vec![0.0; 2 * rig.sensors.len()].into_boxed_slice(),
