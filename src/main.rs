@@ -23,13 +23,23 @@ fn main() -> ExitCode {
                 let _ = e.print();
                 return ExitCode::from(2);
             }
-            // One clear line: clap's first line, without the usage block.
+            // One clear line: clap's first line, without the usage block (a line ending in
+            // ':' takes the lines it introduces, e.g. the missing arguments).
             let text = e.render().to_string();
-            let first = text.lines().next().unwrap_or("error: invalid arguments");
-            eprintln!(
-                "amb-hil: {} (see `amb-hil --help`)",
-                first.trim_start_matches("error: ")
-            );
+            let mut lines = text.lines().filter(|l| !l.trim().is_empty());
+            let mut first = lines
+                .next()
+                .unwrap_or("error: invalid arguments")
+                .trim_start_matches("error: ")
+                .to_string();
+            if first.ends_with(':') {
+                let more: Vec<&str> = lines
+                    .take_while(|l| l.starts_with(' ') && !l.trim().starts_with("Usage"))
+                    .map(str::trim)
+                    .collect();
+                first = format!("{first} {}", more.join(", "));
+            }
+            eprintln!("amb-hil: {first} (see `amb-hil --help`)");
             return ExitCode::from(2);
         }
     };

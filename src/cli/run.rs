@@ -13,6 +13,7 @@ use crate::can::transport::{loopback_pair, SocketCan, Transport};
 use crate::config::load_rig;
 use crate::config::Rig;
 use crate::runtime::clock::{MonotonicClock, OverrunPolicy};
+use crate::runtime::control::{self, ControlServer, ControlSource};
 use crate::runtime::notify::SdNotifier;
 use crate::runtime::rt::{self, RtSetup};
 use crate::runtime::writer::{Sinks, Writer, Written};
@@ -113,6 +114,10 @@ pub struct RunArgs {
     /// Write the summary JSON here too.
     #[arg(long)]
     pub summary: Option<PathBuf>,
+    /// Run-time commands (start/clear a fault, rearm, trip, status): `stdin`, `socket`
+    /// ($XDG_RUNTIME_DIR/amb-hil/<rig>.sock, owner only) or a socket path.
+    #[arg(long, value_name = "stdin|socket|PATH")]
+    pub control: Option<String>,
 }
 
 /// Opens `iface` for the emulator (receive filter: the command ids). `loopback` gives an
@@ -284,7 +289,20 @@ pub fn run(args: &RunArgs) -> Result<()> {
         lock_memory: args.rt_priority.is_some(),
         require: args.require_rt,
     };
-    let (summary, written) = run_emulator(&rig, &init, cfg, &iface, setup, args.log.as_deref())?;
+    let control = args.control.as_deref().map(|c| match c {
+        "stdin" => ControlSource::Stdin,
+        "socket" => ControlSource::Socket(control::default_socket(&rig.name)),
+        path => ControlSource::Socket(PathBuf::from(path)),
+    });
+    let (summary, written) = run_emulator(
+        &rig,
+        &init,
+        cfg,
+        &iface,
+        setup,
+        args.log.as_deref(),
+        control,
+    )?;
     let log = written.as_ref().map(|w| LogFigures {
         telemetry_rows_written: w.telemetry_rows,
         traffic_lines_written: w.traffic_lines,
@@ -343,9 +361,19 @@ pub fn run_emulator(
     iface: &str,
     setup: RtSetup,
     log: Option<&Path>,
+    control: Option<ControlSource>,
 ) -> Result<(Summary, Option<Written>)> {
     let rate = cfg.rate_hz;
     let mut emu = Emulator::new(rig, init, cfg, iface)?;
+    let live = Arc::new(Live::default());
+    let server = match control {
+        Some(source) => {
+            let (rx, tx) = control::channel(emu.fault_names(), live.clone(), rate);
+            emu.attach_control(rx);
+            Some(ControlServer::start(source, tx)?)
+        }
+        None => None,
+    };
     let ids: Vec<(u32, bool)> = rig
         .can
         .as_ref()
@@ -378,7 +406,6 @@ pub fn run_emulator(
         None => (Sinks::default(), None),
     };
     let stop = Arc::new(AtomicBool::new(false));
-    let live = Arc::new(Live::default());
     let (stop_l, live_l) = (stop.clone(), live.clone());
     let result = service::supervise(
         move || {
@@ -403,6 +430,9 @@ pub fn run_emulator(
         &SdNotifier::from_env(),
     );
     sink_stop.store(true, std::sync::atomic::Ordering::Relaxed);
+    if let Some(s) = server {
+        s.finish();
+    }
     if let Some(h) = sink {
         let _ = h.join();
     }

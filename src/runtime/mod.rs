@@ -20,6 +20,7 @@
 //! Time is integer: the step count and ns.
 
 pub mod clock;
+pub mod control;
 pub mod histogram;
 pub mod notify;
 pub mod peer;
@@ -199,6 +200,8 @@ pub struct Live {
     pub kernel_drops: AtomicU64,
     /// Fault-injection events so far (activations and clears).
     pub fault_events: AtomicU64,
+    /// Bit i: fault i of the scenario is active.
+    pub faults_active: AtomicU32,
     /// Telemetry rows dropped.
     pub telemetry_dropped: AtomicU64,
     /// Wake-up latency histogram (real-time mode), shared with the status thread.
@@ -227,6 +230,7 @@ impl Default for Live {
             kind_mismatch: AtomicU32::new(0),
             kernel_drops: AtomicU64::new(0),
             fault_events: AtomicU64::new(0),
+            faults_active: AtomicU32::new(0),
             telemetry_dropped: AtomicU64::new(0),
             // Wake-up latency: 100 ns buckets up to 10 ms.
             latency: Histogram::new(100, 100_000),
@@ -605,6 +609,7 @@ pub struct Emulator {
     supervisor: Supervisor,
     heartbeat_msg: Option<usize>,
     faults: FaultSet,
+    control: Option<control::ControlRx>,
     sends_pages: bool,
     command_age_max: u64,
     frames_in: u64,
@@ -779,6 +784,7 @@ impl Emulator {
             supervisor: Supervisor::new(supervision, plant.axes()),
             heartbeat_msg,
             faults,
+            control: None,
             sends_pages,
             plant,
             endpoint,
@@ -855,6 +861,38 @@ impl Emulator {
     /// Asks the supervisor to re-arm (the operator's `rearm`).
     pub fn request_rearm(&mut self) {
         self.supervisor.request_rearm();
+    }
+
+    /// Names of the scenario's faults, in order (for the control channel).
+    pub fn fault_names(&self) -> Vec<String> {
+        self.faults.names()
+    }
+
+    /// Takes operator commands from `rx` ([`control::channel`]) from now on.
+    pub fn attach_control(&mut self, rx: control::ControlRx) {
+        self.control = Some(rx);
+    }
+
+    /// Applies the operator's queued commands (at most a few per period).
+    fn apply_control(&mut self, step: u64, live: &Live) {
+        for _ in 0..control::MAX_PER_PERIOD {
+            let Some(c) = self.control.as_mut().and_then(|rx| rx.pop()) else {
+                break;
+            };
+            match c {
+                control::LoopCommand::Fault(f) => {
+                    self.faults.command(f, step, self.cfg.rate_hz);
+                    live.fault_events.fetch_add(1, Ordering::Relaxed);
+                }
+                control::LoopCommand::Rearm => self.supervisor.request_rearm(),
+                control::LoopCommand::Trip => {
+                    let t = self
+                        .supervisor
+                        .operator_trip(step, self.endpoint.received());
+                    self.publish(live, t);
+                }
+            }
+        }
     }
 
     /// Sends the initial outputs (step 0) and, in lock-step, waits for the controller's first
@@ -1149,8 +1187,10 @@ impl Emulator {
         let t_start = io.clock.now_ns();
         // 1–2. Frames that arrived, newest value per signal wins, statuses to the supervisor.
         self.drain(io);
-        // 3. Supervision: the rules at the end of the receive part of the period.
+        // 3. Supervision: the operator's commands, then the rules at the end of the receive
+        // part of the period.
         let step = self.plant.step_count();
+        self.apply_control(step, io.live);
         let all_touching = self.touchdowns > 0
             && self.values.touchdown_mask.count_ones() as usize == self.touchdowns;
         let transition = self
@@ -1196,6 +1236,7 @@ impl Emulator {
         live.bad_frames.store(self.values.bad_frames, r);
         live.kernel_drops.store(self.values.rx_dropped, r);
         live.telemetry_dropped.store(self.telemetry_dropped, r);
+        live.faults_active.store(self.values.faults_active, r);
         if let Some(m) = self.kind_mismatch {
             live.kind_mismatch.store(m as u32 + 1, r);
         }

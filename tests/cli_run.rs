@@ -1,0 +1,215 @@
+//! `amb-hil run` through the binary, in real time over the in-process loopback (no CAN, no
+//! controller): the run-time control socket (start a fault, trip, status — owner-only, and
+//! what it did is in the summary), a rig without `[controller]` (the controller under test is
+//! on the bus), a stdout that cannot be written (`/dev/full`: the summary file is there, no
+//! panic), and flags that are refused with one line and exit 2 (non-finite numbers,
+//! lock-step settings without `--lockstep`, an overrun policy with it).
+
+use std::io::{BufRead, BufReader, Write};
+use std::os::unix::net::UnixStream;
+use std::path::{Path, PathBuf};
+use std::process::{Command, Stdio};
+use std::time::{Duration, Instant};
+
+const BIN: &str = env!("CARGO_BIN_EXE_amb-hil");
+
+fn root() -> &'static Path {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+}
+
+fn workdir(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("amb-hil-cli-run-{name}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+/// The RSM rig copied into `dir` with its DBC path made absolute, edited by `edit`.
+fn rig_copy(dir: &Path, edit: impl Fn(String) -> String) -> PathBuf {
+    let text = std::fs::read_to_string(root().join("hil/rsm.toml"))
+        .unwrap()
+        .replace(
+            "../dbc/amb-hil-fd.dbc",
+            &root().join("dbc/amb-hil-fd.dbc").to_string_lossy(),
+        );
+    let p = dir.join("rig.toml");
+    std::fs::write(&p, edit(text)).unwrap();
+    p
+}
+
+fn summary(path: &Path) -> serde_json::Value {
+    serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap()
+}
+
+/// The operator starts a fault and trips the supervision through the control socket while
+/// the loop runs; both are in the summary with their steps. The socket is the owner's only
+/// and is gone after the run.
+#[test]
+fn the_control_socket_starts_faults_and_trips() {
+    let dir = workdir("control");
+    let sc = dir.join("manual.toml");
+    std::fs::write(
+        &sc,
+        "[scenario]\nname = \"manual\"\nduration_s = 2.5\n[speed]\nstart_hz = 0.0\n\
+         [initial]\nlevitated = true\n\
+         [[fault]]\nname = \"offset\"\nkind = \"sensor.offset\"\ntarget = \"sensor.upper.x\"\n\
+         offset_m = 1e-5\n",
+    )
+    .unwrap();
+    let sock = dir.join("ctl").join("rig.sock");
+    let mut child = Command::new(BIN)
+        .args(["-q", "run", "--rig"])
+        .arg(root().join("hil/rsm.toml"))
+        .args([
+            "--iface",
+            "loopback",
+            "--startup-grace-s",
+            "0",
+            "--scenario",
+        ])
+        .arg(&sc)
+        .arg("--control")
+        .arg(&sock)
+        .arg("--summary")
+        .arg(dir.join("summary.json"))
+        .stdout(Stdio::null())
+        .spawn()
+        .unwrap();
+    let t0 = Instant::now();
+    let stream = loop {
+        if let Ok(s) = UnixStream::connect(&sock) {
+            break s;
+        }
+        assert!(t0.elapsed() < Duration::from_secs(60), "no control socket");
+        std::thread::sleep(Duration::from_millis(20));
+    };
+    use std::os::unix::fs::PermissionsExt;
+    let mode = std::fs::metadata(&sock).unwrap().permissions().mode() & 0o777;
+    assert_eq!(mode, 0o600);
+    let mut w = stream.try_clone().unwrap();
+    let mut r = BufReader::new(stream);
+    let mut ask = |line: &str| {
+        writeln!(w, "{line}").unwrap();
+        let mut a = String::new();
+        r.read_line(&mut a).unwrap();
+        a.trim().to_string()
+    };
+    assert_eq!(ask("faults"), "ok: 0: offset (idle)");
+    assert_eq!(ask("start offset"), "ok: start `offset` queued");
+    std::thread::sleep(Duration::from_millis(300));
+    assert_eq!(ask("faults"), "ok: 0: offset (active)");
+    assert_eq!(ask("trip"), "ok: trip queued");
+    std::thread::sleep(Duration::from_millis(300));
+    let status = ask("status");
+    assert!(status.contains("supervisor tripped"), "{status}");
+    assert!(ask("clear nope").starts_with("error: no fault"));
+    let ok = child.wait().unwrap();
+    assert!(ok.success(), "{ok}");
+    let s = summary(&dir.join("summary.json"));
+    let ev = &s["faults"]["events"][0];
+    assert_eq!(
+        (ev["fault"].as_u64(), ev["active"].as_bool()),
+        (Some(0), Some(true)),
+        "{s}"
+    );
+    let t = &s["supervision"]["trips"][0];
+    assert_eq!(t["cause"], "operator");
+    assert!(t["step"].as_u64().unwrap() > ev["step"].as_u64().unwrap());
+    assert!(!sock.exists(), "the socket is removed at the end");
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// The emulator plays the rotor for a controller under test: a rig without `[controller]`
+/// runs.
+#[test]
+fn a_rig_without_a_builtin_controller_runs() {
+    let dir = workdir("no-controller");
+    let rig = rig_copy(&dir, |t| {
+        // Drop every [controller…] table, up to the next table of another section.
+        let mut skip = false;
+        let out: Vec<&str> = t
+            .lines()
+            .filter(|l| {
+                let h = l.trim_start();
+                if h.starts_with('[') {
+                    skip = h.trim_start_matches('[').starts_with("controller");
+                }
+                !skip
+            })
+            .collect();
+        let out = out.join("\n");
+        assert!(
+            !out.contains("[controller") && out.contains("[can]"),
+            "{out}"
+        );
+        out
+    });
+    let out = Command::new(BIN)
+        .args(["-q", "run", "--rig"])
+        .arg(&rig)
+        .args(["--iface", "loopback", "--duration", "0.05", "--summary"])
+        .arg(dir.join("s.json"))
+        .stdout(Stdio::null())
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert_eq!(summary(&dir.join("s.json"))["steps"], 250);
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// A full stdout does not lose the summary and does not panic.
+#[test]
+fn a_full_stdout_keeps_the_summary_file() {
+    let dir = workdir("dev-full");
+    let full = std::fs::OpenOptions::new()
+        .write(true)
+        .open("/dev/full")
+        .unwrap();
+    let out = Command::new(BIN)
+        .args(["run", "--rig"])
+        .arg(root().join("hil/rsm.toml"))
+        .args(["--iface", "loopback", "--duration", "0.02", "--summary"])
+        .arg(dir.join("s.json"))
+        .stdout(full)
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{err}");
+    assert!(!err.contains("panicked"), "{err}");
+    assert!(err.contains("stdout"), "the lost stdout is said: {err}");
+    assert_eq!(summary(&dir.join("s.json"))["steps"], 100);
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// Flags out of their range or in the wrong pacing mode: one line, exit 2.
+#[test]
+fn bad_flags_are_one_line_and_exit_2() {
+    for (args, says) in [
+        (&["--watchdog-ms", "nan"][..], "--watchdog-ms NaN"),
+        (
+            &["--lockstep", "--lockstep-timeout-ms", "0"][..],
+            "--lockstep-timeout-ms 0",
+        ),
+        (&["--lockstep-timeout-ms", "5"][..], "--lockstep"),
+        (&["--lockstep", "--overrun", "skip"][..], "--overrun"),
+        (&["--bias-ramp-s=-1"][..], "--bias-ramp-s -1"),
+        (&["--safe-state", "drop"][..], "not a safe state"),
+        (&["--release", "never"][..], "not a release policy"),
+    ] {
+        let out = Command::new(BIN)
+            .args(["run", "--rig"])
+            .arg(root().join("hil/rsm.toml"))
+            .args(["--iface", "loopback", "--duration", "0.01"])
+            .args(args)
+            .output()
+            .unwrap();
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{args:?}: {err}");
+        assert_eq!(err.trim().lines().count(), 1, "{args:?}: {err}");
+        assert!(err.contains(says), "{args:?}: {err}");
+    }
+}
