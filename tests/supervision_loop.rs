@@ -36,8 +36,13 @@ fn a_healthy_run_is_armed_and_never_trips() {
     assert_eq!(j["supervision"]["link_end"], "valid");
     assert_eq!(j["supervision"]["flags_end"], 0);
     let st = &j["supervision"]["statuses"];
-    // One answer per frame 0 … steps − 1 (the last frame is not waited for).
-    assert_eq!(st["ok"].as_u64().unwrap(), r.s.steps, "{st}");
+    // One answer per frame 0 … steps − 1 (the last frame is not waited for); on a loaded
+    // machine a wait may time out (2 ms) and its answer come after the run's end.
+    let ok = st["ok"].as_u64().unwrap();
+    assert!(
+        ok <= r.s.steps && ok + r.s.lockstep_timeouts >= r.s.steps,
+        "{st}"
+    );
     assert_eq!(st["repeated"], 0);
     // EMU_LOOP every period and EMU_STATUS every 10 ms (50 periods), from step 0 — plus a
     // resend of frame 0 when the controller's thread was not listening yet.

@@ -408,6 +408,9 @@ pub struct RxStatsReport {
     pub kernel_drops: u64,
     /// Frames received while the commands were ignored (controller-loss fault).
     pub ignored: u64,
+    /// Periods whose commands asked a coil for a current outside 0 … the amplifier's limit
+    /// (bias ± control): the amplifier saturates, as a real one does.
+    pub commands_out_of_range: u64,
 }
 
 impl From<RxStats> for RxStatsReport {
@@ -423,6 +426,7 @@ impl From<RxStats> for RxStatsReport {
             counter_duplicates: s.duplicates,
             kernel_drops: 0,
             ignored: 0,
+            commands_out_of_range: 0,
         }
     }
 }
@@ -617,6 +621,8 @@ pub struct Emulator {
     send_failures: u64,
     bus_errors: u64,
     ignored: u64,
+    max_current_a: f64,
+    out_of_range: u64,
     kind_mismatch: Option<usize>,
     lockstep_timeouts: u64,
     telemetry_rows: u64,
@@ -805,6 +811,8 @@ impl Emulator {
             send_failures: 0,
             bus_errors: 0,
             ignored: 0,
+            max_current_a: rig.plant_config()?.amplifier.max_current_a,
+            out_of_range: 0,
             kind_mismatch: None,
             lockstep_timeouts: 0,
             telemetry_rows: 0,
@@ -1090,6 +1098,7 @@ impl Emulator {
         let c = self.supervisor.counts();
         v.counter_errors = c.repeated + c.wrong_sequence;
         v.rx_dropped = io.transport.kernel_drops();
+        v.commands_out_of_range = self.out_of_range;
         v.faults_active = self.faults.active_mask();
         self.faults.apply_sensors(step, &mut self.values);
         let rep = self
@@ -1201,6 +1210,13 @@ impl Emulator {
         let commands: &ControllerCommands = self.endpoint.received();
         self.supervisor
             .axis_commands(step, commands, &mut self.axes);
+        let max = self.max_current_a;
+        if self.axes.iter().any(|a| {
+            let (p, m) = (a.bias_a + a.control_a, a.bias_a - a.control_a);
+            !(0.0..=max).contains(&p) || !(0.0..=max).contains(&m)
+        }) {
+            self.out_of_range += 1;
+        }
         // 5. Plant faults (actuation, mechanics) of this step.
         self.faults
             .apply_plant(step, &mut self.plant, &mut self.axes, io.live);
@@ -1333,6 +1349,7 @@ impl Emulator {
             .collect();
         let mut rx: RxStatsReport = (*self.endpoint.stats()).into();
         rx.ignored = self.ignored;
+        rx.commands_out_of_range = self.out_of_range;
         rx.kernel_drops = self.values.rx_dropped;
         Summary {
             rig: self.rig_name.clone(),

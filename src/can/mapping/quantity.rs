@@ -139,6 +139,9 @@ pub enum EmuQuantity {
     RxDropped,
     /// `status.faults_active`: bit k = fault k of the scenario is active.
     FaultsActive,
+    /// `status.commands_out_of_range`: periods whose commands asked a coil for a current
+    /// outside 0 … the amplifier's limit (saturating).
+    CommandsOutOfRange,
 }
 
 /// What the controller sends to the emulator.
@@ -171,7 +174,7 @@ pub enum Quantity {
 const KEY_FORMS: &str = "sensor.<s>.x|y, coil.<b>.x|y.current, coil.<b>.x|y.command, \
     coil.<b>.bias, rotor.speed_hz, rotor.angle, status.step|touchdown|fault|supervisor|\
     trip_cause|trips|loop_rate_hz|overruns|max_jitter|bad_frames|counter_errors|rx_dropped|\
-    faults_active, drive.speed_command_hz|enable, ctrl.state|fault";
+    faults_active|commands_out_of_range, drive.speed_command_hz|enable, ctrl.state|fault";
 
 impl Quantity {
     /// Parses a mapping key against the rig's names.
@@ -201,6 +204,7 @@ impl Quantity {
                 "counter_errors" => E::CounterErrors,
                 "rx_dropped" => E::RxDropped,
                 "faults_active" => E::FaultsActive,
+                "commands_out_of_range" => E::CommandsOutOfRange,
                 _ => return Err(format!("`{key}` is not a mappable quantity ({KEY_FORMS})")),
             }),
             ["drive", "speed_command_hz"] => Quantity::Ctrl(C::SpeedCommandHz),
@@ -254,6 +258,7 @@ impl EmuQuantity {
             E::CounterErrors => "status.counter_errors".into(),
             E::RxDropped => "status.rx_dropped".into(),
             E::FaultsActive => "status.faults_active".into(),
+            E::CommandsOutOfRange => "status.commands_out_of_range".into(),
         }
     }
 
@@ -276,7 +281,8 @@ impl EmuQuantity {
             | E::BadFrames
             | E::CounterErrors
             | E::RxDropped
-            | E::FaultsActive => Dimension::Count,
+            | E::FaultsActive
+            | E::CommandsOutOfRange => Dimension::Count,
         }
     }
 
@@ -301,6 +307,7 @@ impl EmuQuantity {
             E::CounterErrors,
             E::RxDropped,
             E::FaultsActive,
+            E::CommandsOutOfRange,
         ];
         for q in singles
             .iter()
@@ -327,7 +334,8 @@ impl EmuQuantity {
                 | E::BadFrames
                 | E::CounterErrors
                 | E::RxDropped
-                | E::FaultsActive => out.push(*q),
+                | E::FaultsActive
+                | E::CommandsOutOfRange => out.push(*q),
             }
         }
         out
@@ -414,7 +422,7 @@ mod tests {
     fn every_key_round_trips() {
         let emu = EmuQuantity::all(2, 2);
         let ctrl = CtrlQuantity::all(2);
-        assert_eq!(emu.len(), 4 + 4 + 15);
+        assert_eq!(emu.len(), 4 + 4 + 16);
         assert_eq!(ctrl.len(), 4 + 2 + 4);
         let all = emu
             .into_iter()

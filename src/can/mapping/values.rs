@@ -68,6 +68,8 @@ pub struct EmulatorValues {
     pub rx_dropped: u64,
     /// Bit k = fault k of the scenario active.
     pub faults_active: u32,
+    /// Periods whose commands asked a coil for a current the amplifier cannot give.
+    pub commands_out_of_range: u64,
 }
 
 impl EmulatorValues {
@@ -91,6 +93,7 @@ impl EmulatorValues {
             counter_errors: 0,
             rx_dropped: 0,
             faults_active: 0,
+            commands_out_of_range: 0,
         }
     }
 
@@ -161,6 +164,7 @@ impl Side for EmulatorValues {
             E::CounterErrors => saturate(self.counter_errors, bits),
             E::RxDropped => saturate(self.rx_dropped, bits),
             E::FaultsActive => (u64::from(self.faults_active) & low_mask(bits)) as f64,
+            E::CommandsOutOfRange => saturate(self.commands_out_of_range, bits),
         }
     }
 
@@ -185,6 +189,7 @@ impl Side for EmulatorValues {
             E::CounterErrors => self.counter_errors = x as u64,
             E::RxDropped => self.rx_dropped = x as u64,
             E::FaultsActive => self.faults_active = x as u32,
+            E::CommandsOutOfRange => self.commands_out_of_range = x as u64,
         }
     }
 }
