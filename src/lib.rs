@@ -19,6 +19,7 @@ pub mod plot;
 pub mod runtime;
 pub mod sim;
 pub mod supervision;
+pub mod telemetry;
 
 pub use amb_core::{control, plant, rotor, ModelError};
 pub use error::{Error, Result};

@@ -47,6 +47,7 @@ use crate::supervision::{
     flags, ReleasePolicy, StatusCounts, SupervisionConfig, Supervisor, SupervisorState, Transition,
     TripCause, TripRecord,
 };
+use crate::telemetry::{emulator_columns, Layout, Names, Sample};
 use crate::{Error, Result};
 use clock::{Clock, Deadline, OverrunPolicy};
 use histogram::{Histogram, Percentiles};
@@ -571,27 +572,6 @@ pub struct Io<'a> {
     pub stop: &'a AtomicBool,
 }
 
-/// Telemetry columns of the emulator: one definition drives the header and the row.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-enum Column {
-    Time,
-    Step,
-    Speed,
-    SpeedCommand,
-    /// The plant's reading (before sensor faults).
-    Sensor(usize),
-    /// The reading sent to the controller (after sensor faults).
-    Sent(usize),
-    Command(usize),
-    Bias(usize),
-    Current(usize),
-    Touchdown,
-    Watchdog,
-    Supervisor,
-    FaultFlags,
-    FaultsActive,
-}
-
 /// The emulator: plant, CAN endpoint and the loop's bookkeeping, sized at start-up.
 pub struct Emulator {
     plant: Plant,
@@ -601,8 +581,7 @@ pub struct Emulator {
     axes: Box<[AxisCommand]>,
     cfg: LoopConfig,
     period_ns: u64,
-    columns: Vec<Column>,
-    header: Vec<(String, &'static str)>,
+    layout: Layout,
     compute: Histogram,
     tau: Histogram,
     echo: EchoMatcher,
@@ -691,65 +670,24 @@ impl Emulator {
                 ),
             });
         }
-        let mut columns = vec![
-            Column::Time,
-            Column::Step,
-            Column::Speed,
-            Column::SpeedCommand,
-        ];
-        columns.extend((0..2 * rig.sensors.len()).map(Column::Sensor));
-        columns.extend((0..2 * rig.sensors.len()).map(Column::Sent));
-        columns.extend((0..2 * bearings).map(Column::Command));
-        columns.extend((0..bearings).map(Column::Bias));
-        columns.extend((0..2 * bearings).map(Column::Current));
-        columns.extend([
-            Column::Touchdown,
-            Column::Watchdog,
-            Column::Supervisor,
-            Column::FaultFlags,
-            Column::FaultsActive,
-        ]);
-        if columns.len() > MAX_COLUMNS {
+        let layout = Layout::new(
+            emulator_columns(rig.sensors.len(), bearings),
+            &Names {
+                sensors: rig.sensors.iter().map(|s| s.name.clone()).collect(),
+                bearings: rig.bearings.iter().map(|b| b.name.clone()).collect(),
+            },
+        );
+        if layout.kinds.len() > MAX_COLUMNS {
             return Err(Error::Config {
                 file: rig.path.clone(),
                 line: 0,
                 key: "sensor".into(),
-                message: format!("{} telemetry columns; at most {MAX_COLUMNS}", columns.len()),
+                message: format!(
+                    "{} telemetry columns; at most {MAX_COLUMNS}",
+                    layout.kinds.len()
+                ),
             });
         }
-        let bname = |a: usize| {
-            format!(
-                "{}_{}",
-                rig.bearings[a / 2].name,
-                if a % 2 == 0 { "x" } else { "y" }
-            )
-        };
-        let sname = |k: usize| {
-            format!(
-                "{}_{}",
-                rig.sensors[k / 2].name,
-                if k % 2 == 0 { "x" } else { "y" }
-            )
-        };
-        let header = columns
-            .iter()
-            .map(|c| match *c {
-                Column::Time => ("time".to_string(), "s"),
-                Column::Step => ("step".into(), "1"),
-                Column::Speed => ("speed".into(), "Hz"),
-                Column::SpeedCommand => ("speed_command".into(), "Hz"),
-                Column::Sensor(k) => (format!("sensor_{}", sname(k)), "m"),
-                Column::Sent(k) => (format!("sent_{}", sname(k)), "m"),
-                Column::Command(a) => (format!("command_{}", bname(a)), "A"),
-                Column::Bias(b) => (format!("bias_{}", rig.bearings[b].name), "A"),
-                Column::Current(a) => (format!("current_{}", bname(a)), "A"),
-                Column::Touchdown => ("touchdown".into(), "1"),
-                Column::Watchdog => ("watchdog".into(), "1"),
-                Column::Supervisor => ("supervisor".into(), "1"),
-                Column::FaultFlags => ("fault_flags".into(), "1"),
-                Column::FaultsActive => ("faults_active".into(), "1"),
-            })
-            .collect();
         let rate = cfg.rate_hz;
         let s = cfg.supervision;
         let heartbeat_msg = endpoint.input_carrying(CtrlQuantity::CtrlState);
@@ -795,8 +733,7 @@ impl Emulator {
             plant,
             endpoint,
             period_ns,
-            columns,
-            header,
+            layout,
             // Compute time: 100 ns buckets up to 10 ms; τ: 1 µs up to 100 ms.
             compute: Histogram::new(100, 100_000),
             tau: Histogram::new(1_000, 100_000),
@@ -832,11 +769,7 @@ impl Emulator {
 
     /// Telemetry CSV header: `name [unit]` per column.
     pub fn telemetry_header(&self) -> String {
-        self.header
-            .iter()
-            .map(|(n, u)| format!("{n} [{u}]"))
-            .collect::<Vec<_>>()
-            .join(",")
+        self.layout.header()
     }
 
     /// Names of the messages the emulator receives (for [`report_events`]).
@@ -1144,26 +1077,20 @@ impl Emulator {
         if self.cfg.telemetry_every > 1 && self.plant.step_count() % self.cfg.telemetry_every != 0 {
             return;
         }
+        let sample = Sample {
+            plant: &self.plant,
+            commands: &self.axes,
+            sent_m: &self.values.displacement_m,
+            control_current_a: &self.values.control_current_a,
+            speed_command_hz: self.speed_cmd_hz,
+            touchdown_mask: self.values.touchdown_mask,
+            safe_state: !self.supervisor.applies_commands(),
+            supervisor: self.values.supervisor,
+            fault_flags: self.values.fault_flags,
+            faults_active: self.values.faults_active,
+        };
         let r = &mut self.row;
-        for (slot, c) in r.values.iter_mut().zip(self.columns.iter()) {
-            *slot = match *c {
-                Column::Time => self.plant.time_s(),
-                Column::Step => self.plant.step_count() as f64,
-                Column::Speed => self.plant.speed_rad_s() / std::f64::consts::TAU,
-                Column::SpeedCommand => self.speed_cmd_hz,
-                Column::Sensor(k) => self.plant.outputs().displacement[k].value,
-                Column::Sent(k) => self.values.displacement_m[k],
-                Column::Command(a) => self.axes[a].control_a,
-                Column::Bias(b) => self.axes[2 * b].bias_a,
-                Column::Current(a) => self.values.control_current_a[a],
-                Column::Touchdown => f64::from(self.values.touchdown_mask),
-                Column::Watchdog => f64::from(u8::from(!self.supervisor.applies_commands())),
-                Column::Supervisor => f64::from(self.values.supervisor),
-                Column::FaultFlags => f64::from(self.values.fault_flags),
-                Column::FaultsActive => f64::from(self.values.faults_active),
-            };
-        }
-        r.len = self.columns.len() as u8;
+        r.len = self.layout.fill(&sample, &mut r.values) as u8;
         if sinks.telemetry(r) {
             self.telemetry_rows += 1;
         } else {

@@ -1,118 +1,65 @@
-//! Telemetry rows: the column layout (name and unit of each) and the filling of one row from
-//! the running simulation, into a preallocated buffer.
+//! The telemetry of an offline run: the columns of [`crate::telemetry::simulation_columns`]
+//! (names, units and values from the one definition in `src/telemetry.rs`) filled from the
+//! running simulation into a preallocated row.
 
 use super::Simulation;
 use crate::rotor::StationKind;
+use crate::telemetry::{simulation_columns, Names, Sample};
 
 /// Names and units of the telemetry columns of a simulation.
 #[derive(Debug, Clone)]
 pub struct Layout {
+    inner: crate::telemetry::Layout,
     /// (name, unit) per column.
     pub columns: Vec<(String, &'static str)>,
-    sensors: usize,
-    axes: usize,
-    touchdowns: usize,
-    modes: usize,
-    modal: bool,
 }
 
 impl Layout {
     /// The layout for `sim`; `modal` adds C₁, C₂ of every mode.
     pub fn new(sim: &Simulation, modal: bool) -> Layout {
-        let mut columns: Vec<(String, &'static str)> = vec![
-            ("time".into(), "s"),
-            ("speed".into(), "Hz"),
-            ("angle".into(), "rad"),
-        ];
-        let sensors: Vec<String> = sim
-            .model
-            .stations_of(StationKind::Sensor)
-            .map(|s| s.name.clone())
-            .collect();
-        for s in &sensors {
-            columns.push((format!("sensor_{s}_x"), "m"));
-            columns.push((format!("sensor_{s}_y"), "m"));
-        }
-        let axes = sim.plant.axes();
-        let bearings: Vec<String> = sim
-            .model
-            .stations_of(StationKind::Bearing)
-            .map(|s| s.name.clone())
-            .collect();
-        let axis_name = |a: usize| {
-            let b = bearings
-                .get(a / 2)
-                .cloned()
-                .unwrap_or_else(|| format!("b{}", a / 2));
-            format!("{b}_{}", if a % 2 == 0 { "x" } else { "y" })
+        let names = |k| {
+            sim.model
+                .stations_of(k)
+                .map(|s| s.name.clone())
+                .collect::<Vec<_>>()
         };
-        for a in 0..axes {
-            columns.push((format!("coil_{}_plus", axis_name(a)), "A"));
-            columns.push((format!("coil_{}_minus", axis_name(a)), "A"));
-        }
-        for a in 0..axes {
-            columns.push((format!("amb_force_{}", axis_name(a)), "N"));
-        }
-        let touchdowns = sim.plant.outputs().contact.len();
-        for t in 0..touchdowns {
-            columns.push((format!("touchdown{t}_normal"), "N"));
-        }
-        let modes = sim.model.modes();
-        if modal {
-            for k in 1..=modes {
-                columns.push((format!("c1_{k}"), "m"));
-                columns.push((format!("c2_{k}"), "m"));
-            }
-        }
-        Layout {
-            columns,
-            sensors: sensors.len(),
-            axes,
-            touchdowns,
-            modes,
+        let names = Names {
+            sensors: names(StationKind::Sensor),
+            bearings: names(StationKind::Bearing),
+        };
+        let kinds = simulation_columns(
+            names.sensors.len(),
+            sim.plant.axes(),
+            sim.plant.outputs().contact.len(),
+            sim.model.modes(),
             modal,
+        );
+        let inner = crate::telemetry::Layout::new(kinds, &names);
+        Layout {
+            columns: inner.columns.clone(),
+            inner,
         }
     }
 
     /// CSV header: `name [unit]` per column.
     pub fn header(&self) -> String {
-        self.columns
-            .iter()
-            .map(|(n, u)| format!("{n} [{u}]"))
-            .collect::<Vec<_>>()
-            .join(",")
+        self.inner.header()
     }
 
     /// Fills `row` (length = columns) from the simulation's current state.
     pub fn fill(&self, sim: &Simulation, row: &mut [f64]) {
-        let p = &sim.plant;
-        let out = p.outputs();
-        let mut i = 0;
-        let mut push = |v: f64| {
-            row[i] = v;
-            i += 1;
+        let s = Sample {
+            plant: &sim.plant,
+            commands: sim.commands(),
+            sent_m: &[],
+            control_current_a: &[],
+            speed_command_hz: 0.0,
+            touchdown_mask: 0,
+            safe_state: false,
+            supervisor: 0,
+            fault_flags: 0,
+            faults_active: 0,
         };
-        push(p.time_s());
-        push(p.speed_rad_s() / std::f64::consts::TAU);
-        push(p.angle_rad());
-        for r in out.displacement.iter().take(2 * self.sensors) {
-            push(r.value);
-        }
-        for c in p.coil_currents().take(2 * self.axes) {
-            push(c);
-        }
-        for f in out.amb_force_n.iter().take(self.axes) {
-            push(*f);
-        }
-        for c in out.contact.iter().take(self.touchdowns) {
-            push(c.normal_n);
-        }
-        if self.modal {
-            let (c1, c2) = p.modal_coordinates();
-            for k in 0..self.modes {
-                push(c1[k]);
-                push(c2[k]);
-            }
-        }
+        self.inner.fill(&s, row);
     }
 }

@@ -581,6 +581,12 @@ impl Plant {
         &self.outputs
     }
 
+    /// Actual current of coil `j` (2·axis + 0 for the + coil, 1 for the − coil), A; 0 for
+    /// an index out of range.
+    pub fn coil_current_a(&self, j: usize) -> f64 {
+        self.coils.get(j).map_or(0.0, |c| c.current_a)
+    }
+
     /// Actual coil currents, A (per axis: + coil then − coil).
     pub fn coil_currents(&self) -> impl Iterator<Item = f64> + '_ {
         self.coils.iter().map(|c| c.current_a)
