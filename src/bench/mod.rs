@@ -33,8 +33,6 @@ pub fn workload(
 ) -> Result<(Plant, PdLoop)> {
     let model = ModalModel::build(&rig.rotor, modes)?;
     let mut cfg: PlantConfig = rig.plant_config()?;
-    cfg.rate_hz = rig.loop_rate_hz;
-    cfg.substeps = rig.substeps;
     cfg.cross_couplings = vec![AtStation {
         kind: StationKind::Bearing,
         station: rig.bearings[0].name.clone(),

@@ -51,7 +51,7 @@ pub fn run(args: &BenchArgs) -> Result<()> {
         .transpose()?;
     let mut rig = Rig::load(&args.rig)?;
     if let Some(rate) = rate {
-        rig.loop_rate_hz = rate;
+        rig = rig.with_loop_rate(rate, "--rate-hz")?;
     }
     if let Some(substeps) = substeps {
         rig.substeps = substeps as usize;

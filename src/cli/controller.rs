@@ -69,7 +69,7 @@ pub struct ControllerArgs {
 pub fn run(args: &ControllerArgs) -> Result<()> {
     let mut rig = load_rig(&args.rig, &[])?;
     if let Some(r) = args.rate {
-        rig.loop_rate_hz = r;
+        rig = rig.with_loop_rate(r, "--rate")?;
     }
     let speed_profile = match &args.speed_profile {
         Some(p) => Some(Scenario::load(p)?),

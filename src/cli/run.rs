@@ -214,12 +214,11 @@ pub fn run(args: &RunArgs) -> Result<()> {
         &args.rig,
         scenario.as_ref().map_or(&[][..], |s| &s.overrides[..]),
     )?;
-    let rate = args.rate.unwrap_or(rig.loop_rate_hz);
-    if !(rate.is_finite() && rate > 0.0 && rate <= 100_000.0) {
-        return Err(Error::Usage(format!(
-            "--rate {rate}: not 0 < rate ≤ 100000 Hz"
-        )));
-    }
+    let rig = match args.rate {
+        Some(r) => rig.with_loop_rate(r, "--rate")?,
+        None => rig,
+    };
+    let rate = rig.loop_rate_hz;
     let duration = args.duration.or(scenario.as_ref().map(|s| s.duration_s));
     if let Some(d) = duration.filter(|d| !(d.is_finite() && *d > 0.0)) {
         return Err(Error::Usage(format!(

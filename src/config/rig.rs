@@ -178,12 +178,41 @@ pub const DEFAULT_LOOP_RATE_HZ: f64 = 10_000.0;
 impl Rig {
     /// The plant configuration, or the error naming what the rig file lacks for it.
     pub fn plant_config(&self) -> Result<PlantConfig> {
-        self.plant.clone().map_err(|d| Error::Config {
+        let mut p = self.plant.clone().map_err(|d| Error::Config {
             file: d.file,
             line: d.line,
             key: d.key,
             message: d.message,
-        })
+        })?;
+        // The loop rate has one home, this rig's `loop_rate_hz` ([`Rig::with_loop_rate`]).
+        p.rate_hz = self.loop_rate_hz;
+        p.substeps = self.substeps;
+        Ok(p)
+    }
+
+    /// This rig at another loop rate (a `--rate` flag, named `origin` in errors): the one
+    /// place where the rate changes, validated as `[loop] rate_hz` is — its range, and every
+    /// rate-dependent value (notches below the new Nyquist frequency).
+    pub fn with_loop_rate(&self, rate_hz: f64, origin: &str) -> Result<Rig> {
+        super::range::flag(origin, rate_hz, super::range::ranges::LOOP_RATE_HZ)?;
+        if let Some(c) = &self.controller {
+            let nyquist = 0.5 * rate_hz;
+            if let Some((i, n)) = c
+                .notches
+                .iter()
+                .enumerate()
+                .find(|(_, n)| n.spec.frequency_hz >= nyquist)
+            {
+                return Err(Error::Usage(format!(
+                    "{origin} {rate_hz}: controller.notch[{i}] at {} Hz is not below the \
+                     Nyquist frequency {nyquist} Hz",
+                    n.spec.frequency_hz
+                )));
+            }
+        }
+        let mut r = self.clone();
+        r.loop_rate_hz = rate_hz;
+        Ok(r)
     }
 
     /// Reads and validates a rig file.

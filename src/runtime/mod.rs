@@ -645,14 +645,7 @@ impl Emulator {
             key: "can".into(),
             message: "missing: the emulator needs a [can] section".into(),
         })?;
-        if !(cfg.rate_hz.is_finite() && cfg.rate_hz > 0.0) {
-            return Err(Error::Usage(format!(
-                "rate {} Hz is not positive",
-                cfg.rate_hz
-            )));
-        }
-        let mut rig = rig.clone();
-        rig.loop_rate_hz = cfg.rate_hz;
+        let rig = rig.with_loop_rate(cfg.rate_hz, "loop rate")?;
         let (_, plant) = build_plant(&rig, scenario)?;
         let mapping = &can.mapping;
         let endpoint = EmulatorEndpoint::emulator(mapping, cfg.rate_hz, can.brs());

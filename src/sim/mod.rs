@@ -81,8 +81,6 @@ pub struct Simulation {
 pub fn build_plant(rig: &Rig, scenario: &Scenario) -> Result<(ModalModel, Plant)> {
     let model = ModalModel::build(&rig.rotor, rig.modes)?;
     let mut plant_cfg = rig.plant_config()?;
-    plant_cfg.rate_hz = rig.loop_rate_hz;
-    plant_cfg.substeps = rig.substeps;
     crate::faults::register(&scenario.faults, &model, &mut plant_cfg)?;
     let mut plant = Plant::new(&model, &plant_cfg)?;
     let n = model.modes();
