@@ -115,3 +115,48 @@ fn bad_rig_is_exit_2_with_one_line() {
     assert_eq!(err.lines().count(), 1, "{err}");
     assert!(err.contains("can.map.sensor.lower.y"), "{err}");
 }
+
+/// `check --scenario` validates a scenario's faults against the rig as `run` will: a bad
+/// target or kind is one line naming the scenario file, the line and the key, exit 2; the
+/// shipped fault scenarios pass.
+#[test]
+fn fault_scenarios_are_checked_against_the_rig() {
+    let dir = std::env::temp_dir().join(format!("amb-hil-check-faults-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    for (body, says) in [
+        (
+            "kind = \"sensor.stuck\"\ntarget = \"sensor.middle.x\"\nvalue_m = 0.0\n",
+            "no [[sensor]] named `middle`",
+        ),
+        ("kind = \"sensor.melt\"\n", "is not a fault kind"),
+        ("kind = \"bus.delay\"\nperiods = 65\n", "not in 1 … 64"),
+        (
+            "kind = \"rotor.unbalance\"\ntarget = \"disk.nope\"\nmagnitude_kg_m = 0.01\n",
+            "no Disk station `nope`",
+        ),
+        (
+            "kind = \"touchdown.rub\"\ntarget = \"touchdown.7\"\noffset_m = 1e-4\n",
+            "touchdown.<k>",
+        ),
+    ] {
+        let sc = dir.join("bad.toml");
+        std::fs::write(
+            &sc,
+            format!("[scenario]\nduration_s = 1.0\n\n[[fault]]\n{body}"),
+        )
+        .unwrap();
+        let (code, _, err) = check("hil/rsm.toml", &["--scenario", sc.to_str().unwrap()]);
+        assert_eq!(code, 2, "{body}: {err}");
+        assert_eq!(err.lines().count(), 1, "{err}");
+        assert!(err.contains("bad.toml:") && err.contains("fault"), "{err}");
+        assert!(err.contains(says), "{body}: {err}");
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+    for f in ["sensors", "bus", "amplifiers", "mechanics", "controller"] {
+        let (code, _, err) = check(
+            "hil/rsm.toml",
+            &["--scenario", &format!("hil/scenarios/faults/{f}.toml")],
+        );
+        assert_eq!(code, 0, "{f}: {err}");
+    }
+}

@@ -62,10 +62,22 @@ pub fn validate(rig_path: &Path, scenario: Option<&Scenario>) -> Result<Rig> {
         controller_of(&rig)?;
     }
     if let Some(s) = scenario {
-        check_scenario(&rig, s)?;
+        if s.faults.is_empty() {
+            check_scenario(&rig, s)?;
+        }
     }
     let model = ModalModel::build(&rig.rotor, rig.modes)?;
     Plant::new(&model, &plant)?;
+    if let Some(s) = scenario.filter(|s| !s.faults.is_empty()) {
+        // Faults are played by the emulator: build it (plant, CAN endpoint, supervision and
+        // the faults' targets) as `amb-hil run --scenario` will.
+        crate::runtime::Emulator::new(
+            &rig,
+            s,
+            crate::runtime::LoopConfig::new(rig.loop_rate_hz),
+            "check",
+        )?;
+    }
     Ok(rig)
 }
 

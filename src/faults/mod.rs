@@ -217,15 +217,6 @@ pub struct FaultSet {
     touchdowns: usize,
 }
 
-fn target_error(rig: &Rig, s: &FaultSpec, message: String) -> Error {
-    Error::Config {
-        file: rig.path.clone(),
-        line: s.line,
-        key: format!("fault `{}`.target", s.name),
-        message,
-    }
-}
-
 impl FaultSet {
     /// Resolves the faults' targets against the rig, its plant (built with [`register`]) and
     /// the emulator's messages.
@@ -255,17 +246,17 @@ impl FaultSet {
                 | FaultKind::SensorSignFlip => {
                     let parts: Vec<&str> = s.target.split('.').collect();
                     let sensor = |n: &str| {
-                        rig.sensors.iter().position(|x| x.name == n).ok_or_else(|| {
-                            target_error(rig, s, format!("no [[sensor]] named `{n}`"))
-                        })
+                        rig.sensors
+                            .iter()
+                            .position(|x| x.name == n)
+                            .ok_or_else(|| spec_error(s, format!("no [[sensor]] named `{n}`")))
                     };
                     let mask = match parts.as_slice() {
                         ["sensor", n] => 0b11 << (2 * sensor(n)?),
                         ["sensor", n, "x"] => 1 << (2 * sensor(n)?),
                         ["sensor", n, "y"] => 1 << (2 * sensor(n)? + 1),
                         _ => {
-                            return Err(target_error(
-                                rig,
+                            return Err(spec_error(
                                 s,
                                 format!(
                                     "`{}`: a sensor fault targets sensor.<name> or \
@@ -298,7 +289,7 @@ impl FaultSet {
                     let (out, all) = match name {
                         "" => (
                             loop_out.ok_or_else(|| {
-                                target_error(rig, s, "the mapping sends no loop message".into())
+                                spec_error(s, "the mapping sends no loop message".into())
                             })?,
                             false,
                         ),
@@ -307,11 +298,7 @@ impl FaultSet {
                             (0..endpoint.outputs())
                                 .find(|&i| endpoint.output_name(i) == n)
                                 .ok_or_else(|| {
-                                    target_error(
-                                        rig,
-                                        s,
-                                        format!("the emulator sends no message `{n}`"),
-                                    )
+                                    spec_error(s, format!("the emulator sends no message `{n}`"))
                                 })?,
                             false,
                         ),
@@ -323,8 +310,7 @@ impl FaultSet {
                         && !all
                         && endpoint.output_counter(out).is_none()
                     {
-                        return Err(target_error(
-                            rig,
+                        return Err(spec_error(
                             s,
                             format!(
                                 "message {} has no rolling counter",
@@ -346,14 +332,12 @@ impl FaultSet {
                             .iter()
                             .position(|b| *b == n)
                             .filter(|b| 2 * b + 1 < axes)
-                            .ok_or_else(|| {
-                                target_error(rig, s, format!("no AMB [[bearing]] named `{n}`"))
-                            })
+                            .ok_or_else(|| spec_error(s, format!("no AMB [[bearing]] named `{n}`")))
                     };
                     let axis = |b: usize, xy: &str| match xy {
                         "x" => Ok(2 * b),
                         "y" => Ok(2 * b + 1),
-                        _ => Err(target_error(rig, s, format!("axis `{xy}` is not x or y"))),
+                        _ => Err(spec_error(s, format!("axis `{xy}` is not x or y"))),
                     };
                     let coil = matches!(s.kind, FaultKind::CoilOpen);
                     let (mask, side) = match (parts.as_slice(), coil) {
@@ -364,8 +348,7 @@ impl FaultSet {
                             (1 << axis(bearing(b)?, xy)?, usize::from(*pm == "minus"))
                         }
                         _ => {
-                            return Err(target_error(
-                                rig,
+                            return Err(spec_error(
                                 s,
                                 format!(
                                     "`{}`: {} targets {}",
@@ -398,8 +381,7 @@ impl FaultSet {
                         .and_then(|k| k.parse::<usize>().ok())
                         .filter(|j| *j < touchdowns)
                         .ok_or_else(|| {
-                            target_error(
-                                rig,
+                            spec_error(
                                 s,
                                 format!(
                                     "`{}`: a rub targets touchdown.<k>, k = 0 … {} in \
