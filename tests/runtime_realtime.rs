@@ -266,3 +266,76 @@ fn a_controller_that_never_answers_trips_at_the_end_of_the_grace() {
     assert_ne!(seen.fault_flags & 1, 0, "safe-state bit");
     assert_eq!(seen.loop_rate_hz, RATE_HZ);
 }
+
+/// A transport that reports a bus-off, an error-passive and a restart before the frames of
+/// the loopback: the loop counts them by kind, keeps running, and the summary says so.
+struct WithBusErrors {
+    inner: Loopback,
+    errors: Vec<amb_hil::can::transport::ErrorFrame>,
+}
+
+impl Transport for WithBusErrors {
+    fn send(&mut self, frame: &Frame) -> amb_hil::can::transport::SendOutcome {
+        self.inner.send(frame)
+    }
+    fn try_recv(&mut self) -> Option<RxEvent> {
+        match self.errors.pop() {
+            Some(e) => Some(RxEvent::Error(e)),
+            None => self.inner.try_recv(),
+        }
+    }
+    fn stats(&self) -> amb_hil::can::transport::TransportStats {
+        self.inner.stats()
+    }
+}
+
+#[test]
+fn bus_errors_are_counted_by_kind_and_the_loop_goes_on() {
+    use amb_hil::can::transport::{err_class, ErrorFrame};
+    let rig = rig();
+    let (a, mut b) = loopback_pair(1 << 16);
+    let e = |class: u32, d1: u8| ErrorFrame {
+        class,
+        data: [0, d1, 0, 0, 0, 0, 0, 0],
+        timestamp_ns: 0,
+    };
+    let mut t = WithBusErrors {
+        inner: a,
+        errors: vec![
+            e(err_class::RESTARTED, 0),
+            e(err_class::CONTROLLER, 0x20),
+            e(err_class::BUS_OFF, 0),
+        ],
+    };
+    let (live, never) = (Live::default(), AtomicBool::new(false));
+    let mut sinks = Sinks::default();
+    let clock = TestClock {
+        now: AtomicU64::new(0),
+        late_ns: 0,
+    };
+    let mut emu = emulator(&rig, |c| c.supervision.startup_grace_s = 0.0);
+    let mut io_ = Io {
+        transport: &mut t,
+        clock: &clock,
+        sinks: &mut sinks,
+        live: &live,
+        stop: &never,
+    };
+    emu.start(&mut io_).unwrap();
+    for _ in 0..20 {
+        assert_eq!(emu.cycle(&mut io_).unwrap(), Stop::No);
+        while b.try_recv().is_some() {}
+    }
+    let s = emu.summary(&clock, &live);
+    assert_eq!(s.bus_errors, 3);
+    assert_eq!(
+        (
+            s.bus_events.bus_off,
+            s.bus_events.error_passive,
+            s.bus_events.restarted
+        ),
+        (1, 1, 1)
+    );
+    assert_eq!(live.bus_off.load(Ordering::Relaxed), 1);
+    assert_eq!(s.steps, 20);
+}

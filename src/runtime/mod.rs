@@ -35,7 +35,7 @@ use crate::can::mapping::{
     ControllerCommands, CtrlQuantity, EmulatorEndpoint, EmulatorValues, RxOutcome, RxStats,
 };
 use crate::can::traffic_log::{Direction as LogDir, LogRecord};
-use crate::can::transport::{RxEvent, SendOutcome, Transport};
+use crate::can::transport::{BusEvent, RxEvent, SendOutcome, Transport};
 use crate::config::Rig;
 use crate::faults::{FaultLog, FaultSet};
 use crate::plant::{AxisCommand, Plant, PlantFault, PlantInput};
@@ -199,6 +199,8 @@ pub struct Live {
     pub kind_mismatch: AtomicU32,
     /// Frames the kernel dropped from the receive queue.
     pub kernel_drops: AtomicU64,
+    /// Bus-off reports received.
+    pub bus_off: AtomicU64,
     /// Fault-injection events so far (activations and clears).
     pub fault_events: AtomicU64,
     /// Bit i: fault i of the scenario is active.
@@ -230,6 +232,7 @@ impl Default for Live {
             bad_frames: AtomicU64::new(0),
             kind_mismatch: AtomicU32::new(0),
             kernel_drops: AtomicU64::new(0),
+            bus_off: AtomicU64::new(0),
             fault_events: AtomicU64::new(0),
             faults_active: AtomicU32::new(0),
             telemetry_dropped: AtomicU64::new(0),
@@ -258,6 +261,7 @@ pub struct Reported {
     supervisor: u32,
     kind_mismatch: u32,
     kernel_drops: u64,
+    bus_off: u64,
     telemetry_dropped: u64,
     fault_events: u64,
 }
@@ -315,6 +319,15 @@ pub fn report_events(live: &Live, seen: &mut Reported, rate_hz: f64) {
             drops - seen.kernel_drops
         );
         seen.kernel_drops = drops;
+    }
+    let bus_off = l(&live.bus_off);
+    if bus_off > seen.bus_off {
+        tracing::error!(
+            bus_off,
+            "the CAN controller went bus-off: nothing reaches the bus until the interface \
+             restarts (set restart-ms, e.g. `ip link set can0 type can restart-ms 100`)"
+        );
+        seen.bus_off = bus_off;
     }
     let lost = l(&live.telemetry_dropped);
     if lost > seen.telemetry_dropped {
@@ -450,6 +463,29 @@ pub struct LoopDelay {
     pub phase_cost_deg_p99: f64,
 }
 
+/// The conditions the interface's error frames reported (SocketCAN error class bits). After
+/// bus-off the socket stays open: the interface restarts on its own (`restart-ms`) and frames
+/// flow again; meanwhile sends fail and are counted.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, serde::Serialize)]
+pub struct BusEvents {
+    /// The CAN controller went bus-off.
+    pub bus_off: u64,
+    /// It restarted after bus-off.
+    pub restarted: u64,
+    /// Error-passive reports (receive or transmit).
+    pub error_passive: u64,
+    /// Error-warning reports.
+    pub warnings: u64,
+    /// No acknowledgement of a frame.
+    pub no_ack: u64,
+    /// Protocol violations and bus errors.
+    pub protocol: u64,
+    /// Controller buffer overflows.
+    pub overflows: u64,
+    /// Anything else (timeouts, lost arbitration, back to error active, transceiver).
+    pub other: u64,
+}
+
 /// One trip in the summary, in steps and seconds.
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
 pub struct TripReport {
@@ -523,6 +559,8 @@ pub struct Summary {
     pub send_failures: u64,
     /// Bus error frames received.
     pub bus_errors: u64,
+    /// What the error frames reported.
+    pub bus_events: BusEvents,
     /// Touchdown contacts begun.
     pub touchdown_contacts: u64,
     /// Touchdown contact bits at the end.
@@ -599,6 +637,7 @@ pub struct Emulator {
     frames_out: u64,
     send_failures: u64,
     bus_errors: u64,
+    bus_events: BusEvents,
     ignored: u64,
     max_current_a: f64,
     out_of_range: u64,
@@ -740,6 +779,7 @@ impl Emulator {
             frames_out: 0,
             send_failures: 0,
             bus_errors: 0,
+            bus_events: BusEvents::default(),
             ignored: 0,
             max_current_a: rig.plant_config()?.amplifier.max_current_a,
             out_of_range: 0,
@@ -896,8 +936,22 @@ impl Emulator {
     fn handle(&mut self, ev: RxEvent, now: u64, sinks: &mut Sinks) -> bool {
         let f = match ev {
             RxEvent::Frame(f) => f.frame,
-            RxEvent::Error(_) => {
+            RxEvent::Error(e) => {
                 self.bus_errors += 1;
+                let b = &mut self.bus_events;
+                e.for_each_event(|ev| match ev {
+                    BusEvent::BusOff => b.bus_off += 1,
+                    BusEvent::Restarted => b.restarted += 1,
+                    BusEvent::RxErrorPassive | BusEvent::TxErrorPassive => b.error_passive += 1,
+                    BusEvent::RxErrorWarning | BusEvent::TxErrorWarning => b.warnings += 1,
+                    BusEvent::NoAck => b.no_ack += 1,
+                    BusEvent::Protocol { .. } | BusEvent::BusError => b.protocol += 1,
+                    BusEvent::RxOverflow | BusEvent::TxOverflow => b.overflows += 1,
+                    BusEvent::TxTimeout
+                    | BusEvent::LostArbitration { .. }
+                    | BusEvent::ErrorActive
+                    | BusEvent::Transceiver(_) => b.other += 1,
+                });
                 return false;
             }
         };
@@ -1171,6 +1225,7 @@ impl Emulator {
         live.fault_flags.store(self.values.fault_flags, r);
         live.bad_frames.store(self.values.bad_frames, r);
         live.kernel_drops.store(self.values.rx_dropped, r);
+        live.bus_off.store(self.bus_events.bus_off, r);
         live.telemetry_dropped.store(self.telemetry_dropped, r);
         live.faults_active.store(self.values.faults_active, r);
         if let Some(m) = self.kind_mismatch {
@@ -1292,6 +1347,7 @@ impl Emulator {
             frames_out: self.frames_out,
             send_failures: self.send_failures,
             bus_errors: self.bus_errors,
+            bus_events: self.bus_events,
             touchdown_contacts: self.plant.contacts_started() - self.contacts_at_start,
             touchdown_mask_end: self.values.touchdown_mask,
             watchdog_trips: sup.trips(),
