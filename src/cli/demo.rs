@@ -69,7 +69,8 @@ pub fn demo_scenario() -> Scenario {
     s
 }
 
-fn iface_up(name: &str) -> bool {
+/// Whether interface `name` exists and is up (`/sys/class/net/NAME/flags`, IFF_UP).
+pub(crate) fn iface_up(name: &str) -> bool {
     std::fs::read_to_string(format!("/sys/class/net/{name}/flags"))
         .ok()
         .and_then(|s| u32::from_str_radix(s.trim().trim_start_matches("0x"), 16).ok())

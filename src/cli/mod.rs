@@ -11,6 +11,7 @@ pub mod check;
 pub mod controller;
 pub mod demo;
 pub mod modes;
+pub mod rehearse;
 pub mod run;
 pub mod simulate;
 pub mod sweep;
@@ -62,6 +63,9 @@ pub enum Command {
     Controller(controller::ControllerArgs),
     /// Emulator and simulated controller on this machine: lift-off and run-up, plots.
     Demo(demo::DemoArgs),
+    /// Commissioning rehearsal: fault scenarios against the simulated controller, a report
+    /// per fault (injected, supervision, contacts, peaks, recovery); `--minutes` soaks.
+    Rehearse(rehearse::RehearseArgs),
 }
 
 /// Installs the global tracing subscriber according to the flags and `RUST_LOG`.
@@ -98,6 +102,7 @@ pub fn run(cli: Cli) -> Result<()> {
         Command::Run(args) => run::run(args),
         Command::Controller(args) => controller::run(args),
         Command::Demo(args) => demo::run(args),
+        Command::Rehearse(args) => rehearse::run(args),
     }
 }
 
