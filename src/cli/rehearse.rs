@@ -165,6 +165,8 @@ pub struct RunReport {
     /// Frames seen on the interface from other senders (the flood), from the interface's
     /// transmit counter minus our own frames; None on the loopback.
     pub foreign_frames: Option<u64>,
+    /// The readings of the per-fault peaks and bands, in order (`sensor_*` columns).
+    pub readings: Vec<String>,
     /// Per-fault outcomes.
     pub faults: Vec<FaultOutcome>,
     /// Counts of what the run handled (rx.*, supervision.*, faults.*, loop.*).
@@ -809,6 +811,7 @@ fn rehearse_one(
         controller_rearms: 0,
         controller_rejected: 0,
         foreign_frames: None,
+        readings: vec![],
         faults: vec![],
         events: BTreeMap::new(),
         summary: None,
@@ -845,7 +848,13 @@ fn rehearse_one(
     };
     rep.completed = rep.error.is_none() && s.steps == rep.steps_expected;
     match super::demo::read_telemetry(&dir.join("telemetry.csv")) {
-        Ok((names, cols)) => rep.faults = analyse(s, &names, &cols),
+        Ok((names, cols)) => {
+            rep.faults = analyse(s, &names, &cols);
+            rep.readings = names
+                .iter()
+                .filter_map(|n| n.strip_prefix("sensor_").map(str::to_owned))
+                .collect();
+        }
         Err(e) => rep.error = Some(e.to_string()),
     }
     rep.wall_s = t0.elapsed().as_secs_f64();
@@ -873,24 +882,25 @@ pub fn markdown(r: &Report) -> String {
     let _ = writeln!(m, "Criteria. {}\n", r.criteria);
     let _ = writeln!(
         m,
-        "| scenario | steps | rows lost | trips | contacts | controller re-arms | result |"
+        "| scenario | steps | rows lost | lock-step timeouts | overruns | trips | contacts | controller re-arms | result |"
     );
-    let _ = writeln!(m, "| --- | --- | --- | --- | --- | --- | --- |");
+    let _ = writeln!(m, "| --- | --- | --- | --- | --- | --- | --- | --- | --- |");
     for x in &r.last_round {
         let _ = writeln!(
             m,
-            "| {} | {}/{} | {} | {} | {} | {} | {} |",
+            "| {} | {}/{} | {} | {} | {} | {} | {} | {} | {} |",
             x.scenario,
             x.steps,
             x.steps_expected,
             x.rows_lost,
+            x.events.get("loop.lockstep_timeouts").copied().unwrap_or(0),
+            x.events.get("loop.overruns").copied().unwrap_or(0),
             x.trips,
             x.touchdown_contacts,
             x.controller_rearms,
             x.error.as_deref().unwrap_or("completed")
         );
     }
-    let sensors = "readings in µm in the order of the `sensor_*` columns";
     for x in &r.last_round {
         let _ = writeln!(m, "\n## {} — {}\n", x.scenario, x.description);
         let _ = writeln!(
@@ -940,9 +950,10 @@ pub fn markdown(r: &Report) -> String {
         }
         let _ = writeln!(
             m,
-            "Peaks and bands: {sensors}.\n\n| fault | kind → target | from … to, s | frames | \
+            "Peaks and bands in µm, readings {}.\n\n| fault | kind → target | from … to, s | frames | \
              baseline | band | peak during | peak after | command peak, A (before → during) \
-             | contact onsets | outcome |"
+             | contact onsets | outcome |",
+            x.readings.join(" / ")
         );
         let _ = writeln!(
             m,
