@@ -122,6 +122,7 @@ pub fn run(args: &ControllerArgs) -> Result<()> {
         sent = stats.sent,
         send_failures = stats.send_failures,
         rejected = stats.rejected,
+        rearms = stats.rearms,
         "controller peer stopped"
     );
     Ok(())
