@@ -186,8 +186,14 @@ pub struct Live {
     pub supervisor: AtomicU32,
     /// [`TripCause`] code of the last trip.
     pub trip_cause: AtomicU32,
-    /// Step of the last supervision transition.
-    pub transition_step: AtomicU64,
+    /// Step of the last trip (written before `watchdog_trips`).
+    pub trip_step: AtomicU64,
+    /// Re-arm requests accepted (latched release).
+    pub rearm_requests: AtomicU64,
+    /// Step of the last re-arm request (written before `rearm_requests`).
+    pub rearm_step: AtomicU64,
+    /// Step of the last release (written before `releases`).
+    pub release_step: AtomicU64,
     /// The fault flags of the last frame sent.
     pub fault_flags: AtomicU32,
     /// Frames rejected (kind, length, CRC).
@@ -221,7 +227,10 @@ impl Default for Live {
             releases: AtomicU64::new(0),
             supervisor: AtomicU32::new(0),
             trip_cause: AtomicU32::new(0),
-            transition_step: AtomicU64::new(0),
+            trip_step: AtomicU64::new(0),
+            rearm_requests: AtomicU64::new(0),
+            rearm_step: AtomicU64::new(0),
+            release_step: AtomicU64::new(0),
             fault_flags: AtomicU32::new(0),
             bad_frames: AtomicU64::new(0),
             kind_mismatch: AtomicU32::new(0),
@@ -249,8 +258,8 @@ impl Live {
 #[derive(Debug, Clone, Default)]
 pub struct Reported {
     trips: u64,
+    rearm_requests: u64,
     releases: u64,
-    supervisor: u32,
     kind_mismatch: u32,
     kernel_drops: u64,
     telemetry_dropped: u64,
@@ -262,10 +271,12 @@ pub struct Reported {
 /// thread, since the loop itself never logs.
 pub fn report_events(live: &Live, seen: &mut Reported, rate_hz: f64) {
     let l = |a: &AtomicU64| a.load(Ordering::Relaxed);
-    let step = l(&live.transition_step);
-    let t = step as f64 / rate_hz;
-    let trips = l(&live.watchdog_trips);
+    // Each transition has its own step (several may happen between two calls); the count is
+    // read first (Acquire: its step was written before it).
+    let trips = live.watchdog_trips.load(Ordering::Acquire);
     if trips > seen.trips {
+        let step = l(&live.trip_step);
+        let t = step as f64 / rate_hz;
         let cause = live.trip_cause.load(Ordering::Relaxed);
         tracing::warn!(
             step,
@@ -275,13 +286,17 @@ pub fn report_events(live: &Live, seen: &mut Reported, rate_hz: f64) {
         );
         seen.trips = trips;
     }
-    let state = live.supervisor.load(Ordering::Relaxed);
-    if state != seen.supervisor && state == SupervisorState::Rearming as u32 {
+    let rearms = live.rearm_requests.load(Ordering::Acquire);
+    if rearms > seen.rearm_requests {
+        let step = l(&live.rearm_step);
+        let t = step as f64 / rate_hz;
         tracing::info!(step, "supervision: re-arm requested at {t:.4} s");
+        seen.rearm_requests = rearms;
     }
-    seen.supervisor = state;
-    let releases = l(&live.releases);
+    let releases = live.releases.load(Ordering::Acquire);
     if releases > seen.releases {
+        let step = l(&live.release_step);
+        let t = step as f64 / rate_hz;
         tracing::info!(
             step,
             "supervision: released at {t:.4} s; the controller's commands apply again"
@@ -1126,19 +1141,24 @@ impl Emulator {
 
     fn publish(&self, live: &Live, transition: Transition) {
         let r = Ordering::Relaxed;
+        let step = self.plant.step_count();
+        // The step (and cause) first, then the count with Release: a reader that sees the
+        // count sees its step.
         match transition {
-            Transition::None => {}
+            Transition::None | Transition::Armed => {}
             Transition::Tripped(cause) => {
                 live.trip_cause.store(cause as u32, r);
-                live.watchdog_trips.store(self.supervisor.trips(), r);
-                live.transition_step.store(self.plant.step_count(), r);
+                live.trip_step.store(step, r);
+                live.watchdog_trips
+                    .store(self.supervisor.trips(), Ordering::Release);
+            }
+            Transition::RearmRequested => {
+                live.rearm_step.store(step, r);
+                live.rearm_requests.fetch_add(1, Ordering::Release);
             }
             Transition::Released => {
-                live.releases.fetch_add(1, r);
-                live.transition_step.store(self.plant.step_count(), r);
-            }
-            Transition::Armed | Transition::RearmRequested => {
-                live.transition_step.store(self.plant.step_count(), r);
+                live.release_step.store(step, r);
+                live.releases.fetch_add(1, Ordering::Release);
             }
         }
         live.supervisor.store(self.supervisor.state() as u32, r);
@@ -1370,6 +1390,54 @@ pub fn describe_safe_state(s: SafeState, o: Orientation) -> &'static str {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// Regression: a trip, a re-arm request and a release between two calls of the status
+    /// thread (50 ms apart; in lock-step over vcan a latched re-arm completes in 10 steps)
+    /// were logged as one trip line carrying the release's step, and the re-arm request was
+    /// not logged at all (it sampled the state, already `armed` again). Each is logged with
+    /// its own step.
+    #[test]
+    fn report_events_logs_each_transition_with_its_own_step() {
+        #[derive(Clone, Default)]
+        struct Buf(std::sync::Arc<std::sync::Mutex<Vec<u8>>>);
+        impl std::io::Write for Buf {
+            fn write(&mut self, b: &[u8]) -> std::io::Result<usize> {
+                self.0.lock().unwrap().extend_from_slice(b);
+                Ok(b.len())
+            }
+            fn flush(&mut self) -> std::io::Result<()> {
+                Ok(())
+            }
+        }
+        let buf = Buf::default();
+        let out = buf.clone();
+        let sub = tracing_subscriber::fmt()
+            .with_writer(move || out.clone())
+            .with_ansi(false)
+            .finish();
+        let live = Live::default();
+        let mut seen = Reported::default();
+        tracing::subscriber::with_default(sub, || {
+            live.trip_step.store(1601, Ordering::Relaxed);
+            live.trip_cause
+                .store(TripCause::CommandTimeout as u32, Ordering::Relaxed);
+            live.watchdog_trips.store(1, Ordering::Release);
+            live.rearm_step.store(1806, Ordering::Relaxed);
+            live.rearm_requests.store(1, Ordering::Release);
+            live.release_step.store(1816, Ordering::Relaxed);
+            live.releases.store(1, Ordering::Release);
+            report_events(&live, &mut seen, 5000.0);
+            report_events(&live, &mut seen, 5000.0);
+        });
+        let text = String::from_utf8(buf.0.lock().unwrap().clone()).unwrap();
+        let lines: Vec<&str> = text.lines().collect();
+        assert_eq!(lines.len(), 3, "{text}");
+        assert!(lines[0].contains("trip at 0.3202 s") && lines[0].contains("step=1601"));
+        assert!(
+            lines[1].contains("re-arm requested at 0.3612 s") && lines[1].contains("step=1806")
+        );
+        assert!(lines[2].contains("released at 0.3632 s") && lines[2].contains("step=1816"));
+    }
 
     #[test]
     fn echo_matching_waits_for_the_newest_frame_and_measures_once() {
