@@ -6,8 +6,13 @@
 //!
 //! Time is passed in (`advance_to(now_ns)`), so the model itself is deterministic and testable
 //! on virtual time. [`PacedBus`] runs it on its own thread against the monotonic clock for a
-//! real-time run: the loop hands frames over without blocking, the thread puts them on the
-//! wire (a second socket) when their modelled last bit has left.
+//! real-time run: the loop hands frames over through a lock-free ring (no lock, no wake-up,
+//! no allocation on the loop thread), the thread polls it and puts them on the wire (a second
+//! socket) when their modelled last bit has left.
+
+use std::time::{Duration, Instant};
+
+use rtrb::{Consumer, Producer, RingBuffer};
 
 use super::busload::{frame_time_s, Bitrates, FrameSpec};
 use super::candump::Frame;
@@ -164,62 +169,83 @@ impl<T: Transport> Transport for TimedBus<T> {
     }
 }
 
-/// The bus timing model on its own thread, for real-time runs: `send` hands the frame to the
-/// thread through a bounded channel (never blocks; a full channel is a counted
-/// `BufferFull`), the thread queues it in a [`TimedBus`] on the monotonic clock and sends it
-/// through `tx` (its own socket) when its wire time is over. Receiving goes straight to `rx`.
+/// How often the delivery thread looks at the ring while frames keep coming, ns. A frame is
+/// modelled from the time the loop handed it over (stamped in [`PacedBus::send`]), so however
+/// late the thread picks it up it takes its wire time from then; it only reaches the socket
+/// late when it is picked up after its modelled last bit (a frame shorter than this wait on
+/// an idle bus: at 1 + 8 Mbit/s a 32-byte FD frame takes 78.75 µs).
+pub const POLL_NS: u64 = 50_000;
+
+/// After this long without a frame the thread polls every [`POLL_IDLE_NS`] instead, ns (a
+/// stopped or very slow loop costs no CPU; the first frame after the pause may reach the
+/// socket up to that much late, still modelled from its hand-over).
+pub const IDLE_AFTER_NS: u64 = 100_000_000;
+
+/// The idle poll interval, ns.
+pub const POLL_IDLE_NS: u64 = 1_000_000;
+
+/// A frame and when the loop handed it over (ns since the [`PacedBus`] was started).
+type Handed = (Frame, u64);
+
+/// The bus timing model on its own thread, for real-time runs: `send` stamps the frame and
+/// pushes it onto a lock-free single-producer single-consumer ring (`rtrb`, as the writer's:
+/// a few atomics on memory allocated at start-up — no mutex, no futex wake-up, no
+/// allocation, so the loop thread can neither block on nor inherit the priority problems of
+/// this normal-priority thread; a full ring is a counted `BufferFull`). The thread polls the
+/// ring (every [`POLL_NS`] while frames come, waking at the model's next event in between),
+/// queues each frame in a [`TimedBus`] at its hand-over time on the
+/// monotonic clock, and sends it through `tx` (its own socket) when its wire time is over.
+/// Receiving goes straight to `rx`.
 pub struct PacedBus<R> {
     rx: R,
-    to_wire: Option<crossbeam_channel::Sender<Frame>>,
+    to_wire: Option<Producer<Handed>>,
+    epoch: Instant,
     thread: Option<std::thread::JoinHandle<BusTimingStats>>,
     sent: u64,
     refused: u64,
 }
 
 impl<R: Transport> PacedBus<R> {
-    /// Starts the delivery thread; at most `capacity` frames wait for the wire.
+    /// Starts the delivery thread; at most `capacity` frames wait in the ring and as many in
+    /// the model's queue.
     pub fn spawn<S: Transport + Send + 'static>(
         rx: R,
         tx: S,
         rates: Bitrates,
         capacity: usize,
     ) -> std::io::Result<Self> {
-        let (to_wire, from_loop) = crossbeam_channel::bounded::<Frame>(capacity.max(1));
+        Self::spawn_with(rx, tx, rates, capacity, || {})
+    }
+
+    /// As [`PacedBus::spawn`], with `on_start` run first on the delivery thread (to set its
+    /// priority or CPU; the no-allocation tests count its allocations from there on).
+    pub fn spawn_with<S: Transport + Send + 'static>(
+        rx: R,
+        tx: S,
+        rates: Bitrates,
+        capacity: usize,
+        on_start: impl FnOnce() + Send + 'static,
+    ) -> std::io::Result<Self> {
+        let (to_wire, from_loop) = RingBuffer::<Handed>::new(capacity.max(1));
+        let bus = TimedBus::new(tx, rates, capacity);
+        let epoch = Instant::now();
         let thread = std::thread::Builder::new()
             .name("amb-hil-bus".into())
             .spawn(move || {
-                let epoch = std::time::Instant::now();
+                on_start();
                 let now = || epoch.elapsed().as_nanos() as u64;
-                let mut bus = TimedBus::new(tx, rates, capacity);
-                loop {
-                    bus.advance_to(now());
-                    let wait = bus
-                        .next_event_ns()
-                        .map_or(std::time::Duration::from_millis(100), |t| {
-                            std::time::Duration::from_nanos(t.saturating_sub(now()))
-                        });
-                    match from_loop.recv_timeout(wait) {
-                        Ok(frame) => {
-                            bus.advance_to(now());
-                            bus.send(&frame);
-                        }
-                        Err(crossbeam_channel::RecvTimeoutError::Timeout) => {}
-                        Err(crossbeam_channel::RecvTimeoutError::Disconnected) => {
-                            // Finish what is on the wire and queued, then stop.
-                            while let Some(t) = bus.next_event_ns() {
-                                std::thread::sleep(std::time::Duration::from_nanos(
-                                    t.saturating_sub(now()),
-                                ));
-                                bus.advance_to(now());
-                            }
-                            return bus.timing();
-                        }
+                let mut sleep_until = |t: u64| {
+                    let d = t.saturating_sub(now());
+                    if d > 0 {
+                        std::thread::sleep(Duration::from_nanos(d));
                     }
-                }
+                };
+                deliver(from_loop, bus, &now, &mut sleep_until)
             })?;
         Ok(PacedBus {
             rx,
             to_wire: Some(to_wire),
+            epoch,
             thread: Some(thread),
             sent: 0,
             refused: 0,
@@ -243,6 +269,47 @@ impl<R: Transport> PacedBus<R> {
     }
 }
 
+/// The delivery thread's work, on a clock and a sleep passed in (so that a test runs it on
+/// virtual time): until the loop's end of the ring is gone, take what the loop handed over —
+/// each frame into the model at its hand-over time, after the events before it — move the
+/// model to now, and sleep until its next event or the next poll. Then deliver what waits
+/// and return the model's figures.
+fn deliver<T: Transport>(
+    mut from_loop: Consumer<Handed>,
+    mut bus: TimedBus<T>,
+    now: &dyn Fn() -> u64,
+    sleep_until: &mut dyn FnMut(u64),
+) -> BusTimingStats {
+    let mut last_frame_ns = now();
+    loop {
+        // Read "abandoned" before draining: what was pushed before the loop let go is taken
+        // below, and an empty ring after that is final.
+        let closed = from_loop.is_abandoned();
+        while let Ok((frame, handed_ns)) = from_loop.pop() {
+            bus.advance_to(handed_ns);
+            bus.send(&frame);
+            last_frame_ns = handed_ns;
+        }
+        let t = now();
+        bus.advance_to(t);
+        if closed {
+            // Finish what is on the wire and queued, then stop.
+            while let Some(e) = bus.next_event_ns() {
+                sleep_until(e);
+                bus.advance_to(now());
+            }
+            return bus.timing();
+        }
+        let poll = if t.saturating_sub(last_frame_ns) > IDLE_AFTER_NS {
+            POLL_IDLE_NS
+        } else {
+            POLL_NS
+        };
+        // Wake for the next poll, or earlier for the model's next event (a frame's last bit).
+        sleep_until(bus.next_event_ns().unwrap_or(t + poll).min(t + poll));
+    }
+}
+
 impl<R> Drop for PacedBus<R> {
     fn drop(&mut self) {
         self.to_wire = None;
@@ -253,17 +320,22 @@ impl<R> Drop for PacedBus<R> {
 }
 
 impl<R: Transport> Transport for PacedBus<R> {
+    /// Stamps the frame (monotonic clock) and pushes it onto the ring: never blocks, locks or
+    /// allocates. A full ring is `BufferFull`; a delivery thread that is gone, `Failed`.
     fn send(&mut self, frame: &Frame) -> SendOutcome {
-        match self.to_wire.as_ref().map(|c| c.try_send(*frame)) {
-            Some(Ok(())) => {
+        let Some(ring) = self.to_wire.as_mut().filter(|r| !r.is_abandoned()) else {
+            return SendOutcome::Failed;
+        };
+        let handed_ns = self.epoch.elapsed().as_nanos() as u64;
+        match ring.push((*frame, handed_ns)) {
+            Ok(()) => {
                 self.sent += 1;
                 SendOutcome::Sent
             }
-            Some(Err(crossbeam_channel::TrySendError::Full(_))) => {
+            Err(_) => {
                 self.refused += 1;
                 SendOutcome::BufferFull
             }
-            _ => SendOutcome::Failed,
         }
     }
 
@@ -371,6 +443,100 @@ mod tests {
         assert_eq!(recv_ids(&mut far), vec![0x320, 0x110, 0x310]);
         assert!(elapsed >= 3 * 78_750, "{elapsed} ns");
         assert_eq!(stats.delivered, 3);
+    }
+
+    /// The delivery thread on virtual time, picking up late: three frames handed over at 0,
+    /// 10 and 20 µs are taken only at 100 µs. Each is modelled from its hand-over, so the
+    /// first had the idle bus to itself at 0 and the two that waited for it then leave lowest
+    /// id first — not all three by id as if queued together at 100 µs — and the last one's
+    /// delay is 3 × 78.75 µs − 10 µs from its own hand-over.
+    #[test]
+    fn a_frame_is_modelled_from_its_hand_over_however_late_it_is_picked_up() {
+        let (a, mut far) = loopback_pair(16);
+        let (mut p, c) = RingBuffer::<Handed>::new(8);
+        for (id, at) in [(0x320, 0), (0x310, 10_000), (0x110, 20_000)] {
+            p.push((fd(id, 32), at)).unwrap();
+        }
+        drop(p);
+        let clock = std::cell::Cell::new(100_000u64);
+        let now = || clock.get();
+        let mut sleep = |t: u64| clock.set(clock.get().max(t));
+        let stats = deliver(c, TimedBus::new(a, FD, 8), &now, &mut sleep);
+        assert_eq!(recv_ids(&mut far), vec![0x320, 0x110, 0x310]);
+        assert_eq!(stats.delivered, 3);
+        assert_eq!(stats.max_delay_ns, 3 * 78_750 - 10_000);
+        assert_eq!(clock.get(), 3 * 78_750);
+    }
+
+    /// The thread polls the ring every 50 µs, waking exactly at a frame's last bit in between,
+    /// and after 100 ms without a frame every 1 ms.
+    #[test]
+    fn the_thread_sleeps_to_the_next_event_polls_and_backs_off_when_idle() {
+        let (a, mut far) = loopback_pair(16);
+        let (mut p, c) = RingBuffer::<Handed>::new(8);
+        p.push((fd(0x100, 32), 0)).unwrap();
+        let mut producer = Some(p);
+        let clock = std::cell::Cell::new(0u64);
+        let mut sleeps = Vec::new();
+        let now = || clock.get();
+        let mut sleep = |t: u64| {
+            sleeps.push(t - clock.get());
+            clock.set(t);
+            if t > 150_000_000 {
+                producer = None;
+            }
+        };
+        let stats = deliver(c, TimedBus::new(a, FD, 8), &now, &mut sleep);
+        assert_eq!(stats.delivered, 1);
+        assert_eq!(recv_ids(&mut far), vec![0x100]);
+        // A poll, then the rest of the way to the frame's last bit at 78.75 µs.
+        assert_eq!(sleeps[..2], [POLL_NS, 78_750 - POLL_NS]);
+        // Polls until 100 ms after the hand-over, then idle polls.
+        let fast = sleeps[2..].iter().take_while(|d| **d == POLL_NS).count();
+        assert_eq!(fast as u64, (IDLE_AFTER_NS - 78_750) / POLL_NS + 1);
+        assert!(sleeps.len() > 2 + fast);
+        assert!(sleeps[2 + fast..].iter().all(|d| *d == POLL_IDLE_NS));
+    }
+
+    /// A delivery thread that is gone makes every send `Failed`; a full ring `BufferFull`,
+    /// counted as refused in the transport's and the model's figures.
+    #[test]
+    fn a_full_ring_refuses_and_a_dead_thread_fails() {
+        let (rx, _unused) = loopback_pair(4);
+        let (tx, _far) = loopback_pair(4);
+        // A 50 kbit/s bus: the first frame occupies it for 14 ms, the rest wait.
+        let slow = Bitrates {
+            nominal: 50e3,
+            data: 50e3,
+        };
+        let (hold, release) = std::sync::mpsc::channel::<()>();
+        let mut bus = PacedBus::spawn_with(rx, tx, slow, 2, move || {
+            // Held until the test has filled the ring.
+            let _ = release.recv();
+        })
+        .unwrap();
+        let outcomes: Vec<_> = (0..3).map(|k| bus.send(&fd(0x100 + k, 64))).collect();
+        assert_eq!(
+            outcomes,
+            [
+                SendOutcome::Sent,
+                SendOutcome::Sent,
+                SendOutcome::BufferFull
+            ]
+        );
+        assert_eq!(bus.stats().buffer_full, 1);
+        drop(hold);
+        let stats = bus.finish();
+        assert_eq!((stats.delivered, stats.queue_full), (2, 1));
+
+        let (rx, _unused) = loopback_pair(4);
+        let (tx, _far) = loopback_pair(4);
+        let mut bus = PacedBus::spawn_with(rx, tx, FD, 2, || panic!("the thread dies")).unwrap();
+        let t0 = std::time::Instant::now();
+        while bus.send(&fd(0x100, 8)) != SendOutcome::Failed {
+            assert!(t0.elapsed() < std::time::Duration::from_secs(10));
+            std::thread::sleep(std::time::Duration::from_millis(1));
+        }
     }
 
     /// Offered load above 100%: the queue fills and refuses frames, counted.

@@ -632,6 +632,14 @@ impl Transport for SocketCan {
 // ---------------------------------------------------------------- loopback
 
 /// One end of an in-process loopback pair: what one end sends, the other receives.
+///
+/// Test and demo plumbing (`amb-hil demo` without vcan0, `--iface loopback`, the in-process
+/// tests), not for the real-time path: each direction is a crossbeam bounded channel, whose
+/// `try_send` takes the channel's waker mutex and wakes the receiving thread with a futex
+/// whenever that thread is blocked in [`Transport::wait_readable`] — a lock shared with the
+/// other thread, which a real-time loop must not take. On a bench the loop talks to
+/// [`SocketCan`] (and, with `[can] bus_timing`, to the lock-free ring of
+/// [`PacedBus`](super::bus_timing::PacedBus)).
 pub struct Loopback {
     tx: Sender<RxFrame>,
     rx: Receiver<RxFrame>,
