@@ -1,15 +1,27 @@
-//! The emulator loop allocates nothing after start-up: a counting global allocator (counting
-//! only on the loop's thread, so the peer thread and the writer may allocate) checks thousands
-//! of lock-step periods over the in-process loopback, with the simulated controller answering
-//! in another thread (late, so the loop blocks in its wait every period) and telemetry plus
-//! traffic records going to the writer thread.
+//! The emulator loop allocates nothing and calls no `tracing` after start-up: a counting
+//! global allocator and a counting tracing layer (`tests/support/rt_no_alloc.rs`, counting
+//! only on the loop's thread, so the peer thread and the writer may allocate; the `fmt`
+//! subscriber installed at every level, so a `tracing` call would be live) check
+//!
+//! * thousands of lock-step periods over the in-process loopback, with the simulated
+//!   controller answering in another thread (late, so the loop blocks in its wait every
+//!   period) and telemetry plus traffic records going to the writer thread;
+//! * the real-time branch on the manual clock through a supervision trip, its latched
+//!   release and two plant faults, over the loopback;
+//! * the same through the bus-timing model's thread (`PacedBus`), whose whole life is
+//!   counted too.
+//!
+//! The same counted run over SocketCAN is `tests/vcan_no_alloc.rs`.
 
-use std::alloc::{GlobalAlloc, Layout, System};
-use std::cell::Cell;
+#[path = "support/rt_no_alloc.rs"]
+mod rt_no_alloc;
+
 use std::path::Path;
-use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
-use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::{Arc, Mutex};
+use std::time::Duration;
 
+use amb_hil::can::bus_timing::PacedBus;
 use amb_hil::can::transport::loopback_pair;
 use amb_hil::config::load_rig;
 use amb_hil::runtime::clock::MonotonicClock;
@@ -17,39 +29,15 @@ use amb_hil::runtime::peer::{Peer, PeerConfig};
 use amb_hil::runtime::writer::Writer;
 use amb_hil::runtime::{Emulator, Io, Live, LoopConfig, Pacing, Stop};
 use amb_hil::sim::Scenario;
+use rt_no_alloc::{allocations, count_here, counted_run, events, BUS, LOOP, NONE};
 
-struct Counting;
-static ALLOCATIONS: AtomicUsize = AtomicUsize::new(0);
-
-thread_local! {
-    static COUNT_HERE: Cell<bool> = const { Cell::new(false) };
-}
-
-fn count() {
-    if COUNT_HERE.with(|c| c.get()) {
-        ALLOCATIONS.fetch_add(1, Ordering::SeqCst);
-    }
-}
-
-unsafe impl GlobalAlloc for Counting {
-    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        count();
-        unsafe { System.alloc(layout) }
-    }
-    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
-        unsafe { System.dealloc(ptr, layout) }
-    }
-    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
-        count();
-        unsafe { System.realloc(ptr, layout, new_size) }
-    }
-}
-
-#[global_allocator]
-static GLOBAL: Counting = Counting;
+/// The counters are per slot, not per test: one test at a time.
+static ONE_AT_A_TIME: Mutex<()> = Mutex::new(());
 
 #[test]
 fn the_loop_allocates_nothing_after_start_up() {
+    let _one = ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner());
+    rt_no_alloc::install_subscriber();
     let rig = load_rig(
         &Path::new(env!("CARGO_MANIFEST_DIR")).join("hil/rsm.toml"),
         &[],
@@ -93,12 +81,13 @@ fn the_loop_allocates_nothing_after_start_up() {
     for _ in 0..200 {
         assert_eq!(emu.cycle(&mut io).unwrap(), Stop::No);
     }
-    COUNT_HERE.with(|c| c.set(true));
+    let (a0, e0) = (allocations(LOOP), events(LOOP));
+    count_here(LOOP);
     for _ in 0..3000 {
         assert_eq!(emu.cycle(&mut io).unwrap(), Stop::No);
     }
-    COUNT_HERE.with(|c| c.set(false));
-    let n = ALLOCATIONS.load(Ordering::SeqCst);
+    count_here(NONE);
+    let (n, ev) = (allocations(LOOP) - a0, events(LOOP) - e0);
     let s = emu.summary(&clock, &live);
     stop.store(true, Ordering::Relaxed);
     let answered = peer_thread.join().unwrap().answered;
@@ -106,10 +95,86 @@ fn the_loop_allocates_nothing_after_start_up() {
     let written = writer.finish().unwrap();
     let _ = std::fs::remove_dir_all(&dir);
     assert_eq!(n, 0, "allocations in 3000 loop periods");
+    assert_eq!(ev, 0, "tracing calls in 3000 loop periods");
     assert_eq!(s.steps, 3200);
     assert_eq!(s.lockstep_timeouts, 0);
     assert!(answered >= 3200, "the peer answered {answered} frames");
     assert_eq!(s.telemetry_dropped, 0);
     assert_eq!(written.telemetry_rows, 3200);
     assert!(written.traffic_lines > 6000);
+}
+
+/// The real-time branch (`Pacing::RealTime`, the default of `amb-hil run`) on the manual
+/// clock over the loopback: 4000 counted periods with a watchdog trip, its latched release
+/// by the controller's re-arm sequence, a current-limit and an open-coil fault, each start
+/// and end inside the window (`rt_no_alloc::check`).
+#[test]
+fn the_real_time_branch_allocates_nothing_through_a_trip_its_release_and_plant_faults() {
+    let _one = ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner());
+    let (mut a, mut b) = loopback_pair(1024);
+    let c = counted_run("rt-loopback", &mut a, &mut b, Duration::ZERO);
+    rt_no_alloc::check(&c);
+}
+
+/// The same run with the sends through the bus-timing model (`[can] bus_timing`, as
+/// `amb-hil run` builds it: `PacedBus` receiving on the loop's end, delivering on a second
+/// one) at the rig's 1 + 8 Mbit/s: the loop's `send` is a push onto the lock-free ring, and
+/// the delivery thread allocates nothing in its whole life (counted from its first
+/// instruction, by `PacedBus::spawn_with`). The controller waits for each sensor frame (its
+/// 78.75 µs of wire time and the thread's poll) up to 50 ms.
+#[test]
+fn the_bus_timing_thread_and_the_loop_through_it_allocate_nothing() {
+    let _one = ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner());
+    let (rig, _) = rt_no_alloc::rig_and_scenario();
+    let rates = rig.can.as_ref().unwrap().bitrates();
+    // Commands: controller → loop. Sensor frames: loop → bus thread → controller.
+    let (rx, mut ctrl_tx) = loopback_pair(1024);
+    let (wire, mut ctrl_rx) = loopback_pair(1024);
+    let bus_allocs = allocations(BUS);
+    let mut paced =
+        PacedBus::spawn_with(rx, wire, rates, 256, || count_here(BUS)).expect("bus thread");
+    let mut controller = Duplex {
+        rx: &mut ctrl_rx,
+        tx: &mut ctrl_tx,
+    };
+    let c = counted_run(
+        "rt-paced",
+        &mut paced,
+        &mut controller,
+        Duration::from_millis(50),
+    );
+    let timing = paced.finish();
+    rt_no_alloc::check(&c);
+    assert_eq!(
+        allocations(BUS) - bus_allocs,
+        0,
+        "allocations on the bus thread"
+    );
+    assert_eq!(timing.queue_full, 0, "{timing:?}");
+    assert_eq!(timing.delivered, c.summary.frames_out, "{timing:?}");
+}
+
+/// The controller's side of the paced bus: it reads what the bus thread delivered and
+/// answers on the loop's receive pair.
+struct Duplex<'a> {
+    rx: &'a mut amb_hil::can::transport::Loopback,
+    tx: &'a mut amb_hil::can::transport::Loopback,
+}
+
+impl amb_hil::can::transport::Transport for Duplex<'_> {
+    fn send(
+        &mut self,
+        frame: &amb_hil::can::candump::Frame,
+    ) -> amb_hil::can::transport::SendOutcome {
+        self.tx.send(frame)
+    }
+    fn try_recv(&mut self) -> Option<amb_hil::can::transport::RxEvent> {
+        self.rx.try_recv()
+    }
+    fn stats(&self) -> amb_hil::can::transport::TransportStats {
+        self.rx.stats()
+    }
+    fn wait_readable(&mut self, timeout_ns: u64) -> bool {
+        self.rx.wait_readable(timeout_ns)
+    }
 }
