@@ -269,13 +269,15 @@ fn a_latched_trip_is_released_by_the_controller_process_rearming() {
     let x = *o.col("sensor_upper_x").last().unwrap();
     assert!(x.abs() < 50e-6, "re-lifted: {x} m");
     assert_eq!(o.controller_stopped()["fields"]["rearms"], 1);
-    // The re-arm request is logged with its step: after the trip, at least `--rearm-frames`
-    // (10) fresh commands before the release, and the first `rearming` row is the next step's.
+    // The re-arm request is logged with its step: after the trip and before the release
+    // (which needs `--rearm-frames` (10) fresh command frames — in fewer steps when late
+    // answers land together in one period, as they can in the safe state's short waits inside
+    // UML), and the first `rearming` row is the next step's.
     let rearm = o.logged("supervision: re-arm requested at");
     assert_eq!(rearm.len(), 1, "{:?}", o.log);
     let rearm_step = u(&rearm[0]["fields"]["step"]);
     assert!(
-        rearm_step > trip && rearm_step + 10 <= released,
+        rearm_step > trip && rearm_step < released,
         "re-arm at {rearm_step}"
     );
     assert_eq!(step[rearming[0]] as u64, rearm_step + 1);
