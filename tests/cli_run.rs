@@ -213,3 +213,26 @@ fn bad_flags_are_one_line_and_exit_2() {
         assert!(err.contains(says), "{args:?}: {err}");
     }
 }
+
+/// A closed stdout pipe (the reader went away): the run still ends with status 0, its
+/// summary file written, the lost stdout said on stderr.
+#[test]
+fn a_closed_stdout_pipe_is_not_a_sigpipe_death() {
+    let dir = workdir("closed-pipe");
+    let mut child = Command::new(BIN)
+        .args(["run", "--rig"])
+        .arg(root().join("hil/rsm.toml"))
+        .args(["--iface", "loopback", "--duration", "0.02", "--summary"])
+        .arg(dir.join("s.json"))
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    drop(child.stdout.take());
+    let out = child.wait_with_output().unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(0), "{err}");
+    assert!(err.contains("stdout"), "{err}");
+    assert_eq!(summary(&dir.join("s.json"))["steps"], 100);
+    let _ = std::fs::remove_dir_all(&dir);
+}

@@ -339,3 +339,44 @@ fn bus_errors_are_counted_by_kind_and_the_loop_goes_on() {
     assert_eq!(live.bus_off.load(Ordering::Relaxed), 1);
     assert_eq!(s.steps, 20);
 }
+
+/// A flood from a second sender: 20 000 frames waiting (unknown ids, and CTRL_LOOP as classic
+/// frames — the wrong kind). Each period drains at most `drain_max` (64) of them, so the work
+/// per period stays bounded and the deadlines are kept; everything is counted.
+#[test]
+fn a_flood_is_drained_in_bounded_slices_and_counted() {
+    let rig = rig();
+    let (mut a, mut b) = loopback_pair(1 << 16);
+    for k in 0..20_000u32 {
+        let f = if k % 2 == 0 {
+            Frame::classic(0x7A0 + (k % 16), false, &[k as u8; 8]).unwrap()
+        } else {
+            Frame::classic(0x110, false, &[0xEE; 8]).unwrap()
+        };
+        b.send(&f);
+    }
+    let (live, never) = (Live::default(), AtomicBool::new(false));
+    let mut sinks = Sinks::default();
+    let clock = TestClock {
+        now: AtomicU64::new(0),
+        late_ns: 0,
+    };
+    let mut emu = emulator(&rig, |c| c.supervision.startup_grace_s = 0.0);
+    let mut io_ = io(&mut a, &clock, &mut sinks, &live, &never);
+    emu.start(&mut io_).unwrap();
+    for _ in 0..100 {
+        assert_eq!(emu.cycle(&mut io_).unwrap(), Stop::No);
+        while b.try_recv().is_some() {}
+    }
+    let s = emu.summary(&clock, &live);
+    assert_eq!(s.frames_in, 100 * 64, "64 events per period, no more");
+    assert_eq!(s.rx.unknown_ids + s.rx.wrong_kind, 6400);
+    assert_eq!(s.rx.wrong_kind, 3200);
+    assert_eq!(clock.now_ns(), 100 * PERIOD_NS, "deadlines kept");
+    assert_eq!(s.supervision.kind_mismatch.as_deref(), Some("CTRL_LOOP"));
+    for _ in 0..300 {
+        emu.cycle(&mut io_).unwrap();
+    }
+    let s = emu.summary(&clock, &live);
+    assert_eq!(s.frames_in, 20_000, "and all of it, in the end");
+}

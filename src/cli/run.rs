@@ -200,6 +200,12 @@ pub fn report<S: serde::Serialize>(summary: &S, path: Option<&Path>) -> Result<(
     if let Some(p) = path {
         std::fs::write(p, format!("{text}\n")).map_err(|e| Error::io(p, e))?;
     }
+    // A run's result is its summary file and exit status: a reader of stdout that went away
+    // (`amb-hil run … | head`) is said once, not a SIGPIPE death with status 141.
+    // SAFETY: changing one signal's disposition; no handler runs.
+    unsafe {
+        libc::signal(libc::SIGPIPE, libc::SIG_IGN);
+    }
     crate::cli::print_stdout(&text);
     Ok(())
 }
