@@ -318,17 +318,7 @@ fn run_once(setup: &Setup, sc: &Scenario, dir: &Path, stop: &Arc<AtomicBool>) ->
             ..PeerConfig::default()
         },
     )?;
-    let ids: Vec<(u32, bool)> = rig
-        .can
-        .as_ref()
-        .map(|c| {
-            c.mapping
-                .rx
-                .iter()
-                .map(|m| (m.plan.id, m.plan.extended))
-                .collect()
-        })
-        .unwrap_or_default();
+    let ids = emu.input_ids();
     let (mut emu_t, other) = super::run::open_transport(&rig, setup.iface, &ids)?;
     let mut peer_t: Box<dyn Transport + Send> = match other {
         Some(end) => Box::new(end),

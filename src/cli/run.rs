@@ -379,17 +379,7 @@ pub fn run_emulator(
         }
         None => None,
     };
-    let ids: Vec<(u32, bool)> = rig
-        .can
-        .as_ref()
-        .map(|c| {
-            c.mapping
-                .rx
-                .iter()
-                .map(|m| (m.plan.id, m.plan.extended))
-                .collect()
-        })
-        .unwrap_or_default();
+    let ids = emu.input_ids();
     let (mut transport, other_end) = open_transport(rig, iface, &ids)?;
     // `loopback` without a controller: a slow reader empties the other end every 10 ms (off
     // the loop's thread) so the loop's sends do not fail once the ring is full.

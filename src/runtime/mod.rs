@@ -820,6 +820,11 @@ impl Emulator {
         self.layout.header()
     }
 
+    /// CAN ids and extended flags of the messages the emulator receives (kernel filters).
+    pub fn input_ids(&self) -> Vec<(u32, bool)> {
+        self.endpoint.input_ids().collect()
+    }
+
     /// Names of the messages the emulator receives (for [`report_events`]).
     pub fn input_names(&self) -> Vec<String> {
         (0..self.endpoint.inputs())

@@ -55,6 +55,17 @@ pub struct SafeSequence {
 }
 
 impl SafeSequence {
+    /// Steps after the trip at which the `land` bias ramp starts: at once on a horizontal
+    /// rotor; on a vertical one when it has landed, at the latest at the hold limit.
+    fn ramp_from(&self, landed_at: Option<u64>) -> u64 {
+        match self.orientation {
+            Orientation::Horizontal => 0,
+            Orientation::Vertical => landed_at
+                .unwrap_or(self.land_hold_steps)
+                .min(self.land_hold_steps),
+        }
+    }
+
     /// The coil commands `steps_in` steps after the trip: `bias_at_trip` is the bias each
     /// axis had (the last valid command); `landed_at` the step count after the trip at which
     /// every touchdown bearing first touched (vertical `land`), if it has.
@@ -69,12 +80,7 @@ impl SafeSequence {
             SafeState::Zero => 0.0,
             SafeState::HoldBias => 1.0,
             SafeState::Land => {
-                let ramp_from = match self.orientation {
-                    Orientation::Horizontal => 0,
-                    Orientation::Vertical => landed_at
-                        .unwrap_or(self.land_hold_steps)
-                        .min(self.land_hold_steps),
-                };
+                let ramp_from = self.ramp_from(landed_at);
                 let into = steps_in.saturating_sub(ramp_from);
                 if steps_in < ramp_from {
                     1.0
@@ -95,15 +101,7 @@ impl SafeSequence {
     pub fn finished(&self, steps_in: u64, landed_at: Option<u64>) -> bool {
         match self.policy {
             SafeState::Zero | SafeState::HoldBias => true,
-            SafeState::Land => {
-                let ramp_from = match self.orientation {
-                    Orientation::Horizontal => 0,
-                    Orientation::Vertical => landed_at
-                        .unwrap_or(self.land_hold_steps)
-                        .min(self.land_hold_steps),
-                };
-                steps_in >= ramp_from + self.bias_ramp_steps
-            }
+            SafeState::Land => steps_in >= self.ramp_from(landed_at) + self.bias_ramp_steps,
         }
     }
 }
