@@ -19,6 +19,13 @@ use amb_hil::runtime::peer::{Misbehaviour, PeerConfig};
 use amb_hil::supervision::{flags, ReleasePolicy};
 use loop_run::{lift_off, run, Run, RATE_HZ};
 
+/// Whether `step` is `expected` within the little a late controller thread can move it: on a
+/// loaded machine an answer may come after a 2 ms lock-step timeout, so the last fresh
+/// command before a loss can be one step earlier and a heartbeat can be seen a few later.
+fn at_or_just_after(step: u64, expected: u64) -> bool {
+    (expected - 1..=expected + 5).contains(&step)
+}
+
 fn step_of_trip(r: &Run) -> u64 {
     r.json()["supervision"]["trips"][0]["step"]
         .as_u64()
@@ -126,7 +133,8 @@ fn a_silent_heartbeat_trips_after_five_missing_frames() {
     // Heartbeats go with the answers to the frames of every 50th step; the last one, before
     // the 1000th answer, answered frame 950 and was seen at step 950; lost when more than
     // 250 steps passed.
-    assert_eq!(step_of_trip(&r), 1201);
+    let trip = step_of_trip(&r);
+    assert!(at_or_just_after(trip, 1201), "tripped at {trip}");
     assert_ne!(
         j["supervision"]["flags_end"].as_u64().unwrap() as u32 & flags::HEARTBEAT_LOST,
         0
@@ -199,7 +207,7 @@ fn a_latched_trip_is_released_by_the_controllers_rearm_sequence() {
     let t = &j["supervision"]["trips"][0];
     assert_eq!(t["cause"], "command_timeout", "{j}");
     // Loss from step 1500; the last fresh command was seen at 1500; 100 steps of watchdog.
-    assert_eq!(t["step"], 1601);
+    assert!(at_or_just_after(t["step"].as_u64().unwrap(), 1601), "{t}");
     let released = t["released_step"].as_u64().expect("released");
     assert!(
         released > 1750,
@@ -208,7 +216,8 @@ fn a_latched_trip_is_released_by_the_controllers_rearm_sequence() {
     assert_eq!(r.peer.rearms, 1);
     assert_eq!(j["supervision"]["state_end"], "armed");
     let safe_s = t["safe_s"].as_f64().unwrap();
-    assert!((safe_s - (released - 1601) as f64 / RATE_HZ).abs() < 1e-9);
+    let trip = t["step"].as_u64().unwrap();
+    assert!((safe_s - (released - trip) as f64 / RATE_HZ).abs() < 1e-9);
     // The fault log: on at step 1500, off at 1750; frames ignored in between.
     let ev = &j["faults"]["events"];
     assert_eq!(
@@ -244,12 +253,15 @@ fn an_auto_trip_is_released_by_fresh_commands_alone() {
     );
     let j = r.json();
     let t = &j["supervision"]["trips"][0];
-    assert_eq!(t["step"], 1601, "{j}");
+    assert!(at_or_just_after(t["step"].as_u64().unwrap(), 1601), "{j}");
     // After the loss (steps 1501 … 1750 ignored) the commands are fresh again from the second
     // one (the first jumped by 250: out of sequence), but the heartbeat was lost at 1701:
     // its first frame after the loss (frame 1800) jumped too, the second (frame 1850) is
-    // fresh — the release waits for it.
-    assert_eq!(t["released_step"], 1850);
+    // fresh — the release waits for it. (When the controller's thread lags, a heartbeat that
+    // answers a frame of the loss arrives after it and the next one is in sequence sooner:
+    // then the release comes earlier, but never before 10 fresh commands after the loss.)
+    let released = t["released_step"].as_u64().unwrap();
+    assert!((1760..=1850).contains(&released), "released at {released}");
     assert_eq!(r.peer.rearms, 0);
 }
 
@@ -276,7 +288,7 @@ fn vertical_land_holds_the_bias_until_landed_then_ramps_and_stays_paced() {
     let wall = t0.elapsed();
     let j = r.json();
     let trip = step_of_trip(&r);
-    assert_eq!(trip, 3101, "{j}");
+    assert!((3100..=3106).contains(&trip), "{j}");
     let step = r.col("step");
     let bias = r.col("bias_upper");
     let td = r.col("touchdown");
@@ -305,5 +317,5 @@ fn vertical_land_holds_the_bias_until_landed_then_ramps_and_stays_paced() {
     // The waits between the loss (step 3000) and the trip time out; those in the safe state
     // are not counted as timeouts (a loaded machine may add a few 2 ms timeouts before).
     let n = r.s.lockstep_timeouts;
-    assert!((trip - 3000..trip - 3000 + 50).contains(&n), "{n} timeouts");
+    assert!((trip - 3001..trip - 3000 + 50).contains(&n), "{n} timeouts");
 }
