@@ -689,9 +689,10 @@ fn steps_of(s: f64, rate_hz: f64) -> u64 {
 }
 
 impl Emulator {
-    /// Builds the plant from the rig and the scenario's initial state (at rest on the touchdown
-    /// bearings unless `levitated`), the CAN endpoint from the rig's `[can]` mapping, the
-    /// supervision and the scenario's `[[fault]]`s.
+    /// Builds the plant from the rig and the scenario's initial state (at rest — the static
+    /// equilibrium with the coils off — unless `levitated`; no built-in controller: the
+    /// controller under test is on the bus), the CAN endpoint from the rig's `[can]` mapping,
+    /// the supervision and the scenario's `[[fault]]`s.
     pub fn new(rig: &Rig, scenario: &Scenario, cfg: LoopConfig, iface: &str) -> Result<Emulator> {
         let can = rig.can.as_ref().ok_or_else(|| Error::Config {
             file: rig.path.clone(),
