@@ -5,6 +5,8 @@
 //! the controller received (`sent_*`) next to the plant's own (`sensor_*`), on the coil
 //! currents, or on the rotor.
 
+#[path = "support/fault_expect.rs"]
+mod fault_expect;
 #[path = "support/loop_run.rs"]
 mod loop_run;
 
@@ -121,17 +123,7 @@ fn bus_faults_drop_delay_duplicate_corrupt_babble_and_stop() {
             .as_u64()
             .unwrap()
     };
-    let drop = f(0) as f64 / 1500.0;
-    assert!((drop - 0.2).abs() < 0.04, "dropped share {drop}");
-    assert_eq!(f(1), 1500, "every EMU_LOOP of the 0.3 s delayed");
-    assert_eq!(f(2), 500, "0.1 s of duplicates");
-    assert_eq!(
-        (f(3), f(4)),
-        (50, 50),
-        "10 ms of counter jumps, of bad CRCs"
-    );
-    assert_eq!(f(5), 4 * 1500, "4 babble frames per period");
-    assert_eq!(f(6), 200, "40 ms without EMU_LOOP");
+    fault_expect::bus_frames_affected(&j);
     let (stop, _) = window(&r, 6);
     let t = &j["supervision"]["trips"][0];
     assert_eq!(t["cause"], "command_timeout", "{j}");

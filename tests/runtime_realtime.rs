@@ -28,6 +28,16 @@ struct TestClock {
     late_ns: u64,
 }
 
+impl TestClock {
+    /// At `now_ns`, waking `late_ns` after each deadline.
+    fn new(now_ns: u64, late_ns: u64) -> Self {
+        TestClock {
+            now: AtomicU64::new(now_ns),
+            late_ns,
+        }
+    }
+}
+
 impl Clock for TestClock {
     fn now_ns(&self) -> u64 {
         self.now.load(Ordering::Relaxed)
@@ -126,10 +136,7 @@ fn deadlines_latency_and_overrun_policies() {
     let (live, never) = (Live::default(), AtomicBool::new(false));
     let mut sinks = Sinks::default();
     // On time but 30 µs late at each wake-up: no overrun.
-    let clock = TestClock {
-        now: AtomicU64::new(1_000_000),
-        late_ns: 30_000,
-    };
+    let clock = TestClock::new(1_000_000, 30_000);
     let mut emu = emulator(&rig, |c| c.supervision.startup_grace_s = 0.0);
     let mut io_ = io(&mut a, &clock, &mut sinks, &live, &never);
     emu.start(&mut io_).unwrap();
@@ -148,10 +155,7 @@ fn deadlines_latency_and_overrun_policies() {
         [(OverrunPolicy::Count, 99, 0), (OverrunPolicy::Skip, 99, 99)]
     {
         let live = Live::default();
-        let clock = TestClock {
-            now: AtomicU64::new(0),
-            late_ns: 250_000,
-        };
+        let clock = TestClock::new(0, 250_000);
         let mut emu = emulator(&rig, |c| {
             c.pacing = Pacing::RealTime { overrun: policy };
             c.supervision.startup_grace_s = 0.0;
@@ -173,10 +177,7 @@ fn deadlines_latency_and_overrun_policies() {
         assert_ne!(s.supervision.flags_end & 0x08, 0);
     }
     let live = Live::default();
-    let clock = TestClock {
-        now: AtomicU64::new(0),
-        late_ns: 250_000,
-    };
+    let clock = TestClock::new(0, 250_000);
     let mut emu = emulator(&rig, |c| {
         c.pacing = Pacing::RealTime {
             overrun: OverrunPolicy::Abort(5),
@@ -208,10 +209,7 @@ fn the_watchdog_trips_in_real_time_when_the_answers_stop() {
     let mut ctrl = Controller::new(&rig, b);
     let (live, never) = (Live::default(), AtomicBool::new(false));
     let mut sinks = Sinks::default();
-    let clock = TestClock {
-        now: AtomicU64::new(0),
-        late_ns: 0,
-    };
+    let clock = TestClock::new(0, 0);
     let mut emu = emulator(&rig, |_| {});
     let mut io_ = io(&mut a, &clock, &mut sinks, &live, &never);
     emu.start(&mut io_).unwrap();
@@ -242,10 +240,7 @@ fn a_controller_that_never_answers_trips_at_the_end_of_the_grace() {
     let mut ctrl = Controller::new(&rig, b);
     let (live, never) = (Live::default(), AtomicBool::new(false));
     let mut sinks = Sinks::default();
-    let clock = TestClock {
-        now: AtomicU64::new(0),
-        late_ns: 0,
-    };
+    let clock = TestClock::new(0, 0);
     let mut emu = emulator(&rig, |c| c.supervision.startup_grace_s = 0.1);
     let mut io_ = io(&mut a, &clock, &mut sinks, &live, &never);
     emu.start(&mut io_).unwrap();
@@ -309,10 +304,7 @@ fn bus_errors_are_counted_by_kind_and_the_loop_goes_on() {
     };
     let (live, never) = (Live::default(), AtomicBool::new(false));
     let mut sinks = Sinks::default();
-    let clock = TestClock {
-        now: AtomicU64::new(0),
-        late_ns: 0,
-    };
+    let clock = TestClock::new(0, 0);
     let mut emu = emulator(&rig, |c| c.supervision.startup_grace_s = 0.0);
     let mut io_ = Io {
         transport: &mut t,
@@ -357,10 +349,7 @@ fn a_flood_is_drained_in_bounded_slices_and_counted() {
     }
     let (live, never) = (Live::default(), AtomicBool::new(false));
     let mut sinks = Sinks::default();
-    let clock = TestClock {
-        now: AtomicU64::new(0),
-        late_ns: 0,
-    };
+    let clock = TestClock::new(0, 0);
     let mut emu = emulator(&rig, |c| c.supervision.startup_grace_s = 0.0);
     let mut io_ = io(&mut a, &clock, &mut sinks, &live, &never);
     emu.start(&mut io_).unwrap();

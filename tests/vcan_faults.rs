@@ -15,6 +15,8 @@
 //! that keeps the controller from answering (a dropped, late, corrupted or stopped sensor
 //! frame, a deaf emulator) costs one 5 ms lock-step timeout per step, counted.
 
+#[path = "support/fault_expect.rs"]
+mod fault_expect;
 #[path = "support/vcan_procs.rs"]
 mod vcan_procs;
 
@@ -155,17 +157,7 @@ fn bus_faults_count_every_frame_over_vcan() {
     common_checks(&o, 18_000, 7);
     let s = &o.s;
     let f = |i: usize| u(&s["faults"]["faults"][i]["frames_affected"]);
-    let drop = f(0) as f64 / 1500.0;
-    assert!((drop - 0.2).abs() < 0.04, "dropped share {drop}");
-    assert_eq!(f(1), 1500, "every EMU_LOOP of the 0.3 s delayed");
-    assert_eq!(f(2), 500, "0.1 s of duplicates");
-    assert_eq!(
-        (f(3), f(4)),
-        (50, 50),
-        "10 ms of counter jumps, of bad CRCs"
-    );
-    assert_eq!(f(5), 4 * 1500, "4 babble frames per period");
-    assert_eq!(f(6), 200, "40 ms without EMU_LOOP");
+    fault_expect::bus_frames_affected(s);
     let (stop, _) = o.window(6);
     let t = o.trip(0);
     assert_eq!(t["cause"], "command_timeout", "{s}");

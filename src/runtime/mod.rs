@@ -326,42 +326,38 @@ pub fn report_events(live: &Live, seen: &mut Reported, rate_hz: f64) {
         );
         seen.kind_mismatch = mismatch;
     }
-    let drops = l(&live.kernel_drops);
-    if drops > seen.kernel_drops {
+    if let Some((total, new)) = grown(&live.kernel_drops, &mut seen.kernel_drops) {
         tracing::warn!(
-            dropped = drops,
-            "the kernel dropped {} received frames (socket receive queue full)",
-            drops - seen.kernel_drops
+            dropped = total,
+            "the kernel dropped {new} received frames (socket receive queue full)"
         );
-        seen.kernel_drops = drops;
     }
-    let bus_off = l(&live.bus_off);
-    if bus_off > seen.bus_off {
+    if let Some((total, _)) = grown(&live.bus_off, &mut seen.bus_off) {
         tracing::error!(
-            bus_off,
+            bus_off = total,
             "the CAN controller went bus-off: nothing reaches the bus until the interface \
              restarts (set restart-ms, e.g. `ip link set can0 type can restart-ms 100`)"
         );
-        seen.bus_off = bus_off;
     }
-    let lost = l(&live.telemetry_dropped);
-    if lost > seen.telemetry_dropped {
+    if let Some((total, new)) = grown(&live.telemetry_dropped, &mut seen.telemetry_dropped) {
         tracing::warn!(
-            dropped = lost,
-            "telemetry: {} rows dropped (the writer falls behind)",
-            lost - seen.telemetry_dropped
+            dropped = total,
+            "telemetry: {new} rows dropped (the writer falls behind)"
         );
-        seen.telemetry_dropped = lost;
     }
-    let ev = l(&live.fault_events);
-    if ev > seen.fault_events {
-        tracing::info!(
-            events = ev,
-            "fault injection: {} new events",
-            ev - seen.fault_events
-        );
-        seen.fault_events = ev;
+    if let Some((total, new)) = grown(&live.fault_events, &mut seen.fault_events) {
+        tracing::info!(events = total, "fault injection: {new} new events");
     }
+}
+
+/// A counter that grew since `seen`: (its value, the increase); `seen` catches up.
+fn grown(counter: &AtomicU64, seen: &mut u64) -> Option<(u64, u64)> {
+    let now = counter.load(Ordering::Relaxed);
+    (now > *seen).then(|| {
+        let new = now - *seen;
+        *seen = now;
+        (now, new)
+    })
 }
 
 fn cause_text(code: u32) -> &'static str {
