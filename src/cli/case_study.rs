@@ -479,7 +479,7 @@ pub fn run(args: &CaseStudyArgs) -> Result<()> {
             s.wall_s,
             s.real_time_factor,
             s.contact_events,
-            s.fault.as_deref().unwrap_or("–")
+            s.fault.map_or("–".to_string(), |f| f.to_string())
         );
     }
     let _ = writeln!(
@@ -752,7 +752,7 @@ pub fn run(args: &CaseStudyArgs) -> Result<()> {
                 real_time_factor: r.summary.real_time_factor,
                 steps: r.summary.steps,
                 contact_events: r.summary.contact_events,
-                fault: r.summary.fault.clone(),
+                fault: r.summary.fault.map(|f| f.to_string()),
                 amplitude_vs_speed: amp[i].clone(),
             })
             .collect(),

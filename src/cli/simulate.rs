@@ -9,6 +9,7 @@ use clap::Args;
 use serde::Serialize;
 
 use crate::config::{load_rig, Override, Rig};
+use crate::plant::PlantFault;
 use crate::plot::{LineChart, Series, PALETTE};
 use crate::rotor::StationKind;
 use crate::sim::{analysis, telemetry::Layout, Scenario, Simulation};
@@ -57,10 +58,22 @@ pub struct Summary {
     pub amplitude_vs_speed: serde_json::Map<String, serde_json::Value>,
     /// Touchdown contacts begun.
     pub contact_events: u64,
-    /// Why the run stopped early, if it did.
-    pub fault: Option<String>,
+    /// Why the run stopped early, if it did (its message in `summary.json`).
+    #[serde(serialize_with = "message_of")]
+    pub fault: Option<PlantFault>,
     /// Start-up warnings of the integrator.
     pub warnings: Vec<String>,
+}
+
+/// A plant fault as its message (`null` when there is none).
+fn message_of<S: serde::Serializer>(
+    f: &Option<PlantFault>,
+    s: S,
+) -> std::result::Result<S::Ok, S::Error> {
+    match f {
+        Some(f) => s.collect_str(f),
+        None => s.serialize_none(),
+    }
 }
 
 /// Parses `KEY=VALUE` overrides (`--set` flags).
@@ -151,7 +164,7 @@ pub fn run_scenario(
     let mut peaks = vec![0.0f64; rig.sensors.len()];
     for k in 0..total {
         if let Err(e) = sim.step() {
-            fault = Some(e.to_string());
+            fault = Some(e);
             break;
         }
         let d = &sim.plant.outputs().displacement;

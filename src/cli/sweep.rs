@@ -10,7 +10,8 @@ use clap::{Args, Subcommand};
 
 use crate::cli::simulate::{prepare, run_scenario};
 use crate::config::range::{flag_int, Range};
-use crate::sim::sweep::{self, Axis, Shard, SweepFile, SweepMeta, SweepRow};
+use crate::plant::PlantFault;
+use crate::sim::sweep::{self, Axis, Outcome, Shard, SweepFile, SweepMeta, SweepRow};
 use crate::sim::Scenario;
 use crate::{Error, Result};
 
@@ -62,8 +63,8 @@ pub struct MergeArgs {
 }
 
 /// Runs the variants `indices` of a sweep on `jobs` threads; rows in ascending variant order.
-/// A variant that fails to start gets a row with its error as `fault` (`not run: …`); one
-/// whose plant state diverged has the plant fault there.
+/// A variant that fails to start gets a row with outcome `not-run` and its error as `fault`;
+/// one whose plant state diverged is `non-finite`, with the plant fault there.
 pub fn run_variants(
     rig: &Path,
     scenario: &Scenario,
@@ -85,9 +86,16 @@ fn run_one(rig: &Path, scenario: &Scenario, axes: &[Axis], variant: usize) -> Sw
     match run_scenario(rig, scenario, &sets, false) {
         Ok(run) => {
             let s = run.summary;
+            let outcome = match s.fault {
+                Some(PlantFault::NonFinite { .. }) => Outcome::NonFinite,
+                Some(PlantFault::InputSize { .. }) => Outcome::Stopped,
+                None if s.contact_events > 0 => Outcome::Touchdown,
+                None => Outcome::Ok,
+            };
             SweepRow {
                 variant,
                 values,
+                outcome,
                 steps: s.steps,
                 wall_s: s.wall_s,
                 real_time_factor: s.real_time_factor,
@@ -97,20 +105,32 @@ fn run_one(rig: &Path, scenario: &Scenario, axes: &[Axis], variant: usize) -> Sw
                     .map(|(k, v)| (k.clone(), v.as_f64().unwrap_or(f64::NAN)))
                     .collect(),
                 contact_events: s.contact_events,
-                fault: s.fault,
+                fault: s.fault.map(|f| f.to_string()),
             }
         }
         Err(e) => SweepRow {
             variant,
             values,
+            outcome: Outcome::NotRun,
             steps: 0,
             wall_s: start.elapsed().as_secs_f64(),
             real_time_factor: 0.0,
             peak_displacement_m: vec![],
             contact_events: 0,
-            fault: Some(format!("not run: {e}")),
+            fault: Some(e.to_string()),
         },
     }
+}
+
+/// [`sweep::sweep_id`] of the rig and scenario files (already checked by `prepare`) and the
+/// axes.
+fn id_of(rig: &Path, scenario: &Path, axes: &[Axis]) -> Result<String> {
+    let doc = |path: &Path| -> Result<toml::Value> {
+        let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
+        toml::from_str(&text)
+            .map_err(|e| Error::Usage(format!("{}: {}", path.display(), e.message().trim_end())))
+    };
+    Ok(sweep::sweep_id(&doc(rig)?, &doc(scenario)?, axes))
 }
 
 /// Writes `sweep.json` and `sweep.csv` into `dir`.
@@ -176,6 +196,7 @@ pub fn run(args: &SweepArgs) -> Result<()> {
     let wall = start.elapsed().as_secs_f64();
     let file = SweepFile {
         sweep: SweepMeta {
+            id: id_of(rig, scenario_path, &axes)?,
             rig: rig.display().to_string(),
             scenario: scenario.name.clone(),
             axes,
@@ -185,42 +206,67 @@ pub fn run(args: &SweepArgs) -> Result<()> {
         rows,
     };
     write(out, &file)?;
-    let serial: f64 = file.rows.iter().map(|r| r.wall_s).sum();
-    let faults = file.rows.iter().filter(|r| r.fault.is_some()).count();
-    println!(
-        "sweep {} / {}: {} of {} variants (shard {}/{}) on {} thread(s) in {:.2} s \
-         (sum of run times {:.2} s, {:.2}× parallel), {} with a fault; wrote {}",
-        file.sweep.rig,
-        file.sweep.scenario,
-        file.rows.len(),
-        total,
-        shard.k,
-        shard.n,
-        jobs,
-        wall,
-        serial,
-        serial / wall.max(1e-9),
-        faults,
-        out.display()
-    );
-    let failed: Vec<String> = file
-        .rows
+    println!("{}", report(&file, jobs, wall, out));
+    let failed: Vec<&SweepRow> = file.rows.iter().filter(|r| r.outcome.failed()).collect();
+    if failed.is_empty() {
+        return Ok(());
+    }
+    const LISTED: usize = 5;
+    let list: Vec<String> = failed
         .iter()
-        .filter_map(|r| {
-            r.fault
-                .as_ref()
-                .map(|f| format!("variant {} ({}): {f}", r.variant, r.values.join(", ")))
+        .take(LISTED)
+        .map(|r| {
+            format!(
+                "variant {} ({}): {}: {}",
+                r.variant,
+                r.values.join(", "),
+                r.outcome.as_str(),
+                r.fault.as_deref().unwrap_or("")
+            )
         })
         .collect();
-    match failed.first() {
-        None => Ok(()),
-        Some(first) => Err(Error::Run(format!(
-            "sweep: {} of {} variant(s) failed or did not run (see {}); first: {first}",
-            failed.len(),
-            file.rows.len(),
-            out.join("sweep.csv").display()
-        ))),
+    Err(Error::Run(format!(
+        "sweep: {} of {} variant(s) failed (see {}): {}{}",
+        failed.len(),
+        file.rows.len(),
+        out.join("sweep.csv").display(),
+        list.join("; "),
+        if failed.len() > LISTED { "; …" } else { "" }
+    )))
+}
+
+/// The line `amb-hil sweep` prints when its table is written.
+fn report(file: &SweepFile, jobs: usize, wall_s: f64, out: &Path) -> String {
+    let (shard, total) = (file.shard, file.sweep.variants);
+    let head = format!("sweep {} / {}", file.sweep.rig, file.sweep.scenario);
+    if file.rows.is_empty() {
+        return format!(
+            "{head}: shard {}/{} has no variants (the sweep has {total}; shard K runs variants \
+             i with i mod {} = K−1); wrote an empty table to {}",
+            shard.k,
+            shard.n,
+            shard.n,
+            out.display()
+        );
     }
+    let serial: f64 = file.rows.iter().map(|r| r.wall_s).sum();
+    let outcomes: Vec<String> = Outcome::ALL
+        .iter()
+        .filter_map(|&o| {
+            let n = file.rows.iter().filter(|r| r.outcome == o).count();
+            (n > 0).then(|| format!("{n} {}", o.as_str()))
+        })
+        .collect();
+    format!(
+        "{head}: {} of {total} variants (shard {}/{}) on {jobs} thread(s) in {wall_s:.2} s \
+         (sum of run times {serial:.2} s, {:.2}× parallel): {}; wrote {}",
+        file.rows.len(),
+        shard.k,
+        shard.n,
+        serial / wall_s.max(1e-9),
+        outcomes.join(", "),
+        out.display()
+    )
 }
 
 /// Variants of one sweep at most (each keeps a summary row in memory).

@@ -1,7 +1,7 @@
 //! Parameter sweeps: the cartesian product of `--set KEY=V1,V2,…` value lists, the split of
-//! its variants into shards (`--shard K/N`: variants i with i mod N = K−1) and the merge of
-//! shard outputs back into one table. Pure bookkeeping; running the variants lives in
-//! `cli::sweep`.
+//! its variants into shards (`--shard K/N`: variants i with i mod N = K−1), the identity of a
+//! sweep (a hash of its content) and the merge of shard outputs back into one table. Pure
+//! bookkeeping; running the variants lives in `cli::sweep`.
 //!
 //! Variant numbering: the first `--set` varies slowest (row-major, like nested loops in the
 //! order given), so variant i of axes with lengths n₀…n_{m−1} has value index
@@ -152,14 +152,98 @@ impl Shard {
 /// What identifies a sweep: the same rig, scenario and axes give the same variants.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct SweepMeta {
-    /// Rig file as given.
+    /// [`sweep_id`] of the rig, the scenario and the axes: what `merge` compares.
+    pub id: String,
+    /// Rig file as given (a label: `./hil/rsm.toml` and `hil/rsm.toml` are one sweep).
     pub rig: String,
-    /// Scenario name.
+    /// Scenario name (a label).
     pub scenario: String,
     /// Swept keys and values.
     pub axes: Vec<Axis>,
     /// Variants of the whole product.
     pub variants: usize,
+}
+
+/// The identity of a sweep, 16 hex digits: FNV-1a (64 bit) of the rig file's and the
+/// scenario file's content as parsed TOML — every value, with the scenario's `[set]`
+/// overrides of the rig; comments, layout and key order do not count, nor the paths the
+/// files were given by — and of the axes (keys, values as typed, in order), which determine
+/// the variant list. Shards of one sweep made on different machines have the same id; an
+/// edited rig or scenario, or other values, give another.
+///
+/// FNV-1a is not a cryptographic hash: it tells accidents apart (two different sweeps share
+/// an id with probability about 2⁻⁶⁴), not forgeries.
+pub fn sweep_id(rig: &toml::Value, scenario: &toml::Value, axes: &[Axis]) -> String {
+    // serde_json writes tables in key order (toml's map is sorted) and floats as the
+    // shortest text that reads back to the same bits, so equal content gives equal bytes.
+    let canonical = serde_json::json!({
+        "rig": rig,
+        "scenario": scenario,
+        "axes": axes
+            .iter()
+            .map(|a| {
+                let texts: Vec<String> = (0..a.values.len()).map(|j| a.text(j)).collect();
+                serde_json::json!({ "key": a.key, "values": a.values, "texts": texts })
+            })
+            .collect::<Vec<_>>(),
+    });
+    format!("{:016x}", fnv1a_64(canonical.to_string().as_bytes()))
+}
+
+/// FNV-1a, 64 bit (offset basis 0xcbf29ce484222325, prime 0x100000001b3).
+fn fnv1a_64(bytes: &[u8]) -> u64 {
+    bytes.iter().fold(0xcbf2_9ce4_8422_2325, |h, &b| {
+        (h ^ u64::from(b)).wrapping_mul(0x0000_0100_0000_01b3)
+    })
+}
+
+/// What happened in one variant, worst first when several apply (a diverged run that also
+/// touched down is `non-finite`). `not-run` and `non-finite` fail the sweep; `touchdown` is
+/// a result (the rotor reached a catcher bearing: see `contact_events` and the peaks).
+/// Offline runs have no supervisor, so nothing trips there.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Outcome {
+    /// Ran to the end without touching a catcher bearing.
+    Ok,
+    /// Ran to the end; the rotor touched a catcher bearing at least once.
+    Touchdown,
+    /// The plant state became NaN or infinite; the run stopped there.
+    NonFinite,
+    /// The plant refused a step for another reason (see `fault`); the run stopped there.
+    Stopped,
+    /// The variant did not start (its configuration or model was refused).
+    NotRun,
+}
+
+impl Outcome {
+    /// The word in `sweep.csv` and `sweep.json`.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Outcome::Ok => "ok",
+            Outcome::Touchdown => "touchdown",
+            Outcome::NonFinite => "non-finite",
+            Outcome::Stopped => "stopped",
+            Outcome::NotRun => "not-run",
+        }
+    }
+
+    /// True for the outcomes that fail a sweep (exit 1).
+    pub fn failed(self) -> bool {
+        match self {
+            Outcome::Ok | Outcome::Touchdown => false,
+            Outcome::NonFinite | Outcome::Stopped | Outcome::NotRun => true,
+        }
+    }
+
+    /// All outcomes, best first.
+    pub const ALL: [Outcome; 5] = [
+        Outcome::Ok,
+        Outcome::Touchdown,
+        Outcome::NonFinite,
+        Outcome::Stopped,
+        Outcome::NotRun,
+    ];
 }
 
 /// One variant's summary row.
@@ -169,6 +253,8 @@ pub struct SweepRow {
     pub variant: usize,
     /// The swept values, one per axis (TOML text).
     pub values: Vec<String>,
+    /// What happened (the field to filter a sweep by).
+    pub outcome: Outcome,
     /// Plant steps taken.
     pub steps: u64,
     /// Wall-clock time, s.
@@ -211,7 +297,7 @@ impl SweepFile {
         for n in &sensors {
             s.push_str(&format!(",peak_{n}_m"));
         }
-        s.push_str(",contact_events,fault\n");
+        s.push_str(",contact_events,outcome,fault\n");
         for r in &self.rows {
             s.push_str(&r.variant.to_string());
             for v in &r.values {
@@ -231,8 +317,9 @@ impl SweepFile {
                 s.push_str(&format!(",{v:e}"));
             }
             s.push_str(&format!(
-                ",{},{}\n",
+                ",{},{},{}\n",
                 r.contact_events,
+                r.outcome.as_str(),
                 csv_field(r.fault.as_deref().unwrap_or(""))
             ));
         }
@@ -248,8 +335,10 @@ fn csv_field(s: &str) -> String {
     }
 }
 
-/// Joins shard files of one sweep: all must have the same `SweepMeta`, no variant may appear
-/// twice and every variant 0 … variants−1 must be present. Returns the whole sweep (1/1).
+/// Joins shard files of one sweep: all must have the same sweep id (and so the same axes and
+/// variant count; the rig and scenario labels may differ), no variant may appear twice and
+/// every variant 0 … variants−1 must be present. Returns the whole sweep (1/1), labelled as
+/// the first input.
 pub fn merge(parts: &[SweepFile]) -> Result<SweepFile> {
     let first = parts
         .first()
@@ -257,11 +346,21 @@ pub fn merge(parts: &[SweepFile]) -> Result<SweepFile> {
     let mut seen = vec![false; first.sweep.variants];
     let mut rows = Vec::with_capacity(first.sweep.variants);
     for (i, p) in parts.iter().enumerate() {
-        if p.sweep != first.sweep {
+        let same = p.sweep.id == first.sweep.id
+            && p.sweep.axes == first.sweep.axes
+            && p.sweep.variants == first.sweep.variants;
+        if !same {
             return Err(Error::Usage(format!(
-                "sweep merge: input {} is of another sweep (rig, scenario, keys, values or \
-                 variant count differ from input 1)",
-                i + 1
+                "sweep merge: input {} is of another sweep (id {}, {} / {}) than input 1 \
+                 (id {}, {} / {}): the rig's or the scenario's content, or the swept keys or \
+                 values, differ",
+                i + 1,
+                p.sweep.id,
+                p.sweep.rig,
+                p.sweep.scenario,
+                first.sweep.id,
+                first.sweep.rig,
+                first.sweep.scenario
             )));
         }
         for r in &p.rows {
@@ -376,6 +475,7 @@ mod tests {
     fn file(shard: Shard, variants: &[usize]) -> SweepFile {
         SweepFile {
             sweep: SweepMeta {
+                id: "0123456789abcdef".into(),
                 rig: "r.toml".into(),
                 scenario: "s".into(),
                 axes: axes(),
@@ -387,6 +487,7 @@ mod tests {
                 .map(|&v| SweepRow {
                     variant: v,
                     values: vec![],
+                    outcome: Outcome::Ok,
                     steps: 1,
                     wall_s: 0.1,
                     real_time_factor: 10.0,
@@ -424,15 +525,110 @@ mod tests {
         assert!(e.contains("appears twice"), "{e}");
         let e = merge(std::slice::from_ref(&a)).unwrap_err().to_string();
         assert!(e.contains("3 variant(s) missing: 1, 3, 5"), "{e}");
+        // Another id is another sweep, whatever the labels say; other labels with the same id
+        // (`./hil/rsm.toml` vs `hil/rsm.toml`) are the same sweep.
         let mut other = b.clone();
-        other.sweep.scenario = "t".into();
+        other.sweep.id = "fedcba9876543210".into();
         let e = merge(&[a.clone(), other]).unwrap_err().to_string();
-        assert!(e.contains("another sweep"), "{e}");
+        assert!(
+            e.contains("input 2 is of another sweep (id fedcba9876543210, r.toml / s)"),
+            "{e}"
+        );
+        let mut relabelled = b.clone();
+        relabelled.sweep.rig = "./r.toml".into();
+        assert_eq!(merge(&[a.clone(), relabelled]).unwrap(), m);
         assert!(merge(&[]).is_err());
         let csv = m.csv();
         assert_eq!(csv.lines().count(), 7);
         assert!(csv.starts_with(
-            "variant,inner_damping.log_decrement,amplifier.dead_zone,steps,wall_s,real_time_factor,peak_upper_m,contact_events,fault\n"
+            "variant,inner_damping.log_decrement,amplifier.dead_zone,steps,wall_s,real_time_factor,peak_upper_m,contact_events,outcome,fault\n"
         ));
+        assert!(csv.lines().nth(1).unwrap().ends_with(",0,ok,"), "{csv}");
+    }
+
+    /// FNV-1a 64 test vectors (Fowler, Noll, Vo: the published table): "" → the offset
+    /// basis, "a" → af63dc4c8601ec8c, "foobar" → 85944171f73967e8.
+    #[test]
+    fn fnv1a_matches_its_reference_vectors() {
+        assert_eq!(fnv1a_64(b""), 0xcbf2_9ce4_8422_2325);
+        assert_eq!(fnv1a_64(b"a"), 0xaf63_dc4c_8601_ec8c);
+        assert_eq!(fnv1a_64(b"foobar"), 0x8594_4171_f739_67e8);
+    }
+
+    /// The id depends on the content only: comments, layout and key order do not change it;
+    /// any value of the rig or the scenario, a swept value or its text, or the order of the
+    /// axes does.
+    #[test]
+    fn sweep_id_is_of_the_content() {
+        let toml = |t: &str| -> toml::Value { toml::from_str(t).unwrap() };
+        let rig = toml("[loop]\nrate_hz = 5000.0\nsubsteps = 2\n[model]\nmodes = 8\n");
+        let same =
+            toml("# a comment\n[model]\nmodes   =   8\n\n[loop]\nsubsteps = 2\nrate_hz = 5e3\n");
+        let sc = toml("[scenario]\nname = \"s\"\nduration_s = 1.0\n");
+        let ax = axes();
+        let id = sweep_id(&rig, &sc, &ax);
+        assert_eq!(id.len(), 16);
+        assert_eq!(sweep_id(&same, &sc, &ax), id);
+        let edited = toml("[loop]\nrate_hz = 5000.0\nsubsteps = 3\n[model]\nmodes = 8\n");
+        assert_ne!(sweep_id(&edited, &sc, &ax), id);
+        let sc2 = toml("[scenario]\nname = \"s\"\nduration_s = 2.0\n");
+        assert_ne!(sweep_id(&rig, &sc2, &ax), id);
+        let swapped = vec![ax[1].clone(), ax[0].clone()];
+        assert_ne!(sweep_id(&rig, &sc, &swapped), id);
+        let other_values = vec![
+            ax[0].clone(),
+            parse_axis("amplifier.dead_zone=0.05,0.1").unwrap(),
+        ];
+        assert_ne!(sweep_id(&rig, &sc, &other_values), id);
+        // Same value, other text: the rows would be labelled differently.
+        let other_text = vec![
+            ax[0].clone(),
+            parse_axis("amplifier.dead_zone=0.050,0.1,0.2").unwrap(),
+        ];
+        assert_ne!(sweep_id(&rig, &sc, &other_text), id);
+    }
+
+    /// The outcome words are the serde names (one spelling in the CSV and the JSON).
+    #[test]
+    fn outcome_words_are_the_serde_names() {
+        for o in Outcome::ALL {
+            assert_eq!(serde_json::to_value(o).unwrap(), o.as_str());
+        }
+        assert!(!Outcome::Touchdown.failed() && Outcome::NonFinite.failed());
+    }
+
+    /// `sweep.json` keeps every float bit for bit: written and read back, each value is the
+    /// same f64. Regression: without serde_json's `float_roundtrip` its parser rounds some
+    /// decimals to a neighbour 1 ulp away (`0.000012205019459222505` read back as
+    /// `…503`), so `sweep merge` changed a shard's peak.
+    #[test]
+    fn sweep_json_round_trips_floats_exactly() {
+        let mut f = file(Shard::ALL, &[0]);
+        let mut check = |x: f64| {
+            f.rows[0].peak_displacement_m = vec![("upper".into(), x)];
+            f.rows[0].wall_s = x;
+            let back: SweepFile =
+                serde_json::from_str(&serde_json::to_string_pretty(&f).unwrap()).unwrap();
+            assert_eq!(
+                back.rows[0].peak_displacement_m[0].1.to_bits(),
+                x.to_bits(),
+                "{x:e}"
+            );
+            assert_eq!(back.rows[0].wall_s.to_bits(), x.to_bits(), "{x:e}");
+        };
+        check(0.000012205019459222505);
+        // A fixed sample of bit patterns across the finite range (xorshift64, seed 1).
+        let mut state = 1u64;
+        let mut n = 0;
+        while n < 20_000 {
+            state ^= state << 13;
+            state ^= state >> 7;
+            state ^= state << 17;
+            let x = f64::from_bits(state);
+            if x.is_finite() {
+                check(x);
+                n += 1;
+            }
+        }
     }
 }
