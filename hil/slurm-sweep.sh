@@ -41,6 +41,7 @@
 set -euo pipefail
 DIR=${AMB_SWEEP_DIR:-sweeps/damping}
 N=${AMB_SWEEP_SHARDS:-4}
+# shellcheck disable=SC2054 # the commas are amb-hil's value lists
 SWEEP=(
     --rig "${AMB_SWEEP_RIG:-hil/rsm.toml}"
     --scenario "${AMB_SWEEP_SCENARIO:-hil/scenarios/runup-0.1hz.toml}"
