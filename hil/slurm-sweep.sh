@@ -4,8 +4,9 @@
 # that merges the shard outputs. No scheduler code of ours: the shard index is
 # SLURM_ARRAY_TASK_ID.
 #
-# Submit from the repository root (`amb-hil` on PATH and the repository on a file system
-# that the compute nodes share):
+# Submit from a clone of the repository on a file system that the compute nodes share, with
+# `amb-hil` on PATH (the paths below are relative to the repository root, where the script
+# changes to):
 #
 #   hil/slurm-sweep.sh
 #
@@ -15,7 +16,8 @@
 # is sweeps/damping/merged/sweep.csv; its `outcome` column says what each variant did (ok,
 # touchdown, non-finite, stopped, not-run). Slurm opens a job's --output file before the job
 # starts, so that folder has to exist when the job is submitted: hence the script submits
-# itself rather than being given to sbatch. (`sbatch hil/slurm-sweep.sh` works too, logging
+# itself rather than being given to sbatch. (`sbatch hil/slurm-sweep.sh` from the repository
+# root works too, logging
 # to ./slurm-A_K.out, but then the merge is yours to submit.)
 #
 #   hil/slurm-sweep.sh --local
