@@ -17,8 +17,7 @@
 # touchdown, non-finite, stopped, not-run). Slurm opens a job's --output file before the job
 # starts, so that folder has to exist when the job is submitted: hence the script submits
 # itself rather than being given to sbatch. (`sbatch hil/slurm-sweep.sh` from the repository
-# root works too, logging
-# to ./slurm-A_K.out, but then the merge is yours to submit.)
+# root works too, logging to ./slurm-A_K.out, but then the merge is yours to submit.)
 #
 #   hil/slurm-sweep.sh --local
 #
