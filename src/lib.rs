@@ -16,6 +16,7 @@ pub mod config;
 pub mod error;
 pub mod faults;
 pub mod plot;
+pub mod progress;
 pub mod runtime;
 pub mod sim;
 pub mod supervision;

@@ -14,40 +14,33 @@ fn main() -> ExitCode {
     let cli = match amb_hil::cli::Cli::try_parse() {
         Ok(cli) => cli,
         Err(e) => {
+            // clap's own rendering: the missing arguments by name, "a similar argument
+            // exists" tips, the subcommand's usage and help pointer; colour only on a
+            // terminal without NO_COLOR.
             use clap::error::ErrorKind;
-            if matches!(e.kind(), ErrorKind::DisplayHelp | ErrorKind::DisplayVersion) {
+            let ok = matches!(e.kind(), ErrorKind::DisplayHelp | ErrorKind::DisplayVersion);
+            if ok || (amb_hil::cli::colour_on_stderr() && !amb_hil::cli::is_value_error(&e)) {
                 let _ = e.print();
-                return ExitCode::SUCCESS;
+            } else {
+                // Plain text: the help pointer names the subcommand the error is about.
+                eprint!("{}", amb_hil::cli::usage_error_text(&e, std::env::args()));
             }
-            if e.kind() == ErrorKind::DisplayHelpOnMissingArgumentOrSubcommand {
-                let _ = e.print();
-                return ExitCode::from(2);
-            }
-            // One clear line: clap's first line, without the usage block (a line ending in
-            // ':' takes the lines it introduces, e.g. the missing arguments).
-            let text = e.render().to_string();
-            let mut lines = text.lines().filter(|l| !l.trim().is_empty());
-            let mut first = lines
-                .next()
-                .unwrap_or("error: invalid arguments")
-                .trim_start_matches("error: ")
-                .to_string();
-            if first.ends_with(':') {
-                let more: Vec<&str> = lines
-                    .take_while(|l| l.starts_with(' ') && !l.trim().starts_with("Usage"))
-                    .map(str::trim)
-                    .collect();
-                first = format!("{first} {}", more.join(", "));
-            }
-            eprintln!("amb-hil: {first} (see `amb-hil --help`)");
-            return ExitCode::from(2);
+            return ExitCode::from(if ok { 0 } else { 2 });
         }
     };
     amb_hil::cli::init_logging(&cli);
     match amb_hil::cli::run(cli) {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
-            eprintln!("amb-hil: error: {e}");
+            // One line, whatever a library's message holds (TOML parse errors quote the
+            // offending line with a caret under it).
+            let text = e.to_string();
+            let parts: Vec<&str> = text
+                .lines()
+                .map(str::trim)
+                .filter(|l| !l.is_empty())
+                .collect();
+            eprintln!("amb-hil: error: {}", parts.join(" "));
             ExitCode::from(e.exit_code() as u8)
         }
     }

@@ -310,6 +310,67 @@ pub fn exact_filter(id: u32, extended: bool) -> CanFilter {
     }
 }
 
+/// `ARPHRD_CAN`: the `type` of a CAN interface in `/sys/class/net/NAME/type`.
+pub const ARPHRD_CAN: u32 = 280;
+
+/// The CAN interfaces under `sys` (`/sys/class/net`): name and whether it is up, by name.
+pub fn can_interfaces(sys: &Path) -> Vec<(String, bool)> {
+    let read_num = |p: std::path::PathBuf, radix| {
+        std::fs::read_to_string(p)
+            .ok()
+            .and_then(|s| u32::from_str_radix(s.trim().trim_start_matches("0x"), radix).ok())
+    };
+    let mut out: Vec<(String, bool)> = std::fs::read_dir(sys)
+        .into_iter()
+        .flatten()
+        .flatten()
+        .filter(|e| read_num(e.path().join("type"), 10) == Some(ARPHRD_CAN))
+        .map(|e| {
+            let up = read_num(e.path().join("flags"), 16).is_some_and(|f| f & 1 != 0);
+            (e.file_name().to_string_lossy().into_owned(), up)
+        })
+        .collect();
+    out.sort();
+    out
+}
+
+/// What to say when interface `iface` could not be opened (`e`), from what `sys`
+/// (`/sys/class/net`) shows: an interface that does not exist is said so, with the CAN
+/// interfaces that do; one that exists but is down or is not CAN, so.
+pub fn open_failure(iface: &str, e: &io::Error, sys: &Path) -> String {
+    let cans = can_interfaces(sys);
+    let list = if cans.is_empty() {
+        "none (`hil/vcan-test CMD` runs a command with vcan0; or `ip link add dev vcan0 type \
+         vcan && ip link set vcan0 up`)"
+            .to_string()
+    } else {
+        cans.iter()
+            .map(|(n, up)| format!("{n} ({})", if *up { "up" } else { "down" }))
+            .collect::<Vec<_>>()
+            .join(", ")
+    };
+    let dir = sys.join(iface);
+    if iface.is_empty() || iface.contains('/') || !dir.exists() {
+        return format!("does not exist; CAN interfaces here: {list}");
+    }
+    let kind = std::fs::read_to_string(dir.join("type")).ok();
+    if kind.as_deref().map(str::trim) != Some(&ARPHRD_CAN.to_string()) {
+        return format!("cannot open: {e}; not a CAN interface (CAN interfaces here: {list})");
+    }
+    match cans.iter().find(|c| c.0 == iface) {
+        Some((_, false)) => format!("cannot open: {e}; it is down (`ip link set {iface} up`)"),
+        _ => format!("cannot open: {e}"),
+    }
+}
+
+/// [`open_failure`] on this machine's `/sys/class/net`, as an [`crate::Error::Interface`].
+pub fn open_error(iface: &str, e: &io::Error) -> crate::Error {
+    crate::Error::Interface {
+        iface: iface.to_string(),
+        message: open_failure(iface, e, Path::new("/sys/class/net")),
+    }
+}
+
 impl SocketCan {
     /// Opens `iface` (an FD socket when `fd`), non-blocking. `ids`: receive only these
     /// (id, extended) data frames (`None`: everything). `error_frames`: also receive every
@@ -830,6 +891,38 @@ impl<R: BufRead> Transport for Replay<R> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The open-failure text from a fake `/sys/class/net`: a missing interface lists the CAN
+    /// interfaces (type 280) with up/down from IFF_UP, not the Ethernet one; a down CAN
+    /// interface says how to bring it up; a non-CAN one says so.
+    #[test]
+    fn open_failure_says_what_exists() {
+        let sys = std::env::temp_dir().join(format!("amb-hil-sysnet-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&sys);
+        for (name, kind, flags) in [
+            ("vcan0", "280", "0x1"),
+            ("can1", "280", "0x1002"),
+            ("eth0", "1", "0x1003"),
+        ] {
+            std::fs::create_dir_all(sys.join(name)).unwrap();
+            std::fs::write(sys.join(name).join("type"), format!("{kind}\n")).unwrap();
+            std::fs::write(sys.join(name).join("flags"), format!("{flags}\n")).unwrap();
+        }
+        let e = io::Error::from_raw_os_error(libc::ENODEV);
+        assert_eq!(
+            open_failure("can9", &e, &sys),
+            "does not exist; CAN interfaces here: can1 (down), vcan0 (up)"
+        );
+        assert!(open_failure("can1", &e, &sys).ends_with("it is down (`ip link set can1 up`)"));
+        assert!(open_failure("eth0", &e, &sys).contains("not a CAN interface"));
+        assert!(open_failure("vcan0", &e, &sys).starts_with("cannot open: "));
+        let none = open_failure("can9", &e, &sys.join("nothing"));
+        assert!(
+            none.starts_with("does not exist; CAN interfaces here: none"),
+            "{none}"
+        );
+        let _ = std::fs::remove_dir_all(&sys);
+    }
 
     fn frame(id: u32, b: u8) -> Frame {
         Frame::fd(id, false, true, &[b; 12]).unwrap()

@@ -18,6 +18,7 @@ use crate::cli::simulate::{parse_sets, run_scenario, Run};
 use crate::config::range::{flag, Range};
 use crate::config::{load_rig, Override};
 use crate::plot::{LineChart, Series, PALETTE};
+use crate::progress::{Mode, Progress};
 use crate::rotor::{campbell, ModalModel, ModeKind};
 use crate::sim::analysis::{self, TrackedPeak};
 use crate::sim::scenario::SpeedSegment;
@@ -269,8 +270,11 @@ pub fn run(args: &CaseStudyArgs) -> Result<()> {
         e
     };
     let start = Instant::now();
+    let jobs = DELTAS.len() + SUBCRITICAL_HZ.len() * AMPLIFIERS.len();
+    let progress = Progress::start("case study", jobs, Mode::detect(crate::cli::quiet()));
     // The two run-ups side by side, then the subcritical amplifier runs two at a time.
     let runs = parallel_map(&DELTAS, 2, |&d| {
+        let _job = progress.begin(&format!("run-up, δ = {d:.2}"));
         run_scenario(
             &args.rig,
             &scenario,
@@ -289,6 +293,7 @@ pub fn run(args: &CaseStudyArgs) -> Result<()> {
     // 6 s each (the first third dropped), shorter only for quick looks (--duration-scale < 0.1).
     let sub_s = 6.0 * (10.0 * args.duration_scale).clamp(0.1, 1.0);
     let steady = parallel_map(&cases, 2, |&(f, a)| -> Result<Steady> {
+        let _job = progress.begin(&format!("{f} Hz, {}", AMPLIFIERS[a].0));
         let mut e = extra.clone();
         e.extend(parse_sets(&[AMPLIFIERS[a].1.to_string()])?);
         let run = run_scenario(&args.rig, &Scenario::constant("sub", f, sub_s), &e, false)?;
@@ -300,6 +305,7 @@ pub fn run(args: &CaseStudyArgs) -> Result<()> {
             rms_m,
         })
     });
+    progress.end();
     let steady = steady.into_iter().collect::<Result<Vec<_>>>()?;
     let traces = runs
         .iter()

@@ -15,7 +15,7 @@ use crate::can::transport::SocketCan;
 use crate::config::load_rig;
 use crate::runtime::peer::{Misbehaviour, Peer, PeerConfig};
 use crate::sim::Scenario;
-use crate::{Error, Result};
+use crate::Result;
 
 /// Arguments of `amb-hil controller`.
 #[derive(Debug, Args)]
@@ -91,12 +91,8 @@ pub fn run(args: &ControllerArgs) -> Result<()> {
     let mut peer = Peer::new(&rig, cfg)?;
     let can = rig.can.as_ref().expect("Peer::new checked [can]");
     let iface = args.iface.clone().unwrap_or_else(|| can.interface.clone());
-    let mut t = SocketCan::open(&iface, can.fd, Some(&peer.input_ids()), false).map_err(|e| {
-        Error::Interface {
-            iface: iface.to_string(),
-            message: format!("cannot open: {e}"),
-        }
-    })?;
+    let mut t = SocketCan::open(&iface, can.fd, Some(&peer.input_ids()), false)
+        .map_err(|e| crate::can::transport::open_error(&iface, &e))?;
     let stop = Arc::new(AtomicBool::new(false));
     for sig in [libc::SIGINT, libc::SIGTERM] {
         // The peer has no tokio runtime: a plain flag handler via signal-safe atomics.

@@ -12,7 +12,7 @@ use clap::Args;
 
 use crate::can::transport::{SocketCan, Transport};
 use crate::config::{load_rig, Override};
-use crate::plot::{LineChart, Series, PALETTE};
+use crate::plot::{Chart, Curve, Stroke, PALETTE};
 use crate::runtime::clock::MonotonicClock;
 use crate::runtime::peer::{Peer, PeerConfig};
 use crate::runtime::writer::Writer;
@@ -29,9 +29,11 @@ pub const RSM_DBC: &str = include_str!("../../dbc/amb-hil-fd.dbc");
 /// Arguments of `amb-hil demo`.
 #[derive(Debug, Args)]
 pub struct DemoArgs {
-    /// Output folder (created): summary.json, telemetry.csv, traffic.log, plots.
-    #[arg(long, default_value = "amb-hil-demo")]
-    pub out: PathBuf,
+    /// Output folder (created): summary.json, telemetry.csv, traffic.log, plots. Default:
+    /// `amb-hil-demo` in the system's temporary folder (`$TMPDIR`, else `/tmp`), outside any
+    /// source tree.
+    #[arg(long, value_name = "DIR")]
+    pub out: Option<PathBuf>,
     /// Rig file (default: the embedded RSM rig).
     #[arg(long)]
     pub rig: Option<PathBuf>,
@@ -69,6 +71,11 @@ pub fn demo_scenario() -> Scenario {
     s
 }
 
+/// The default output folder: `amb-hil-demo` in the temporary folder.
+pub fn default_out() -> PathBuf {
+    std::env::temp_dir().join("amb-hil-demo")
+}
+
 /// Whether interface `name` exists and is up (`/sys/class/net/NAME/flags`, IFF_UP).
 pub(crate) fn iface_up(name: &str) -> bool {
     std::fs::read_to_string(format!("/sys/class/net/{name}/flags"))
@@ -94,7 +101,7 @@ fn materialize(out: &Path) -> Result<PathBuf> {
 /// Runs the command.
 pub fn run(args: &DemoArgs) -> Result<()> {
     let wall = Instant::now();
-    let out = &args.out;
+    let out = &args.out.clone().unwrap_or_else(default_out);
     let rig_path = match &args.rig {
         Some(p) => p.clone(),
         None => materialize(out)?,
@@ -133,10 +140,8 @@ pub fn run(args: &DemoArgs) -> Result<()> {
                 .map(|m| (m.plan.id, m.plan.extended))
                 .collect();
             let open = |ids: &[(u32, bool)]| {
-                SocketCan::open(&iface, can.fd, Some(ids), false).map_err(|e| Error::Interface {
-                    iface: iface.clone(),
-                    message: format!("cannot open: {e}"),
-                })
+                SocketCan::open(&iface, can.fd, Some(ids), false)
+                    .map_err(|e| crate::can::transport::open_error(&iface, &e))
             };
             (Box::new(open(&ids)?), Box::new(open(&peer.input_ids())?))
         };
@@ -174,22 +179,27 @@ pub fn run(args: &DemoArgs) -> Result<()> {
     let written = writer.finish()?;
     let summary = result?;
     let path = out.join("summary.json");
-    super::run::report(&summary, Some(&path))?;
+    let text = serde_json::to_string_pretty(&summary).map_err(|e| Error::json(&path, e))?;
+    std::fs::write(&path, text + "\n").map_err(|e| Error::io(&path, e))?;
     let plots = plot(out, &out.join("telemetry.csv"))?;
-    eprintln!(
-        "demo: {} steps ({:.1} s simulated) in {:.1} s wall over {iface}: {:.0} steps/s; \
-         controller answered {} frames; touchdown contacts {}, watchdog trips {}; \
-         {} telemetry rows; plots: {}",
-        summary.steps,
-        summary.simulated_s,
-        wall.elapsed().as_secs_f64(),
-        summary.steps_per_s,
-        peer_stats.answered,
-        summary.touchdown_contacts,
-        summary.watchdog_trips,
-        written.telemetry_rows,
-        plots.join(", ")
-    );
+    if !super::quiet() {
+        super::print_stdout(&format!(
+            "demo: lift-off and run-up to 10 Hz over {iface}, {} steps ({:.1} s simulated) in \
+             {:.1} s wall ({:.0} steps/s); controller answered {} frames; touchdown contacts {}, \
+             watchdog trips {}\n  wrote {}: summary.json, telemetry.csv ({} rows), traffic.log, \
+             pictures {} (PNG, SVG)",
+            summary.steps,
+            summary.simulated_s,
+            wall.elapsed().as_secs_f64(),
+            summary.steps_per_s,
+            peer_stats.answered,
+            summary.touchdown_contacts,
+            summary.watchdog_trips,
+            out.display(),
+            written.telemetry_rows,
+            plots.join(", ")
+        ));
+    }
     Ok(())
 }
 
@@ -212,30 +222,52 @@ pub fn read_telemetry(path: &Path) -> Result<(Vec<String>, Vec<Vec<f64>>)> {
     Ok((names, cols))
 }
 
-fn plot(out: &Path, csv: &Path) -> Result<Vec<String>> {
+/// A telemetry column's name for people: `sensor_upper_x` → "upper sensor, x",
+/// `command_lower_y` → "lower AMB y, control", `bias_upper` → "upper AMB, bias",
+/// `speed_command` → "speed command".
+pub fn person_name(column: &str) -> String {
+    let axis = |rest: &str| match rest.rsplit_once('_') {
+        Some((place, axis)) => (place.replace('_', " "), format!(" {axis}")),
+        None => (rest.replace('_', " "), String::new()),
+    };
+    if let Some(rest) = column.strip_prefix("sensor_") {
+        let (place, axis) = axis(rest);
+        return format!("{place} sensor,{axis}");
+    }
+    if let Some(rest) = column.strip_prefix("command_") {
+        let (place, axis) = axis(rest);
+        return format!("{place} AMB{axis}, control");
+    }
+    if let Some(rest) = column.strip_prefix("bias_") {
+        return format!("{} AMB, bias", rest.replace('_', " "));
+    }
+    column.replace('_', " ")
+}
+
+/// The demo's pictures from its telemetry: displacement, currents, speed; returns the stems.
+fn plot(out: &Path, csv: &Path) -> Result<Vec<&'static str>> {
     let (names, cols) = read_telemetry(csv)?;
     let col = |n: &str| names.iter().position(|h| h == n);
     let Some(ti) = col("time") else {
         return Ok(vec![]);
     };
-    // Decimate to ≤ 4000 points per curve.
-    let every = (cols[ti].len() / 4000).max(1);
-    let series = |prefix: &str, scale: f64, first_color: usize| -> Vec<Series> {
+    let curves = |prefix: &str, scale: f64, first_color: usize| -> Vec<Curve> {
         names
             .iter()
             .enumerate()
             .filter(|(_, n)| n.starts_with(prefix))
             .enumerate()
-            .map(|(k, (i, n))| Series {
-                name: n.clone(),
-                points: cols[ti]
+            .map(|(k, (i, n))| {
+                let pts = cols[ti]
                     .iter()
                     .zip(&cols[i])
-                    .step_by(every)
                     .map(|(t, v)| (*t, v * scale))
-                    .collect(),
-                color: PALETTE[(first_color + k) % PALETTE.len()],
-                markers: false,
+                    .collect();
+                Curve::line(
+                    person_name(n),
+                    PALETTE[(first_color + k) % PALETTE.len()],
+                    pts,
+                )
             })
             .collect()
     };
@@ -243,36 +275,52 @@ fn plot(out: &Path, csv: &Path) -> Result<Vec<String>> {
         (
             "displacement",
             "Sensor displacement (lift-off, run-up)",
-            "displacement, µm",
-            series("sensor_", 1e6, 0),
+            "displacement [µm]",
+            curves("sensor_", 1e6, 2),
         ),
         (
             "currents",
             "Control-current commands and bias",
-            "current, A",
+            "current [A]",
             {
-                let mut s = series("command_", 1.0, 0);
-                s.extend(series("bias_", 1.0, 4));
+                let mut s = curves("command_", 1.0, 2);
+                s.extend(curves("bias_", 1.0, 0));
                 s
             },
         ),
-        (
-            "speed",
-            "Rotor speed and speed command",
-            "speed, Hz",
-            series("speed", 1.0, 0),
-        ),
+        ("speed", "Rotor speed and speed command", "speed [Hz]", {
+            let mut s = curves("speed", 1.0, 2);
+            for c in s.iter_mut().skip(1) {
+                c.stroke = Stroke::Dashed;
+            }
+            s
+        }),
     ];
-    let mut files = Vec::new();
-    for (stem, title, y, s) in charts {
-        let chart = LineChart {
+    let mut stems = Vec::new();
+    for (stem, title, y, curves) in charts {
+        Chart {
             title: title.into(),
-            x_label: "time, s".into(),
+            x_label: "time [s]".into(),
             y_label: y.into(),
-            series: s,
-        };
-        let [png, _svg] = chart.write(out, stem)?;
-        files.push(png.display().to_string());
+            curves,
+            ..Chart::default()
+        }
+        .write(out, stem)?;
+        stems.push(stem);
     }
-    Ok(files)
+    Ok(stems)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::person_name;
+
+    /// Telemetry columns become names for people in the legends.
+    #[test]
+    fn columns_are_named_for_people() {
+        assert_eq!(person_name("sensor_upper_x"), "upper sensor, x");
+        assert_eq!(person_name("command_lower_y"), "lower AMB y, control");
+        assert_eq!(person_name("bias_upper"), "upper AMB, bias");
+        assert_eq!(person_name("speed_command"), "speed command");
+    }
 }

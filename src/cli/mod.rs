@@ -82,6 +82,7 @@ pub fn init_logging(cli: &Cli) {
     let builder = tracing_subscriber::fmt()
         .with_env_filter(filter)
         .with_writer(std::io::stderr)
+        .with_ansi(colour_on_stderr())
         .with_target(false);
     // A second initialisation (tests) is not an error worth reporting.
     let _ = match cli.log_format {
@@ -90,8 +91,61 @@ pub fn init_logging(cli: &Cli) {
     };
 }
 
+static QUIET: std::sync::atomic::AtomicBool = std::sync::atomic::AtomicBool::new(false);
+
+/// Whether `-q` was given: no progress, no human summary on stdout.
+pub fn quiet() -> bool {
+    QUIET.load(std::sync::atomic::Ordering::Relaxed)
+}
+
+/// Whether stderr gets colour: only a terminal, and never with `NO_COLOR` set to anything
+/// but the empty string (<https://no-color.org>).
+pub fn colour_on_stderr() -> bool {
+    use std::io::IsTerminal;
+    let no_color = std::env::var_os("NO_COLOR").is_some_and(|v| !v.is_empty());
+    !no_color && std::io::stderr().is_terminal()
+}
+
+/// Whether clap's error is about one value (a flag's value refused by its parser or not
+/// among its choices): said in one line, as the command's own errors are.
+pub fn is_value_error(e: &clap::Error) -> bool {
+    use clap::error::ErrorKind;
+    matches!(
+        e.kind(),
+        ErrorKind::InvalidValue | ErrorKind::ValueValidation
+    )
+}
+
+/// clap's rendering of a usage error as plain text, its help pointer naming the subcommand
+/// in `args` (`try 'amb-hil modes --help'` rather than `try '--help'`). A value error
+/// ([`is_value_error`]) is one line: clap's lines before the pointer joined by "; ", then the
+/// pointer; any other error is clap's block (missing arguments by name, tips, usage).
+pub fn usage_error_text(e: &clap::Error, args: impl Iterator<Item = String>) -> String {
+    use clap::CommandFactory;
+    let text = e.render().to_string();
+    let cmd = Cli::command();
+    let names: Vec<&str> = cmd.get_subcommands().map(|c| c.get_name()).collect();
+    let args: Vec<String> = args.skip(1).collect();
+    let help = match args.iter().find(|a| names.contains(&a.as_str())) {
+        Some(sub) => format!("amb-hil {sub} --help"),
+        None => "amb-hil --help".to_string(),
+    };
+    if is_value_error(e) {
+        let parts: Vec<&str> = text
+            .lines()
+            .map(str::trim)
+            .take_while(|l| !l.starts_with("Usage:") && !l.starts_with("For more information"))
+            .filter(|l| !l.is_empty())
+            .collect();
+        format!("{} (see '{help}')\n", parts.join("; "))
+    } else {
+        text.replace("try '--help'", &format!("try '{help}'"))
+    }
+}
+
 /// Runs the parsed command line.
 pub fn run(cli: Cli) -> Result<()> {
+    QUIET.store(cli.quiet > 0, std::sync::atomic::Ordering::Relaxed);
     match &cli.command {
         Command::Modes(args) => modes::run(args),
         Command::Bench(args) => bench::run(args),
@@ -118,5 +172,34 @@ pub fn print_stdout(text: &str) {
         .and_then(|()| out.flush())
     {
         tracing::warn!("stdout: {e}; the output above was not printed in full");
+    }
+}
+
+/// Significant digits of the numbers in JSON written for people and scripts alike: more than
+/// any input of a rig file carries, few enough that `5.4` does not print as
+/// `5.3999999999999995`.
+pub const JSON_DIGITS: usize = 6;
+
+/// `v` with every non-integer number rounded to `digits` significant digits (integers, and
+/// numbers already exact to that many digits, unchanged).
+pub fn round_json(v: serde_json::Value, digits: usize) -> serde_json::Value {
+    use serde_json::Value;
+    match v {
+        Value::Number(n) if n.is_f64() => {
+            let x = n.as_f64().unwrap_or(f64::NAN);
+            // `{:.Ne}` rounds to N+1 significant digits; parsing back gives the shortest
+            // float that prints as that.
+            let r: f64 = format!("{:.*e}", digits.saturating_sub(1), x)
+                .parse()
+                .unwrap_or(x);
+            serde_json::Number::from_f64(r).map_or(Value::Null, Value::Number)
+        }
+        Value::Array(a) => Value::Array(a.into_iter().map(|x| round_json(x, digits)).collect()),
+        Value::Object(o) => Value::Object(
+            o.into_iter()
+                .map(|(k, x)| (k, round_json(x, digits)))
+                .collect(),
+        ),
+        other => other,
     }
 }

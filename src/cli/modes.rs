@@ -72,7 +72,25 @@ pub fn run(args: &ModesArgs) -> Result<()> {
         .collect();
     let diagram = campbell(&model, &speeds);
     if let Some(dir) = &args.plot {
-        crate::plot::modes::write(dir, &rig.name, &model, &diagram)?;
+        // Touchdown bearings, where the rig has its plant sections (a rotor-only rig has none).
+        let touchdowns: Vec<(String, f64)> = rig
+            .plant_config()
+            .map(|p| {
+                p.touchdowns
+                    .iter()
+                    .filter_map(|t| {
+                        let s = model.stations.iter().find(|s| s.name == t.station)?;
+                        Some((s.name.clone(), s.position_m))
+                    })
+                    .collect()
+            })
+            .unwrap_or_default();
+        let files = crate::plot::modes::write(dir, &rig.name, &model, &diagram, &touchdowns)?;
+        tracing::info!(
+            "wrote {} pictures (mode_shapes, campbell; PNG and SVG) in {}",
+            files.len(),
+            dir.display()
+        );
     }
     let stdout = std::io::stdout();
     let mut out = stdout.lock();
@@ -95,7 +113,8 @@ pub fn run(args: &ModesArgs) -> Result<()> {
                 .collect(),
             campbell: diagram,
         };
-        serde_json::to_writer_pretty(&mut out, &doc)
+        let doc = serde_json::to_value(&doc).map_err(|e| Error::io("<stdout>", e.into()))?;
+        serde_json::to_writer_pretty(&mut out, &super::round_json(doc, super::JSON_DIGITS))
             .map_err(|e| Error::io("<stdout>", e.into()))?;
         writeln!(out).map_err(io)?;
         return Ok(());

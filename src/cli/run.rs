@@ -144,12 +144,8 @@ pub fn open_transport(
         return Ok((Box::new(a), Some(b)));
     }
     let open = |ids: &[(u32, bool)], errors: bool| {
-        SocketCan::open(iface, can.fd, Some(ids), errors).map_err(|e| Error::Interface {
-            iface: iface.to_string(),
-            message: format!(
-                "cannot open: {e} (is it up? `hil/vcan-test` or `ip link set {iface} up`)"
-            ),
-        })
+        SocketCan::open(iface, can.fd, Some(ids), errors)
+            .map_err(|e| crate::can::transport::open_error(iface, &e))
     };
     let s = open(ids, true)?;
     if can.bus_timing {

@@ -9,7 +9,7 @@ use clap::Args;
 use serde::Serialize;
 
 use crate::config::{load_rig, Override, Rig};
-use crate::plot::{LineChart, Series, PALETTE};
+use crate::plot::{Chart, Curve, VLine, PALETTE};
 use crate::rotor::StationKind;
 use crate::sim::{analysis, telemetry::Layout, Scenario, Simulation};
 use crate::{Error, Result};
@@ -20,7 +20,7 @@ pub struct SimulateArgs {
     /// Rig file (TOML).
     #[arg(long)]
     pub rig: PathBuf,
-    /// Scenario file (TOML, `hil/scenarios/`).
+    /// Scenario file (TOML), or the name of one in `hil/scenarios/` (`runup-0.1hz`).
     #[arg(long)]
     pub scenario: PathBuf,
     /// Output folder (created).
@@ -32,6 +32,9 @@ pub struct SimulateArgs {
     /// Skip the pictures.
     #[arg(long)]
     pub no_plots: bool,
+    /// Print the summary (as in `summary.json`) on stdout instead of the lines for people.
+    #[arg(long)]
+    pub json: bool,
 }
 
 /// What a run leaves in `summary.json`.
@@ -243,94 +246,144 @@ pub fn write_run(dir: &Path, run: &Run) -> Result<()> {
     std::fs::write(&path, text + "\n").map_err(|e| Error::io(&path, e))
 }
 
-/// Displacement of each sensor against time, and amplitude against rotation frequency.
-pub fn write_plots(dir: &Path, run: &Run) -> Result<()> {
+/// Speed spread below which a run is at constant speed (one amplitude bin), Hz.
+pub const CONSTANT_SPEED_HZ: f64 = 0.5;
+
+/// The charts of a run, with their file stems: displacement of each sensor against time;
+/// amplitude against rotation frequency, or for a run at constant speed (the speed spread
+/// below [`CONSTANT_SPEED_HZ`]) the spectrum of each sensor's x over the second half instead;
+/// the orbits of the last second, with equal axis scales.
+pub fn charts(run: &Run) -> Vec<(&'static str, Chart)> {
     let names: Vec<&str> = run
         .summary
         .peak_displacement_m
         .keys()
         .map(|s| s.as_str())
         .collect();
-    let mut series = Vec::new();
-    for (j, name) in names.iter().enumerate() {
-        series.push(Series {
-            name: format!("{name} x"),
-            points: run
-                .rows
+    let title = |what: &str| format!("{} / {}: {what}", run.summary.rig, run.summary.scenario);
+    let color = |j: usize| PALETTE[2 + j % (PALETTE.len() - 2)];
+    let um = 1e6;
+    let mut out = Vec::new();
+    out.push((
+        "displacement",
+        Chart {
+            title: title("sensor displacement"),
+            x_label: "time [s]".into(),
+            y_label: "displacement [µm]".into(),
+            curves: names
                 .iter()
-                .map(|r| (r[0], r[3 + 2 * j] * 1e6))
+                .enumerate()
+                .map(|(j, name)| {
+                    let pts = run.rows.iter().map(|r| (r[0], r[3 + 2 * j] * um)).collect();
+                    Curve::line(format!("{name} sensor, x"), color(j), pts)
+                })
                 .collect(),
-            color: PALETTE[(2 * j) % PALETTE.len()],
-            markers: false,
-        });
+            ..Chart::default()
+        },
+    ));
+    let speed = run.rows.iter().map(|r| r[1]);
+    let (lo, hi) = speed.fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), v| {
+        (a.min(v), b.max(v))
+    });
+    if hi - lo < CONSTANT_SPEED_HZ && run.rows.len() >= 8 {
+        let dt = run.rows[1][0] - run.rows[0][0];
+        let rate_hz = 1.0 / dt.max(1e-12);
+        let half = &run.rows[run.rows.len() / 2..];
+        let speed_hz = 0.5 * (lo + hi);
+        let f_max = (4.0 * speed_hz).max(50.0).min(0.5 * rate_hz);
+        out.push((
+            "spectrum",
+            Chart {
+                title: title(&format!(
+                    "spectrum of sensor x at {speed_hz:.2} Hz (second half, Hann)"
+                )),
+                x_label: "frequency [Hz]".into(),
+                y_label: "amplitude [µm]".into(),
+                curves: names
+                    .iter()
+                    .enumerate()
+                    .map(|(j, name)| {
+                        let x: Vec<f64> = half.iter().map(|r| r[3 + 2 * j]).collect();
+                        let pts = analysis::spectrum(&x, rate_hz)
+                            .into_iter()
+                            .filter(|p| p.0 <= f_max)
+                            .map(|p| (p.0, p.1 * um))
+                            .collect();
+                        Curve::line(format!("{name} sensor, x"), color(j), pts)
+                    })
+                    .collect(),
+                vlines: vec![VLine {
+                    x: speed_hz,
+                    group: format!("rotation frequency {speed_hz:.2} Hz"),
+                    color: (0, 0, 0),
+                }],
+                ..Chart::default()
+            },
+        ));
+    } else {
+        out.push((
+            "amplitude_vs_speed",
+            Chart {
+                title: title("amplitude vs rotation frequency"),
+                x_label: "rotation frequency [Hz]".into(),
+                y_label: "largest radius per 0.5 Hz [µm]".into(),
+                curves: names
+                    .iter()
+                    .enumerate()
+                    .map(|(j, name)| {
+                        let pts = run.summary.amplitude_vs_speed[*name]
+                            .as_array()
+                            .map(|a| {
+                                a.iter()
+                                    .filter_map(|p| Some((p[0].as_f64()?, p[1].as_f64()? * um)))
+                                    .collect()
+                            })
+                            .unwrap_or_default();
+                        Curve::line(format!("{name} sensor"), color(j), pts)
+                    })
+                    .collect(),
+                ..Chart::default()
+            },
+        ));
     }
-    LineChart {
-        title: format!(
-            "{} / {}: sensor displacement",
-            run.summary.rig, run.summary.scenario
-        ),
-        x_label: "time [s]".into(),
-        y_label: "displacement x [µm]".into(),
-        series,
-    }
-    .write(dir, "displacement")?;
-    let mut series = Vec::new();
-    for (j, name) in names.iter().enumerate() {
-        let pts: Vec<(f64, f64)> = run.summary.amplitude_vs_speed[*name]
-            .as_array()
-            .map(|a| {
-                a.iter()
-                    .filter_map(|p| Some((p[0].as_f64()?, p[1].as_f64()? * 1e6)))
-                    .collect()
-            })
-            .unwrap_or_default();
-        series.push(Series {
-            name: name.to_string(),
-            points: pts,
-            color: PALETTE[(2 * j) % PALETTE.len()],
-            markers: false,
-        });
-    }
-    LineChart {
-        title: format!(
-            "{} / {}: amplitude vs rotation frequency",
-            run.summary.rig, run.summary.scenario
-        ),
-        x_label: "rotation frequency [Hz]".into(),
-        y_label: "largest radius [µm]".into(),
-        series,
-    }
-    .write(dir, "amplitude_vs_speed")?;
     // Orbits: the last second of each sensor's (x, y).
     let rows_per_s = run.rows.len() as f64 / run.summary.simulated_s.max(1e-9);
     let tail = &run.rows[run
         .rows
         .len()
         .saturating_sub((rows_per_s.ceil() as usize).max(2))..];
-    let series = names
-        .iter()
-        .enumerate()
-        .map(|(j, name)| Series {
-            name: name.to_string(),
-            points: tail
+    out.push((
+        "orbits",
+        Chart {
+            title: title("orbits, last second"),
+            x_label: "x [µm]".into(),
+            y_label: "y [µm]".into(),
+            curves: names
                 .iter()
-                .map(|r| (r[3 + 2 * j] * 1e6, r[4 + 2 * j] * 1e6))
+                .enumerate()
+                .map(|(j, name)| {
+                    let pts = tail
+                        .iter()
+                        .map(|r| (r[3 + 2 * j] * um, r[4 + 2 * j] * um))
+                        .collect();
+                    Curve::line(format!("{name} sensor"), color(j), pts)
+                })
                 .collect(),
-            color: PALETTE[(2 * j) % PALETTE.len()],
-            markers: false,
-        })
-        .collect();
-    LineChart {
-        title: format!(
-            "{} / {}: orbits, last second",
-            run.summary.rig, run.summary.scenario
-        ),
-        x_label: "x [µm]".into(),
-        y_label: "y [µm]".into(),
-        series,
+            equal_aspect: true,
+            ..Chart::default()
+        },
+    ));
+    out
+}
+
+/// Writes the [`charts`] of a run (PNG and SVG) into `dir`; returns the file stems.
+pub fn write_plots(dir: &Path, run: &Run) -> Result<Vec<&'static str>> {
+    let mut stems = Vec::new();
+    for (stem, chart) in charts(run) {
+        chart.write(dir, stem)?;
+        stems.push(stem);
     }
-    .write(dir, "orbits")?;
-    Ok(())
+    Ok(stems)
 }
 
 /// Runs the command.
@@ -341,14 +394,40 @@ pub fn run(args: &SimulateArgs) -> Result<()> {
         &args.rig,
         &scenario,
         &extra,
-        std::io::stderr().is_terminal(),
+        std::io::stderr().is_terminal() && !super::quiet(),
     )?;
     write_run(&args.out, &run)?;
-    if !args.no_plots {
-        write_plots(&args.out, &run)?;
-    }
+    let plots = if args.no_plots {
+        vec![]
+    } else {
+        write_plots(&args.out, &run)?
+    };
     let s = &run.summary;
-    println!(
+    if args.json {
+        let text = serde_json::to_string_pretty(&super::round_json(
+            serde_json::to_value(s).map_err(|e| Error::json("<stdout>", e))?,
+            super::JSON_DIGITS,
+        ))
+        .map_err(|e| Error::json("<stdout>", e))?;
+        super::print_stdout(&text);
+    } else if !super::quiet() {
+        print_summary(s, &args.out, &plots);
+    }
+    match &s.fault {
+        // A diverged plant is a failed run, as in `amb-hil run`; the outputs up to it stay.
+        Some(f) => Err(Error::Run(format!(
+            "{} / {}: {f} (outputs up to it in {})",
+            s.rig,
+            s.scenario,
+            args.out.display()
+        ))),
+        None => Ok(()),
+    }
+}
+
+/// The lines for people: the run, the peaks, where the files went.
+fn print_summary(s: &Summary, out: &Path, plots: &[&str]) {
+    let mut text = format!(
         "{} / {}: {} steps, {:.1} s simulated in {:.2} s ({:.0}× real time), {} touchdown contacts{}",
         s.rig,
         s.scenario,
@@ -360,20 +439,19 @@ pub fn run(args: &SimulateArgs) -> Result<()> {
         s.fault.as_ref().map(|f| format!(", stopped: {f}")).unwrap_or_default()
     );
     for (name, peak) in &s.peak_displacement_m {
-        println!(
-            "  sensor {name}: peak radius {:.2} µm",
+        text.push_str(&format!(
+            "\n  {name} sensor: peak radius {:.2} µm",
             peak.as_f64().unwrap_or(0.0) * 1e6
-        );
+        ));
     }
-    println!("  wrote {}", args.out.display());
-    match &s.fault {
-        // A diverged plant is a failed run, as in `amb-hil run`; the outputs up to it stay.
-        Some(f) => Err(Error::Run(format!(
-            "{} / {}: {f} (outputs up to it in {})",
-            s.rig,
-            s.scenario,
-            args.out.display()
-        ))),
-        None => Ok(()),
-    }
+    let pictures = if plots.is_empty() {
+        String::new()
+    } else {
+        format!(", pictures {} (PNG, SVG)", plots.join(", "))
+    };
+    text.push_str(&format!(
+        "\n  wrote {}: telemetry.csv, summary.json{pictures}",
+        out.display()
+    ));
+    super::print_stdout(&text);
 }

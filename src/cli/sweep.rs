@@ -10,6 +10,7 @@ use clap::{Args, Subcommand};
 
 use crate::cli::simulate::{prepare, run_scenario};
 use crate::config::range::{flag_int, Range};
+use crate::progress::{Mode, Progress};
 use crate::sim::sweep::{self, Axis, Shard, SweepFile, SweepMeta, SweepRow};
 use crate::sim::Scenario;
 use crate::{Error, Result};
@@ -70,8 +71,10 @@ pub fn run_variants(
     axes: &[Axis],
     indices: &[usize],
     jobs: usize,
+    progress: &Progress,
 ) -> Vec<SweepRow> {
     sweep::parallel_map(indices, jobs, |&variant| {
+        let _job = progress.begin(&format!("variant {variant}"));
         let row = run_one(rig, scenario, axes, variant);
         tracing::debug!(variant, wall_s = row.wall_s, "variant done");
         row
@@ -172,7 +175,9 @@ pub fn run(args: &SweepArgs) -> Result<()> {
         prepare(rig, &scenario, &sweep::variant(&axes, i))?;
     }
     let start = Instant::now();
-    let rows = run_variants(rig, &scenario, &axes, &indices, jobs);
+    let progress = Progress::start("sweep", indices.len(), Mode::detect(crate::cli::quiet()));
+    let rows = run_variants(rig, &scenario, &axes, &indices, jobs, &progress);
+    progress.end();
     let wall = start.elapsed().as_secs_f64();
     let file = SweepFile {
         sweep: SweepMeta {

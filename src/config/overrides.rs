@@ -365,9 +365,26 @@ impl TableLike for toml_edit::InlineTable {
 
 /// Parses the text of one override value as TOML (`0.1`, `"relay"`, `[0.05, 0.1]`, `true`).
 pub fn parse_value(text: &str) -> Result<toml::Value, String> {
-    let doc: toml::Table = toml::from_str(&format!("v = {text}"))
-        .map_err(|e| format!("`{text}` is not a TOML value: {}", e.message().trim()))?;
+    let doc: toml::Table = toml::from_str(&format!("v = {text}")).map_err(|e| {
+        // toml's message can span lines ("invalid string\nexpected `\"`, `'`").
+        let m: Vec<&str> = e
+            .message()
+            .lines()
+            .map(str::trim)
+            .filter(|l| !l.is_empty())
+            .collect();
+        format!("`{text}` is not a TOML value: {}", m.join("; "))
+    })?;
     doc.get("v").cloned().ok_or_else(|| "no value".to_string())
+}
+
+/// A value as a person reads it in a table: a TOML string without its quotes (`"ideal"` →
+/// `ideal`), anything else as typed (`0.10` stays `0.10`).
+pub fn plain(text: &str) -> String {
+    match parse_value(text) {
+        Ok(toml::Value::String(s)) => s,
+        _ => text.to_string(),
+    }
 }
 
 #[cfg(test)]

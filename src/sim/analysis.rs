@@ -1,16 +1,17 @@
 //! Analysis of runs: displacement amplitude against rotation frequency (short windows),
 //! amplitude-correct spectra (Hann window, FFT) and the tracking of a spectral peak.
 
-/// Largest radius √(x² + y²) in each rotation-frequency bin of width `bin_hz`:
-/// returns (bin centre Hz, amplitude m) for bins with samples.
+/// Largest radius √(x² + y²) in each rotation-frequency bin of width `bin_hz`, the bins
+/// centred on the multiples of `bin_hz` (a 22 Hz run is the 22 Hz bin, however the speed
+/// dithers around it): returns (bin centre Hz, amplitude m) for bins with samples.
 pub fn amplitude_vs_speed(speed_hz: &[f64], x: &[f64], y: &[f64], bin_hz: f64) -> Vec<(f64, f64)> {
     let mut bins: Vec<(f64, f64)> = Vec::new();
     for ((s, x), y) in speed_hz.iter().zip(x).zip(y) {
-        let b = (s / bin_hz).floor().max(0.0) as usize;
+        let b = (s / bin_hz).round().max(0.0) as usize;
         if bins.len() <= b {
             bins.resize(b + 1, (f64::NAN, 0.0));
         }
-        bins[b].0 = (b as f64 + 0.5) * bin_hz;
+        bins[b].0 = b as f64 * bin_hz;
         bins[b].1 = bins[b].1.max(x.hypot(*y));
     }
     bins.into_iter().filter(|b| b.0.is_finite()).collect()
@@ -197,6 +198,15 @@ mod tests {
         let x = [1.0, 3.0, 0.0, 2.0];
         let y = [0.0, 4.0, 1.0, 0.0];
         let a = amplitude_vs_speed(&speed, &x, &y, 0.5);
-        assert_eq!(a, vec![(0.25, 5.0), (0.75, 1.0), (1.25, 2.0)]);
+        assert_eq!(a, vec![(0.0, 5.0), (0.5, 1.0), (1.0, 2.0)]);
+    }
+
+    /// Regression: a constant 22 Hz run (speed a hair either side of 22) was binned at
+    /// 21.75 Hz; its bin is 22 Hz.
+    #[test]
+    fn a_constant_speed_is_its_own_bin() {
+        let speed = [21.999_999, 22.0, 22.000_001];
+        let a = amplitude_vs_speed(&speed, &[1.0; 3], &[0.0; 3], 0.5);
+        assert_eq!(a, vec![(22.0, 1.0)]);
     }
 }

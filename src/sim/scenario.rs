@@ -154,7 +154,7 @@ pub struct Scenario {
 impl Scenario {
     /// Reads and validates a scenario file.
     pub fn load(path: &Path) -> Result<Scenario> {
-        Self::from_source(&Source::read(path)?)
+        Self::from_source(&Source::read(&resolve(path)?)?)
     }
 
     /// A constant-speed scenario without a file (demos, tests).
@@ -383,6 +383,50 @@ fn collect(src: &Source, key: &str, item: &toml_edit::Item, out: &mut Vec<Overri
             "an array of tables cannot be set; set its elements' keys (`key[i].name`)",
         )),
     }
+}
+
+/// Where the scenarios of a clone are, relative to its root.
+pub const SCENARIO_DIR: &str = "hil/scenarios";
+
+/// The file of `--scenario PATH`: the path itself when it exists, else a name looked up in
+/// [`SCENARIO_DIR`] (`runup-0.1hz` → `hil/scenarios/runup-0.1hz.toml`); if that does not
+/// exist either, an error that lists the scenarios there.
+pub fn resolve(path: &Path) -> Result<std::path::PathBuf> {
+    if path.exists() {
+        return Ok(path.to_path_buf());
+    }
+    let dir = Path::new(SCENARIO_DIR);
+    if let Some(name) = path.file_name() {
+        let mut file = dir.join(name);
+        if file.extension().is_none() {
+            file.set_extension("toml");
+        }
+        if file.is_file() {
+            return Ok(file);
+        }
+    }
+    let mut names: Vec<String> = std::fs::read_dir(dir)
+        .into_iter()
+        .flatten()
+        .flatten()
+        .filter_map(|e| {
+            let p = e.path();
+            (p.extension()? == "toml").then(|| p.file_stem()?.to_str().map(str::to_string))?
+        })
+        .collect();
+    names.sort();
+    let message = if names.is_empty() {
+        "no such scenario file".to_string()
+    } else {
+        format!(
+            "no such scenario file, nor one of that name in {SCENARIO_DIR}/ ({})",
+            names.join(", ")
+        )
+    };
+    Err(Error::io(
+        path,
+        std::io::Error::new(std::io::ErrorKind::NotFound, message),
+    ))
 }
 
 #[cfg(test)]

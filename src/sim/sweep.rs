@@ -216,7 +216,7 @@ impl SweepFile {
             s.push_str(&r.variant.to_string());
             for v in &r.values {
                 s.push(',');
-                s.push_str(&csv_field(v));
+                s.push_str(&csv_field(&crate::config::overrides::plain(v)));
             }
             s.push_str(&format!(
                 ",{},{:.4},{:.2}",

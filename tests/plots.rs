@@ -1,0 +1,336 @@
+//! Every chart kind rendered through the real renderer and checked as an image (no golden
+//! picture): not blank, each solid curve one continuous stroke across the pixel columns it
+//! spans (a noisy 10 000-point trace included), the legend in a panel apart from the plot,
+//! orbits at equal axis scales, the Campbell diagram's critical speeds on the 1× line and the
+//! mode shapes' station marks at their positions.
+
+use amb_hil::cli::simulate::{charts, run_scenario};
+use amb_hil::config::Rig;
+use amb_hil::plot::modes::{
+    campbell_chart, critical_speeds, positions, shapes_chart, STATION_COLORS,
+};
+use amb_hil::plot::{Chart, Curve, Rendered, Stroke, SIZE_PX};
+use amb_hil::rotor::{campbell, ModalModel};
+use amb_hil::sim::Scenario;
+
+fn root() -> std::path::PathBuf {
+    std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+}
+
+/// Close to `c` (the renderer blends nothing, but allow for rounding in the backend).
+fn near(p: (u8, u8, u8), c: (u8, u8, u8)) -> bool {
+    let d = |a: u8, b: u8| (a as i32 - b as i32).abs();
+    d(p.0, c.0) + d(p.1, c.1) + d(p.2, c.2) <= 30
+}
+
+/// Per pixel column of the plot area, the rows (min, max) holding colour `c`.
+fn spans(r: &Rendered, c: (u8, u8, u8)) -> Vec<Option<(u32, u32)>> {
+    let (xs, ys) = &r.layout.plot;
+    (xs.start..xs.end)
+        .map(|x| {
+            let rows: Vec<u32> = (ys.start..ys.end)
+                .filter(|&y| near(r.pixel(x as u32, y as u32), c))
+                .map(|y| y as u32)
+                .collect();
+            Some((*rows.first()?, *rows.last()?))
+        })
+        .collect()
+}
+
+/// The curve of colour `c` is one stroke: its pixels in the plot area form a single
+/// 8-connected component (no fragment apart, however small), and it spans at least
+/// `min_fraction` of the plot's width.
+fn assert_continuous(r: &Rendered, c: (u8, u8, u8), min_fraction: f64, what: &str) {
+    let (xs, ys) = &r.layout.plot;
+    let (w, h) = (xs.len(), ys.len());
+    let mut mask: Vec<bool> = (0..w * h)
+        .map(|i| {
+            let (x, y) = (xs.start as usize + i % w, ys.start as usize + i / w);
+            near(r.pixel(x as u32, y as u32), c)
+        })
+        .collect();
+    let s = spans(r, c);
+    let first = s
+        .iter()
+        .position(Option::is_some)
+        .unwrap_or_else(|| panic!("{what}: no pixel of {c:?}"));
+    let last = s.iter().rposition(Option::is_some).unwrap();
+    assert!(
+        (last - first + 1) as f64 >= min_fraction * w as f64,
+        "{what}: spans {} of {w} columns",
+        last - first + 1
+    );
+    let mut components = Vec::new();
+    for start in 0..w * h {
+        if !mask[start] {
+            continue;
+        }
+        mask[start] = false;
+        let mut stack = vec![start];
+        let mut size = 0usize;
+        while let Some(i) = stack.pop() {
+            size += 1;
+            let (x, y) = ((i % w) as i64, (i / w) as i64);
+            for dy in -1..=1 {
+                for dx in -1..=1 {
+                    let (nx, ny) = (x + dx, y + dy);
+                    if nx >= 0 && ny >= 0 && (nx as usize) < w && (ny as usize) < h {
+                        let j = ny as usize * w + nx as usize;
+                        if mask[j] {
+                            mask[j] = false;
+                            stack.push(j);
+                        }
+                    }
+                }
+            }
+        }
+        components.push((start % w, start / w, size));
+    }
+    assert_eq!(
+        components.len(),
+        1,
+        "{what}: {} pieces (column, row, pixels): {:?}",
+        components.len(),
+        &components[..components.len().min(8)]
+    );
+}
+
+/// Not blank: a good share of the plot area is drawn (axes, grid, data).
+fn assert_not_blank(r: &Rendered, what: &str) {
+    let (xs, ys) = &r.layout.plot;
+    let inked = xs
+        .clone()
+        .flat_map(|x| ys.clone().map(move |y| (x, y)))
+        .filter(|&(x, y)| r.pixel(x as u32, y as u32) != (255, 255, 255))
+        .count();
+    assert!(inked > xs.len() * 2, "{what}: only {inked} pixels drawn");
+}
+
+/// The legend is a panel right of the plot area, never over it.
+fn assert_legend_apart(r: &Rendered, what: &str) {
+    let legend = r
+        .layout
+        .legend
+        .as_ref()
+        .unwrap_or_else(|| panic!("{what}: no legend"));
+    assert!(
+        legend.0.start >= r.layout.plot.0.end,
+        "{what}: legend x {:?} overlaps plot x {:?}",
+        legend.0,
+        r.layout.plot.0
+    );
+}
+
+/// Curve `i` of `chart` rendered alone (the vertical marks kept, they lie under it), so that
+/// the curves that cross it cannot hide a break.
+fn alone(chart: &Chart, i: usize) -> (Rendered, (u8, u8, u8)) {
+    let mut one = chart.clone();
+    one.curves = vec![chart.curves[i].clone()];
+    one.marks.clear();
+    (one.render(SIZE_PX).unwrap(), chart.curves[i].color)
+}
+
+/// Colours of curves in the tests, apart from the axes, grid and each other.
+const BLUE: (u8, u8, u8) = (31, 119, 180);
+const RED: (u8, u8, u8) = (214, 39, 40);
+
+/// A noisy trace of 10 000 points (a fast sine with noise) renders as one
+/// continuous stroke across the plot (the PNG rasterization once broke it into fragments),
+/// with its extremes kept: the stroke reaches within 3 px of the top and bottom of the data.
+#[test]
+fn a_noisy_trace_is_one_continuous_stroke() {
+    let mut seed = 12345u64;
+    let mut noise = || {
+        seed = seed
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
+        (seed >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0
+    };
+    // 10 s of a 10 Hz orbit's x with sensor noise, as `simulate` draws it: 100 periods on
+    // ~750 pixel columns, steep flanks and sharp peaks.
+    let pts: Vec<(f64, f64)> = (0..10_000)
+        .map(|i| {
+            let t = i as f64 * 1e-3;
+            (
+                t,
+                10.0 * (std::f64::consts::TAU * 10.0 * t).sin() + 0.3 * noise(),
+            )
+        })
+        .collect();
+    let two = Chart {
+        title: "noisy".into(),
+        x_label: "time [s]".into(),
+        y_label: "displacement [µm]".into(),
+        curves: vec![
+            Curve::line("upper sensor, x", BLUE, pts.clone()),
+            Curve::line(
+                "lower sensor, x",
+                RED,
+                pts.iter().map(|p| (p.0, p.1 - 30.0)).collect(),
+            ),
+        ],
+        ..Chart::default()
+    };
+    let r = two.render(SIZE_PX).unwrap();
+    assert_not_blank(&r, "noisy");
+    assert_legend_apart(&r, "noisy");
+    assert_continuous(&r, BLUE, 0.95, "noisy upper");
+    assert_continuous(&r, RED, 0.95, "noisy lower");
+    // Peaks kept: the red trace (lowest data) reaches the bottom padding of the plot (5 %).
+    let s = spans(&r, RED);
+    let lowest = s.iter().flatten().map(|p| p.1).max().unwrap();
+    let plot_bottom = r.layout.plot.1.end as u32;
+    let pad = (0.05 / 1.1 * r.layout.plot.1.len() as f64) as u32;
+    assert!(
+        lowest + pad + 4 >= plot_bottom,
+        "lowest red row {lowest}, plot bottom {plot_bottom}, pad {pad}"
+    );
+}
+
+/// Orbits at equal scales: a circle of radius 1 µm (offset, 400 points) is drawn as wide as
+/// it is high, within 3 %.
+#[test]
+fn an_orbit_circle_is_round() {
+    let circle: Vec<(f64, f64)> = (0..=400)
+        .map(|i| {
+            let a = i as f64 / 400.0 * std::f64::consts::TAU;
+            (5.0 + a.cos(), -2.0 + a.sin())
+        })
+        .collect();
+    let chart = Chart {
+        title: "orbit".into(),
+        x_label: "x [µm]".into(),
+        y_label: "y [µm]".into(),
+        curves: vec![Curve::line("upper sensor", BLUE, circle)],
+        equal_aspect: true,
+        ..Chart::default()
+    };
+    let r = chart.render(SIZE_PX).unwrap();
+    assert_not_blank(&r, "orbit");
+    assert_continuous(&r, BLUE, 0.2, "orbit");
+    let s = spans(&r, BLUE);
+    let cols: Vec<usize> = (0..s.len()).filter(|&i| s[i].is_some()).collect();
+    let w = (cols.last().unwrap() - cols[0]) as f64;
+    let h = (s.iter().flatten().map(|p| p.1).max().unwrap()
+        - s.iter().flatten().map(|p| p.0).min().unwrap()) as f64;
+    assert!((w / h - 1.0).abs() < 0.03, "circle drawn {w} × {h} px");
+}
+
+fn rsm() -> (Rig, ModalModel) {
+    let rig = Rig::load(&root().join("hil/rsm.toml")).unwrap();
+    let model = ModalModel::build(&rig.rotor, rig.modes).unwrap();
+    (rig, model)
+}
+
+/// Campbell diagram of the RSM rotor to 30 Hz: not blank, legend apart, the 1× line one
+/// black stroke, and every marked critical speed a 1× crossing: |f(ν) − ν| < 1e-4 Hz for
+/// the branch it names, recomputed at ν.
+#[test]
+fn campbell_marks_critical_speeds_on_the_1x_line() {
+    let (rig, model) = rsm();
+    let speeds: Vec<f64> = (0..=30).map(|i| i as f64).collect();
+    let diagram = campbell(&model, &speeds);
+    let crit = critical_speeds(&model, &diagram);
+    assert!(
+        !crit.is_empty(),
+        "the RSM rotor has critical speeds below 30 Hz"
+    );
+    for c in &crit {
+        let p = &campbell(&model, &[c.speed_hz])[0];
+        let f = if c.forward {
+            &p.forward_hz
+        } else {
+            &p.backward_hz
+        }[c.mode];
+        assert!((f - c.speed_hz).abs() < 1e-4, "{c:?}: f = {f}");
+    }
+    let chart = campbell_chart(&rig.name, &model, &diagram);
+    assert_eq!(
+        chart.marks.len(),
+        crit.iter()
+            .filter(|c| c.mode < chart.curves.len() / 2)
+            .count()
+    );
+    let r = chart.render(SIZE_PX).unwrap();
+    assert_not_blank(&r, "campbell");
+    assert_legend_apart(&r, "campbell");
+    // The forward whirl branches (solid) are continuous; backward ones are dashed.
+    for (i, c) in chart
+        .curves
+        .iter()
+        .enumerate()
+        .filter(|c| c.1.stroke == Stroke::Solid)
+    {
+        let (one, color) = alone(&chart, i);
+        assert_continuous(&one, color, 0.9, &c.name);
+    }
+    assert!(chart.curves.iter().any(|c| c.name == "1× rotation"));
+}
+
+/// Mode shapes of the RSM rotor: each bearing, sensor, disk and touchdown has its mark (pixels
+/// of its kind's colour in the column of its axial position), the legend apart, mode 1 one
+/// stroke.
+#[test]
+fn mode_shapes_mark_the_stations() {
+    let (rig, model) = rsm();
+    // A touchdown apart from the bearings (on the rig they coincide, and one mark covers
+    // the other).
+    let stations = positions(&model, &[("touchdown0".into(), 1.0)]);
+    for kind in ["bearing", "sensor", "disk", "touchdown"] {
+        assert!(stations.iter().any(|s| s.kind == kind), "{kind}");
+    }
+    let chart = shapes_chart(&rig.name, &model, &stations);
+    let r = chart.render(SIZE_PX).unwrap();
+    assert_not_blank(&r, "mode shapes");
+    assert_legend_apart(&r, "mode shapes");
+    for (i, c) in chart.curves.iter().enumerate() {
+        let (one, color) = alone(&chart, i);
+        assert_continuous(&one, color, 0.9, &c.name);
+    }
+    // Each mode its own colour.
+    let mut colors: Vec<_> = chart.curves.iter().map(|c| c.color).collect();
+    colors.dedup();
+    assert_eq!(colors.len(), chart.curves.len());
+    let (xs, _) = &r.layout.plot;
+    let (z0, z1) = (model.node_z_m[0], *model.node_z_m.last().unwrap());
+    for st in &stations {
+        let color = STATION_COLORS.iter().find(|c| c.0 == st.kind).unwrap().1;
+        let col = xs.start as f64 + (st.z_m - z0) / (z1 - z0) * (xs.len() as f64 - 1.0);
+        let s = spans(&r, color);
+        let c = (col.round() as i32 - xs.start) as usize;
+        let found = (c.saturating_sub(2)..(c + 3).min(s.len())).any(|i| s[i].is_some());
+        assert!(
+            found,
+            "{} {} at z = {} m: no mark in column {c}",
+            st.kind, st.name, st.z_m
+        );
+    }
+}
+
+/// The charts of `amb-hil simulate` on a short constant-speed run of the RSM rig: the
+/// spectrum instead of an amplitude-vs-speed frame, every chart not blank with its legend
+/// apart, the displacement traces continuous.
+#[test]
+fn simulate_charts_of_a_constant_speed_run() {
+    let scenario = Scenario::constant("c22", 22.0, 0.4);
+    let run = run_scenario(&root().join("hil/rsm.toml"), &scenario, &[], false).unwrap();
+    let all = charts(&run);
+    let stems: Vec<&str> = all.iter().map(|c| c.0).collect();
+    assert_eq!(stems, ["displacement", "spectrum", "orbits"]);
+    for (stem, chart) in &all {
+        let r = chart.render(SIZE_PX).unwrap();
+        assert_not_blank(&r, stem);
+        assert_legend_apart(&r, stem);
+        if *stem == "displacement" {
+            for (i, c) in chart.curves.iter().enumerate() {
+                let (one, color) = alone(chart, i);
+                assert_continuous(&one, color, 0.95, &format!("{stem}: {}", c.name));
+            }
+            assert_eq!(chart.curves[0].name, "lower sensor, x");
+            assert_eq!(chart.y_label, "displacement [µm]");
+        }
+        if *stem == "orbits" {
+            assert!(chart.equal_aspect);
+        }
+    }
+}
