@@ -19,7 +19,7 @@ fn main() -> ExitCode {
             // terminal without NO_COLOR.
             use clap::error::ErrorKind;
             let ok = matches!(e.kind(), ErrorKind::DisplayHelp | ErrorKind::DisplayVersion);
-            if ok || (amb_hil::cli::colour_on_stderr() && !amb_hil::cli::is_value_error(&e)) {
+            if ok || (amb_hil::cli::colour_on_stderr() && !amb_hil::cli::is_one_line(&e)) {
                 let _ = e.print();
             } else {
                 // Plain text: the help pointer names the subcommand the error is about.

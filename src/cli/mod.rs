@@ -106,19 +106,26 @@ pub fn colour_on_stderr() -> bool {
     !no_color && std::io::stderr().is_terminal()
 }
 
-/// Whether clap's error is about one value (a flag's value refused by its parser or not
-/// among its choices): said in one line, as the command's own errors are.
-pub fn is_value_error(e: &clap::Error) -> bool {
+/// Whether clap's error is said in one line, as the command's own errors are: all but those
+/// whose block names what is missing or offers a tip (a missing argument or subcommand, an
+/// unknown argument or subcommand), which keep clap's rendering with the usage.
+pub fn is_one_line(e: &clap::Error) -> bool {
     use clap::error::ErrorKind;
-    matches!(
+    !matches!(
         e.kind(),
-        ErrorKind::InvalidValue | ErrorKind::ValueValidation
+        ErrorKind::MissingRequiredArgument
+            | ErrorKind::MissingSubcommand
+            | ErrorKind::DisplayHelpOnMissingArgumentOrSubcommand
+            | ErrorKind::UnknownArgument
+            | ErrorKind::InvalidSubcommand
+            | ErrorKind::DisplayHelp
+            | ErrorKind::DisplayVersion
     )
 }
 
 /// clap's rendering of a usage error as plain text, its help pointer naming the subcommand
-/// in `args` (`try 'amb-hil modes --help'` rather than `try '--help'`). A value error
-/// ([`is_value_error`]) is one line: clap's lines before the pointer joined by "; ", then the
+/// in `args` (`try 'amb-hil modes --help'` rather than `try '--help'`). A one-line error
+/// ([`is_one_line`]: a refused value, a conflict) is one line: clap's lines before the pointer joined by "; ", then the
 /// pointer; any other error is clap's block (missing arguments by name, tips, usage).
 pub fn usage_error_text(e: &clap::Error, args: impl Iterator<Item = String>) -> String {
     use clap::CommandFactory;
@@ -130,7 +137,7 @@ pub fn usage_error_text(e: &clap::Error, args: impl Iterator<Item = String>) -> 
         Some(sub) => format!("amb-hil {sub} --help"),
         None => "amb-hil --help".to_string(),
     };
-    if is_value_error(e) {
+    if is_one_line(e) {
         let parts: Vec<&str> = text
             .lines()
             .map(str::trim)
