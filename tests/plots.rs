@@ -334,3 +334,27 @@ fn simulate_charts_of_a_constant_speed_run() {
         }
     }
 }
+
+/// A run whose speed changes draws amplitude against rotation frequency (not the spectrum).
+#[test]
+fn simulate_charts_of_a_run_up() {
+    let mut scenario = Scenario::constant("runup", 0.0, 0.6);
+    scenario.segments = vec![amb_hil::sim::scenario::SpeedSegment {
+        to_hz: 6.0,
+        rate_hz_per_s: Some(10.0),
+        hold_s: 0.0,
+    }];
+    // The rig's drive is limited to 1 Hz/s; the run-up wants 10.
+    let fast = amb_hil::config::Override::flag("drive.max_acceleration_hz_per_s", "10.0").unwrap();
+    let run = run_scenario(&root().join("hil/rsm.toml"), &scenario, &[fast], false).unwrap();
+    let all = charts(&run);
+    let stems: Vec<&str> = all.iter().map(|c| c.0).collect();
+    assert_eq!(stems, ["displacement", "amplitude_vs_speed", "orbits"]);
+    let (_, amp) = &all[1];
+    let r = amp.render(SIZE_PX).unwrap();
+    assert_not_blank(&r, "amplitude_vs_speed");
+    assert!(
+        amp.curves.iter().all(|c| c.points.len() >= 5),
+        "bins along the run-up"
+    );
+}
