@@ -51,6 +51,7 @@ struct State {
 /// Progress of `total` jobs of one command; shared by the worker threads.
 pub struct Progress {
     what: String,
+    unit: String,
     total: usize,
     mode: Mode,
     start: Instant,
@@ -96,17 +97,24 @@ pub fn clock(d: Duration) -> String {
 }
 
 impl Progress {
-    /// Progress of `total` jobs (`what`: e.g. "sweep", with "variants" as `unit`), shown on
+    /// Progress of `total` jobs (`what`: e.g. "sweep", `unit`: e.g. "variants"), shown on
     /// stderr as `mode` says. On a terminal a thread redraws the block every second until
-    /// [`Progress::end`].
-    pub fn start(what: &str, total: usize, mode: Mode) -> Shown {
-        Self::with_output(what, total, mode, Box::new(std::io::stderr()))
+    /// [`Progress::end`] (or the drop of what this returns).
+    pub fn start(what: &str, unit: &str, total: usize, mode: Mode) -> Shown {
+        Self::with_output(what, unit, total, mode, Box::new(std::io::stderr()))
     }
 
     /// As [`Progress::start`], writing to `out` (tests).
-    pub fn with_output(what: &str, total: usize, mode: Mode, out: Box<dyn Write + Send>) -> Shown {
+    pub fn with_output(
+        what: &str,
+        unit: &str,
+        total: usize,
+        mode: Mode,
+        out: Box<dyn Write + Send>,
+    ) -> Shown {
         let p = Arc::new(Progress {
             what: what.to_string(),
+            unit: unit.to_string(),
             total,
             mode,
             start: Instant::now(),
@@ -147,7 +155,7 @@ impl Progress {
         self.state.lock().unwrap_or_else(|p| p.into_inner())
     }
 
-    /// The status line: `sweep: 3/12 done, 0:14 elapsed, ~0:42 left`.
+    /// The status line: `sweep: 3/12 variants done, 0:14 elapsed, ~0:42 left`.
     fn status(&self, done: usize) -> String {
         let elapsed = self.start.elapsed();
         let left = if done == 0 || done >= self.total {
@@ -158,9 +166,10 @@ impl Progress {
             format!(", ~{} left", clock(left))
         };
         format!(
-            "{}: {done}/{} done, {} elapsed{left}",
+            "{}: {done}/{} {} done, {} elapsed{left}",
             self.what,
             self.total,
+            self.unit,
             clock(elapsed)
         )
     }
@@ -255,7 +264,7 @@ mod tests {
     #[test]
     fn plain_lines_first_and_last() {
         let buf = Buf::default();
-        let p = Progress::with_output("sweep", 3, Mode::Plain, Box::new(buf.clone()));
+        let p = Progress::with_output("sweep", "variants", 3, Mode::Plain, Box::new(buf.clone()));
         for i in 0..3 {
             drop(p.begin(&format!("variant {i}")));
         }
@@ -264,10 +273,10 @@ mod tests {
         let lines: Vec<&str> = text.lines().collect();
         assert_eq!(lines.len(), 2, "{text}");
         assert!(
-            lines[0].starts_with("sweep: 1/3 done, 0:00 elapsed, ~0:00 left"),
+            lines[0].starts_with("sweep: 1/3 variants done, 0:00 elapsed, ~0:00 left"),
             "{text}"
         );
-        assert_eq!(lines[1], "sweep: 3/3 done, 0:00 elapsed");
+        assert_eq!(lines[1], "sweep: 3/3 variants done, 0:00 elapsed");
         assert!(!text.contains('\x1b'));
     }
 
@@ -276,14 +285,20 @@ mod tests {
     #[test]
     fn terminal_block_per_running_job() {
         let buf = Buf::default();
-        let p = Progress::with_output("case study", 2, Mode::Terminal, Box::new(buf.clone()));
+        let p = Progress::with_output(
+            "case study",
+            "runs",
+            2,
+            Mode::Terminal,
+            Box::new(buf.clone()),
+        );
         let a = p.begin("run-up δ = 0.05");
         let b = p.begin("run-up δ = 0.10");
         drop(a);
         drop(b);
         p.end();
         let text = buf.text();
-        assert!(text.contains("case study: 0/2 done"), "{text}");
+        assert!(text.contains("case study: 0/2 runs done"), "{text}");
         assert!(
             text.contains("\n  run-up δ = 0.05: 0:00\n  run-up δ = 0.10: 0:00\n"),
             "{text}"
@@ -293,7 +308,7 @@ mod tests {
             "cursor back over 3 lines: {text:?}"
         );
         assert!(
-            text.ends_with("case study: 2/2 done, 0:00 elapsed\n"),
+            text.ends_with("case study: 2/2 runs done, 0:00 elapsed\n"),
             "{text:?}"
         );
     }
@@ -302,7 +317,7 @@ mod tests {
     #[test]
     fn off_is_silent() {
         let buf = Buf::default();
-        let p = Progress::with_output("sweep", 1, Mode::Off, Box::new(buf.clone()));
+        let p = Progress::with_output("sweep", "variants", 1, Mode::Off, Box::new(buf.clone()));
         drop(p.begin("x"));
         p.end();
         assert!(buf.text().is_empty());

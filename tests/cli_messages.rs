@@ -288,7 +288,11 @@ fn sweep_csv_has_bare_strings_and_progress_lines() {
     assert!(rows[1].starts_with("0,ideal,"), "{csv}");
     assert!(rows[2].starts_with("1,relay,"), "{csv}");
     assert!(!csv.contains('"'), "{csv}");
-    assert!(o.stderr.contains("sweep: 2/2 done,"), "{}", o.stderr);
+    assert!(
+        o.stderr.contains("sweep: 2/2 variants done,"),
+        "{}",
+        o.stderr
+    );
     assert!(!o.stderr.contains('\x1b'), "{:?}", o.stderr);
     let _ = std::fs::remove_dir_all(&dir);
 }

@@ -271,7 +271,12 @@ pub fn run(args: &CaseStudyArgs) -> Result<()> {
     };
     let start = Instant::now();
     let jobs = DELTAS.len() + SUBCRITICAL_HZ.len() * AMPLIFIERS.len();
-    let progress = Progress::start("case study", jobs, Mode::detect(crate::cli::quiet()));
+    let progress = Progress::start(
+        "case study",
+        "runs",
+        jobs,
+        Mode::detect(crate::cli::quiet()),
+    );
     // The two run-ups side by side, then the subcritical amplifier runs two at a time.
     let runs = parallel_map(&DELTAS, 2, |&d| {
         let _job = progress.begin(&format!("run-up, δ = {d:.2}"));

@@ -175,7 +175,12 @@ pub fn run(args: &SweepArgs) -> Result<()> {
         prepare(rig, &scenario, &sweep::variant(&axes, i))?;
     }
     let start = Instant::now();
-    let progress = Progress::start("sweep", indices.len(), Mode::detect(crate::cli::quiet()));
+    let progress = Progress::start(
+        "sweep",
+        "variants",
+        indices.len(),
+        Mode::detect(crate::cli::quiet()),
+    );
     let rows = run_variants(rig, &scenario, &axes, &indices, jobs, &progress);
     progress.end();
     let wall = start.elapsed().as_secs_f64();
