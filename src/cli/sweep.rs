@@ -11,6 +11,7 @@ use clap::{Args, Subcommand};
 use crate::cli::simulate::{prepare, run_scenario};
 use crate::config::range::{flag_int, Range};
 use crate::plant::PlantFault;
+use crate::progress::{Mode, Progress};
 use crate::sim::sweep::{self, Axis, Outcome, Shard, SweepFile, SweepMeta, SweepRow};
 use crate::sim::Scenario;
 use crate::{Error, Result};
@@ -71,8 +72,10 @@ pub fn run_variants(
     axes: &[Axis],
     indices: &[usize],
     jobs: usize,
+    progress: &Progress,
 ) -> Vec<SweepRow> {
     sweep::parallel_map(indices, jobs, |&variant| {
+        let _job = progress.begin(&format!("variant {variant}"));
         let row = run_one(rig, scenario, axes, variant);
         tracing::debug!(variant, wall_s = row.wall_s, "variant done");
         row
@@ -192,7 +195,14 @@ pub fn run(args: &SweepArgs) -> Result<()> {
         prepare(rig, &scenario, &sweep::variant(&axes, i))?;
     }
     let start = Instant::now();
-    let rows = run_variants(rig, &scenario, &axes, &indices, jobs);
+    let progress = Progress::start(
+        "sweep",
+        "variants",
+        indices.len(),
+        Mode::detect(crate::cli::quiet()),
+    );
+    let rows = run_variants(rig, &scenario, &axes, &indices, jobs, &progress);
+    progress.end();
     let wall = start.elapsed().as_secs_f64();
     let file = SweepFile {
         sweep: SweepMeta {
