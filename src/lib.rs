@@ -11,6 +11,7 @@
 
 pub mod bench;
 pub mod can;
+pub mod commission;
 pub mod cli;
 pub mod config;
 pub mod error;

@@ -8,6 +8,7 @@ use crate::Result;
 pub mod bench;
 pub mod case_study;
 pub mod check;
+pub mod commission;
 pub mod controller;
 pub mod demo;
 pub mod modes;
@@ -66,6 +67,9 @@ pub enum Command {
     /// Commissioning rehearsal: fault scenarios against the simulated controller, a report
     /// per fault (injected, supervision, contacts, peaks, recovery); `--minutes` soaks.
     Rehearse(rehearse::RehearseArgs),
+    /// Commissioning measurements against the controller under test (ISO 14839-3
+    /// sensitivity).
+    Commission(commission::CommissionArgs),
 }
 
 /// Installs the global tracing subscriber according to the flags and `RUST_LOG`.
@@ -103,6 +107,7 @@ pub fn run(cli: Cli) -> Result<()> {
         Command::Controller(args) => controller::run(args),
         Command::Demo(args) => demo::run(args),
         Command::Rehearse(args) => rehearse::run(args),
+        Command::Commission(args) => commission::run(args),
     }
 }
 

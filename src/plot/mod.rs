@@ -3,6 +3,7 @@
 //!
 //! Shell side: writes files. The physics core never depends on it.
 
+pub mod bode;
 pub mod modes;
 
 use std::path::{Path, PathBuf};

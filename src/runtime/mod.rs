@@ -21,6 +21,7 @@
 
 pub mod clock;
 pub mod control;
+pub mod excitation;
 pub mod histogram;
 pub mod notify;
 pub mod peer;
@@ -642,6 +643,7 @@ pub struct Emulator {
     heartbeat_msg: Option<usize>,
     faults: FaultSet,
     control: Option<control::ControlRx>,
+    injection: Option<Box<excitation::Injection>>,
     sends_pages: bool,
     command_age_max: u64,
     frames_in: u64,
@@ -773,6 +775,7 @@ impl Emulator {
             heartbeat_msg,
             faults,
             control: None,
+            injection: None,
             sends_pages,
             plant,
             endpoint,
@@ -862,6 +865,18 @@ impl Emulator {
     /// Takes operator commands from `rx` ([`control::channel`]) from now on.
     pub fn attach_control(&mut self, rx: control::ControlRx) {
         self.control = Some(rx);
+    }
+
+    /// Adds a commissioning excitation to the readings sent from now on
+    /// ([`excitation::Injection`]: after the sensor faults, before encoding). Its storage is
+    /// all sized already; the loop only indexes it.
+    pub fn set_injection(&mut self, injection: excitation::Injection) {
+        self.injection = Some(Box::new(injection));
+    }
+
+    /// The excitation with what the loop recorded (after [`Emulator::run`]).
+    pub fn take_injection(&mut self) -> Option<excitation::Injection> {
+        self.injection.take().map(|b| *b)
     }
 
     /// Applies the operator's queued commands (at most a few per period).
@@ -1098,6 +1113,9 @@ impl Emulator {
         v.commands_out_of_range = self.out_of_range;
         v.faults_active = self.faults.active_mask();
         self.faults.apply_sensors(step, &mut self.values);
+        if let Some(inj) = self.injection.as_deref_mut() {
+            inj.apply(step, &mut self.values.displacement_m, &self.axes);
+        }
         let rep = self
             .endpoint
             .encode_due(&self.values, step, &mut self.frames);

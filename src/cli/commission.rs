@@ -1,0 +1,153 @@
+//! `amb-hil commission`: commissioning rehearsals against the controller under test.
+//! `sensitivity`: the ISO 14839-3 sensitivity function per axis (src/commission).
+
+use std::path::PathBuf;
+
+use clap::{Args, Subcommand};
+
+use crate::commission::signal::ExcitationKind;
+use crate::commission::{self, Plan};
+use crate::config::load_rig;
+use crate::{Error, Result};
+
+/// `amb-hil commission …`.
+#[derive(Debug, Args)]
+pub struct CommissionArgs {
+    /// What to measure.
+    #[command(subcommand)]
+    pub what: What,
+}
+
+/// The measurements.
+#[derive(Debug, Subcommand)]
+pub enum What {
+    /// Sensitivity function G_s per axis (ISO 14839-3), with Bode plots, coherence, CSV and
+    /// report.md.
+    Sensitivity(SensitivityArgs),
+}
+
+/// `amb-hil commission sensitivity`.
+#[derive(Debug, Args)]
+pub struct SensitivityArgs {
+    /// Rig file.
+    #[arg(long)]
+    pub rig: PathBuf,
+    /// CAN interface of the controller under test (`loopback`: the built-in controller in
+    /// this process).
+    #[arg(long)]
+    pub iface: String,
+    /// Virtual time: step when the controller has answered (exact, repeatable).
+    #[arg(long)]
+    pub lockstep: bool,
+    /// Axes, e.g. `lower.x,upper.y`, or `all`.
+    #[arg(long, default_value = "all")]
+    pub axes: String,
+    /// Band `LOW-HIGH`, Hz.
+    #[arg(long, default_value = "1-2000")]
+    pub band: String,
+    /// Excitation signal.
+    #[arg(long, value_enum, default_value_t = ExcitationKind::Multisine)]
+    pub excitation: ExcitationKind,
+    /// Peak excitation, m (default 0.05 × the smallest touchdown clearance).
+    #[arg(long)]
+    pub amplitude: Option<f64>,
+    /// Lines over the band (about; log-spaced on the period's frequency grid).
+    #[arg(long, default_value_t = 60)]
+    pub lines: usize,
+    /// Periods averaged per axis.
+    #[arg(long, default_value_t = 4)]
+    pub periods: usize,
+    /// Periods skipped per axis for the transient.
+    #[arg(long, default_value_t = 1)]
+    pub settle_periods: usize,
+    /// Levitated time before the first axis, s.
+    #[arg(long, default_value_t = 0.5)]
+    pub settle_s: f64,
+    /// Output directory.
+    #[arg(long)]
+    pub out: PathBuf,
+}
+
+/// Runs `amb-hil commission …`.
+pub fn run(args: &CommissionArgs) -> Result<()> {
+    match &args.what {
+        What::Sensitivity(a) => sensitivity(a),
+    }
+}
+
+/// Parses `LOW-HIGH`.
+pub fn parse_band(text: &str) -> Result<(f64, f64)> {
+    let bad = || Error::Usage(format!("--band {text}: expected LOW-HIGH in Hz, e.g. 1-2000"));
+    let (lo, hi) = text.split_once('-').ok_or_else(bad)?;
+    let lo: f64 = lo.trim().parse().map_err(|_| bad())?;
+    let hi: f64 = hi.trim().parse().map_err(|_| bad())?;
+    Ok((lo, hi))
+}
+
+fn sensitivity(a: &SensitivityArgs) -> Result<()> {
+    let rig = load_rig(&a.rig, &[])?;
+    let clearance = commission::min_clearance_m(&rig)?.ok_or_else(|| {
+        Error::Usage("the rig has no [[touchdown]] bearings: no clearance to judge by".into())
+    })?;
+    if !(1..=100).contains(&a.periods) || a.settle_periods > 100 || !(2..=1000).contains(&a.lines)
+    {
+        return Err(Error::Usage(
+            "--periods 1…100, --settle-periods 0…100, --lines 2…1000".into(),
+        ));
+    }
+    if !(a.settle_s.is_finite() && (0.0..=600.0).contains(&a.settle_s)) {
+        return Err(Error::Usage(format!("--settle-s {}: not in 0 … 600 s", a.settle_s)));
+    }
+    let plan = Plan {
+        iface: a.iface.clone(),
+        lockstep: a.lockstep,
+        axes: commission::parse_axes(&rig, &a.axes)?,
+        band_hz: parse_band(&a.band)?,
+        kind: a.excitation,
+        amplitude_m: a
+            .amplitude
+            .unwrap_or(commission::DEFAULT_AMPLITUDE_FRACTION * clearance),
+        lines: a.lines,
+        settle_periods: a.settle_periods,
+        periods: a.periods,
+        settle_s: a.settle_s,
+    };
+    let m = commission::measure(&rig, &plan)?;
+    let files = commission::report::write(&m, &a.out)?;
+    for ax in &m.axes {
+        if let Some((g, f)) = ax.peak(commission::report::MIN_COHERENCE) {
+            tracing::info!(
+                "{}: peak |G_s| {:.2} ({:.1} dB) at {f:.1} Hz: ISO 14839-3 zone {}",
+                ax.name,
+                g,
+                commission::zones::db(g),
+                commission::zones::Zone::of(g, &commission::zones::SENSITIVITY_LIMITS).letter()
+            );
+        }
+    }
+    tracing::info!(
+        "wrote {}",
+        files
+            .iter()
+            .map(|p| p.display().to_string())
+            .collect::<Vec<_>>()
+            .join(", ")
+    );
+    if !m.in_zone_a() {
+        return Err(Error::Run(format!(
+            "the rotor left zone A while exciting ({:.1} µm ≥ 0.3·C_min): lower --amplitude; \
+             the report in {} is not valid",
+            m.peak_displacement_m * 1e6,
+            a.out.display()
+        )));
+    }
+    if !m.in_linear_range() {
+        tracing::warn!(
+            "the control current reached {:.2} A ≥ the bias {:.2} A (a coil went to zero): \
+             the response is not linear; lower --amplitude",
+            m.peak_control_a,
+            m.bias_a
+        );
+    }
+    Ok(())
+}

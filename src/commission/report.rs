@@ -1,0 +1,297 @@
+//! The files of a sensitivity measurement: `sensitivity.csv` (one row per axis and line),
+//! `bode.png/svg` (magnitude with the ISO 14839-3 zone limits, phase), `coherence.png/svg`,
+//! `report.md` (verdict per axis, timing mode, loop delay τ, the comparison with the analytic
+//! model, the linear-range and zone-A checks).
+
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+
+use super::zones::{db, Zone, SENSITIVITY_LIMITS};
+use super::Measurement;
+use crate::plot::bode::{Limit, LogFrequencyChart, Panel};
+use crate::plot::{Series, PALETTE};
+use crate::{Error, Result};
+
+/// Lines below this coherence are left out of the peak and the model comparison.
+pub const MIN_COHERENCE: f64 = 0.9;
+
+/// Largest relative deviation |G_meas − G_model|/|G_model| over the lines with coherence
+/// ≥ [`MIN_COHERENCE`], and the difference of the peaks in dB: per axis (None without model).
+pub fn model_deviation(m: &Measurement) -> Vec<Option<(f64, f64)>> {
+    m.axes
+        .iter()
+        .map(|a| {
+            let model = a.model.as_ref()?;
+            let rel = a
+                .lines
+                .iter()
+                .zip(model)
+                .filter(|(l, _)| l.coherence >= MIN_COHERENCE)
+                .map(|(l, g)| (l.g - g).norm() / g.norm())
+                .fold(0.0f64, f64::max);
+            let peak = db(a.peak(MIN_COHERENCE)?.0) - db(a.model_peak()?.0);
+            Some((rel, peak))
+        })
+        .collect()
+}
+
+/// Writes the CSV, the pictures and report.md into `dir`; returns the files written.
+pub fn write(m: &Measurement, dir: &Path) -> Result<Vec<PathBuf>> {
+    std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, e))?;
+    let mut files = Vec::new();
+    let mut csv = String::from(
+        "axis,frequency_hz,gs_re,gs_im,gs_db,gs_phase_deg,coherence,model_db,model_phase_deg\n",
+    );
+    for a in &m.axes {
+        for (i, l) in a.lines.iter().enumerate() {
+            let (md, mp) = a.model.as_ref().map_or((f64::NAN, f64::NAN), |g| {
+                (db(g[i].norm()), g[i].arg().to_degrees())
+            });
+            let _ = writeln!(
+                csv,
+                "{},{:.6},{:.9e},{:.9e},{:.4},{:.3},{:.6},{:.4},{:.3}",
+                a.name,
+                l.frequency_hz,
+                l.g.re,
+                l.g.im,
+                db(l.g.norm()),
+                l.g.arg().to_degrees(),
+                l.coherence,
+                md,
+                mp
+            );
+        }
+    }
+    let p = dir.join("sensitivity.csv");
+    std::fs::write(&p, csv).map_err(|e| Error::io(&p, e))?;
+    files.push(p);
+    files.extend(plots(m, dir)?);
+    let p = dir.join("report.md");
+    std::fs::write(&p, markdown(m)).map_err(|e| Error::io(&p, e))?;
+    files.push(p);
+    Ok(files)
+}
+
+fn plots(m: &Measurement, dir: &Path) -> Result<Vec<PathBuf>> {
+    let range = (m.design.frequency_hz(m.design.bins[0]), {
+        let k = *m.design.bins.last().unwrap_or(&1);
+        m.design.frequency_hz(k)
+    });
+    let (mut mag, mut phase, mut coh) = (vec![], vec![], vec![]);
+    for (i, a) in m.axes.iter().enumerate() {
+        let color = PALETTE[(2 + 2 * i) % PALETTE.len()];
+        let pts = |f: &dyn Fn(&super::signal::Line) -> f64| {
+            a.lines.iter().map(|l| (l.frequency_hz, f(l))).collect::<Vec<_>>()
+        };
+        mag.push(Series {
+            name: format!("{} measured", a.name),
+            points: pts(&|l| db(l.g.norm())),
+            color,
+            markers: true,
+        });
+        phase.push(Series {
+            name: format!("{} measured", a.name),
+            points: pts(&|l| l.g.arg().to_degrees()),
+            color,
+            markers: true,
+        });
+        coh.push(Series {
+            name: a.name.clone(),
+            points: pts(&|l| l.coherence),
+            color,
+            markers: false,
+        });
+        if let Some(g) = &a.model {
+            let model_color = PALETTE[(3 + 2 * i) % PALETTE.len()];
+            let f: Vec<f64> = a.lines.iter().map(|l| l.frequency_hz).collect();
+            mag.push(Series {
+                name: format!("{} analytic", a.name),
+                points: f.iter().zip(g).map(|(&f, g)| (f, db(g.norm()))).collect(),
+                color: model_color,
+                markers: false,
+            });
+            phase.push(Series {
+                name: format!("{} analytic", a.name),
+                points: f.iter().zip(g).map(|(&f, g)| (f, g.arg().to_degrees())).collect(),
+                color: model_color,
+                markers: false,
+            });
+        }
+    }
+    let limits = ["A/B", "B/C", "C/D"]
+        .iter()
+        .zip(SENSITIVITY_LIMITS)
+        .zip([(44, 160, 44), (255, 127, 14), (214, 39, 40)])
+        .map(|((n, l), color)| Limit {
+            name: format!("ISO 14839-3 {n} {:.1} dB", db(l)),
+            y: db(l),
+            color,
+        })
+        .collect();
+    let mut files = Vec::new();
+    let bode = LogFrequencyChart {
+        title: format!(
+            "Sensitivity G_s, {} ({})",
+            m.rig,
+            if m.plan.lockstep { "lock-step" } else { "real time" }
+        ),
+        x_range_hz: range,
+        panels: vec![
+            Panel {
+                y_label: "|G_s| [dB]".into(),
+                series: mag,
+                limits,
+                y_range: None,
+            },
+            Panel {
+                y_label: "phase [deg]".into(),
+                series: phase,
+                limits: vec![],
+                y_range: Some((-185.0, 185.0)),
+            },
+        ],
+    };
+    files.extend(bode.write(dir, "bode")?);
+    let c = LogFrequencyChart {
+        title: "Coherence γ² of the sensitivity estimate".into(),
+        x_range_hz: range,
+        panels: vec![Panel {
+            y_label: "γ² [-]".into(),
+            series: coh,
+            limits: vec![],
+            y_range: Some((0.0, 1.02)),
+        }],
+    };
+    files.extend(c.write(dir, "coherence")?);
+    Ok(files)
+}
+
+/// The report's text.
+pub fn markdown(m: &Measurement) -> String {
+    let mut r = String::new();
+    let mode = if m.plan.lockstep {
+        "**lock-step** (virtual time: the loop steps when the controller's answer has \
+         arrived, so the result is exact and repeatable; the bus and the firmware's own \
+         timing do not enter)"
+    } else {
+        "**real time** (absolute deadlines: the result includes the bus latency and the \
+         controller's own timing as they were during this run)"
+    };
+    let _ = writeln!(r, "# Sensitivity measurement (ISO 14839-3) — rig `{}`\n", m.rig);
+    let _ = writeln!(r, "Made over `{}` in {mode}.\n", m.plan.iface);
+    let _ = writeln!(
+        r,
+        "Excitation: {:?}, peak {:.2} µm added to the sensor signal the controller receives, \
+         one axis at a time; {} lines from {:.2} to {:.1} Hz, period {} samples \
+         ({:.3} s at {} Hz), {} settling + {} averaged periods per axis; rotor at standstill, \
+         levitated.\n",
+        m.plan.kind,
+        m.plan.amplitude_m * 1e6,
+        m.design.bins.len(),
+        m.design.frequency_hz(m.design.bins[0]),
+        m.design.frequency_hz(*m.design.bins.last().unwrap_or(&1)),
+        m.design.table_m.len(),
+        m.design.table_m.len() as f64 / m.design.rate_hz,
+        m.design.rate_hz,
+        m.plan.settle_periods,
+        m.plan.periods
+    );
+    let _ = writeln!(
+        r,
+        "## Verdict per axis\n\nZone limits of the peak sensitivity, ISO 14839-3:2006 clause \
+         6: A/B 3 (9.5 dB), B/C 4 (12 dB), C/D 5 (14 dB). Peak over the lines with \
+         coherence γ² ≥ {MIN_COHERENCE}.\n"
+    );
+    let dev = model_deviation(m);
+    let _ = writeln!(
+        r,
+        "| axis | peak |G_s| | at | zone | analytic peak | analytic zone | max deviation from the analytic G_s |\n|---|---|---|---|---|---|---|"
+    );
+    for (a, d) in m.axes.iter().zip(&dev) {
+        let (peak, at, zone) = match a.peak(MIN_COHERENCE) {
+            Some((g, f)) => (
+                format!("{:.2} ({:.1} dB)", g, db(g)),
+                format!("{f:.1} Hz"),
+                Zone::of(g, &SENSITIVITY_LIMITS).letter().to_string(),
+            ),
+            None => ("—".into(), "—".into(), "no coherent line".into()),
+        };
+        let (mp, mz) = match a.model_peak() {
+            Some((g, f)) => (
+                format!("{:.2} ({:.1} dB) at {f:.1} Hz", g, db(g)),
+                Zone::of(g, &SENSITIVITY_LIMITS).letter().to_string(),
+            ),
+            None => ("—".into(), "—".into()),
+        };
+        let dv = d.map_or("—".into(), |(rel, pk)| {
+            format!("{:.1} % (peak {pk:+.2} dB)", 100.0 * rel)
+        });
+        let _ = writeln!(r, "| {} | {peak} | {at} | {zone} | {mp} | {mz} | {dv} |", a.name);
+    }
+    let _ = writeln!(r, "\n## Validity of the measurement\n");
+    let _ = writeln!(
+        r,
+        "- Rotor in ISO 14839-2 zone A while exciting (largest displacement at a sensor \
+         {:.2} µm < 0.3·C_min = {:.2} µm): **{}**.",
+        m.peak_displacement_m * 1e6,
+        0.3 * m.clearance_m * 1e6,
+        if m.in_zone_a() { "yes" } else { "NO — measurement not valid" }
+    );
+    let _ = writeln!(
+        r,
+        "- Linear range (largest control current {:.3} A < bias {:.2} A, both coils \
+         conducting): **{}**.",
+        m.peak_control_a,
+        m.bias_a,
+        if m.in_linear_range() { "yes" } else { "NO — the coils saturated" }
+    );
+    let _ = writeln!(
+        r,
+        "- Amplitude rule: peak excitation ≤ 0.05·C_min = {:.2} µm by default, so that \
+         (|G_s| + 1)·d stays below 0.3·C_min for |G_s| up to 5.",
+        0.05 * m.clearance_m * 1e6
+    );
+    let s = &m.summary;
+    let _ = writeln!(
+        r,
+        "- Supervision: {} trips, {} touchdown contacts, {} lock-step timeouts.",
+        s.watchdog_trips, s.touchdown_contacts, s.lockstep_timeouts
+    );
+    let d = &s.loop_delay;
+    let _ = writeln!(
+        r,
+        "\n## Loop delay\n\nτ end to end (loop frame sent → the command echoing its counter \
+         seen by the loop): mean {:.1} µs, p99 {:.1} µs, max {:.1} µs over {} frames; commands \
+         applied at most {} period(s) old. Phase it costs at {:.0} Hz: {:.2}° (p99 {:.2}°). In \
+         lock-step τ is the controller's round trip in wall time and does not enter the \
+         virtual-time loop; the controller's own sample delay is in G_s.",
+        d.tau_us.mean,
+        d.tau_us.p99,
+        d.tau_us.max,
+        d.tau_us.count,
+        d.command_age_periods_max,
+        d.crossover_hz,
+        d.phase_cost_deg,
+        d.phase_cost_deg_p99
+    );
+    let _ = writeln!(
+        r,
+        "\n## Analytic model\n\nThe analytic G_s is that of the rig's own `[controller]` \
+         (src/commission/model.rs: the modal plant discretized with a zero-order hold, the \
+         controller's law, velocity filter, notches, computation delay and amplifier lag as \
+         transfer functions at z = e^{{jωT}}). It is the controller under test only when the \
+         controller on the bus is `amb-hil controller` with this rig."
+    );
+    for n in &m.model_notes {
+        let _ = writeln!(r, "- {n}");
+    }
+    let _ = writeln!(
+        r,
+        "\n## How to read this\n\n`bode.png`: |G_s| in dB (markers: measured; line: \
+         analytic) with the zone limits; the peak, usually near the crossover of the loop \
+         gain, decides the zone. `coherence.png`: γ² near 1 means the response at that line \
+         is the excitation's (noise, drift or a non-linearity lower it). `sensitivity.csv`: \
+         every line, measured and analytic."
+    );
+    r
+}
