@@ -11,8 +11,8 @@
 
 pub mod bench;
 pub mod can;
-pub mod commission;
 pub mod cli;
+pub mod commission;
 pub mod config;
 pub mod error;
 pub mod faults;

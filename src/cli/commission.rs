@@ -58,11 +58,18 @@ pub struct SensitivityArgs {
     #[arg(long, default_value_t = 4)]
     pub periods: usize,
     /// Periods skipped per axis for the transient.
-    #[arg(long, default_value_t = 1)]
+    #[arg(long, default_value_t = 2)]
     pub settle_periods: usize,
     /// Levitated time before the first axis, s.
     #[arg(long, default_value_t = 0.5)]
     pub settle_s: f64,
+    /// Override a rig value, e.g. `--set 'amplifier={ type = "ideal" }'` (repeatable).
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    pub set: Vec<String>,
+    /// Design target: the worst ISO 14839-3 zone accepted on any axis (the report says
+    /// whether the measurement meets it).
+    #[arg(long, value_enum, default_value = "a")]
+    pub target: crate::commission::zones::Zone,
     /// Output directory.
     #[arg(long)]
     pub out: PathBuf,
@@ -77,7 +84,11 @@ pub fn run(args: &CommissionArgs) -> Result<()> {
 
 /// Parses `LOW-HIGH`.
 pub fn parse_band(text: &str) -> Result<(f64, f64)> {
-    let bad = || Error::Usage(format!("--band {text}: expected LOW-HIGH in Hz, e.g. 1-2000"));
+    let bad = || {
+        Error::Usage(format!(
+            "--band {text}: expected LOW-HIGH in Hz, e.g. 1-2000"
+        ))
+    };
     let (lo, hi) = text.split_once('-').ok_or_else(bad)?;
     let lo: f64 = lo.trim().parse().map_err(|_| bad())?;
     let hi: f64 = hi.trim().parse().map_err(|_| bad())?;
@@ -85,18 +96,20 @@ pub fn parse_band(text: &str) -> Result<(f64, f64)> {
 }
 
 fn sensitivity(a: &SensitivityArgs) -> Result<()> {
-    let rig = load_rig(&a.rig, &[])?;
+    let rig = load_rig(&a.rig, &crate::cli::simulate::parse_sets(&a.set)?)?;
     let clearance = commission::min_clearance_m(&rig)?.ok_or_else(|| {
         Error::Usage("the rig has no [[touchdown]] bearings: no clearance to judge by".into())
     })?;
-    if !(1..=100).contains(&a.periods) || a.settle_periods > 100 || !(2..=1000).contains(&a.lines)
-    {
+    if !(1..=100).contains(&a.periods) || a.settle_periods > 100 || !(2..=1000).contains(&a.lines) {
         return Err(Error::Usage(
             "--periods 1…100, --settle-periods 0…100, --lines 2…1000".into(),
         ));
     }
     if !(a.settle_s.is_finite() && (0.0..=600.0).contains(&a.settle_s)) {
-        return Err(Error::Usage(format!("--settle-s {}: not in 0 … 600 s", a.settle_s)));
+        return Err(Error::Usage(format!(
+            "--settle-s {}: not in 0 … 600 s",
+            a.settle_s
+        )));
     }
     let plan = Plan {
         iface: a.iface.clone(),
@@ -111,6 +124,7 @@ fn sensitivity(a: &SensitivityArgs) -> Result<()> {
         settle_periods: a.settle_periods,
         periods: a.periods,
         settle_s: a.settle_s,
+        target: a.target,
     };
     let m = commission::measure(&rig, &plan)?;
     let files = commission::report::write(&m, &a.out)?;

@@ -51,6 +51,8 @@ pub struct Plan {
     pub periods: usize,
     /// Levitated time before the first axis, s.
     pub settle_s: f64,
+    /// The design target: the worst ISO 14839-3 zone accepted.
+    pub target: zones::Zone,
 }
 
 /// The default peak excitation as a fraction of the smallest touchdown clearance: the amplitude
@@ -70,6 +72,8 @@ pub struct AxisResult {
     pub lines: Vec<Line>,
     /// The analytic G_s at the same frequencies (rig with a built-in controller).
     pub model: Option<Vec<Complex<f64>>>,
+    /// The analytic peak |G_s| on a fine grid over the band: (value, frequency Hz).
+    pub model_peak: Option<(f64, f64)>,
 }
 
 impl AxisResult {
@@ -85,8 +89,9 @@ impl AxisResult {
             })
     }
 
-    /// Peak of the analytic |G_s|: (value, frequency Hz).
-    pub fn model_peak(&self) -> Option<(f64, f64)> {
+    /// Peak of the analytic |G_s| at the measured lines: (value, frequency Hz) — what a
+    /// perfect measurement on this grid would give.
+    pub fn model_peak_on_lines(&self) -> Option<(f64, f64)> {
         let m = self.model.as_ref()?;
         m.iter()
             .zip(&self.lines)
@@ -135,12 +140,27 @@ impl Measurement {
     }
 }
 
+/// Points per decade of the analytic peak search.
+pub const FINE_POINTS_PER_DECADE: usize = 200;
+
+/// The analytic peak |G_s| of bearing `j` over `band_hz` on a log grid of
+/// [`FINE_POINTS_PER_DECADE`]: (value, frequency Hz).
+pub fn fine_peak(m: &model::LinearLoop, j: usize, band_hz: (f64, f64)) -> (f64, f64) {
+    let (lo, hi) = band_hz;
+    let n = ((hi / lo).log10() * FINE_POINTS_PER_DECADE as f64)
+        .ceil()
+        .max(2.0) as usize;
+    (0..=n)
+        .map(|i| {
+            let f = lo * (hi / lo).powf(i as f64 / n as f64);
+            (m.sensitivity(f)[j].norm(), f)
+        })
+        .fold((0.0, lo), |p, x| if x.0 > p.0 { x } else { p })
+}
+
 /// `lower.x` for axis 0 of a rig whose first AMB is `lower`.
 pub fn axis_name(rig: &Rig, axis: usize) -> String {
-    let b = rig
-        .bearings
-        .get(axis / 2)
-        .map_or("?", |b| b.name.as_str());
+    let b = rig.bearings.get(axis / 2).map_or("?", |b| b.name.as_str());
     format!("{b}.{}", if axis % 2 == 0 { "x" } else { "y" })
 }
 
@@ -277,7 +297,9 @@ pub fn measure(rig: &Rig, plan: &Plan) -> Result<Measurement> {
         })?
     };
     if let Some(f) = &summary.fault {
-        return Err(Error::Run(format!("the measurement stopped on a plant fault: {f}")));
+        return Err(Error::Run(format!(
+            "the measurement stopped on a plant fault: {f}"
+        )));
     }
     if summary.watchdog_trips > 0 {
         return Err(Error::Run(format!(
@@ -306,11 +328,13 @@ pub fn measure(rig: &Rig, plan: &Plan) -> Result<Measurement> {
                     .map(|l| m.sensitivity(l.frequency_hz)[a / 2])
                     .collect()
             });
+            let model_peak = linear.as_ref().map(|m| fine_peak(m, a / 2, plan.band_hz));
             AxisResult {
                 axis: a,
                 name: axis_name(rig, a),
                 lines,
                 model,
+                model_peak,
             }
         })
         .collect();

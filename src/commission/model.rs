@@ -36,9 +36,9 @@ use nalgebra::{Complex, DMatrix};
 
 use crate::config::Rig;
 use crate::control::{ControllerConfig, Law};
+use crate::plant::amplifier::AmplifierKind;
 use crate::plant::bearing::BearingKind;
 use crate::plant::inner_damping::InnerDampingLaw;
-use crate::plant::amplifier::AmplifierKind;
 use crate::rotor::modal::{ModalModel, StationKind};
 use crate::{Error, Result};
 
@@ -118,7 +118,11 @@ impl LinearLoop {
                     message: format!("AMB `{}` has no [[sensor]] of its own", bc.name),
                 })?;
             b_rows.push(station(StationKind::Bearing, &bc.name)?.shape.clone());
-            s_rows.push(station(StationKind::Sensor, &rig.sensors[sensor].name)?.shape.clone());
+            s_rows.push(
+                station(StationKind::Sensor, &rig.sensors[sensor].name)?
+                    .shape
+                    .clone(),
+            );
             gains.push(plant.sensors[sensor].channel.gain);
             let ks = magnet.position_stiffness_n_per_m();
             let ki = magnet.current_gain_n_per_a();
@@ -152,9 +156,7 @@ impl LinearLoop {
                     .exp(),
             });
         }
-        let rows = |r: &[nalgebra::DVector<f64>]| {
-            DMatrix::from_fn(r.len(), n, |i, k| r[i][k])
-        };
+        let rows = |r: &[nalgebra::DVector<f64>]| DMatrix::from_fn(r.len(), n, |i, k| r[i][k]);
         let zeta = |k: usize| {
             plant
                 .external_damping_ratio
@@ -174,8 +176,7 @@ impl LinearLoop {
                 .collect(),
             Some(InnerDampingLaw::Friction { .. }) => {
                 notes.push(
-                    "the amplitude-dependent inner-damping law is not in the linear model"
-                        .into(),
+                    "the amplitude-dependent inner-damping law is not in the linear model".into(),
                 );
                 vec![0.0; n]
             }
@@ -382,7 +383,11 @@ mod tests {
         assert!((k.norm() - expect).abs() < 1e-3 * expect, "{k} vs {expect}");
         let g = m.sensitivity(2400.0);
         for s in g {
-            assert!((s.norm() - 1.0).abs() < 0.2, "|G_s(2.4 kHz)| = {}", s.norm());
+            assert!(
+                (s.norm() - 1.0).abs() < 0.2,
+                "|G_s(2.4 kHz)| = {}",
+                s.norm()
+            );
         }
     }
 }

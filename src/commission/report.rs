@@ -15,22 +15,74 @@ use crate::{Error, Result};
 /// Lines below this coherence are left out of the peak and the model comparison.
 pub const MIN_COHERENCE: f64 = 0.9;
 
-/// Largest relative deviation |G_meas − G_model|/|G_model| over the lines with coherence
-/// ≥ [`MIN_COHERENCE`], and the difference of the peaks in dB: per axis (None without model).
-pub fn model_deviation(m: &Measurement) -> Vec<Option<(f64, f64)>> {
+/// The agreement tolerance, in standard deviations of the estimate.
+pub const TOLERANCE_SIGMAS: f64 = 4.0;
+/// The agreement tolerance, model part, as a fraction of max(|G_model|, 1): the inner
+/// damping's describing function is exact for one harmonic only, and a multisine superposes
+/// many (with the inner damping off the largest deviation of the RSM rig falls from ~4 % to
+/// 1.7 %); below |G_s| = 1 (an anti-resonance) an absolute error of that size matters as
+/// little to the margin as it does at |G_s| = 1.
+pub const TOLERANCE_RELATIVE: f64 = 0.04;
+/// The agreement tolerance of the peak over the measured lines, dB.
+pub const TOLERANCE_PEAK_DB: f64 = 0.5;
+
+/// Standard deviation of the estimate at a line from its coherence over P periods: output
+/// noise of power σ_n² per period gives γ² ≈ |G·D|²/(|G·D|² + σ_n²), so the mean of P
+/// periods scatters by |G|·√((1 − γ²)/(P·γ²)).
+pub fn sigma(line: &super::signal::Line, periods: usize) -> f64 {
+    let c = line.coherence.clamp(1e-6, 1.0);
+    line.g.norm() * ((1.0 - c) / (periods.max(1) as f64 * c)).sqrt()
+}
+
+/// How the measurement of one axis compares with the analytic G_s.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Agreement {
+    /// Lines compared (coherence ≥ [`MIN_COHERENCE`]).
+    pub lines: usize,
+    /// Lines outside |G_meas − G_model| ≤ 4σ + 4 %·max(|G_model|, 1).
+    pub outside: usize,
+    /// Largest |G_meas − G_model|/|G_model| over the compared lines.
+    pub max_relative: f64,
+    /// Largest |G_meas − G_model| / tolerance (≤ 1: all within).
+    pub max_ratio: f64,
+    /// Measured peak − analytic peak on the same lines, dB.
+    pub peak_db: f64,
+}
+
+impl Agreement {
+    /// Every line within the tolerance and the peaks within [`TOLERANCE_PEAK_DB`].
+    pub fn ok(&self) -> bool {
+        self.lines > 0 && self.outside == 0 && self.peak_db.abs() <= TOLERANCE_PEAK_DB
+    }
+}
+
+/// The agreement per axis (None without a model).
+pub fn agreement(m: &Measurement) -> Vec<Option<Agreement>> {
     m.axes
         .iter()
         .map(|a| {
             let model = a.model.as_ref()?;
-            let rel = a
-                .lines
-                .iter()
-                .zip(model)
-                .filter(|(l, _)| l.coherence >= MIN_COHERENCE)
-                .map(|(l, g)| (l.g - g).norm() / g.norm())
-                .fold(0.0f64, f64::max);
-            let peak = db(a.peak(MIN_COHERENCE)?.0) - db(a.model_peak()?.0);
-            Some((rel, peak))
+            let mut ag = Agreement {
+                lines: 0,
+                outside: 0,
+                max_relative: 0.0,
+                max_ratio: 0.0,
+                peak_db: 0.0,
+            };
+            for (l, g) in a.lines.iter().zip(model) {
+                if l.coherence < MIN_COHERENCE {
+                    continue;
+                }
+                let err = (l.g - g).norm();
+                let tol = TOLERANCE_SIGMAS * sigma(l, m.plan.periods)
+                    + TOLERANCE_RELATIVE * g.norm().max(1.0);
+                ag.lines += 1;
+                ag.outside += usize::from(err > tol);
+                ag.max_relative = ag.max_relative.max(err / g.norm());
+                ag.max_ratio = ag.max_ratio.max(err / tol);
+            }
+            ag.peak_db = db(a.peak(MIN_COHERENCE)?.0) - db(a.model_peak_on_lines()?.0);
+            Some(ag)
         })
         .collect()
 }
@@ -66,6 +118,10 @@ pub fn write(m: &Measurement, dir: &Path) -> Result<Vec<PathBuf>> {
     std::fs::write(&p, csv).map_err(|e| Error::io(&p, e))?;
     files.push(p);
     files.extend(plots(m, dir)?);
+    let p = dir.join("sensitivity.json");
+    let text = serde_json::to_string_pretty(&json(m)).map_err(|e| Error::json("sensitivity", e))?;
+    std::fs::write(&p, format!("{text}\n")).map_err(|e| Error::io(&p, e))?;
+    files.push(p);
     let p = dir.join("report.md");
     std::fs::write(&p, markdown(m)).map_err(|e| Error::io(&p, e))?;
     files.push(p);
@@ -81,7 +137,10 @@ fn plots(m: &Measurement, dir: &Path) -> Result<Vec<PathBuf>> {
     for (i, a) in m.axes.iter().enumerate() {
         let color = PALETTE[(2 + 2 * i) % PALETTE.len()];
         let pts = |f: &dyn Fn(&super::signal::Line) -> f64| {
-            a.lines.iter().map(|l| (l.frequency_hz, f(l))).collect::<Vec<_>>()
+            a.lines
+                .iter()
+                .map(|l| (l.frequency_hz, f(l)))
+                .collect::<Vec<_>>()
         };
         mag.push(Series {
             name: format!("{} measured", a.name),
@@ -112,7 +171,11 @@ fn plots(m: &Measurement, dir: &Path) -> Result<Vec<PathBuf>> {
             });
             phase.push(Series {
                 name: format!("{} analytic", a.name),
-                points: f.iter().zip(g).map(|(&f, g)| (f, g.arg().to_degrees())).collect(),
+                points: f
+                    .iter()
+                    .zip(g)
+                    .map(|(&f, g)| (f, g.arg().to_degrees()))
+                    .collect(),
                 color: model_color,
                 markers: false,
             });
@@ -133,7 +196,11 @@ fn plots(m: &Measurement, dir: &Path) -> Result<Vec<PathBuf>> {
         title: format!(
             "Sensitivity G_s, {} ({})",
             m.rig,
-            if m.plan.lockstep { "lock-step" } else { "real time" }
+            if m.plan.lockstep {
+                "lock-step"
+            } else {
+                "real time"
+            }
         ),
         x_range_hz: range,
         panels: vec![
@@ -166,6 +233,52 @@ fn plots(m: &Measurement, dir: &Path) -> Result<Vec<PathBuf>> {
     Ok(files)
 }
 
+/// The figures of report.md for machines: per axis the measured and analytic peaks, zones,
+/// the agreement; the run's mode, τ and the validity checks.
+pub fn json(m: &Measurement) -> serde_json::Value {
+    let ag = agreement(m);
+    let axes: Vec<serde_json::Value> = m
+        .axes
+        .iter()
+        .zip(&ag)
+        .map(|(a, g)| {
+            let peak = a.peak(MIN_COHERENCE);
+            serde_json::json!({
+                "axis": a.name,
+                "peak": peak.map(|p| p.0),
+                "peak_hz": peak.map(|p| p.1),
+                "zone": peak.map(|p| Zone::of(p.0, &SENSITIVITY_LIMITS)),
+                "meets_target": peak.map(|p| Zone::of(p.0, &SENSITIVITY_LIMITS) <= m.plan.target),
+                "model_peak": a.model_peak.map(|p| p.0),
+                "model_peak_hz": a.model_peak.map(|p| p.1),
+                "model_zone": a.model_peak.map(|p| Zone::of(p.0, &SENSITIVITY_LIMITS)),
+                "agrees": g.map(|g| g.ok()),
+                "lines_compared": g.map(|g| g.lines),
+                "lines_outside": g.map(|g| g.outside),
+                "max_relative_deviation": g.map(|g| g.max_relative),
+                "max_tolerance_ratio": g.map(|g| g.max_ratio),
+                "peak_difference_db": g.map(|g| g.peak_db),
+            })
+        })
+        .collect();
+    serde_json::json!({
+        "rig": m.rig,
+        "iface": m.plan.iface,
+        "lockstep": m.plan.lockstep,
+        "target_zone": m.plan.target,
+        "amplitude_m": m.plan.amplitude_m,
+        "peak_displacement_m": m.peak_displacement_m,
+        "clearance_m": m.clearance_m,
+        "in_zone_a": m.in_zone_a(),
+        "peak_control_a": m.peak_control_a,
+        "in_linear_range": m.in_linear_range(),
+        "loop_delay": m.summary.loop_delay,
+        "trips": m.summary.watchdog_trips,
+        "touchdown_contacts": m.summary.touchdown_contacts,
+        "axes": axes,
+    })
+}
+
 /// The report's text.
 pub fn markdown(m: &Measurement) -> String {
     let mut r = String::new();
@@ -177,7 +290,11 @@ pub fn markdown(m: &Measurement) -> String {
         "**real time** (absolute deadlines: the result includes the bus latency and the \
          controller's own timing as they were during this run)"
     };
-    let _ = writeln!(r, "# Sensitivity measurement (ISO 14839-3) — rig `{}`\n", m.rig);
+    let _ = writeln!(
+        r,
+        "# Sensitivity measurement (ISO 14839-3) — rig `{}`\n",
+        m.rig
+    );
     let _ = writeln!(r, "Made over `{}` in {mode}.\n", m.plan.iface);
     let _ = writeln!(
         r,
@@ -202,10 +319,10 @@ pub fn markdown(m: &Measurement) -> String {
          6: A/B 3 (9.5 dB), B/C 4 (12 dB), C/D 5 (14 dB). Peak over the lines with \
          coherence γ² ≥ {MIN_COHERENCE}.\n"
     );
-    let dev = model_deviation(m);
+    let dev = agreement(m);
     let _ = writeln!(
         r,
-        "| axis | peak |G_s| | at | zone | analytic peak | analytic zone | max deviation from the analytic G_s |\n|---|---|---|---|---|---|---|"
+        "| axis | peak \\|G_s\\| measured | at | zone | analytic peak (fine grid) | analytic zone | agreement with the analytic G_s |\n|---|---|---|---|---|---|---|"
     );
     for (a, d) in m.axes.iter().zip(&dev) {
         let (peak, at, zone) = match a.peak(MIN_COHERENCE) {
@@ -216,18 +333,42 @@ pub fn markdown(m: &Measurement) -> String {
             ),
             None => ("—".into(), "—".into(), "no coherent line".into()),
         };
-        let (mp, mz) = match a.model_peak() {
+        let (mp, mz) = match a.model_peak {
             Some((g, f)) => (
                 format!("{:.2} ({:.1} dB) at {f:.1} Hz", g, db(g)),
                 Zone::of(g, &SENSITIVITY_LIMITS).letter().to_string(),
             ),
             None => ("—".into(), "—".into()),
         };
-        let dv = d.map_or("—".into(), |(rel, pk)| {
-            format!("{:.1} % (peak {pk:+.2} dB)", 100.0 * rel)
+        let dv = d.map_or("—".into(), |g| {
+            format!(
+                "{}: {} of {} lines outside, largest deviation {:.1} % ({:.2} of the \
+                 tolerance), peak {:+.2} dB",
+                if g.ok() { "**agrees**" } else { "**differs**" },
+                g.outside,
+                g.lines,
+                100.0 * g.max_relative,
+                g.max_ratio,
+                g.peak_db
+            )
         });
-        let _ = writeln!(r, "| {} | {peak} | {at} | {zone} | {mp} | {mz} | {dv} |", a.name);
+        let _ = writeln!(
+            r,
+            "| {} | {peak} | {at} | {zone} | {mp} | {mz} | {dv} |",
+            a.name
+        );
     }
+    let target = m.plan.target;
+    let met = m.axes.iter().all(|a| {
+        a.peak(MIN_COHERENCE)
+            .is_some_and(|p| Zone::of(p.0, &SENSITIVITY_LIMITS) <= target)
+    });
+    let _ = writeln!(
+        r,
+        "\nDesign target: zone {} on every axis — **{}**.",
+        target.letter(),
+        if met { "met" } else { "not met" }
+    );
     let _ = writeln!(r, "\n## Validity of the measurement\n");
     let _ = writeln!(
         r,
@@ -235,7 +376,11 @@ pub fn markdown(m: &Measurement) -> String {
          {:.2} µm < 0.3·C_min = {:.2} µm): **{}**.",
         m.peak_displacement_m * 1e6,
         0.3 * m.clearance_m * 1e6,
-        if m.in_zone_a() { "yes" } else { "NO — measurement not valid" }
+        if m.in_zone_a() {
+            "yes"
+        } else {
+            "NO — measurement not valid"
+        }
     );
     let _ = writeln!(
         r,
@@ -243,7 +388,11 @@ pub fn markdown(m: &Measurement) -> String {
          conducting): **{}**.",
         m.peak_control_a,
         m.bias_a,
-        if m.in_linear_range() { "yes" } else { "NO — the coils saturated" }
+        if m.in_linear_range() {
+            "yes"
+        } else {
+            "NO — the coils saturated"
+        }
     );
     let _ = writeln!(
         r,
@@ -281,6 +430,21 @@ pub fn markdown(m: &Measurement) -> String {
          controller's law, velocity filter, notches, computation delay and amplifier lag as \
          transfer functions at z = e^{{jωT}}). It is the controller under test only when the \
          controller on the bus is `amb-hil controller` with this rig."
+    );
+    let _ = writeln!(
+        r,
+        "\nTolerance: at every line with γ² ≥ {MIN_COHERENCE}, |G_meas − G_model| ≤ \
+         {TOLERANCE_SIGMAS}σ + {:.0} %·max(|G_model|, 1), σ = |G|·√((1 − γ²)/(P·γ²)) the scatter of the \
+         mean of P periods under output noise (sensor noise, ADC and CAN quantization, the \
+         relay's switching); the {:.0} % covers what the linear model leaves out (the inner \
+         damping's describing function, exact for one harmonic only, is most of it; the \
+         plant's integration error); and the peak over the \
+         lines within {TOLERANCE_PEAK_DB} dB. The measured peak can only be as fine as the \
+         lines: the analytic peak on a fine grid ({} points per decade) says where the true \
+         peak lies.",
+        100.0 * TOLERANCE_RELATIVE,
+        100.0 * TOLERANCE_RELATIVE,
+        super::FINE_POINTS_PER_DECADE
     );
     for n in &m.model_notes {
         let _ = writeln!(r, "- {n}");

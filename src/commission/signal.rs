@@ -80,7 +80,10 @@ pub fn design(
             }
         }
         ExcitationKind::Chirp => {
-            let (f1, f2) = (bins[0] as f64 * f0, *bins.last().unwrap_or(&k_hi) as f64 * f0);
+            let (f1, f2) = (
+                bins[0] as f64 * f0,
+                *bins.last().unwrap_or(&k_hi) as f64 * f0,
+            );
             let period_s = n as f64 / rate_hz;
             let r = (f2 / f1).ln();
             for (s, v) in table.iter_mut().enumerate() {
@@ -133,7 +136,9 @@ fn dft(x: &[f64], k: usize) -> Complex<f64> {
 pub fn estimate(design: &Design, sent_m: &[f64], settle: usize) -> Vec<Line> {
     let n = design.table_m.len();
     let periods = sent_m.len() / n;
-    let used: Vec<&[f64]> = (settle..periods).map(|p| &sent_m[p * n..(p + 1) * n]).collect();
+    let used: Vec<&[f64]> = (settle..periods)
+        .map(|p| &sent_m[p * n..(p + 1) * n])
+        .collect();
     design
         .bins
         .iter()

@@ -20,7 +20,7 @@ pub const VIBRATION_LIMITS: [f64; 3] = [0.3, 0.4, 0.5];
 pub const VIBRATION_AB: f64 = VIBRATION_LIMITS[0];
 
 /// An ISO 14839 zone.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, serde::Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, serde::Serialize, clap::ValueEnum)]
 pub enum Zone {
     /// Newly commissioned.
     A,

@@ -53,7 +53,9 @@ fn y_bounds(p: &Panel) -> (f64, f64) {
         .flat_map(|s| s.points.iter().map(|q| q.1))
         .chain(p.limits.iter().map(|l| l.y))
         .filter(|y| y.is_finite());
-    let (lo, hi) = ys.fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), y| (a.min(y), b.max(y)));
+    let (lo, hi) = ys.fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), y| {
+        (a.min(y), b.max(y))
+    });
     if !lo.is_finite() || hi <= lo {
         return (lo.min(0.0) - 1.0, hi.max(0.0) + 1.0);
     }
@@ -62,7 +64,10 @@ fn y_bounds(p: &Panel) -> (f64, f64) {
 }
 
 impl LogFrequencyChart {
-    fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, plotters::coord::Shift>) -> Result<(), String> {
+    fn draw<DB: DrawingBackend>(
+        &self,
+        root: &DrawingArea<DB, plotters::coord::Shift>,
+    ) -> Result<(), String> {
         root.fill(&WHITE).map_err(|e| e.to_string())?;
         let areas = root.split_evenly((self.panels.len().max(1), 1));
         let (x0, x1) = self.x_range_hz;

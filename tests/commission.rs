@@ -1,0 +1,105 @@
+//! `amb-hil commission sensitivity` over the in-process loopback, lock-step, against the
+//! built-in controller (the simulated peer runs the rig's own `[controller]`): the measured
+//! sensitivity G_s agrees with the analytic one of the linearized plant and controller
+//! (src/commission/model.rs), whatever gains hil/rsm.toml holds.
+//!
+//! The rig's relay amplifier is replaced by an ideal one (`--set amplifier={ type = "ideal" }`
+//! as a user would): the relay's switching band is not linear, the rest is.
+
+use amb_hil::commission::report::{agreement, TOLERANCE_PEAK_DB};
+use amb_hil::commission::signal::ExcitationKind;
+use amb_hil::commission::zones::Zone;
+use amb_hil::commission::{self, Plan};
+use amb_hil::config::{load_rig, Override};
+
+fn rig() -> amb_hil::config::Rig {
+    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("hil/rsm.toml");
+    let ideal = Override::flag(
+        "amplifier",
+        "{ type = \"ideal\", lag_samples = 1, max_current = 8.0 }",
+    )
+    .unwrap();
+    load_rig(&path, &[ideal]).unwrap()
+}
+
+/// Every AMB axis, multisine 2–2000 Hz, 3 settling + 4 averaged periods of 0.5 s, peak
+/// excitation 0.05·C_min (12.5 µm). At every line with γ² ≥ 0.9:
+/// |G_meas − G_model| ≤ 4σ + 4 %·max(|G_model|, 1), σ = |G|·√((1 − γ²)/(P·γ²)) the scatter of
+/// the mean of P periods under the sensor noise and quantization (no bias: the input is
+/// known exactly); the 4 % is the model's error, mostly the inner damping's describing
+/// function (exact for one harmonic only; with the inner damping off the largest deviation
+/// is 1.7 %). The peak over the lines within 0.5 dB. The rotor stays in zone A and the coils
+/// in their linear range, without a trip or a contact; in lock-step τ answers the newest frame.
+#[test]
+fn loopback_sensitivity_matches_the_analytic_model() {
+    let rig = rig();
+    let clearance = commission::min_clearance_m(&rig).unwrap().unwrap();
+    let plan = Plan {
+        iface: "loopback".into(),
+        lockstep: true,
+        axes: commission::parse_axes(&rig, "all").unwrap(),
+        band_hz: (2.0, 2000.0),
+        kind: ExcitationKind::Multisine,
+        amplitude_m: commission::DEFAULT_AMPLITUDE_FRACTION * clearance,
+        lines: 50,
+        settle_periods: 3,
+        periods: 4,
+        settle_s: 0.5,
+        target: Zone::A,
+    };
+    let m = commission::measure(&rig, &plan).unwrap();
+    assert_eq!(m.axes.len(), 4);
+    assert!(m.in_zone_a(), "peak {} m", m.peak_displacement_m);
+    assert!(m.in_linear_range(), "peak {} A", m.peak_control_a);
+    assert_eq!(m.summary.watchdog_trips, 0);
+    assert_eq!(m.summary.touchdown_contacts, 0);
+    assert_eq!(m.summary.loop_delay.command_age_periods_max, 0);
+    for (a, g) in m.axes.iter().zip(agreement(&m)) {
+        let g = g.expect("the rig has a built-in controller");
+        assert!(g.lines >= 30, "{}: {} coherent lines", a.name, g.lines);
+        assert_eq!(g.outside, 0, "{}: {g:?}", a.name);
+        assert!(g.peak_db.abs() <= TOLERANCE_PEAK_DB, "{}: {g:?}", a.name);
+        assert!(g.ok());
+    }
+    // The rotor is axisymmetric at standstill: x and y of a bearing measure the same G_s.
+    for b in 0..2 {
+        let (x, y) = (&m.axes[2 * b], &m.axes[2 * b + 1]);
+        let (px, py) = (x.peak(0.9).unwrap(), y.peak(0.9).unwrap());
+        assert!((px.0 / py.0 - 1.0).abs() < 0.05, "{px:?} vs {py:?}");
+    }
+    // The files: CSV with a row per axis and line, report.md with a verdict per axis.
+    let dir = std::env::temp_dir().join(format!("amb-hil-commission-{}", std::process::id()));
+    let files = commission::report::write(&m, &dir).unwrap();
+    assert!(files.iter().all(|f| f.exists()));
+    let csv = std::fs::read_to_string(dir.join("sensitivity.csv")).unwrap();
+    let rows = m.axes.iter().map(|a| a.lines.len()).sum::<usize>();
+    assert_eq!(csv.lines().count(), rows + 1);
+    let report = std::fs::read_to_string(dir.join("report.md")).unwrap();
+    for a in &m.axes {
+        assert!(report.contains(&format!("| {} |", a.name)), "{report}");
+    }
+    assert!(report.contains("lock-step"));
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// An excitation too large for zone A is refused before anything runs (the amplitude rule's
+/// hard bound, 0.3·C_min).
+#[test]
+fn refuses_an_amplitude_beyond_zone_a() {
+    let rig = rig();
+    let plan = Plan {
+        iface: "loopback".into(),
+        lockstep: true,
+        axes: vec![0],
+        band_hz: (5.0, 500.0),
+        kind: ExcitationKind::Chirp,
+        amplitude_m: 1e-4,
+        lines: 10,
+        settle_periods: 1,
+        periods: 1,
+        settle_s: 0.1,
+        target: Zone::A,
+    };
+    let e = commission::measure(&rig, &plan).unwrap_err().to_string();
+    assert!(e.contains("--amplitude"), "{e}");
+}
