@@ -16,11 +16,12 @@
 //!   over each period (zero-order hold, exact: e^{AT} of the augmented matrix), so
 //!   P(z) = C·(zI − Φ)⁻¹·Γ from the commands of one period to the readings at its end.
 //! * controller per axis, as `amb-core/src/control` computes it: notches N(z) (the bilinear
-//!   transform: N(s) at s = (2/T)… prewarped, i.e. s = k·j·tan(ωT/2)), velocity
+//!   transform prewarped at the centre, i.e. N(s) at s = k·j·tan(ωT/2)), velocity
 //!   V(z) = (1 − α)(1 − z⁻¹)/(T(1 − αz⁻¹)), integral T/(1 − z⁻¹); the linear law through the
-//!   linearized inverse i_c = (f_d − k_s·x)/k_i, so K(z) = −N(z)·(k + c·V + k_I·T/(1 − z⁻¹)
-//!   + k_s)/k_i; PID K(z) = −N(z)·(K_p + K_d·V + K_i·T/(1 − z⁻¹)); then the computation
-//!   delay and the amplifier's sample lag z^{−(N_c + L)}.
+//!   linearized inverse i_c = (f_d − k_s·x)/k_i, so that
+//!   K(z) = −N(z)·(k + k_s + c·V + k_I·T/(1 − z⁻¹))/k_i; PID
+//!   K(z) = −N(z)·(K_p + K_d·V + K_i·T/(1 − z⁻¹)); then the computation delay and the
+//!   amplifier's sample lag z^{−(N_c + L)}.
 //! * loop: the controller receives x_m = y + d, so x_m = (I − P·H)⁻¹·d with H = diag(K_j),
 //!   and the sensitivity of axis j is G_s = [(I − P·H)⁻¹]_jj (the other axes' loops closed,
 //!   as in the measurement).

@@ -135,7 +135,9 @@ fn plots(m: &Measurement, dir: &Path) -> Result<Vec<PathBuf>> {
     });
     let (mut mag, mut phase, mut coh) = (vec![], vec![], vec![]);
     for (i, a) in m.axes.iter().enumerate() {
-        let color = PALETTE[(2 + 2 * i) % PALETTE.len()];
+        // Measured and analytic of one axis share a colour (markers vs line); the limits
+        // are drawn in greys.
+        let color = PALETTE[[2, 3, 4, 6, 5, 7][i % 6]];
         let pts = |f: &dyn Fn(&super::signal::Line) -> f64| {
             a.lines
                 .iter()
@@ -161,7 +163,7 @@ fn plots(m: &Measurement, dir: &Path) -> Result<Vec<PathBuf>> {
             markers: false,
         });
         if let Some(g) = &a.model {
-            let model_color = PALETTE[(3 + 2 * i) % PALETTE.len()];
+            let model_color = color;
             let f: Vec<f64> = a.lines.iter().map(|l| l.frequency_hz).collect();
             mag.push(Series {
                 name: format!("{} analytic", a.name),
@@ -184,7 +186,7 @@ fn plots(m: &Measurement, dir: &Path) -> Result<Vec<PathBuf>> {
     let limits = ["A/B", "B/C", "C/D"]
         .iter()
         .zip(SENSITIVITY_LIMITS)
-        .zip([(44, 160, 44), (255, 127, 14), (214, 39, 40)])
+        .zip([(170, 170, 170), (110, 110, 110), (0, 0, 0)])
         .map(|((n, l), color)| Limit {
             name: format!("ISO 14839-3 {n} {:.1} dB", db(l)),
             y: db(l),
@@ -274,6 +276,7 @@ pub fn json(m: &Measurement) -> serde_json::Value {
         "in_linear_range": m.in_linear_range(),
         "loop_delay": m.summary.loop_delay,
         "trips": m.summary.watchdog_trips,
+        "lockstep_timeouts": m.summary.lockstep_timeouts,
         "touchdown_contacts": m.summary.touchdown_contacts,
         "axes": axes,
     })

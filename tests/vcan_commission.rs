@@ -1,0 +1,116 @@
+//! `amb-hil commission sensitivity --lockstep` over a real virtual CAN interface against
+//! `amb-hil controller` (a separate process running the rig's built-in controller): the
+//! measured G_s agrees with the analytic model within the stated tolerance
+//! (`commission::report::agreement`: 4σ + 4 %·max(|G_model|, 1) per line, peak within
+//! 0.5 dB), gives an ISO 14839-3 zone, and — lock-step being virtual time — is the same
+//! measurement, line for line, as the in-process loopback one of the same plan.
+//!
+//! The emulator's relay amplifier is replaced by an ideal one (`--set`), as in
+//! `tests/commission.rs`; the controller process needs no change (it models no amplifier).
+
+#[path = "support/vcan_procs.rs"]
+mod vcan_procs;
+
+mod common;
+
+use std::process::{Command, Stdio};
+
+use amb_hil::commission::signal::ExcitationKind;
+use amb_hil::commission::zones::Zone;
+use amb_hil::commission::{self, Plan};
+use amb_hil::config::{load_rig, Override};
+use vcan_procs::{bus, controller, repo, workdir, Kill, BIN};
+
+const IDEAL: &str = "amplifier={ type = \"ideal\", lag_samples = 1, max_current = 8.0 }";
+
+/// One axis (lower.x), multisine 4–1000 Hz, 40 lines, 3 settling + 4 averaged periods of
+/// 0.25 s after 0.5 s levitated: 11 250 lock-step steps through UML.
+#[test]
+fn vcan_sensitivity_matches_the_analytic_model_and_the_loopback() {
+    let Some(iface) = common::vcan::vcan_iface_or_skip("commission sensitivity") else {
+        return;
+    };
+    let _bus = bus();
+    let dir = workdir("commission");
+    let _ctrl = controller(&iface, &dir, &[]);
+    let out = dir.join("out");
+    let log = std::fs::File::create(dir.join("commission.log")).unwrap();
+    let mut c = Command::new(BIN);
+    c.args(["--log-format", "json", "commission", "sensitivity", "--rig"])
+        .arg(repo("hil/rsm.toml"))
+        .args([
+            "--set",
+            IDEAL,
+            "--iface",
+            &iface,
+            "--lockstep",
+            "--axes",
+            "lower.x",
+        ])
+        .args(["--band", "4-1000", "--lines", "40", "--periods", "4"])
+        .args(["--settle-periods", "3", "--settle-s", "0.5", "--out"])
+        .arg(&out)
+        .stdout(Stdio::null())
+        .stderr(log);
+    let mut p = Kill(c.spawn().expect("spawn amb-hil commission"));
+    let status = p.wait_exit("amb-hil commission sensitivity");
+    let log_text = std::fs::read_to_string(dir.join("commission.log")).unwrap();
+    assert!(status.success(), "{status}: {log_text}");
+    let j: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("sensitivity.json")).unwrap())
+            .unwrap();
+    assert_eq!(j["lockstep"], true);
+    assert_eq!(j["in_zone_a"], true, "{j}");
+    assert_eq!(j["in_linear_range"], true, "{j}");
+    assert_eq!(j["trips"], 0, "{j}");
+    let ax = &j["axes"][0];
+    assert_eq!(ax["axis"], "lower.x");
+    assert_eq!(ax["agrees"], true, "{ax}");
+    assert!(ax["zone"].is_string(), "{ax}");
+    for f in ["report.md", "sensitivity.csv", "bode.png", "coherence.png"] {
+        assert!(out.join(f).exists(), "{f}");
+    }
+
+    // The same plan in-process over the loopback: the same frames at the same steps, so the
+    // same G_s at every line (to the CSV's 10 significant digits).
+    let ideal = Override::flag("amplifier", IDEAL.split_once('=').unwrap().1).unwrap();
+    let rig = load_rig(&repo("hil/rsm.toml"), &[ideal]).unwrap();
+    let plan = Plan {
+        iface: "loopback".into(),
+        lockstep: true,
+        axes: vec![0],
+        band_hz: (4.0, 1000.0),
+        kind: ExcitationKind::Multisine,
+        amplitude_m: commission::DEFAULT_AMPLITUDE_FRACTION
+            * commission::min_clearance_m(&rig).unwrap().unwrap(),
+        lines: 40,
+        settle_periods: 3,
+        periods: 4,
+        settle_s: 0.5,
+        target: Zone::A,
+    };
+    let m = commission::measure(&rig, &plan).unwrap();
+    let csv = std::fs::read_to_string(out.join("sensitivity.csv")).unwrap();
+    let rows: Vec<Vec<String>> = csv
+        .lines()
+        .skip(1)
+        .map(|l| l.split(',').map(str::to_string).collect())
+        .collect();
+    assert_eq!(rows.len(), m.axes[0].lines.len());
+    // A lock-step timeout (the controller process answered later than 100 ms) steps without
+    // the answer and makes the two runs differ; on an idle machine there is none.
+    if j["lockstep_timeouts"] != 0 {
+        eprintln!(
+            "exact comparison skipped: {} lock-step timeouts",
+            j["lockstep_timeouts"]
+        );
+        return;
+    }
+    for (r, l) in rows.iter().zip(&m.axes[0].lines) {
+        let re: f64 = r[2].parse().unwrap();
+        let im: f64 = r[3].parse().unwrap();
+        let d = ((re - l.g.re).powi(2) + (im - l.g.im).powi(2)).sqrt();
+        assert!(d <= 1e-8 * l.g.norm().max(1.0), "{r:?} vs {l:?}");
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}
