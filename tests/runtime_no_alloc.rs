@@ -3,8 +3,8 @@
 //! only on the loop's thread, so the peer thread and the writer may allocate; the `fmt`
 //! subscriber installed at every level, so a `tracing` call would be live) check
 //!
-//! * thousands of lock-step periods over the in-process loopback, with the simulated
-//!   controller answering in another thread (late, so the loop blocks in its wait every
+//! * thousands of lock-step periods over the in-process loopback, with a commissioning
+//!   excitation on, the simulated controller answering in another thread (late, so the loop blocks in its wait every
 //!   period) and telemetry plus traffic records going to the writer thread;
 //! * the real-time branch on the manual clock through a supervision trip, its latched
 //!   release and two plant faults, over the loopback;
@@ -25,6 +25,7 @@ use amb_hil::can::bus_timing::PacedBus;
 use amb_hil::can::transport::loopback_pair;
 use amb_hil::config::load_rig;
 use amb_hil::runtime::clock::MonotonicClock;
+use amb_hil::runtime::excitation::{Injection, Segment};
 use amb_hil::runtime::peer::{Peer, PeerConfig};
 use amb_hil::runtime::writer::Writer;
 use amb_hil::runtime::{Emulator, Io, Live, LoopConfig, Pacing, Stop};
@@ -48,6 +49,14 @@ fn the_loop_allocates_nothing_after_start_up() {
     let mut cfg = LoopConfig::new(rig.loop_rate_hz);
     cfg.pacing = Pacing::LOCKSTEP;
     let mut emu = Emulator::new(&rig, &scenario, cfg, "loopback").unwrap();
+    // A commissioning excitation on two readings inside the counted window
+    // (`runtime::excitation`): the loop only indexes its preallocated tables.
+    let seg = |reading, start_step| Segment {
+        reading,
+        start_step,
+    };
+    let table: Vec<f64> = (0..100).map(|i| 1e-6 * (0.1 * i as f64).sin()).collect();
+    emu.set_injection(Injection::new(table, vec![seg(0, 500), seg(3, 1700)], 1200).unwrap());
     let mut peer = Peer::new(
         &rig,
         PeerConfig {
@@ -89,6 +98,7 @@ fn the_loop_allocates_nothing_after_start_up() {
     count_here(NONE);
     let (n, ev) = (allocations(LOOP) - a0, events(LOOP) - e0);
     let s = emu.summary(&clock, &live);
+    assert_eq!(emu.take_injection().unwrap().recorded(), 2400);
     stop.store(true, Ordering::Relaxed);
     let answered = peer_thread.join().unwrap().answered;
     drop(sinks);
