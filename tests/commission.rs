@@ -103,3 +103,28 @@ fn refuses_an_amplitude_beyond_zone_a() {
     let e = commission::measure(&rig, &plan).unwrap_err().to_string();
     assert!(e.contains("--amplitude"), "{e}");
 }
+
+/// `amb-hil simulate` judges each sensor's largest radius by ISO 14839-2: the zone is the one
+/// of peak / C_min against 0.3, 0.4, 0.5 (C_min = 250 µm on the RSM rig), with a pass per
+/// limit, in `summary.json`; 10 Hz constant speed levitated stays in zone A.
+#[test]
+fn simulate_reports_the_iso_14839_2_zone_per_sensor() {
+    use amb_hil::cli::simulate::run_scenario;
+    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));
+    let mut sc =
+        amb_hil::sim::Scenario::load(&root.join("hil/scenarios/constant-10hz.toml")).unwrap();
+    sc.duration_s = sc.duration_s.min(1.0);
+    let run = run_scenario(&root.join("hil/rsm.toml"), &sc, &[], false).unwrap();
+    let s = &run.summary;
+    assert_eq!(s.clearance_m, Some(2.5e-4));
+    assert_eq!(s.vibration_zones.len(), 2);
+    for (name, z) in &s.vibration_zones {
+        let peak = s.peak_displacement_m[name].as_f64().unwrap();
+        let f = peak / 2.5e-4;
+        assert!((z["fraction_of_clearance"].as_f64().unwrap() - f).abs() < 1e-12);
+        let expect = Zone::of(f, &amb_hil::commission::zones::VIBRATION_LIMITS);
+        assert_eq!(z["zone"], serde_json::json!(expect), "{name}: {z}");
+        assert_eq!(z["below_ab"], f < 0.3);
+        assert_eq!(expect, Zone::A, "{name}: {z}");
+    }
+}

@@ -55,6 +55,11 @@ pub struct Summary {
     pub peak_displacement_m: serde_json::Map<String, serde_json::Value>,
     /// Per sensor: (rotation frequency bin Hz, largest radius m).
     pub amplitude_vs_speed: serde_json::Map<String, serde_json::Value>,
+    /// Smallest touchdown clearance C_min, m (None: no touchdown bearings).
+    pub clearance_m: Option<f64>,
+    /// Per sensor: its largest radius judged by ISO 14839-2 (zone, pass per limit at 0.3,
+    /// 0.4, 0.5·C_min); empty without touchdown bearings.
+    pub vibration_zones: serde_json::Map<String, serde_json::Value>,
     /// Touchdown contacts begun.
     pub contact_events: u64,
     /// Why the run stopped early, if it did.
@@ -197,6 +202,16 @@ pub fn run_scenario(
             serde_json::json!(analysis::amplitude_vs_speed(&speed, &x, &y, 0.5)),
         );
     }
+    let clearance_m = crate::commission::min_clearance_m(&rig)?;
+    let mut vibration_zones = serde_json::Map::new();
+    if let Some(c) = clearance_m {
+        for (j, name) in names.iter().enumerate() {
+            vibration_zones.insert(
+                name.clone(),
+                serde_json::json!(analysis::vibration_zone(peaks[j].sqrt(), c)),
+            );
+        }
+    }
     let summary = Summary {
         rig: rig.name.clone(),
         scenario: scenario.name.clone(),
@@ -207,6 +222,8 @@ pub fn run_scenario(
         rate_hz: rig.loop_rate_hz,
         peak_displacement_m,
         amplitude_vs_speed: amplitude,
+        clearance_m,
+        vibration_zones,
         contact_events: sim.plant.contacts_started(),
         fault,
         warnings: sim.plant.warnings().to_vec(),
@@ -291,6 +308,27 @@ pub fn write_plots(dir: &Path, run: &Run) -> Result<()> {
             markers: false,
         });
     }
+    // The ISO 14839-2 zone limits across the speed range.
+    let (lo, hi) = series
+        .iter()
+        .flat_map(|s| s.points.iter().map(|p| p.0))
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), x| {
+            (a.min(x), b.max(x))
+        });
+    if let (Some(c), true) = (run.summary.clearance_m, lo < hi) {
+        for (k, (name, f)) in ["A/B", "B/C", "C/D"]
+            .iter()
+            .zip(crate::commission::zones::VIBRATION_LIMITS)
+            .enumerate()
+        {
+            series.push(Series {
+                name: format!("ISO 14839-2 {name} {f}·C_min"),
+                points: vec![(lo, f * c * 1e6), (hi, f * c * 1e6)],
+                color: [(170, 170, 170), (110, 110, 110), (0, 0, 0)][k],
+                markers: false,
+            });
+        }
+    }
     LineChart {
         title: format!(
             "{} / {}: amplitude vs rotation frequency",
@@ -360,8 +398,15 @@ pub fn run(args: &SimulateArgs) -> Result<()> {
         s.fault.as_ref().map(|f| format!(", stopped: {f}")).unwrap_or_default()
     );
     for (name, peak) in &s.peak_displacement_m {
+        let zone = s.vibration_zones.get(name).map_or(String::new(), |z| {
+            format!(
+                " = {:.2}·C_min, ISO 14839-2 zone {}",
+                z["fraction_of_clearance"].as_f64().unwrap_or(f64::NAN),
+                z["zone"].as_str().unwrap_or("?")
+            )
+        });
         println!(
-            "  sensor {name}: peak radius {:.2} µm",
+            "  sensor {name}: peak radius {:.2} µm{zone}",
             peak.as_f64().unwrap_or(0.0) * 1e6
         );
     }

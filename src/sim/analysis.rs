@@ -1,5 +1,39 @@
 //! Analysis of runs: displacement amplitude against rotation frequency (short windows),
-//! amplitude-correct spectra (Hann window, FFT) and the tracking of a spectral peak.
+//! amplitude-correct spectra (Hann window, FFT), the tracking of a spectral peak and the
+//! ISO 14839-2 vibration zone of a displacement.
+
+use crate::commission::zones::{Zone, VIBRATION_LIMITS};
+
+/// A sensor's largest displacement judged by ISO 14839-2 (zone limits A/B, B/C, C/D at
+/// 0.3, 0.4, 0.5 × the minimum radial clearance C_min of the touchdown bearings).
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
+pub struct VibrationVerdict {
+    /// Largest radius √(x² + y²) at the sensor, m.
+    pub peak_m: f64,
+    /// peak / C_min.
+    pub fraction_of_clearance: f64,
+    /// The zone.
+    pub zone: Zone,
+    /// Below the A/B, B/C, C/D limits (pass per limit).
+    pub below_ab: bool,
+    /// Below the B/C limit.
+    pub below_bc: bool,
+    /// Below the C/D limit.
+    pub below_cd: bool,
+}
+
+/// The ISO 14839-2 verdict of `peak_m` against the clearance `clearance_m` (> 0).
+pub fn vibration_zone(peak_m: f64, clearance_m: f64) -> VibrationVerdict {
+    let f = peak_m / clearance_m;
+    VibrationVerdict {
+        peak_m,
+        fraction_of_clearance: f,
+        zone: Zone::of(f, &VIBRATION_LIMITS),
+        below_ab: f < VIBRATION_LIMITS[0],
+        below_bc: f < VIBRATION_LIMITS[1],
+        below_cd: f < VIBRATION_LIMITS[2],
+    }
+}
 
 /// Largest radius √(x² + y²) in each rotation-frequency bin of width `bin_hz`:
 /// returns (bin centre Hz, amplitude m) for bins with samples.
@@ -136,6 +170,21 @@ pub fn track_peak(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// 0.25, 0.35, 0.45 and 0.55 × C_min fall in A, B, C, D; a value on a limit belongs to
+    /// the zone above it (0.3·C_min is B).
+    #[test]
+    fn vibration_zones_at_their_limits() {
+        let c = 2.5e-4;
+        let z = |f: f64| vibration_zone(f * c, c);
+        assert_eq!(z(0.25).zone, Zone::A);
+        assert_eq!(z(0.35).zone, Zone::B);
+        assert_eq!(z(0.45).zone, Zone::C);
+        assert_eq!(z(0.55).zone, Zone::D);
+        assert_eq!(vibration_zone(0.3 * 4.0, 4.0).zone, Zone::B);
+        let v = z(0.35);
+        assert!(!v.below_ab && v.below_bc && v.below_cd);
+    }
 
     #[test]
     fn windows_and_speed_crossings() {
