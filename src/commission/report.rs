@@ -318,8 +318,10 @@ pub fn markdown(m: &Measurement) -> String {
     );
     let _ = writeln!(
         r,
-        "## Verdict per axis\n\nZone limits of the peak sensitivity, ISO 14839-3:2006 clause \
-         6: A/B 3 (9.5 dB), B/C 4 (12 dB), C/D 5 (14 dB). Peak over the lines with \
+        "## Verdict per axis\n\nZone limits of the peak sensitivity, ISO 14839-3:2006 \
+         (evaluation of the stability margin): A/B 3 (9.5 dB), B/C 4 (12 dB), C/D 5 (14 dB), \
+         as the AMB literature quotes the standard's table (its text was not at hand to check \
+         the clause). Peak over the lines with \
          coherence γ² ≥ {MIN_COHERENCE}.\n"
     );
     let dev = agreement(m);

@@ -1,16 +1,16 @@
 //! ISO 14839 evaluation zones of an AMB machine.
 //!
-//! * Stability margin, ISO 14839-3:2006 ("Evaluation of stability margin"), clause 6: the
-//!   peak of the sensitivity function |G_s| of each control axis, zone limits A/B = 3
+//! * Stability margin, ISO 14839-3:2006 ("Evaluation of stability margin"), its evaluation
+//!   criteria: the peak of the sensitivity function |G_s| of each control axis, zone limits A/B = 3
 //!   (9.5 dB), B/C = 4 (12 dB), C/D = 5 (14 dB). Zone A: newly commissioned machines; B:
 //!   unrestricted long-term operation; C: limited operation; D: damage possible.
 //! * Vibration, ISO 14839-2:2004 ("Evaluation of vibration"): displacement relative to the
 //!   minimum radial clearance C_min of the touchdown bearings, A/B = 0.3·C_min,
 //!   B/C = 0.4·C_min, C/D = 0.5·C_min.
 //!
-//! The limits are the ones the standards' published tables give as quoted in the AMB
-//! literature; this repository holds no copy of the standards' text to check them against,
-//! and the reports say so.
+//! The limits are the ones the standards' tables give as the AMB literature quotes them
+//! (e.g. the ISO TC108/SC2/WG7 reports on the standardisation); no copy of the standards'
+//! text was at hand to check them or the clause numbers against, and the reports say so.
 
 /// ISO 14839-3 peak sensitivity limits A/B, B/C, C/D (ratio, not dB).
 pub const SENSITIVITY_LIMITS: [f64; 3] = [3.0, 4.0, 5.0];
