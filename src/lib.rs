@@ -12,6 +12,7 @@
 pub mod bench;
 pub mod can;
 pub mod cli;
+pub mod commission;
 pub mod config;
 pub mod error;
 pub mod faults;

@@ -353,8 +353,14 @@ fn simulate_charts_of_a_run_up() {
     let (_, amp) = &all[1];
     let r = amp.render(SIZE_PX).unwrap();
     assert_not_blank(&r, "amplitude_vs_speed");
+    let (limits, sensors): (Vec<_>, Vec<_>) = amp
+        .curves
+        .iter()
+        .partition(|c| c.name.starts_with("ISO 14839-2"));
+    assert_eq!(sensors.len(), 2);
     assert!(
-        amp.curves.iter().all(|c| c.points.len() >= 5),
+        sensors.iter().all(|c| c.points.len() >= 5),
         "bins along the run-up"
     );
+    assert_eq!(limits.len(), 3, "the zone limits A/B, B/C, C/D are drawn");
 }

@@ -10,7 +10,7 @@ use serde::Serialize;
 
 use crate::config::{load_rig, Override, Rig};
 use crate::plant::PlantFault;
-use crate::plot::{Chart, Curve, VLine, PALETTE};
+use crate::plot::{Chart, Curve, Stroke, VLine, PALETTE};
 use crate::rotor::StationKind;
 use crate::sim::{analysis, telemetry::Layout, Scenario, Simulation};
 use crate::{Error, Result};
@@ -59,6 +59,11 @@ pub struct Summary {
     pub peak_displacement_m: serde_json::Map<String, serde_json::Value>,
     /// Per sensor: (rotation frequency bin Hz, largest radius m).
     pub amplitude_vs_speed: serde_json::Map<String, serde_json::Value>,
+    /// Smallest touchdown clearance C_min, m (None: no touchdown bearings).
+    pub clearance_m: Option<f64>,
+    /// Per sensor: its largest radius judged by ISO 14839-2 (zone, pass per limit at 0.3,
+    /// 0.4, 0.5·C_min); empty without touchdown bearings.
+    pub vibration_zones: serde_json::Map<String, serde_json::Value>,
     /// Touchdown contacts begun.
     pub contact_events: u64,
     /// Why the run stopped early, if it did (its message in `summary.json`).
@@ -213,6 +218,16 @@ pub fn run_scenario(
             serde_json::json!(analysis::amplitude_vs_speed(&speed, &x, &y, 0.5)),
         );
     }
+    let clearance_m = crate::commission::min_clearance_m(&rig)?;
+    let mut vibration_zones = serde_json::Map::new();
+    if let Some(c) = clearance_m {
+        for (j, name) in names.iter().enumerate() {
+            vibration_zones.insert(
+                name.clone(),
+                serde_json::json!(analysis::vibration_zone(peaks[j].sqrt(), c)),
+            );
+        }
+    }
     let summary = Summary {
         rig: rig.name.clone(),
         scenario: scenario.name.clone(),
@@ -223,6 +238,8 @@ pub fn run_scenario(
         rate_hz: rig.loop_rate_hz,
         peak_displacement_m,
         amplitude_vs_speed: amplitude,
+        clearance_m,
+        vibration_zones,
         contact_events: sim.plant.contacts_started(),
         fault,
         warnings: sim.plant.warnings().to_vec(),
@@ -358,6 +375,31 @@ pub fn charts(run: &Run) -> Vec<(&'static str, Chart)> {
                 ..Chart::default()
             },
         ));
+        // The ISO 14839-2 zone limits across the speed range.
+        let chart = &mut out.last_mut().expect("just pushed").1;
+        let (lo, hi) = chart
+            .curves
+            .iter()
+            .flat_map(|c| c.points.iter().map(|p| p.0))
+            .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), x| {
+                (a.min(x), b.max(x))
+            });
+        if let (Some(c), true) = (run.summary.clearance_m, lo < hi) {
+            for (k, (name, f)) in ["A/B", "B/C", "C/D"]
+                .iter()
+                .zip(crate::commission::zones::VIBRATION_LIMITS)
+                .enumerate()
+            {
+                chart.curves.push(
+                    Curve::line(
+                        format!("ISO 14839-2 {name} {f}·C_min"),
+                        [(170, 170, 170), (110, 110, 110), (0, 0, 0)][k],
+                        vec![(lo, f * c * um), (hi, f * c * um)],
+                    )
+                    .with_stroke(Stroke::Dashed),
+                );
+            }
+        }
     }
     // Orbits: the last second of each sensor's (x, y).
     let rows_per_s = run.rows.len() as f64 / run.summary.simulated_s.max(1e-9);
@@ -452,8 +494,15 @@ fn print_summary(s: &Summary, out: &Path, plots: &[&str]) {
         s.fault.as_ref().map(|f| format!(", stopped: {f}")).unwrap_or_default()
     );
     for (name, peak) in &s.peak_displacement_m {
+        let zone = s.vibration_zones.get(name).map_or(String::new(), |z| {
+            format!(
+                " = {:.2}·C_min, ISO 14839-2 zone {}",
+                z["fraction_of_clearance"].as_f64().unwrap_or(f64::NAN),
+                z["zone"].as_str().unwrap_or("?")
+            )
+        });
         text.push_str(&format!(
-            "\n  {name} sensor: peak radius {:.2} µm",
+            "\n  {name} sensor: peak radius {:.2} µm{zone}",
             peak.as_f64().unwrap_or(0.0) * 1e6
         ));
     }

@@ -7,6 +7,7 @@
 //! trace stays one continuous stroke and keeps its peaks); orbits can ask for equal axis
 //! scales. Shell side: writes files. The physics core never depends on it.
 
+pub mod bode;
 pub mod modes;
 
 use std::ops::Range;
