@@ -347,6 +347,102 @@ pub fn render(r: &BusReport) -> String {
     s
 }
 
+/// The message timeline of one period, in the order the frames go: the emulator's loop
+/// frames, its cyclic frames when due, the controller's cyclic frames when due (before its
+/// loop command, so that their values apply with it) and its loop command frames last. Times
+/// are worst-case wire times back to back from the start of the period; cyclic frames come
+/// every `round(cycle · rate)` periods (loop time: steps in lock-step).
+pub fn timeline(r: &BusReport) -> String {
+    use std::fmt::Write;
+    let period_us = 1e6 / r.rate_hz;
+    let mut s = String::new();
+    let _ = writeln!(
+        s,
+        "timeline of one period ({period_us:.1} µs at {:.0} Hz; worst-case wire times, back to back):",
+        r.rate_hz
+    );
+    let order = |m: &MessageLoad| match (m.direction, m.cycle_time_ms.is_none()) {
+        ("tx", true) => 0,
+        ("tx", false) => 1,
+        (_, false) => 2,
+        (_, true) => 3,
+    };
+    let mut ms: Vec<&MessageLoad> = r.messages.iter().collect();
+    ms.sort_by_key(|m| order(m));
+    let (mut t, mut t_loop) = (0.0, 0.0);
+    for m in ms {
+        let (who, when) = match (m.direction, m.cycle_time_ms) {
+            ("tx", None) => ("EMU ", "every period".to_owned()),
+            (_, None) => (
+                "CTRL",
+                "every period, answering the emulator's loop frames".to_owned(),
+            ),
+            (_, Some(c)) => {
+                let n = (f64::from(c) * r.rate_hz / 1000.0).round().max(1.0);
+                (
+                    if m.direction == "tx" { "EMU " } else { "CTRL" },
+                    format!("every {n:.0} periods ({c} ms)"),
+                )
+            }
+        };
+        let _ = writeln!(
+            s,
+            "  {:>8.1} … {:>8.1} µs  {who} {:<16} {when}",
+            t,
+            t + m.frame_time_us,
+            m.message
+        );
+        t += m.frame_time_us;
+        if m.cycle_time_ms.is_none() {
+            t_loop += m.frame_time_us;
+        }
+    }
+    let _ = writeln!(
+        s,
+        "  bus busy {t_loop:.1} µs of {period_us:.1} µs in a period with the loop frames only, \
+         {t:.1} µs when every cyclic frame falls in it too"
+    );
+    s
+}
+
+/// What a client needs to know of a rig's interface, in one line: the loop rate, the bus, the
+/// message set (who sends what, how often) and the pacing.
+pub fn interface_line(rig: &Rig, can: &CanConfig, iface: &str, lockstep: bool) -> String {
+    let rate = rig.loop_rate_hz;
+    let bus = if can.fd {
+        format!(
+            "CAN FD {:.3} + {:.3} Mbit/s",
+            can.bitrates().nominal / 1e6,
+            can.bitrates().data / 1e6
+        )
+    } else {
+        format!("classic CAN {:.3} Mbit/s", can.bitrates().nominal / 1e6)
+    };
+    let list = |ms: &[crate::can::mapping::MappedMessage]| {
+        ms.iter()
+            .map(|m| match m.cycle_time_ms {
+                None => format!("{} every period", m.plan.name),
+                Some(c) => format!("{} every {c} ms", m.plan.name),
+            })
+            .collect::<Vec<_>>()
+            .join(", ")
+    };
+    let pacing = if lockstep {
+        "lock-step: one step per answer echoing the newest loop frame, every time in steps"
+    } else {
+        "real time: absolute deadlines, times are wall-clock"
+    };
+    format!(
+        "loop {rate:.0} Hz (period {:.1} µs; EMU_STATUS LoopRate says it) on {iface}, {bus}, \
+         database {}; emulator sends {}; controller sends {} (slow frames before the loop \
+         command); {pacing}; see docs/interface.md",
+        1e6 / rate,
+        can.dbc_path.display(),
+        list(&can.mapping.tx),
+        list(&can.mapping.rx)
+    )
+}
+
 /// Runs `amb-hil check`.
 pub fn run(args: &CheckArgs) -> Result<()> {
     if let Some(r) = args.rate_hz {
@@ -377,6 +473,7 @@ pub fn run(args: &CheckArgs) -> Result<()> {
         );
     } else {
         print!("{}", render(&report));
+        print!("{}", timeline(&report));
     }
     match report.verdict {
         "overload" => Err(Error::Check(format!(

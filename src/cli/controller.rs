@@ -109,7 +109,18 @@ pub fn run(args: &ControllerArgs) -> Result<()> {
     );
     let every = args.progress_every;
     let idle = (args.idle_exit_s > 0.0).then(|| Duration::from_secs_f64(args.idle_exit_s));
+    let rate = rig.loop_rate_hz;
+    let mut said = false;
     let stats = peer.serve(&mut t, &stop, idle, &mut |s| {
+        if s.rate_mismatch > 0 && !said {
+            said = true;
+            tracing::error!(
+                "rate mismatch: the emulator runs at {} Hz (EMU_STATUS LoopRate), this \
+                 controller's law is designed for {rate} Hz: not controlling (heartbeat state 4 \
+                 fault); start both at one rate (`--rate`)",
+                s.emulator_rate_hz
+            );
+        }
         if every > 0 && s.answered % every == 0 {
             let mut o = std::io::stdout().lock();
             let _ = writeln!(o, "answered {}", s.answered);
@@ -123,6 +134,7 @@ pub fn run(args: &ControllerArgs) -> Result<()> {
         send_failures = stats.send_failures,
         rejected = stats.rejected,
         rearms = stats.rearms,
+        rate_mismatch = stats.rate_mismatch,
         "controller peer stopped"
     );
     Ok(())

@@ -220,10 +220,21 @@ pub fn run(args: &RunArgs) -> Result<()> {
         &args.rig,
         scenario.as_ref().map_or(&[][..], |s| &s.overrides[..]),
     )?;
+    let rig_rate = rig.loop_rate_hz;
     let rig = match args.rate {
         Some(r) => rig.with_loop_rate(r, "--rate")?,
         None => rig,
     };
+    if (rig.loop_rate_hz - rig_rate).abs() > 1e-9 * rig_rate {
+        tracing::warn!(
+            "--rate {} Hz differs from the rig's {rig_rate} Hz: the rig's controller (`amb-hil \
+             controller --rig {}`) assumes {rig_rate} Hz; a client must run at {} Hz \
+             (EMU_STATUS LoopRate says so)",
+            rig.loop_rate_hz,
+            args.rig.display(),
+            rig.loop_rate_hz
+        );
+    }
     let rate = rig.loop_rate_hz;
     let duration = args.duration.or(scenario.as_ref().map(|s| s.duration_s));
     if let Some(d) = duration.filter(|d| !(d.is_finite() && *d > 0.0)) {
@@ -299,6 +310,12 @@ pub fn run(args: &RunArgs) -> Result<()> {
         "socket" => ControlSource::Socket(control::default_socket(&rig.name)),
         path => ControlSource::Socket(PathBuf::from(path)),
     });
+    if let Some(can) = &rig.can {
+        tracing::info!(
+            "interface: {}",
+            crate::cli::check::interface_line(&rig, can, &iface, args.lockstep)
+        );
+    }
     let (summary, written) = run_emulator(
         &rig,
         &init,

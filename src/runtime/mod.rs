@@ -203,6 +203,9 @@ pub struct Live {
     /// 1 + the index of the first received message that came with the wrong classic/FD kind
     /// (0: none).
     pub kind_mismatch: AtomicU32,
+    /// The loop rate the controller's heartbeat says when it is not the emulator's, Hz as
+    /// `f64` bits (0: none said, or the same).
+    pub controller_rate_bits: AtomicU64,
     /// Frames the kernel dropped from the receive queue.
     pub kernel_drops: AtomicU64,
     /// Bus-off reports received.
@@ -240,6 +243,7 @@ impl Default for Live {
             fault_flags: AtomicU32::new(0),
             bad_frames: AtomicU64::new(0),
             kind_mismatch: AtomicU32::new(0),
+            controller_rate_bits: AtomicU64::new(0),
             kernel_drops: AtomicU64::new(0),
             bus_off: AtomicU64::new(0),
             fault_events: AtomicU64::new(0),
@@ -269,6 +273,7 @@ pub struct Reported {
     rearm_requests: u64,
     releases: u64,
     kind_mismatch: u32,
+    controller_rate_bits: u64,
     kernel_drops: u64,
     bus_off: u64,
     telemetry_dropped: u64,
@@ -326,6 +331,16 @@ pub fn report_events(live: &Live, seen: &mut Reported, rate_hz: f64) {
         );
         seen.kind_mismatch = mismatch;
     }
+    let bits = l(&live.controller_rate_bits);
+    if bits != 0 && bits != seen.controller_rate_bits {
+        tracing::error!(
+            "rate mismatch: the controller's heartbeat says its law is designed for {} Hz, the \
+             emulator runs at {rate_hz} Hz: a law designed for another sample period does not \
+             hold the rotor (run both at one rate; docs/interface.md §6.1)",
+            f64::from_bits(bits)
+        );
+        seen.controller_rate_bits = bits;
+    }
     if let Some((total, new)) = grown(&live.kernel_drops, &mut seen.kernel_drops) {
         tracing::warn!(
             dropped = total,
@@ -372,36 +387,59 @@ fn cause_text(code: u32) -> &'static str {
 }
 
 /// Matches the controller's `EchoCounter` to the loop frames sent: send time per 8-bit
-/// counter value, the counter the loop waits for in lock-step.
+/// counter value, the counter the loop waits for in lock-step. An answer is whole when all
+/// the controller's loop command frames of the period echoed the newest counter (the classic
+/// set has two, `CMD_UPPER` and `CMD_LOWER`): the loop then has every axis's command.
 #[derive(Debug, Clone)]
 pub struct EchoMatcher {
     sent_ns: [u64; 256],
     expected: Option<u8>,
+    /// Loop command frames per answer (≥ 1).
+    frames_per_answer: u32,
+    /// Frames echoing `expected` since it was sent.
+    echoed: u32,
 }
 
 impl Default for EchoMatcher {
     fn default() -> Self {
-        EchoMatcher {
-            sent_ns: [u64::MAX; 256],
-            expected: None,
-        }
+        EchoMatcher::with_frames_per_answer(1)
     }
 }
 
 impl EchoMatcher {
+    /// A matcher for answers of `frames` loop command frames (at least 1).
+    pub fn with_frames_per_answer(frames: u32) -> Self {
+        EchoMatcher {
+            sent_ns: [u64::MAX; 256],
+            expected: None,
+            frames_per_answer: frames.max(1),
+            echoed: 0,
+        }
+    }
+
     /// A loop frame with rolling counter `counter` left at `now_ns`.
     pub fn sent(&mut self, counter: u8, now_ns: u64) {
         self.sent_ns[usize::from(counter)] = now_ns;
+        if self.expected != Some(counter) {
+            self.echoed = 0;
+        }
         self.expected = Some(counter);
     }
 
-    /// A command echoing `echo` arrived at `now_ns`: (answers the newest frame, loop delay in
-    /// ns if the frame's send time is known — once per frame).
+    /// A command frame echoing `echo` arrived at `now_ns`: (the answer to the newest frame is
+    /// whole, loop delay in ns if the frame's send time is known — once per frame, at its
+    /// first command frame).
     pub fn answered(&mut self, echo: u8, now_ns: u64) -> (bool, Option<u64>) {
         let slot = &mut self.sent_ns[usize::from(echo)];
         let tau = (*slot != u64::MAX).then(|| now_ns.saturating_sub(*slot));
         *slot = u64::MAX;
-        (self.expected == Some(echo), tau)
+        if self.expected == Some(echo) {
+            self.echoed += 1;
+        }
+        (
+            self.expected == Some(echo) && self.echoed >= self.frames_per_answer,
+            tau,
+        )
     }
 
     /// The counter the loop waits for.
@@ -533,6 +571,11 @@ pub struct SupervisionReport {
     pub flags_end: u32,
     /// The first received message that came with the wrong classic/FD kind.
     pub kind_mismatch: Option<String>,
+    /// The loop rate the controller's heartbeat said last (`ctrl.loop_rate_hz`), Hz; None:
+    /// not mapped or never said.
+    pub controller_rate_hz: Option<f64>,
+    /// Heartbeats whose loop rate was not the emulator's.
+    pub rate_mismatches: u64,
 }
 
 /// The figures of a run (`--summary FILE`).
@@ -643,6 +686,8 @@ pub struct Emulator {
     faults: FaultSet,
     control: Option<control::ControlRx>,
     sends_pages: bool,
+    /// Loop frames the emulator sends per period (the first of `frames` after an encode).
+    loop_frames: usize,
     command_age_max: u64,
     frames_in: u64,
     frames_out: u64,
@@ -653,6 +698,10 @@ pub struct Emulator {
     max_current_a: f64,
     out_of_range: u64,
     kind_mismatch: Option<usize>,
+    /// The loop rate the controller's heartbeat said last, Hz (0: never).
+    controller_rate_hz: f64,
+    /// Heartbeats whose loop rate was not the emulator's.
+    rate_mismatches: u64,
     lockstep_timeouts: u64,
     telemetry_rows: u64,
     telemetry_dropped: u64,
@@ -765,6 +814,12 @@ impl Emulator {
         let touchdowns = plant.outputs().contact.len();
         let sends_pages = (0..endpoint.outputs()).any(|i| endpoint.output_has_pages(i));
         let frames = faults.frame_capacity(endpoint.max_frames().max(1));
+        let loop_frames = (0..endpoint.outputs())
+            .filter(|&i| endpoint.output_is_loop(i))
+            .count();
+        let loop_inputs = (0..endpoint.inputs())
+            .filter(|&i| endpoint.input_is_loop(i))
+            .count() as u32;
         Ok(Emulator {
             frames: vec![Frame::classic(0, false, &[]).expect("empty frame"); frames].into(),
             axes: vec![AxisCommand::default(); plant.axes()].into(),
@@ -774,6 +829,7 @@ impl Emulator {
             faults,
             control: None,
             sends_pages,
+            loop_frames,
             plant,
             endpoint,
             period_ns,
@@ -781,7 +837,7 @@ impl Emulator {
             // Compute time: 100 ns buckets up to 10 ms; τ: 1 µs up to 100 ms.
             compute: Histogram::new(100, 100_000),
             tau: Histogram::new(1_000, 100_000),
-            echo: EchoMatcher::default(),
+            echo: EchoMatcher::with_frames_per_answer(loop_inputs),
             deadline: Deadline::new(0, period_ns),
             started: false,
             t0_mono_ns: 0,
@@ -796,6 +852,8 @@ impl Emulator {
             max_current_a: rig.plant_config()?.amplifier.max_current_a,
             out_of_range: 0,
             kind_mismatch: None,
+            controller_rate_hz: 0.0,
+            rate_mismatches: 0,
             lockstep_timeouts: 0,
             telemetry_rows: 0,
             telemetry_dropped: 0,
@@ -989,6 +1047,14 @@ impl Emulator {
                 } else if Some(message) == self.heartbeat_msg {
                     let state = self.endpoint.received().ctrl_state;
                     self.supervisor.heartbeat_frame(step, status, state);
+                    // The rate is part of the contract (0: the controller does not say).
+                    let r = self.endpoint.received().loop_rate_hz;
+                    if r > 0.0 {
+                        self.controller_rate_hz = r;
+                        if (r - self.cfg.rate_hz).abs() > 0.5 {
+                            self.rate_mismatches += 1;
+                        }
+                    }
                 } else if !status.is_fresh() {
                     self.supervisor.latch(flags::COUNTER_ERROR);
                 }
@@ -1113,8 +1179,9 @@ impl Emulator {
     }
 
     fn resend_loop_frame(&mut self, io: &mut Io) {
-        // The frames of the last encode are still in `frames`; only the loop frame is resent.
-        let n = self.frames.len().min(1);
+        // The frames of the last encode are still in `frames`, the loop frames first; only
+        // they are resent (the classic set has four per period).
+        let n = self.loop_frames.min(self.frames.len()).max(1);
         self.transmit(0, n, io);
     }
 
@@ -1253,6 +1320,10 @@ impl Emulator {
         if let Some(m) = self.kind_mismatch {
             live.kind_mismatch.store(m as u32 + 1, r);
         }
+        if self.rate_mismatches > 0 {
+            live.controller_rate_bits
+                .store(self.controller_rate_hz.to_bits(), r);
+        }
         let now = io.clock.now_ns();
         self.compute.record(now.saturating_sub(t_start));
         let done = self.cfg.steps > 0 && steps >= self.cfg.steps;
@@ -1387,6 +1458,9 @@ impl Emulator {
                 kind_mismatch: self
                     .kind_mismatch
                     .map(|m| self.endpoint.input_name(m).to_string()),
+                controller_rate_hz: (self.controller_rate_hz > 0.0)
+                    .then_some(self.controller_rate_hz),
+                rate_mismatches: self.rate_mismatches,
             },
             faults: self.faults.log(rate),
             telemetry_rows: self.telemetry_rows,
@@ -1491,5 +1565,23 @@ mod tests {
         m.sent(0, 4_000);
         assert_eq!(m.answered(0, 4_100), (true, Some(100)));
         assert_eq!(m.answered(255, 4_200), (false, Some(1_200)));
+    }
+
+    /// Two loop command frames per answer (the classic set's `CMD_UPPER`, `CMD_LOWER`): the
+    /// answer is whole at the second frame echoing the newest counter, not at the first; the
+    /// delay is measured at the first; a new frame starts the count again.
+    #[test]
+    fn echo_matching_waits_for_every_command_frame_of_the_answer() {
+        let mut m = EchoMatcher::with_frames_per_answer(2);
+        m.sent(3, 1_000);
+        assert_eq!(m.answered(3, 1_400), (false, Some(400)));
+        assert_eq!(m.answered(3, 1_500), (true, None));
+        m.sent(4, 2_000);
+        // A late frame of the previous answer does not count for this one.
+        assert_eq!(m.answered(3, 2_100), (false, None));
+        assert_eq!(m.answered(4, 2_200), (false, Some(200)));
+        // The start-up re-send of the same frame keeps the count.
+        m.sent(4, 2_300);
+        assert_eq!(m.answered(4, 2_400), (true, Some(100)));
     }
 }

@@ -42,6 +42,8 @@ pub mod state {
     pub const LIFT_OFF: u32 = 1;
     /// Levitating.
     pub const LEVITATING: u32 = 2;
+    /// Fault: not controlling (here: the emulator runs at another rate than the law's).
+    pub const FAULT: u32 = 4;
 }
 
 /// Cycle of the slow frames when the DBC gives none (the DBC comments say 10 ms).
@@ -81,7 +83,7 @@ pub struct Misbehaviour {
 }
 
 /// What the peer did.
-#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
 pub struct PeerStats {
     /// Sensor frames answered.
     pub answered: u64,
@@ -95,6 +97,11 @@ pub struct PeerStats {
     pub rejected: u64,
     /// Re-arm sequences run after the emulator's safe state.
     pub rearms: u64,
+    /// Sensor frames answered with zero currents (heartbeat `fault`) because the emulator's
+    /// `EMU_STATUS.LoopRate` is not the rate this controller's law is designed for.
+    pub rate_mismatch: u64,
+    /// The emulator's loop rate as its status frame said it last, Hz (0: not yet).
+    pub emulator_rate_hz: f64,
 }
 
 /// The controller state as the heartbeat carries it.
@@ -108,6 +115,8 @@ pub struct Peer {
     waiting_rearm: bool,
     lift_off_ramp_s: f64,
     controller: Controller,
+    /// The loop rate the law is designed for, Hz.
+    rate_hz: f64,
     lift_off: Option<LiftOff>,
     commands: ControllerCommands,
     measured: Box<[f64]>,
@@ -116,6 +125,8 @@ pub struct Peer {
     step_s: f64,
     slow_every: Box<[u64]>,
     last_step: Option<u64>,
+    /// The last of the loop messages the emulator sends per period (DBC order).
+    last_loop_input: Option<usize>,
     rng: u64,
     frame: Frame,
     loop_frame: Frame,
@@ -145,8 +156,13 @@ impl Peer {
                 ((f64::from(ms) * rig.loop_rate_hz / 1000.0).round() as u64).max(1)
             })
             .collect();
+        let last_loop_input = (0..set.inputs()).rev().find(|&i| set.input_is_loop(i));
+        let mut commands = ControllerCommands::new(can.mapping.bearings);
+        // The rate is part of the contract: the heartbeat says the one the law is built for.
+        commands.loop_rate_hz = rig.loop_rate_hz;
         Ok(Peer {
-            commands: ControllerCommands::new(can.mapping.bearings),
+            rate_hz: rig.loop_rate_hz,
+            commands,
             measured: vec![0.0; 2 * can.mapping.sensors].into(),
             axes: vec![AxisCommand::default(); controller.axes()].into(),
             step_s: 1.0 / rig.loop_rate_hz,
@@ -158,6 +174,7 @@ impl Peer {
             slow_every,
             cfg,
             last_step: None,
+            last_loop_input,
             rng: 0x9E37_79B9_7F4A_7C15,
             frame: Frame::classic(0, false, &[]).expect("empty frame"),
             loop_frame: Frame::classic(0, false, &[]).expect("empty frame"),
@@ -193,10 +210,17 @@ impl Peer {
             self.stats.rejected += 1;
             return false;
         };
-        if !self.set.input_is_loop(message) {
+        // A period's loop frames come in DBC order (the classic set has four): answer once
+        // they are all in, at the last.
+        if Some(message) != self.last_loop_input {
             return false;
         }
-        let step = self.set.received().step;
+        // The step of the period: the newest step received plus the loop counter's advance
+        // since (the classic loop frames carry only the counter, `EMU_STATUS` the step; in
+        // `EMU_LOOP` both agree and the advance is 0).
+        let known = self.set.received().step;
+        let counter = u64::from(self.set.loop_counter().unwrap_or(known as u32) & 0xFF);
+        let step = known + (counter.wrapping_sub(known) & 0xFF);
         if self.last_step == Some(step) {
             self.stats.repeats += 1;
             return false;
@@ -223,7 +247,15 @@ impl Peer {
             l.advance(&mut self.controller);
         }
         self.controller.update(&self.measured, &mut self.axes);
-        if self.waiting_rearm {
+        // The emulator's rate (EMU_STATUS page 1; 0 until it came): a law designed for
+        // another sample period must not drive the coils.
+        let emulator_rate = self.set.received().loop_rate_hz;
+        self.stats.emulator_rate_hz = emulator_rate;
+        let wrong_rate = emulator_rate > 0.0 && (emulator_rate - self.rate_hz).abs() > 0.5;
+        if wrong_rate {
+            self.stats.rate_mismatch += 1;
+        }
+        if self.waiting_rearm || wrong_rate {
             self.axes.fill(AxisCommand::default());
         }
         for (c, a) in self.commands.control_a.iter_mut().zip(self.axes.iter()) {
@@ -241,6 +273,7 @@ impl Peer {
             .map_or(0.0, |p| p.speed_hz(t_apply));
         self.commands.drive_enable = self.cfg.speed_profile.is_some();
         self.commands.ctrl_state = match self.lift_off.map(|l| l.phase()) {
+            _ if wrong_rate => state::FAULT,
             _ if self.waiting_rearm => state::INIT,
             Some(LiftOffPhase::Ramp) => state::LIFT_OFF,
             _ => state::LEVITATING,

@@ -151,10 +151,15 @@ pub struct Controller {
 /// Starts `amb-hil controller` on `iface` (stdout piped, JSON log lines on stderr to
 /// `dir/controller.log`).
 pub fn controller(iface: &str, dir: &Path, extra: &[&str]) -> Controller {
+    controller_on("hil/rsm.toml", iface, dir, extra)
+}
+
+/// [`controller`] on the rig `rig` (a path of the repository).
+pub fn controller_on(rig: &str, iface: &str, dir: &Path, extra: &[&str]) -> Controller {
     let stderr = std::fs::File::create(dir.join("controller.log")).unwrap();
     let mut c = Command::new(BIN);
     c.args(["--log-format", "json", "controller", "--rig"])
-        .arg(repo("hil/rsm.toml"))
+        .arg(repo(rig))
         .args(["--iface", iface, "--idle-exit-s", "20"])
         .args(extra)
         .stdout(Stdio::piped())
@@ -180,9 +185,20 @@ pub struct Emulator {
 /// log and summary in `dir`, JSON log lines on stderr (copied to `dir/emulator.log`), and
 /// `extra` flags (a `--lockstep-timeout-ms` there replaces the 5 ms).
 pub fn emulator(iface: &str, dir: &Path, scenario: &Path, extra: &[&str]) -> Emulator {
+    emulator_on("hil/rsm.toml", iface, dir, scenario, extra)
+}
+
+/// [`emulator`] on the rig `rig` (a path of the repository).
+pub fn emulator_on(
+    rig: &str,
+    iface: &str,
+    dir: &Path,
+    scenario: &Path,
+    extra: &[&str],
+) -> Emulator {
     let mut c = Command::new(BIN);
     c.args(["--log-format", "json", "run", "--rig"])
-        .arg(repo("hil/rsm.toml"))
+        .arg(repo(rig))
         .args(["--iface", iface, "--lockstep", "--scenario"])
         .arg(scenario)
         .arg("--log")

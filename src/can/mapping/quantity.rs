@@ -159,6 +159,8 @@ pub enum CtrlQuantity {
     CtrlState,
     /// `ctrl.fault`: controller fault flags.
     CtrlFault,
+    /// `ctrl.loop_rate_hz`: the loop rate the controller is designed for, Hz (0: not said).
+    LoopRateHz,
 }
 
 /// A quantity of either direction, as a mapping key names it.
@@ -174,7 +176,7 @@ pub enum Quantity {
 const KEY_FORMS: &str = "sensor.<s>.x|y, coil.<b>.x|y.current, coil.<b>.x|y.command, \
     coil.<b>.bias, rotor.speed_hz, rotor.angle, status.step|touchdown|fault|supervisor|\
     trip_cause|trips|loop_rate_hz|overruns|max_jitter|bad_frames|counter_errors|rx_dropped|\
-    faults_active|commands_out_of_range, drive.speed_command_hz|enable, ctrl.state|fault";
+    faults_active|commands_out_of_range, drive.speed_command_hz|enable, ctrl.state|fault|loop_rate_hz";
 
 impl Quantity {
     /// Parses a mapping key against the rig's names.
@@ -211,6 +213,7 @@ impl Quantity {
             ["drive", "enable"] => Quantity::Ctrl(C::DriveEnable),
             ["ctrl", "state"] => Quantity::Ctrl(C::CtrlState),
             ["ctrl", "fault"] => Quantity::Ctrl(C::CtrlFault),
+            ["ctrl", "loop_rate_hz"] => Quantity::Ctrl(C::LoopRateHz),
             _ => return Err(format!("`{key}` is not a mappable quantity ({KEY_FORMS})")),
         })
     }
@@ -356,6 +359,7 @@ impl CtrlQuantity {
             C::DriveEnable => "drive.enable".into(),
             C::CtrlState => "ctrl.state".into(),
             C::CtrlFault => "ctrl.fault".into(),
+            C::LoopRateHz => "ctrl.loop_rate_hz".into(),
         }
     }
 
@@ -364,7 +368,7 @@ impl CtrlQuantity {
         use CtrlQuantity as C;
         match self {
             C::CoilCommand(_) | C::Bias(_) => Dimension::Current,
-            C::SpeedCommandHz => Dimension::Frequency,
+            C::SpeedCommandHz | C::LoopRateHz => Dimension::Frequency,
             C::DriveEnable | C::CtrlState | C::CtrlFault => Dimension::Count,
         }
     }
@@ -380,11 +384,16 @@ impl CtrlQuantity {
             C::DriveEnable,
             C::CtrlState,
             C::CtrlFault,
+            C::LoopRateHz,
         ] {
             match q {
                 C::CoilCommand(_) => out.extend((0..2 * bearings).map(C::CoilCommand)),
                 C::Bias(_) => out.extend((0..bearings).map(C::Bias)),
-                C::SpeedCommandHz | C::DriveEnable | C::CtrlState | C::CtrlFault => out.push(q),
+                C::SpeedCommandHz
+                | C::DriveEnable
+                | C::CtrlState
+                | C::CtrlFault
+                | C::LoopRateHz => out.push(q),
             }
         }
         out

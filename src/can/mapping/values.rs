@@ -209,6 +209,8 @@ pub struct ControllerCommands {
     pub ctrl_state: u32,
     /// Controller fault flags.
     pub ctrl_fault: u32,
+    /// The loop rate the controller says it is designed for, Hz (0: not said).
+    pub loop_rate_hz: f64,
 }
 
 impl ControllerCommands {
@@ -221,6 +223,7 @@ impl ControllerCommands {
             drive_enable: false,
             ctrl_state: 0,
             ctrl_fault: 0,
+            loop_rate_hz: 0.0,
         }
     }
 
@@ -265,6 +268,7 @@ impl Side for ControllerCommands {
             C::DriveEnable => f64::from(u8::from(self.drive_enable)),
             C::CtrlState => f64::from(self.ctrl_state),
             C::CtrlFault => f64::from(self.ctrl_fault),
+            C::LoopRateHz => self.loop_rate_hz,
         }
     }
 
@@ -277,6 +281,7 @@ impl Side for ControllerCommands {
             C::DriveEnable => self.drive_enable = x != 0.0,
             C::CtrlState => self.ctrl_state = x as u32,
             C::CtrlFault => self.ctrl_fault = x as u32,
+            C::LoopRateHz => self.loop_rate_hz = x,
         }
     }
 }
