@@ -432,7 +432,7 @@ mod tests {
         let emu = EmuQuantity::all(2, 2);
         let ctrl = CtrlQuantity::all(2);
         assert_eq!(emu.len(), 4 + 4 + 16);
-        assert_eq!(ctrl.len(), 4 + 2 + 4);
+        assert_eq!(ctrl.len(), 4 + 2 + 5);
         let all = emu
             .into_iter()
             .map(Quantity::Emu)
