@@ -67,7 +67,27 @@ fn every_rig_passes_check_and_prints_its_message_timeline() {
             "{first}"
         );
         assert!(timeline.contains("CTRL"), "{timeline}");
-        assert!(timeline.contains("bus busy"), "{timeline}");
+        // The loop-only figure is the sum of the loop frames' worst-case wire times, the
+        // other the sum of every frame's (`check --json` gives them per message).
+        let (j, _) = ok(&["check", "--rig", s(&rig), "--json"]);
+        let v: serde_json::Value = serde_json::from_str(&j).unwrap();
+        let sum = |all: bool| -> f64 {
+            v["messages"]
+                .as_array()
+                .unwrap()
+                .iter()
+                .filter(|m| all || m["cycle_time_ms"].is_null())
+                .map(|m| m["frame_time_us"].as_f64().unwrap())
+                .sum()
+        };
+        let busy = format!(
+            "bus busy {:.1} µs of {:.1} µs",
+            sum(false),
+            1e6 / v["rate_hz"].as_f64().unwrap()
+        );
+        assert!(timeline.contains(&busy), "{busy:?} in {timeline}");
+        let all = format!("{:.1} µs when every cyclic frame", sum(true));
+        assert!(timeline.contains(&all), "{all:?} in {timeline}");
     }
 }
 

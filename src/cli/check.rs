@@ -400,7 +400,12 @@ pub fn timeline(r: &BusReport) -> String {
     let _ = writeln!(
         s,
         "  bus busy {t_loop:.1} µs of {period_us:.1} µs in a period with the loop frames only, \
-         {t:.1} µs when every cyclic frame falls in it too"
+         {t:.1} µs when every cyclic frame falls in it too{}",
+        if t > period_us {
+            " (then the last frames spill into the next period; the load above is the average)"
+        } else {
+            ""
+        }
     );
     s
 }
