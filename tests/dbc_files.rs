@@ -151,6 +151,60 @@ fn default_databases_load_in_cantools() {
     }
 }
 
+/// `CTRL_HEARTBEAT` with its `LoopRate` (the rate the controller's law is designed for, Hz,
+/// 16 bits at bit 32) in both databases: our codec's frame (State 2, Counter 7, FaultFlags
+/// 0x1234, LoopRate 5000, CRC sealed) decodes in cantools to the same values, and the 8-byte
+/// frame is unchanged in length (the bus-load figures stay).
+#[test]
+fn the_heartbeat_loop_rate_agrees_with_cantools() {
+    let Some(py) = common::tools::python_or_skip("dbc_files heartbeat") else {
+        return;
+    };
+    for name in ["amb-hil.dbc", "amb-hil-fd.dbc"] {
+        let db = Database::from_file(dbc_path(name)).unwrap();
+        let m = db.message("CTRL_HEARTBEAT").unwrap();
+        assert_eq!(m.size_bytes, 8, "{name}");
+        let r = m.signal("LoopRate").unwrap();
+        assert_eq!((r.start_bit, r.length, r.unit.as_str()), (32, 16, "Hz"));
+        let plan = MessagePlan::compile(m).unwrap();
+        let mut values = vec![0.0; plan.len_signals()];
+        for (sig, v) in [
+            ("State", 2.0),
+            ("Counter", 7.0),
+            ("FaultFlags", 4660.0),
+            ("LoopRate", 5000.0),
+        ] {
+            values[plan.signal_index(sig).unwrap()] = v;
+        }
+        let mut data = [0u8; 8];
+        assert_eq!(plan.encode(&values, &mut data), Ok(0));
+        amb_hil::can::crc::seal(&mut data);
+        let hex: String = data.iter().map(|b| format!("{b:02X}")).collect();
+        let out = Command::new(&py)
+            .args([
+                "-c",
+                "import sys, cantools\n\
+                 db = cantools.database.load_file(sys.argv[1], strict=True)\n\
+                 d = db.decode_message('CTRL_HEARTBEAT', bytes.fromhex(sys.argv[2]), decode_choices=False)\n\
+                 print(d['State'], d['Counter'], d['FaultFlags'], d['LoopRate'])",
+            ])
+            .arg(dbc_path(name))
+            .arg(&hex)
+            .output()
+            .unwrap();
+        assert!(
+            out.status.success(),
+            "{name}: {}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        assert_eq!(
+            String::from_utf8_lossy(&out.stdout).trim(),
+            "2 7 4660 5000",
+            "{name}: {hex}"
+        );
+    }
+}
+
 const HEAD: &str = "VERSION \"\"\n\nNS_ :\n\nBS_:\n\nBU_: EMU CTRL\n\n";
 
 /// DBC layouts that cantools' strict mode rejects (and one it accepts): (what, body, a piece
