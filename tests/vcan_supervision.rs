@@ -288,8 +288,12 @@ fn a_latched_trip_is_released_by_the_controller_process_rearming() {
 /// ignored) the commands are fresh from the second one (the first jumped by 250: out of
 /// sequence), but the heartbeat was lost at 1701: its first frame after the loss (answering
 /// frame 1800) jumped too, the second (frame 1850) is fresh — the release waits for it: step
-/// 1850 in-process. Here the answers in the safe state may come a step late (the loop waits at
-/// most one 0.2 ms period for them there): up to 2 steps later. No `rearming` state at all.
+/// 1850 in-process, with the controller's thread on time. Here the answers in the safe state
+/// come late (the loop waits at most one 0.2 ms period for them there; inside a loaded
+/// user-mode kernel they were seen 10–23 steps late): a heartbeat that answers a frame of the
+/// loss then arrives after it and the next one is in sequence sooner (release earlier, seen at
+/// 1810), or the answer to frame 1850 arrives later (seen at 1873). Never before the 10 fresh
+/// commands after the loss (1760); at most 50 steps (one heartbeat) late. No `rearming` state.
 #[test]
 fn an_auto_trip_is_released_by_fresh_commands_over_vcan() {
     let Some(iface) = common::vcan::vcan_iface_or_skip("auto") else {
@@ -320,7 +324,10 @@ fn an_auto_trip_is_released_by_fresh_commands_over_vcan() {
         o.timeouts().saturating_sub(100),
     );
     let released = t["released_step"].as_u64().expect("released");
-    at_step("release", released, 1850, 2);
+    assert!(
+        (1760..=1900).contains(&released),
+        "released at step {released}, expected 1760 ..= 1900"
+    );
     assert!(o.col("supervisor").iter().all(|s| *s != 3.0));
     assert_eq!(o.s["supervision"]["state_end"], "armed");
 }
