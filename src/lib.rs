@@ -18,6 +18,7 @@ pub mod faults;
 pub mod plot;
 pub mod runtime;
 pub mod sim;
+pub mod stability;
 pub mod supervision;
 pub mod telemetry;
 

@@ -14,6 +14,7 @@ pub mod modes;
 pub mod rehearse;
 pub mod run;
 pub mod simulate;
+pub mod stability;
 pub mod sweep;
 
 /// Real-time hardware-in-the-loop emulator of a flexible rotor on active magnetic bearings.
@@ -66,6 +67,10 @@ pub enum Command {
     /// Commissioning rehearsal: fault scenarios against the simulated controller, a report
     /// per fault (injected, supervision, contacts, peaks, recovery); `--minutes` soaks.
     Rehearse(rehearse::RehearseArgs),
+    /// Closed-loop stability map: every mode's frequency, damping and log decrement vs speed.
+    Stability(stability::StabilityArgs),
+    /// The linear law's damping derived from a rigid-body damping-ratio target, printed.
+    Design(stability::DesignArgs),
 }
 
 /// Installs the global tracing subscriber according to the flags and `RUST_LOG`.
@@ -103,6 +108,8 @@ pub fn run(cli: Cli) -> Result<()> {
         Command::Controller(args) => controller::run(args),
         Command::Demo(args) => demo::run(args),
         Command::Rehearse(args) => rehearse::run(args),
+        Command::Stability(args) => stability::run(args),
+        Command::Design(args) => stability::run_design(args),
     }
 }
 

@@ -49,6 +49,11 @@ impl VelocityFilter {
         self.velocity
     }
 
+    /// The low-pass pole α = e^{−2π f_c T} (for linear analyses of the loop).
+    pub fn alpha(&self) -> f64 {
+        self.alpha
+    }
+
     /// Forgets the history.
     pub fn reset(&mut self) {
         self.previous = 0.0;
@@ -96,6 +101,12 @@ impl Notch {
             s1: 0.0,
             s2: 0.0,
         }
+    }
+
+    /// The coefficients (b₀, b₁, b₂; a₁, a₂) of y = b₀u + s₁, s₁' = b₁u − a₁y + s₂,
+    /// s₂' = b₂u − a₂y (for linear analyses of the loop).
+    pub fn coefficients(&self) -> ([f64; 3], [f64; 2]) {
+        (self.b, self.a)
     }
 
     /// Filters one sample.
