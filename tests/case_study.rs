@@ -1,27 +1,26 @@
-//! The paper's section IV findings on the RSM rig (`hil/rsm.toml`: relay amplifiers with a
-//! 0.1 A current-error dead zone, linear control law, unbalance 1e-3 kg·m), from short
-//! constant-speed runs (8 s simulated; the first 2 s — the response to the unbalance switched
-//! on at full speed — are dropped). Each test states the paper's claim, the criterion, and
-//! whether the honest model shows it; where it does not, the test pins what the model does
-//! show (so a model change that brings the paper's behaviour in makes it fail and the report
-//! gets revisited). `amb-hil case-study` makes the same points from the 250 s run-ups.
+//! The physics behind the case study's findings on the RSM rig (`hil/rsm.toml`), and the
+//! computation of its criteria. These tests assert what the model must do by its own physics
+//! (the analytic dead-space offset, the stability map against the plant) — never whether the
+//! paper's statement holds: the verdicts themselves are kept in the snapshot
+//! `tests/data/case_study_verdicts.json` (checked by `tests/cli_case_study.rs`).
 //!
-//! Measures (upper sensor, radius r = √(x² + y²) over t ≥ 2 s):
-//! * r_max = max r, r_rms = √(mean r²);
-//! * spectra: Hann, amplitude-correct, of x over t ∈ [2, 8) s (0.167 Hz bins);
-//! * first-flexural peak A_f: the largest line of that spectrum in
-//!   [f_bw − 2 Hz, f_fw + 2 Hz] (backward/forward whirl of mode 3 from the Campbell
-//!   diagram, ≈ 13.7 … 17.9 Hz) farther than 0.75 Hz from the rotation frequency.
+//! Runs: constant speed, 8 s simulated, the first 2 s (the response to the unbalance switched
+//! on at full speed) dropped. Measures (upper sensor unless said, radius r = √(x² + y²)):
+//! r_max = max r, r_rms = √(mean r²); spectra Hann, amplitude-correct, of x over [2, 8) s.
 
 use std::collections::HashMap;
 use std::path::Path;
 use std::sync::{Arc, Mutex, OnceLock};
 
-use amb_hil::cli::case_study::{distinct_peak, first_flexural, flexural_band, Traces, EXCLUDE_HZ};
+use amb_hil::cli::case_study::{
+    amplifier_variants, closed_loop_hz, distinct_peak, explain_line, first_flexural, flexural_band,
+    Traces, EXCLUDE_HZ,
+};
 use amb_hil::cli::simulate::{parse_sets, run_scenario};
 use amb_hil::config::load_rig;
 use amb_hil::rotor::ModalModel;
 use amb_hil::sim::{analysis, Scenario};
+use amb_hil::stability::{LoopModel, ModeEigen, SpeedPoint, Whirl};
 
 const SECONDS: f64 = 8.0;
 const SETTLE: f64 = 2.0;
@@ -30,12 +29,7 @@ fn rig() -> std::path::PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("hil/rsm.toml")
 }
 
-/// One constant-speed run, upper sensor (memoised across the tests of this binary).
-fn run(speed_hz: f64, sets: &[&str]) -> Arc<Traces> {
-    run_at(speed_hz, sets, "upper")
-}
-
-/// One constant-speed run, traces of `sensor`.
+/// One constant-speed run, traces of `sensor` (memoised across the tests of this binary).
 fn run_at(speed_hz: f64, sets: &[&str], sensor: &str) -> Arc<Traces> {
     static CACHE: OnceLock<Mutex<HashMap<String, Arc<Traces>>>> = OnceLock::new();
     let key = format!("{speed_hz} {sets:?} {sensor}");
@@ -54,176 +48,239 @@ fn run_at(speed_hz: f64, sets: &[&str], sensor: &str) -> Arc<Traces> {
     t
 }
 
-fn model() -> &'static (ModalModel, usize) {
-    static M: OnceLock<(ModalModel, usize)> = OnceLock::new();
-    M.get_or_init(|| {
-        let rig = load_rig(&rig(), &[]).unwrap();
-        let m = ModalModel::build(&rig.rotor, rig.modes).unwrap();
-        let (k, _) = first_flexural(&m).unwrap();
-        (m, k)
-    })
+/// The stability map of the rig with `sets`, and the first flexural mode's index.
+fn loop_model(sets: &[&str]) -> (LoopModel, usize) {
+    let sets: Vec<String> = sets.iter().map(|s| s.to_string()).collect();
+    let rig = load_rig(&rig(), &parse_sets(&sets).unwrap()).unwrap();
+    let m = ModalModel::build(&rig.rotor, rig.modes).unwrap();
+    let (k, _) = first_flexural(&m).unwrap();
+    (LoopModel::new(&rig, &m, None).unwrap(), k)
 }
 
-/// (spectrum of x over the settled part, its speed).
 fn spectrum(t: &Traces) -> Vec<(f64, f64)> {
     let r = analysis::time_window(&t.t, SETTLE, SECONDS + 1.0);
     analysis::spectrum(&t.x[r], t.rate_hz)
-}
-
-/// A_f of a run and the frequency of that line, and whether it is a distinct line: a local
-/// maximum of the spectrum, not the edge of the band (where the skirt of the rigid-body lines
-/// at 7–9 Hz would be picked up).
-fn flexural_peak(t: &Traces, speed_hz: f64) -> (f64, f64, bool) {
-    let (m, k) = model();
-    let band = flexural_band(m, *k, speed_hz);
-    let sp = spectrum(t);
-    let (f, a) = sp
-        .iter()
-        .filter(|(f, _)| *f >= band.0 && *f <= band.1 && (f - speed_hz).abs() > EXCLUDE_HZ)
-        .copied()
-        .max_by(|a, b| a.1.total_cmp(&b.1))
-        .unwrap();
-    (f, a, distinct_peak(&sp, band, speed_hz).is_some())
-}
-
-fn floor(sp: &[(f64, f64)]) -> f64 {
-    let mut v: Vec<f64> = sp
-        .iter()
-        .filter(|p| p.0 >= 1.0 && p.0 <= 50.0)
-        .map(|p| p.1)
-        .collect();
-    v.sort_by(f64::total_cmp);
-    v[v.len() / 2]
 }
 
 fn delta(d: f64) -> String {
     format!("inner_damping.log_decrement={d}")
 }
 
-/// (a) Paper: below 15 Hz the displacement is almost constant and set by the amplifier dead
-/// zone. Model, at 5 Hz: the relay amplifier does raise the largest radius over an ideal
-/// amplifier (r_max(relay 0.1 A) > 1.4 · r_max(ideal)) — the switching ripple rides on the
-/// unbalance response — but the width of the dead zone does not set it: 0.05 A and 0.2 A give
-/// r_max within ±30 % of the rig's 0.1 A and r_rms within ±10 % (the rms is the unbalance
-/// response, the same with an ideal amplifier within 15 %). NOT the paper's statement: the
-/// dead-zone width is not what sets the level. At 10 Hz the level is already the flank of the
-/// rigid-body resonances (7.5 / 8.2 Hz), r_max(10 Hz) > 2 · r_max(5 Hz): not constant.
+/// The dead space D on the command (`amplifier.input_dead_zone`), ideal amplifier, 5 Hz:
+/// inside ±D no control current flows and the bearing is the magnet's negative stiffness
+/// k_s, so the rotor drifts until the command leaves the dead space, |x*| = k_i·D/k (linear
+/// law, k = the assigned stiffness). Asserted: the level follows D — r_rms(2·D)/r_rms(D) within
+/// 2 ± 0.5 (D = 0.1 A and 0.2 A, well above the noise and the unbalance response) — and is of
+/// the size of x* at the upper bearing (k_i = 300 N/A, k = 9.43e5 N/m): between 0.5 and 2 × x*.
 #[test]
-fn a_subcritical_level_and_the_dead_zone() {
-    let ideal = run(5.0, &["amplifier.type=\"ideal\""]).radius_after(SETTLE);
-    let narrow = run(5.0, &["amplifier.dead_zone=0.05"]).radius_after(SETTLE);
-    let rig_ = run(5.0, &[]).radius_after(SETTLE);
-    let wide = run(5.0, &["amplifier.dead_zone=0.2"]).radius_after(SETTLE);
-    let ten = run(10.0, &[]).radius_after(SETTLE);
-    let um = |p: (f64, f64)| format!("{:.2}/{:.2} µm", p.0 * 1e6, p.1 * 1e6);
+fn dead_space_sets_an_offset_proportional_to_it() {
+    let ideal = "amplifier.type=\"ideal\"";
+    let d1 = run_at(5.0, &[ideal, "amplifier.input_dead_zone=0.1"], "upper").radius_after(SETTLE);
+    let d2 = run_at(5.0, &[ideal, "amplifier.input_dead_zone=0.2"], "upper").radius_after(SETTLE);
+    let x_star = 300.0 * 0.1 / 9.43e5;
     eprintln!(
-        "5 Hz max/rms: ideal {}, dz 0.05 {}, dz 0.1 {}, dz 0.2 {}; 10 Hz dz 0.1 {}",
-        um(ideal),
-        um(narrow),
-        um(rig_),
-        um(wide),
-        um(ten)
+        "rms 0.1 A {:.2} µm, 0.2 A {:.2} µm; x* {:.2} µm",
+        d1.1 * 1e6,
+        d2.1 * 1e6,
+        x_star * 1e6
     );
+    assert!((d2.1 / d1.1 - 2.0).abs() < 0.5, "{d1:?} {d2:?}");
     assert!(
-        rig_.0 > 1.4 * ideal.0,
-        "relay ripple: {rig_:?} vs {ideal:?}"
+        d1.1 > 0.5 * x_star && d1.1 < 2.0 * x_star,
+        "{d1:?} vs {x_star}"
     );
-    assert!((rig_.1 / ideal.1 - 1.0).abs() < 0.15);
-    for other in [narrow, wide] {
-        assert!(
-            (other.0 / rig_.0 - 1.0).abs() < 0.3,
-            "{other:?} vs {rig_:?}"
-        );
-        assert!(
-            (other.1 / rig_.1 - 1.0).abs() < 0.1,
-            "{other:?} vs {rig_:?}"
-        );
-    }
-    assert!(ten.0 > 2.0 * rig_.0, "{ten:?} vs {rig_:?}");
 }
 
-/// (b) Paper: in resonance and above, the displacement grows with inner damping.
-/// Criterion: r_rms(δ = 0.10) > 1.05 · r_rms(δ = 0.05) at 16 Hz and at 25 Hz.
+/// The case study's amplifier variants: the rig's own amplifier is the one without
+/// overrides, and the others halve, double and remove its dead space.
 #[test]
-fn b_supercritical_displacement_grows_with_inner_damping() {
-    for f in [16.0, 25.0] {
-        let a = run(f, &[&delta(0.05)]).radius_after(SETTLE);
-        let b = run(f, &[&delta(0.1)]).radius_after(SETTLE);
-        eprintln!(
-            "{f} Hz: δ 0.05 {:.2}/{:.2} µm, δ 0.10 {:.2}/{:.2} µm",
-            a.0 * 1e6,
-            a.1 * 1e6,
-            b.0 * 1e6,
-            b.1 * 1e6
-        );
-        assert!(b.1 > 1.05 * a.1, "{f} Hz: {b:?} vs {a:?}");
+fn amplifier_variants_bracket_the_rigs_dead_space() {
+    let v = amplifier_variants(0.05);
+    assert_eq!(v.len(), 5);
+    assert!(v[amb_hil::cli::case_study::RIG_AMPLIFIER].1.is_empty());
+    assert!(v[2].1[0].ends_with("=0.025"));
+    assert!(v[4].1[0].ends_with("=0.1"));
+    assert!(v[1].1[0].ends_with("=0.0"));
+    // Every variant's overrides load.
+    for (label, sets) in &v {
+        let extra = parse_sets(sets).unwrap();
+        load_rig(&rig(), &extra).unwrap_or_else(|e| panic!("{label}: {e}"));
     }
 }
 
-/// (c) Paper: the spectrum at 23 Hz shows the rotation frequency and the first flexural
-/// eigenfrequency. Criterion for a sensor: the line at 23 Hz (±0.2 Hz) is above 3 × the median
-/// amplitude over 1 … 50 Hz, and A_f is a distinct line (local maximum inside the band) above
-/// 3 × that median (it sits at 16.7 Hz, ~0.9 Hz above the 15.8 Hz of the assigned-stiffness
-/// basis: the closed loop shifts it). Model: holds at the LOWER sensor; at the UPPER sensor (the paper's section,
-/// 0.15 m from AMB B, which sits near a node of mode 3) the rotation line is there but no
-/// distinct first-flexural line is (the largest line in the band is at its lower edge, the
-/// skirt of the rigid-body lines) — pinned as such.
+/// Inner damping acts on non-synchronous whirl only: on the synchronous unbalance orbit the
+/// rotor is static in the rotating frame. With no noise and the ideal amplifier, and every
+/// mode damped (the map's least ζ > 0 at 25 Hz for δ = 0.10), the 1× line at the upper sensor
+/// at 25 Hz is the same for δ = 0.05 and 0.10 within 3 %.
 #[test]
-fn c_spectrum_at_23hz() {
-    let f_flex = model().0.frequency_hz(model().1);
-    for sensor in ["upper", "lower"] {
-        let t = run_at(23.0, &[], sensor);
-        let sp = spectrum(&t);
-        let rot = analysis::peak_in(&sp, 22.8, 23.2).unwrap();
-        let (ff, fa, distinct) = flexural_peak(&t, 23.0);
-        let floor = floor(&sp);
-        eprintln!(
-            "23 Hz {sensor}: rotation line {:.3} µm at {:.2} Hz, flexural band max {:.3} µm at \
-             {ff:.2} Hz (distinct: {distinct}), median {:.4} µm",
-            rot.1 * 1e6,
-            rot.0,
-            fa * 1e6,
-            floor * 1e6
-        );
-        assert!(rot.1 > 3.0 * floor, "{sensor}");
-        let shows = distinct && fa > 3.0 * floor;
-        if shows {
-            assert!((ff - f_flex).abs() < 2.0, "{ff} Hz");
-        }
-        assert_eq!(
-            shows,
-            sensor == "lower",
-            "{sensor}: {ff} Hz {fa} m {distinct}"
-        );
+fn inner_damping_leaves_the_synchronous_orbit_alone() {
+    let quiet = [
+        "amplifier.type=\"ideal\"",
+        "amplifier.input_dead_zone=0.0",
+        "sensor[0].noise=0.0",
+        "sensor[1].noise=0.0",
+    ];
+    let d10 = delta(0.1);
+    let (lm, _) = loop_model(&[&quiet[..], &[d10.as_str()]].concat());
+    let least = lm
+        .at_speed(25.0)
+        .modes
+        .iter()
+        .map(|m| m.damping_ratio)
+        .fold(f64::INFINITY, f64::min);
+    assert!(least > 0.0, "a mode is unstable at 25 Hz: ζ {least}");
+    let line = |d: f64| {
+        let dd = delta(d);
+        let t = run_at(25.0, &[&quiet[..], &[dd.as_str()]].concat(), "upper");
+        analysis::peak_in(&spectrum(&t), 24.8, 25.2).unwrap().1
+    };
+    let (a, b) = (line(0.05), line(0.1));
+    eprintln!(
+        "1× line at 25 Hz: δ 0.05 {:.4} µm, δ 0.10 {:.4} µm",
+        a * 1e6,
+        b * 1e6
+    );
+    assert!((b / a - 1.0).abs() < 0.03, "{a} {b}");
+}
+
+/// A noise-driven mode rings at its closed-loop frequency: at 23 Hz the first-flexural line
+/// at the lower sensor (where mode 3 is observable) is a distinct line in the band and lies
+/// within 0.5 Hz + 3 % (the Hann main lobe of the 6 s window is ±0.33 Hz) of the map's
+/// forward or backward closed-loop frequency of mode 3.
+#[test]
+fn first_flexural_line_at_its_closed_loop_frequency() {
+    let (lm, k) = loop_model(&[]);
+    let t = run_at(23.0, &[], "lower");
+    let sp = spectrum(&t);
+    let map = lm.map(&[23.0]);
+    let band = flexural_band(&map, k, 23.0);
+    let (f, a) = distinct_peak(&sp, band, 23.0).expect("a distinct first-flexural line");
+    let (bw, fw) = closed_loop_hz(&map, k, 23.0);
+    eprintln!(
+        "23 Hz lower: line {:.3} µm at {f:.2} Hz; map fwd {fw:.2} bwd {bw:.2}",
+        a * 1e6
+    );
+    let tol = 0.5 + 0.03 * f;
+    assert!(
+        (f - fw).abs() < tol || (f - bw).abs() < tol,
+        "{f} Hz vs {fw} / {bw}"
+    );
+}
+
+/// A line driven by broadband excitation grows as the mode's damping falls: for white force
+/// noise the variance of a mode is ∝ 1/(ζ·ω³), so A(δ = 0.10)/A(δ = 0.05) ≈ √(ζ₀.₀₅/ζ₀.₁₀) at
+/// the same speed. Asserted at 22 Hz (lower sensor, the largest line in the first-flexural
+/// band): the observed ratio within a factor 2 of the map's (one 6 s window of a noise-driven
+/// line scatters by tens of per cent).
+#[test]
+fn flexural_line_height_follows_the_maps_damping() {
+    let speed = 22.0;
+    let (l5, k) = loop_model(&[&delta(0.05)]);
+    let (l10, _) = loop_model(&[&delta(0.1)]);
+    let zeta = |lm: &LoopModel| {
+        lm.at_speed(speed)
+            .modes
+            .iter()
+            .find(|m| m.mode == k && m.whirl == Whirl::Forward)
+            .unwrap()
+            .damping_ratio
+    };
+    let (z5, z10) = (zeta(&l5), zeta(&l10));
+    assert!(z5 > 0.0 && z10 > 0.0, "ζ {z5} {z10}");
+    let predicted = (z5 / z10).sqrt();
+    let height = |d: f64, lm: &LoopModel| {
+        let sp = spectrum(&run_at(speed, &[&delta(d)], "lower"));
+        let band = flexural_band(&lm.map(&[speed]), k, speed);
+        sp.iter()
+            .filter(|(f, _)| *f >= band.0 && *f <= band.1 && (f - speed).abs() > EXCLUDE_HZ)
+            .map(|p| p.1)
+            .fold(0.0, f64::max)
+    };
+    let observed = height(0.1, &l10) / height(0.05, &l5);
+    eprintln!("ζ {z5:.4} → {z10:.4}: predicted ratio {predicted:.2}, observed {observed:.2}");
+    assert!(
+        observed > predicted / 2.0 && observed < predicted * 2.0,
+        "predicted {predicted}, observed {observed}"
+    );
+}
+
+fn eig(mode: usize, whirl: Whirl, f: f64) -> ModeEigen {
+    ModeEigen {
+        mode,
+        whirl,
+        frequency_hz: f,
+        growth_rate_per_s: -1.0,
+        damping_ratio: 0.05,
+        log_decrement: 0.3,
+        share: 1.0,
     }
 }
 
-/// (d) Paper: the first-flexural peak grows with rotation frequency and with δ.
-/// Criteria, at the lower sensor (where mode 3 is observable, see (c)): with δ,
-/// A_f(δ = 0.10) > 1.2 · A_f(δ = 0.05) at 19 and at 25 Hz; with speed,
-/// A_f(25 Hz) > 1.2 · A_f(19 Hz). Model: with δ holds at both speeds; with speed holds for
-/// δ = 0.05 only — for δ = 0.10 the peak is largest just above the critical speed and
-/// A_f(25 Hz) < A_f(19 Hz), pinned as such (paper's statement not reproduced for δ = 0.10).
-/// A_f of one 6 s window of a noise-driven line scatters by tens of per cent; the margins
-/// found were ×1.25 … ×5 (δ) and ×1.75 / ×0.4 (speed).
+/// The line labels of the report: 1× within `EXCLUDE_HZ`, 2×, a closed-loop mode within
+/// 0.5 Hz + 3 %, ν − f of a mode, else none.
 #[test]
-fn d_first_flexural_peak_vs_speed_and_delta() {
-    let mut a = HashMap::new();
-    for f in [19.0, 25.0] {
-        for d in [0.05, 0.1] {
-            let p = flexural_peak(&run_at(f, &[&delta(d)], "lower"), f);
-            eprintln!(
-                "A_f lower at {f} Hz, δ {d}: {:.4} µm at {:.2} Hz (distinct: {})",
-                p.1 * 1e6,
-                p.0,
-                p.2
-            );
-            a.insert((f as i64, (d * 100.0).round() as i64), p.1);
-        }
-    }
-    for f in [19, 25] {
-        assert!(a[&(f, 10)] > 1.2 * a[&(f, 5)], "δ at {f} Hz: {a:?}");
-    }
-    assert!(a[&(25, 5)] > 1.2 * a[&(19, 5)], "speed, δ 0.05: {a:?}");
-    assert!(a[&(25, 10)] < a[&(19, 10)], "speed, δ 0.10: {a:?}");
+fn spectral_lines_are_explained_by_the_map() {
+    let p = SpeedPoint {
+        speed_hz: 23.0,
+        modes: vec![
+            eig(0, Whirl::Forward, 7.3),
+            eig(2, Whirl::Forward, 16.2),
+            eig(2, Whirl::Backward, 14.0),
+        ],
+        other_unstable: vec![],
+    };
+    assert!(explain_line(23.2, 23.0, &p).unwrap().starts_with("1×"));
+    assert!(explain_line(46.1, 23.0, &p).unwrap().starts_with("2×"));
+    assert!(explain_line(16.5, 23.0, &p)
+        .unwrap()
+        .contains("mode 3 forward"));
+    assert!(explain_line(7.6, 23.0, &p)
+        .unwrap()
+        .contains("mode 1 forward"));
+    // 23 − 14.0 = 9.0 Hz: mode 3 backward seen in the rotating frame.
+    assert!(explain_line(9.0, 23.0, &p)
+        .unwrap()
+        .contains("ν − f of mode 3 backward"));
+    assert!(explain_line(30.0, 23.0, &p).is_none());
+}
+
+/// `distinct_peak`: the largest line in the band, away from the rotation line, that is a
+/// local maximum with both neighbours inside the band.
+#[test]
+fn distinct_peak_criterion() {
+    let sp: Vec<(f64, f64)> = (0..200)
+        .map(|i| {
+            let f = i as f64 * 0.25;
+            let a = 1.0
+                + 50.0 * (-((f - 16.0) / 0.3).powi(2)).exp()
+                + 100.0 * (-((f - 23.0) / 0.3).powi(2)).exp();
+            (f, a)
+        })
+        .collect();
+    let p = distinct_peak(&sp, (13.0, 19.0), 23.0).unwrap();
+    assert_eq!(p.0, 16.0);
+    // The band's edge on a falling skirt is not a distinct line.
+    assert!(distinct_peak(&sp, (16.5, 19.0), 23.0).is_none());
+    // The rotation line is excluded even inside the band.
+    assert_eq!(distinct_peak(&sp, (13.0, 25.0), 23.0).unwrap().0, 16.0);
+}
+
+/// `closed_loop_hz` interpolates linearly between map points and holds the end values.
+#[test]
+fn closed_loop_frequency_is_interpolated_in_the_map() {
+    let point = |speed: f64, f: f64| SpeedPoint {
+        speed_hz: speed,
+        modes: vec![eig(2, Whirl::Forward, f), eig(2, Whirl::Backward, f - 1.0)],
+        other_unstable: vec![],
+    };
+    let map = [point(20.0, 16.0), point(21.0, 17.0)];
+    let (b, f) = closed_loop_hz(&map, 2, 20.25);
+    assert!(
+        (f - 16.25).abs() < 1e-12 && (b - 15.25).abs() < 1e-12,
+        "{b} {f}"
+    );
+    assert_eq!(closed_loop_hz(&map, 2, 30.0).1, 17.0);
+    assert_eq!(closed_loop_hz(&map, 2, 0.0).1, 16.0);
+    assert!(closed_loop_hz(&map, 1, 20.5).0.is_nan());
+    assert_eq!(flexural_band(&map, 2, 21.0), (14.0, 19.0));
 }

@@ -1,7 +1,8 @@
-//! `amb-hil case-study` through the binary at `--duration-scale 0.01` (a 2.5 s run-up at
-//! 10 Hz/s, 0.6 s subcritical runs): a smoke test of the pipeline — figures 1–6 as PNG and
-//! SVG, `report.md` with the four statements and the verdict table, `case_study.json`. The
-//! physics at the paper's rate is in `tests/case_study.rs`.
+//! `amb-hil case-study` through the binary: at `--duration-scale 0.01` (a 2.5 s run-up at
+//! 10 Hz/s, 0.6 s subcritical runs) a smoke test of the pipeline — figures 1–6 as PNG and
+//! SVG, `report.md` with the four statements and the verdict table, `case_study.json`; at the
+//! paper's rate the verdicts against their snapshot `tests/data/case_study_verdicts.json`.
+//! The physics behind them is in `tests/case_study.rs`.
 
 use std::process::Command;
 
@@ -42,6 +43,10 @@ fn case_study_writes_figures_and_report() {
         "## (d)",
         "## Verdicts",
         "| (b) larger",
+        "### The closed-loop stability map",
+        "criterion",
+        "observed",
+        "verdict",
     ] {
         assert!(report.contains(needle), "{needle}\n{report}");
     }
@@ -50,5 +55,62 @@ fn case_study_writes_figures_and_report() {
             .unwrap();
     assert_eq!(json["runs"].as_array().unwrap().len(), 2);
     assert_eq!(json["subcritical"].as_array().unwrap().len(), 10);
+    let _ = std::fs::remove_dir_all(&out);
+}
+
+/// The verdicts of the whole case study (250 s run-ups at the paper's 0.1 Hz/s) equal the
+/// checked-in snapshot: a model, rig or criterion change that moves a verdict fails here and
+/// must update `tests/data/case_study_verdicts.json` on purpose (`AMB_HIL_BLESS=1`), with
+/// the reason in its commit. About 2 CPU-minutes in a debug build.
+#[test]
+fn case_study_verdicts_match_the_snapshot() {
+    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));
+    let out = std::env::temp_dir().join(format!("amb-hil-case-study-full-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&out);
+    let o = Command::new(env!("CARGO_BIN_EXE_amb-hil"))
+        .args(["-q", "case-study", "--rig", "hil/rsm.toml", "--out"])
+        .arg(&out)
+        .current_dir(root)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let json: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("case_study.json")).unwrap())
+            .unwrap();
+    let got: Vec<(String, bool)> = json["verdicts"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|v| (v[0].as_str().unwrap().to_string(), v[1].as_bool().unwrap()))
+        .collect();
+    let file = root.join("tests/data/case_study_verdicts.json");
+    let mut snap: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&file).unwrap()).unwrap();
+    if std::env::var_os("AMB_HIL_BLESS").is_some() {
+        snap["verdicts"] = got
+            .iter()
+            .map(|(s, v)| serde_json::json!({"statement": s, "reproduced": v}))
+            .collect();
+        std::fs::write(&file, serde_json::to_string_pretty(&snap).unwrap() + "\n").unwrap();
+        return;
+    }
+    let want: Vec<(String, bool)> = snap["verdicts"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|v| {
+            (
+                v["statement"].as_str().unwrap().to_string(),
+                v["reproduced"].as_bool().unwrap(),
+            )
+        })
+        .collect();
+    assert_eq!(
+        got,
+        want,
+        "the case study's verdicts moved: if that is deliberate, rerun with AMB_HIL_BLESS=1 \
+         and commit tests/data/case_study_verdicts.json with the reason (report: {})",
+        out.join("report.md").display()
+    );
     let _ = std::fs::remove_dir_all(&out);
 }

@@ -60,6 +60,11 @@ fn a_diverged_plant_is_exit_1() {
         "bearing[0].stiffness=1e11",
         "--set",
         "loop.substeps=1",
+        // The rig's dead space on the command eats the small noise-driven currents and
+        // holds the rotor exactly at rest, where nothing can diverge: the explicit
+        // instability needs them to seed it.
+        "--set",
+        "amplifier.input_dead_zone=0.0",
     ]);
     assert_eq!(code, 1, "{stdout}{stderr}");
     let errors: Vec<&str> = stderr.lines().filter(|l| l.contains("error")).collect();

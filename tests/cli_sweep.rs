@@ -200,6 +200,11 @@ fn sweep_with_a_diverged_variant_exits_1() {
         "bearing[0].stiffness=1e6,1e11",
         "--set",
         "loop.substeps=1",
+        // The rig's dead space on the command eats the small noise-driven currents and
+        // holds the rotor exactly at rest, where nothing can diverge: the explicit
+        // instability needs them to seed it.
+        "--set",
+        "amplifier.input_dead_zone=0.0",
         "--jobs",
         "1",
         "--out",

@@ -178,10 +178,12 @@ fn simulated_growth(
 /// * the hand-picked 3000 N·s/m of the earlier rig with δ = 0.1 at 22 Hz, the first
 ///   flexural mode's forward whirl above its critical speed (inner damping feeding it), and at
 ///   5 Hz below it;
-/// * the rig's designed controller, δ = 0.1, 22 Hz, the second flexural mode (4) backward.
+/// * the rig's designed controller, δ = 0.1, 22 Hz, the second flexural mode (4) backward;
+/// * a first-order current loop of 300 Hz instead of the ideal amplifier (its phase lag in
+///   the map's continuous part), 3000 N·s/m, 22 Hz, mode 3 forward.
 #[test]
 fn growth_rates_match_the_plant() {
-    let cases: [(&[&str], f64, usize, Whirl); 4] = [
+    let cases: [(&[&str], f64, usize, Whirl); 5] = [
         (
             &["controller.linear.damping=1000.0"],
             15.0,
@@ -211,6 +213,16 @@ fn growth_rates_match_the_plant() {
             22.0,
             3,
             Whirl::Backward,
+        ),
+        (
+            &[
+                "controller.linear.damping=3000.0",
+                "amplifier={type=\"linear\",bandwidth_hz=300.0,inductance=0.03,\
+                 resistance=0.5,supply_voltage=100.0,lag_samples=1,max_current=8.0}",
+            ],
+            22.0,
+            2,
+            Whirl::Forward,
         ),
     ];
     for (sets, speed, mode, whirl) in cases {
@@ -322,4 +334,28 @@ fn stability_command_prints_the_map() {
     let err = String::from_utf8_lossy(&bad.stderr);
     assert_eq!(err.trim().lines().count(), 1, "{err}");
     assert!(err.contains("--speeds"), "{err}");
+}
+
+/// The rig's controller damping is what `amb-hil design` derives from the target its file
+/// states (ζ ≥ 0.2 for every rigid-body mode at 0 … 25 Hz): the file's value within the
+/// bisection's 0.1 % (and its rounding to 1 N·s/m), and at that damping the least rigid-body
+/// ζ is the target within 0.002.
+#[test]
+fn rig_damping_is_the_design_result() {
+    let rig = rig_with(&[]);
+    let speeds = amb_hil::stability::parse_speeds("0:25:1").unwrap();
+    let d = amb_hil::cli::stability::design(&rig, 0.2, &speeds).unwrap();
+    let c = match rig.controller.as_ref().unwrap().law {
+        amb_hil::control::Law::Linear {
+            damping_n_s_per_m, ..
+        } => damping_n_s_per_m,
+        amb_hil::control::Law::Pid { .. } => panic!("pid"),
+    };
+    eprintln!("design {} N·s/m, rig {c} N·s/m", d.damping_n_s_per_m);
+    assert!(
+        (d.damping_n_s_per_m - c).abs() <= 1e-3 * c + 1.0,
+        "{d:?} vs {c}"
+    );
+    assert!((d.rigid_min_zeta - 0.2).abs() < 2e-3, "{d:?}");
+    assert!(d.min_zeta > 0.0, "every mode damped: {d:?}");
 }

@@ -1,7 +1,9 @@
 //! `amb-hil case-study`: section IV of the paper (inner damping on the RSM rotor) in one
-//! command. Two run-ups 0 → 25 Hz at 0.1 Hz/s (δ = 0.05 and δ = 0.10, in parallel), three
-//! short constant-10 Hz runs with different amplifier dead zones, figures 1–6 as PNG+SVG and
-//! `report.md` setting the paper's statements beside our numbers, with the criteria used.
+//! command. Two run-ups 0 → 25 Hz at 0.1 Hz/s (δ = 0.05 and δ = 0.10, in parallel), short
+//! constant-speed runs at 5 and 10 Hz with the amplifier's dead space varied, the closed-loop
+//! stability map of the rig ([`crate::stability`]) for both δ, figures 1–6 as PNG+SVG and
+//! `report.md` setting the paper's statements beside our numbers: for each, "criterion …;
+//! observed …; verdict", and what the stability map says about it.
 //!
 //! The 10/22/23/25 Hz figures are windows cut from the run-up telemetry around the time the
 //! ramp passes those speeds (at 0.1 Hz/s a 1 s trace spans 0.1 Hz, a 4 s spectrum 0.4 Hz);
@@ -18,11 +20,12 @@ use crate::cli::simulate::{parse_sets, run_scenario, Run};
 use crate::config::range::{flag, Range};
 use crate::config::{load_rig, Override};
 use crate::plot::{LineChart, Series, PALETTE};
-use crate::rotor::{campbell, ModalModel, ModeKind};
+use crate::rotor::{ModalModel, ModeKind};
 use crate::sim::analysis::{self, TrackedPeak};
 use crate::sim::scenario::SpeedSegment;
 use crate::sim::sweep::parallel_map;
 use crate::sim::Scenario;
+use crate::stability::{crossings, LoopModel, ModeEigen, SpeedPoint, Whirl};
 use crate::{Error, Result};
 
 /// The two inner-damping log decrements of the paper.
@@ -30,26 +33,42 @@ pub const DELTAS: [f64; 2] = [0.05, 0.10];
 /// Subcritical speeds of the amplifier check, Hz (6 s constant-speed runs).
 pub const SUBCRITICAL_HZ: [f64; 2] = [5.0, 10.0];
 
-/// Amplifier variants of the subcritical check: (label, overrides as `KEY=VALUE`). The first
-/// four answer "set by the dead zone" (none, narrower, the rig's, wider); the last is an
-/// observation: a dead zone on the control-current command instead of the current error.
-pub const AMPLIFIERS: [(&str, &str); 5] = [
-    ("ideal amplifier (no dead zone)", "amplifier.type=\"ideal\""),
-    ("relay, dead zone 0.05 A", "amplifier.dead_zone=0.05"),
-    ("relay, dead zone 0.1 A (rig)", "amplifier.dead_zone=0.1"),
-    ("relay, dead zone 0.2 A", "amplifier.dead_zone=0.2"),
-    (
-        "relay 0.1 A + 0.1 A dead zone on the command",
-        "amplifier.input_dead_zone=0.1",
-    ),
-];
+/// Index of the rig's own amplifier in [`amplifier_variants`].
+pub const RIG_AMPLIFIER: usize = 3;
+
+/// Amplifier variants of the subcritical check around the rig's dead space D
+/// (`amplifier.input_dead_zone`): (label, overrides as `KEY=VALUE`). Ideal without dead
+/// space, the relay without dead space, D/2, the rig's D, 2·D: the paper's "set by the dead
+/// space" is a level that follows D.
+pub fn amplifier_variants(d_a: f64) -> Vec<(String, Vec<String>)> {
+    let dz = |v: f64| format!("amplifier.input_dead_zone={v:?}");
+    vec![
+        (
+            "ideal amplifier, no dead space".into(),
+            vec!["amplifier.type=\"ideal\"".into(), dz(0.0)],
+        ),
+        ("relay, no dead space".into(), vec![dz(0.0)]),
+        (
+            format!("relay + dead space {:?} A (D/2)", d_a / 2.0),
+            vec![dz(d_a / 2.0)],
+        ),
+        (
+            format!("relay + dead space {d_a:?} A (the rig's D)"),
+            vec![],
+        ),
+        (
+            format!("relay + dead space {:?} A (2·D)", 2.0 * d_a),
+            vec![dz(2.0 * d_a)],
+        ),
+    ]
+}
 
 /// Steady displacement of one subcritical run: (largest, rms) radius after 2 s, m.
 #[derive(Debug, Clone, Copy, Serialize)]
 pub struct Steady {
     /// Rotation frequency, Hz.
     pub speed_hz: f64,
-    /// Index into `AMPLIFIERS`.
+    /// Index into [`amplifier_variants`].
     pub amplifier: usize,
     /// Largest radius after 2 s, m.
     pub peak_m: f64,
@@ -155,11 +174,78 @@ pub fn first_flexural(model: &ModalModel) -> Option<(usize, f64)> {
         .map(|k| (k, model.frequency_hz(k)))
 }
 
+/// The closed-loop (backward, forward) whirl frequencies of `mode` at `speed_hz`, Hz,
+/// interpolated linearly in the stability map `points` (ascending speeds; the end values
+/// outside them; NaN where the map has no such eigenvalue).
+pub fn closed_loop_hz(points: &[SpeedPoint], mode: usize, speed_hz: f64) -> (f64, f64) {
+    let f = |p: &SpeedPoint, w: Whirl| mode_at(p, mode, w).map_or(f64::NAN, |m| m.frequency_hz);
+    let i = points.partition_point(|p| p.speed_hz < speed_hz);
+    let at = |w: Whirl| match (i.checked_sub(1).map(|j| &points[j]), points.get(i)) {
+        (Some(a), Some(b)) if b.speed_hz > a.speed_hz => {
+            let t = (speed_hz - a.speed_hz) / (b.speed_hz - a.speed_hz);
+            f(a, w) + t * (f(b, w) - f(a, w))
+        }
+        (_, Some(b)) => f(b, w),
+        (Some(a), None) => f(a, w),
+        (None, None) => f64::NAN,
+    };
+    (at(Whirl::Backward), at(Whirl::Forward))
+}
+
 /// Band in which the first-flexural whirl is sought at rotation frequency `speed_hz`: from
-/// its backward-whirl frequency − 2 Hz to its forward-whirl frequency + 2 Hz (Campbell).
-pub fn flexural_band(model: &ModalModel, mode: usize, speed_hz: f64) -> (f64, f64) {
-    let p = &campbell(model, &[speed_hz])[0];
-    (p.backward_hz[mode] - 2.0, p.forward_hz[mode] + 2.0)
+/// its closed-loop backward-whirl frequency − 2 Hz to its forward-whirl frequency + 2 Hz, from
+/// the stability map `points`.
+pub fn flexural_band(points: &[SpeedPoint], mode: usize, speed_hz: f64) -> (f64, f64) {
+    let (b, f) = closed_loop_hz(points, mode, speed_hz);
+    (b - 2.0, f + 2.0)
+}
+
+/// What a spectral line at `f_hz` is at rotation frequency `speed_hz`, from the map point
+/// `point` at that speed: the rotation line (within [`EXCLUDE_HZ`]), its 2× harmonic, a
+/// closed-loop mode (within 0.5 Hz + 3 %: the Hann main lobe of a 4 s window is ±0.5 Hz),
+/// or a difference ν − f_mode (a mode's rotating-frame frequency, where the rotating-frame
+/// forces of inner damping act); `None` if none of these.
+pub fn explain_line(f_hz: f64, speed_hz: f64, point: &SpeedPoint) -> Option<String> {
+    if (f_hz - speed_hz).abs() <= EXCLUDE_HZ {
+        return Some("1× rotation (unbalance response)".into());
+    }
+    if (f_hz - 2.0 * speed_hz).abs() <= EXCLUDE_HZ {
+        return Some("2× rotation".into());
+    }
+    let tol = 0.5 + 0.03 * f_hz;
+    let near = |g: &dyn Fn(&ModeEigen) -> f64| {
+        point
+            .modes
+            .iter()
+            .map(|m| (m, (g(m) - f_hz).abs()))
+            .filter(|x| x.1 <= tol)
+            .min_by(|a, b| a.1.total_cmp(&b.1))
+            .map(|x| *x.0)
+    };
+    if let Some(m) = near(&|m| m.frequency_hz) {
+        return Some(format!(
+            "mode {} {} whirl (closed loop {:.2} Hz, ζ {:.3})",
+            m.mode + 1,
+            whirl_word(m.whirl),
+            m.frequency_hz,
+            m.damping_ratio
+        ));
+    }
+    near(&|m| (speed_hz - m.frequency_hz).abs()).map(|m| {
+        format!(
+            "ν − f of mode {} {} ({:.2} Hz: its frequency in the rotating frame)",
+            m.mode + 1,
+            whirl_word(m.whirl),
+            (speed_hz - m.frequency_hz).abs()
+        )
+    })
+}
+
+fn whirl_word(w: Whirl) -> &'static str {
+    match w {
+        Whirl::Forward => "forward",
+        Whirl::Backward => "backward",
+    }
 }
 
 /// Rotation-frequency lines closer than this are not taken for the mode, Hz.
@@ -187,6 +273,8 @@ struct CaseStudyJson {
     runs: Vec<RunFigures>,
     subcritical: Vec<Steady>,
     spectral: Vec<SensorSpec>,
+    /// The closed-loop stability map for each δ.
+    stability: Vec<Vec<SpeedPoint>>,
     verdicts: Vec<(String, bool)>,
 }
 
@@ -250,6 +338,39 @@ fn mean(v: impl Iterator<Item = f64>) -> f64 {
     }
 }
 
+/// The stability map's view of one mode at one speed: "f Hz, ζ, Λ".
+fn mode_at(point: &SpeedPoint, mode: usize, whirl: Whirl) -> Option<ModeEigen> {
+    point
+        .modes
+        .iter()
+        .find(|m| m.mode == mode && m.whirl == whirl)
+        .copied()
+}
+
+fn eig_text(m: Option<ModeEigen>) -> String {
+    m.map_or("–".into(), |m| {
+        format!(
+            "{:.2} Hz, ζ {:.4}, Λ {:.4}",
+            m.frequency_hz, m.damping_ratio, m.log_decrement
+        )
+    })
+}
+
+/// The map point of `points` nearest to `speed_hz`.
+fn point_at(points: &[SpeedPoint], speed_hz: f64) -> &SpeedPoint {
+    points
+        .iter()
+        .min_by(|a, b| {
+            (a.speed_hz - speed_hz)
+                .abs()
+                .total_cmp(&(b.speed_hz - speed_hz).abs())
+        })
+        .expect("a map has points")
+}
+
+/// Speeds of the map in the report, Hz.
+const MAP_SPEEDS_HZ: (f64, f64, f64) = (0.0, 25.0, 0.25);
+
 /// Runs the command.
 pub fn run(args: &CaseStudyArgs) -> Result<()> {
     flag(
@@ -268,6 +389,21 @@ pub fn run(args: &CaseStudyArgs) -> Result<()> {
         e.push(Override::builtin("case study", key, &toml::Value::Float(v)));
         e
     };
+    // The closed-loop stability map of the rig for each δ.
+    let loops = DELTAS
+        .iter()
+        .map(|&d| {
+            let r = load_rig(&args.rig, &with("inner_damping.log_decrement", d))?;
+            LoopModel::new(&r, &model, None)
+        })
+        .collect::<Result<Vec<_>>>()?;
+    let (m0, m1, mstep) = MAP_SPEEDS_HZ;
+    let map_speeds: Vec<f64> = (0..=((m1 - m0) / mstep).round() as usize)
+        .map(|i| m0 + i as f64 * mstep)
+        .collect();
+    let maps: Vec<Vec<SpeedPoint>> = loops.iter().map(|l| l.map(&map_speeds)).collect();
+    let dead_space_a = rig.plant_config()?.amplifier.input_dead_zone_a;
+    let variants = amplifier_variants(dead_space_a);
     let start = Instant::now();
     // The two run-ups side by side, then the subcritical amplifier runs two at a time.
     let runs = parallel_map(&DELTAS, 2, |&d| {
@@ -282,7 +418,7 @@ pub fn run(args: &CaseStudyArgs) -> Result<()> {
     let wall = start.elapsed().as_secs_f64();
     let mut cases = Vec::new();
     for &f in &SUBCRITICAL_HZ {
-        for a in 0..AMPLIFIERS.len() {
+        for a in 0..variants.len() {
             cases.push((f, a));
         }
     }
@@ -290,7 +426,7 @@ pub fn run(args: &CaseStudyArgs) -> Result<()> {
     let sub_s = 6.0 * (10.0 * args.duration_scale).clamp(0.1, 1.0);
     let steady = parallel_map(&cases, 2, |&(f, a)| -> Result<Steady> {
         let mut e = extra.clone();
-        e.extend(parse_sets(&[AMPLIFIERS[a].1.to_string()])?);
+        e.extend(parse_sets(&variants[a].1)?);
         let run = run_scenario(&args.rig, &Scenario::constant("sub", f, sub_s), &e, false)?;
         let (peak_m, rms_m) = Traces::of(&run, &args.sensor)?.radius_after(sub_s / 3.0);
         Ok(Steady {
@@ -367,17 +503,16 @@ pub fn run(args: &CaseStudyArgs) -> Result<()> {
             sensors.push(st.name.clone());
         }
     }
-    let band23 = flexural_band(&model, mode, 23.0);
     let scale = args.duration_scale;
     let mut spec: Vec<SensorSpec> = Vec::new();
     for sensor in &sensors {
-        for (run, d) in runs.iter().zip(DELTAS) {
+        for (i, (run, d)) in runs.iter().zip(DELTAS).enumerate() {
             let t = Traces::of(run, sensor)?;
             let (_, r) = window_at(&t, 23.0, 4.0);
             let speed = mean(t.speed[r.clone()].iter().copied());
             let sp = analysis::spectrum(&t.x[r], t.rate_hz);
             let rot = analysis::peak_in(&sp, speed - EXCLUDE_HZ, speed + EXCLUDE_HZ);
-            let flex = distinct_peak(&sp, band23, speed);
+            let flex = distinct_peak(&sp, flexural_band(&maps[i], mode, speed), speed);
             let mut floor: Vec<f64> = sp
                 .iter()
                 .filter(|(f, _)| *f >= 1.0 && *f <= 50.0)
@@ -389,7 +524,7 @@ pub fn run(args: &CaseStudyArgs) -> Result<()> {
                 &t.x,
                 t.rate_hz,
                 (4.0 * scale.min(1.0), 1.0 * scale.min(1.0)),
-                |s| flexural_band(&model, mode, s),
+                |s| flexural_band(&maps[i], mode, s),
                 EXCLUDE_HZ,
             );
             spec.push(SensorSpec {
@@ -417,21 +552,52 @@ pub fn run(args: &CaseStudyArgs) -> Result<()> {
             })
             .collect()
     };
+    // Figure 5 marks the closed-loop frequencies of the flexural modes at 23 Hz (δ = 0.05).
+    let at23 = point_at(&maps[0], 23.0);
+    let top = spec
+        .iter()
+        .flat_map(|s| s.spectrum.iter().map(|p| p.1))
+        .fold(0.0, f64::max)
+        * um;
+    let mut fig5 = per_spec(&|s| s.spectrum.clone());
+    for m in at23
+        .modes
+        .iter()
+        .filter(|m| model.kind(m.mode) == ModeKind::Flexural && m.frequency_hz <= 50.0)
+    {
+        fig5.push(Series {
+            name: format!(
+                "mode {} {} {:.2} Hz (closed loop)",
+                m.mode + 1,
+                whirl_word(m.whirl),
+                m.frequency_hz
+            ),
+            points: vec![(m.frequency_hz, 0.0), (m.frequency_hz, top)],
+            color: PALETTE[(4 + m.mode) % PALETTE.len()],
+            markers: m.whirl == Whirl::Backward,
+        });
+    }
     LineChart {
-        title: "Fig. 5: spectrum of sensor x at 23 Hz (4 s run-up window, Hann)".into(),
+        title: "Fig. 5: spectrum of sensor x at 23 Hz (4 s run-up window, Hann); vertical: \
+                closed-loop flexural frequencies"
+            .into(),
         x_label: "frequency [Hz]".into(),
         y_label: "amplitude [µm]".into(),
-        series: per_spec(&|s| s.spectrum.clone()),
+        series: fig5,
     }
     .write(out, "fig5_spectrum_23hz")?;
     LineChart {
-        title: format!("Fig. 6: first flexural mode ({f_flex:.1} Hz) peak in the sensor x spectra"),
+        title: format!(
+            "Fig. 6: first flexural mode (mode {}) peak in the sensor x spectra, log scale",
+            mode + 1
+        ),
         x_label: "rotation frequency [Hz]".into(),
-        y_label: "peak amplitude [µm]".into(),
+        y_label: "peak amplitude [log₁₀ µm]".into(),
         series: per_spec(&|s| {
             s.tracked
                 .iter()
-                .map(|q| (q.speed_hz, q.amplitude))
+                .filter(|q| q.amplitude > 0.0)
+                .map(|q| (q.speed_hz, (q.amplitude * um).log10() / um))
                 .collect()
         }),
     }
@@ -452,8 +618,8 @@ pub fn run(args: &CaseStudyArgs) -> Result<()> {
         "# Case study: inner damping on the RSM rotor (paper section IV)\n\n\
          Rig `{}` ({} Hz polling, {} substeps, {}), sensor `{}`. \
          Run-up 0 → 25 Hz at {:.3} Hz/s ({:.0} s simulated) for δ = 0.05 and δ = 0.10, run in \
-         parallel: {:.1} s wall for everything. First flexural mode: {:.2} Hz on the assigned \
-         stiffness (mode {}).\n",
+         parallel: {:.1} s wall for everything. First flexural mode: mode {}, {:.2} Hz on the \
+         assigned stiffness; in the closed loop at 23 Hz (stability map, δ = 0.05) {}.\n",
         rig.name,
         rig.loop_rate_hz,
         rig.substeps,
@@ -462,8 +628,19 @@ pub fn run(args: &CaseStudyArgs) -> Result<()> {
         0.1 / scale,
         scenario.duration_s,
         wall,
+        mode + 1,
         f_flex,
-        mode + 1
+        {
+            let (b, f) = closed_loop_hz(&maps[0], mode, 23.0);
+            format!("{f:.2} Hz forward and {b:.2} Hz backward")
+        }
+    );
+    let _ = writeln!(
+        w,
+        "Each finding reads: criterion (fixed before the runs); observed; verdict. The \
+         explanations come from the closed-loop stability map (`amb-hil stability`: the \
+         linearized rotor, bearings, controller and delays in discrete time, inner damping \
+         as its first-harmonic equivalent).\n"
     );
     let _ = writeln!(
         w,
@@ -488,6 +665,57 @@ pub fn run(args: &CaseStudyArgs) -> Result<()> {
          1 s traces centred on the time the ramp passes 10 and 22 Hz, the last second of the \
          ramp for 25 Hz, and a 4 s window centred on 23 Hz for the spectrum.\n"
     );
+    // The map in brief: the paper's five modes at a few speeds, both δ.
+    let _ = writeln!(
+        w,
+        "### The closed-loop stability map\n\n\
+         Frequency, damping ratio ζ and log decrement Λ of the paper's five modes (forward \
+         whirl; backward in `case_study.json`), δ = 0.05 / δ = 0.10:\n"
+    );
+    let _ = writeln!(
+        w,
+        "| mode | speed | δ = 0.05 | δ = 0.10 |\n|---|---|---|---|"
+    );
+    for k in 0..model.modes().min(5) {
+        for f in [0.0, 10.0, 16.0, 23.0, 25.0] {
+            let _ = writeln!(
+                w,
+                "| {} fwd | {f} Hz | {} | {} |",
+                k + 1,
+                eig_text(mode_at(point_at(&maps[0], f), k, Whirl::Forward)),
+                eig_text(mode_at(point_at(&maps[1], f), k, Whirl::Forward))
+            );
+        }
+    }
+    for (map, d) in maps.iter().zip(DELTAS) {
+        let c = crossings(map);
+        let list: Vec<String> = c
+            .iter()
+            .map(|c| {
+                format!(
+                    "mode {} {} at {:.2} Hz ({})",
+                    c.mode + 1,
+                    whirl_word(c.whirl),
+                    c.speed_hz,
+                    if c.destabilizes {
+                        "unstable above"
+                    } else {
+                        "stable above"
+                    }
+                )
+            })
+            .collect();
+        let _ = writeln!(
+            w,
+            "\nZero-damping crossings 0–25 Hz, δ = {d:.2}: {}.",
+            if list.is_empty() {
+                "none (every mode stays damped)".to_string()
+            } else {
+                list.join("; ")
+            }
+        );
+    }
+    let _ = writeln!(w);
 
     // (a)
     let sub0 = sub(&amp[0]);
@@ -509,33 +737,38 @@ pub fn run(args: &CaseStudyArgs) -> Result<()> {
             .find(|s| s.speed_hz == f && s.amplifier == a)
             .map_or(f64::NAN, |s| s.peak_m)
     };
-    let set_by_dz = SUBCRITICAL_HZ
-        .iter()
-        .all(|&f| st(f, 3) > 1.3 * st(f, 2) && st(f, 0) < 0.67 * st(f, 2));
+    let set_by_dz = dead_space_a > 0.0
+        && SUBCRITICAL_HZ.iter().all(|&f| {
+            st(f, 4) > 1.3 * st(f, RIG_AMPLIFIER) && st(f, 1) < 0.67 * st(f, RIG_AMPLIFIER)
+        });
     verdicts.push(("(a) nearly constant below 15 Hz".to_string(), flat));
-    verdicts.push(("(a) set by the amplifier dead zone".to_string(), set_by_dz));
+    verdicts.push(("(a) set by the amplifier dead space".to_string(), set_by_dz));
     let _ = writeln!(
         w,
-        "## (a) Below 15 Hz the displacement is nearly constant, set by the amplifier dead zone\n\n\
+        "## (a) Below 15 Hz the displacement is nearly constant, set by the amplifiers' dead space\n\n\
          Figure: `fig1_displacement_vs_speed.png`, `fig2_oscillations_10hz.png`.\n\n\
-         * Bins 1–15 Hz (0.25 Hz), δ = 0.05: median {:.2} µm, largest {:.2} µm at {:.2} Hz \
-         (δ = 0.10: median {:.2} µm). Criterion \"nearly constant\": largest ≤ 2 × median → \
-         **{}**.\n\
-         * Constant-speed runs, {sub_s} s, radius after {:.1} s (δ = 0.05), largest / rms:\n",
+         * Nearly constant — criterion: over the 0.25 Hz bins of 1–15 Hz, largest ≤ 2 × median \
+         (δ = 0.05); observed: median {:.2} µm, largest {:.2} µm at {:.2} Hz (δ = 0.10: median \
+         {:.2} µm); verdict: **{}**.\n\
+         * Set by the dead space — criterion: in constant-speed runs at every speed of the \
+         table (largest radius after {:.1} s of {sub_s} s), doubling the dead space raises the \
+         level by > 30 % and removing it lowers the level below 2/3; observed: the table; \
+         verdict: **{}**.\n",
         med0 * um,
         max0 * um,
         at_max,
         med1 * um,
         yes(flat),
         sub_s / 3.0,
+        yes(set_by_dz)
     );
     let _ = writeln!(
         w,
-        "| amplifier | {} |",
+        "| amplifier (largest / rms radius) | {} |",
         SUBCRITICAL_HZ.map(|f| format!("{f} Hz")).join(" | ")
     );
     let _ = writeln!(w, "|---|{}", "---|".repeat(SUBCRITICAL_HZ.len()));
-    for (a, (label, _)) in AMPLIFIERS.iter().enumerate() {
+    for (a, (label, _)) in variants.iter().enumerate() {
         let cells: Vec<String> = SUBCRITICAL_HZ
             .iter()
             .map(|&f| {
@@ -549,23 +782,59 @@ pub fn run(args: &CaseStudyArgs) -> Result<()> {
             .collect();
         let _ = writeln!(w, "| {label} | {} |", cells.join(" | "));
     }
+    // Explanation: the dead-space offset and the rigid-body resonances.
+    let plant = rig.plant_config()?;
+    let offsets: Vec<String> = plant
+        .bearings
+        .iter()
+        .filter_map(|b| match (b.kind, &rig.controller) {
+            (crate::plant::bearing::BearingKind::Amb(mg), Some(c)) => {
+                let k = match c.law {
+                    crate::control::Law::Linear {
+                        stiffness_n_per_m, ..
+                    } => stiffness_n_per_m.unwrap_or(b.assigned_stiffness_n_per_m),
+                    crate::control::Law::Pid {
+                        proportional_a_per_m,
+                        ..
+                    } => {
+                        mg.current_gain_n_per_a() * proportional_a_per_m
+                            - mg.position_stiffness_n_per_m()
+                    }
+                };
+                Some(format!(
+                    "{} {:.1} µm",
+                    b.name,
+                    mg.current_gain_n_per_a() * dead_space_a / k * um
+                ))
+            }
+            _ => None,
+        })
+        .collect();
+    let rigid: Vec<String> = (0..model.modes())
+        .filter(|&k| model.kind(k) == ModeKind::RigidBody)
+        .map(|k| {
+            let m = mode_at(point_at(&maps[0], 0.0), k, Whirl::Forward);
+            format!(
+                "mode {} {}, amplification 1/(2ζ) ≈ {:.1}",
+                k + 1,
+                eig_text(m),
+                m.map_or(f64::NAN, |m| 0.5 / m.damping_ratio)
+            )
+        })
+        .collect();
     let _ = writeln!(
         w,
-        "\nCriterion \"set by the dead zone\" (largest radius, at every speed of the table): \
-         the 0.2 A dead zone raises it by > 30 % over the rig's 0.1 A and the ideal amplifier \
-         lowers it below 2/3 → **{}**. The last row is not the rig's model: it puts the dead \
-         zone on the control-current command (`amplifier.input_dead_zone`), where no control \
-         force acts until (k + k_s)·|x| > k_i·0.1 A.\n",
-        yes(set_by_dz)
+        "\nExplanation. Inside the dead space D no control current flows and the bearing is \
+         the open magnet's negative stiffness k_s, so the rotor drifts until the command \
+         leaves the dead space: |x*| = k_i·D/(k_i·K_p − k_s) = k_i·D/k for the linear law \
+         (k_i·K_p = k + k_s), here {} at the bearings — a level that does not depend on \
+         speed and is proportional to D, with the relay's switching riding on it. On top of \
+         it sits the unbalance response, which the rigid-body resonances amplify: at \
+         standstill the map gives {}. The level is flat if the dead-space offset dominates the \
+         unbalance response across 1–15 Hz, and humped at the rigid-body frequencies if not.\n",
+        offsets.join(", "),
+        rigid.join("; ")
     );
-    if !flat {
-        let _ = writeln!(
-            w,
-            "Not reproduced as stated: the model shows the rigid-body resonances (7.5 and \
-             8.2 Hz on the assigned stiffness) as a hump in figure 1; away from them the level \
-             is close to the median above.\n"
-        );
-    }
 
     // (b)
     let high = |a: &[(f64, f64)]| -> Vec<(f64, f64)> {
@@ -583,30 +852,58 @@ pub fn run(args: &CaseStudyArgs) -> Result<()> {
         "(b) larger for δ = 0.10 at and above resonance".to_string(),
         b_ok,
     ));
+    let lam = |map: &[SpeedPoint], f: f64| {
+        mode_at(point_at(map, f), mode, Whirl::Forward).map_or(f64::NAN, |m| m.log_decrement)
+    };
     let _ = writeln!(
         w,
         "## (b) In resonance and above, the displacement is larger for δ = 0.10 than for 0.05\n\n\
          Figure: `fig1_displacement_vs_speed.png`, `fig3_oscillations_22hz.png`, \
          `fig4_oscillations_25hz.png`.\n\n\
-         * Bins ≥ 15 Hz: mean of δ=0.10/δ=0.05 = {:.2}; δ = 0.10 larger in {} of {} bins; mean \
-         level δ = 0.05: {:.2} µm, δ = 0.10: {:.2} µm. Criterion: mean ratio > 1.1 and larger in \
-         ≥ 75 % of bins → **{}**.\n",
+         * Criterion: over the bins ≥ 15 Hz the mean ratio δ=0.10/δ=0.05 > 1.1 and δ = 0.10 \
+         larger in ≥ 75 % of bins; observed: mean ratio {:.2}, larger in {} of {} bins, mean \
+         level {:.2} µm (δ = 0.05) and {:.2} µm (δ = 0.10); verdict: **{}**.\n\n\
+         Explanation. On the synchronous unbalance orbit the rotor does not deform in the \
+         rotating frame, so inner damping does nothing to the 1× response; it acts on the \
+         non-synchronous whirl of the flexural mode. Above its critical speed the forward \
+         first-flexural whirl is slower than the spin and inner damping feeds it: the map's \
+         log decrement of mode {} forward at 16 / 23 / 25 Hz is {:.4} / {:.4} / {:.4} for \
+         δ = 0.05 and {:.4} / {:.4} / {:.4} for δ = 0.10 (at 10 Hz, below the critical speed: \
+         {:.4} and {:.4}). A mode driven by the same broadband excitation (the relay's \
+         switching, sensor noise) rings in proportion to 1/√ζ, so the map predicts the \
+         first-flexural whirl {:.2} × higher for δ = 0.10 at 23 Hz: the displacement grows \
+         with δ by that factor on the share that whirl has of it, and not at all on the 1× \
+         orbit and the dead-space offset.\n",
         ratio,
         larger,
         pairs.len(),
         mean(pairs.iter().map(|p| p.0)) * um,
         mean(pairs.iter().map(|p| p.1)) * um,
-        yes(b_ok)
+        yes(b_ok),
+        mode + 1,
+        lam(&maps[0], 16.0),
+        lam(&maps[0], 23.0),
+        lam(&maps[0], 25.0),
+        lam(&maps[1], 16.0),
+        lam(&maps[1], 23.0),
+        lam(&maps[1], 25.0),
+        lam(&maps[0], 10.0),
+        lam(&maps[1], 10.0),
+        (lam(&maps[0], 23.0) / lam(&maps[1], 23.0)).sqrt(),
     );
 
     // (c)
+    let (bw23, fw23) = closed_loop_hz(&maps[0], mode, 23.0);
     let _ = writeln!(
         w,
         "## (c) The spectrum at 23 Hz shows the rotation frequency and the first flexural \
          eigenfrequency\n\nFigure: `fig5_spectrum_23hz.png` (4 s window of the run-up centred \
-         on 23 Hz; first-flexural band {:.1}–{:.1} Hz, lines within {EXCLUDE_HZ} Hz of the \
-         rotation frequency excluded; a line counts if it is a local maximum inside the band).\n",
-        band23.0, band23.1
+         on 23 Hz; vertical lines: the closed-loop flexural frequencies). The first-flexural \
+         reference is the closed-loop whirl of mode {} at 23 Hz from the stability map, \
+         {fw23:.2} Hz forward and {bw23:.2} Hz backward; its band is backward − 2 Hz … forward \
+         + 2 Hz, lines within {EXCLUDE_HZ} Hz of the rotation frequency excluded, and a line \
+         counts if it is a local maximum inside the band.\n",
+        mode + 1
     );
     for sensor in &sensors {
         let mine: Vec<&SensorSpec> = spec.iter().filter(|s| &s.sensor == sensor).collect();
@@ -614,19 +911,37 @@ pub fn run(args: &CaseStudyArgs) -> Result<()> {
             s.rot.is_some_and(|p| p.1 > 3.0 * s.floor)
                 && s.flex.is_some_and(|p| p.1 > 3.0 * s.floor)
         });
+        let _ = writeln!(
+            w,
+            "* {sensor} sensor — criterion: the rotation line and a distinct first-flexural \
+             line both above 3 × the median of 1–50 Hz, for both δ; verdict: **{}**. Observed:",
+            yes(ok)
+        );
         for s in &mine {
+            let di = DELTAS.iter().position(|d| *d == s.delta).unwrap_or(0);
+            let point = point_at(&maps[di], 23.0);
+            let (bw, fw) = closed_loop_hz(&maps[di], mode, 23.0);
             let rot = s.rot.map_or("none".to_string(), |p| {
-                format!("{:.3} µm at {:.2} Hz", p.1 * um, p.0)
-            });
-            let flex = s.flex.map_or("no distinct line".to_string(), |p| {
                 format!(
-                    "{:.3} µm at {:.2} Hz ({:.1} × the median, {:+.2} Hz from {f_flex:.2} Hz)",
+                    "{:.3} µm at {:.2} Hz ({:.1} × the median)",
                     p.1 * um,
                     p.0,
-                    p.1 / s.floor,
-                    p.0 - f_flex
+                    p.1 / s.floor
                 )
             });
+            let flex = s
+                .flex
+                .map_or("no distinct line in the band".to_string(), |p| {
+                    format!(
+                        "{:.3} µm at {:.2} Hz ({:.1} × the median; {:+.2} Hz from the closed-loop \
+                     forward {fw:.2} Hz, {:+.2} Hz from the backward {bw:.2} Hz)",
+                        p.1 * um,
+                        p.0,
+                        p.1 / s.floor,
+                        p.0 - fw,
+                        p.0 - bw
+                    )
+                });
             let mut lines: Vec<(f64, f64)> = s
                 .spectrum
                 .windows(3)
@@ -634,32 +949,50 @@ pub fn run(args: &CaseStudyArgs) -> Result<()> {
                 .map(|w| w[1])
                 .collect();
             lines.sort_by(|a, b| b.1.total_cmp(&a.1));
+            let speed = s.rot.map_or(23.0, |p| p.0);
             let top: Vec<String> = lines
                 .iter()
                 .take(4)
-                .map(|p| format!("{:.2} Hz ({:.3} µm)", p.0, p.1 * um))
+                .map(|p| {
+                    format!(
+                        "{:.2} Hz ({:.3} µm): {}",
+                        p.0,
+                        p.1 * um,
+                        explain_line(p.0, speed, point)
+                            .unwrap_or_else(|| "not a line the map explains".into())
+                    )
+                })
                 .collect();
             let _ = writeln!(
                 w,
-                "* {} sensor, δ = {:.2}: rotation line {rot}; first-flexural line {flex}; median \
-                 1–50 Hz {:.4} µm; largest lines: {}.",
-                s.sensor,
+                "  * δ = {:.2}: rotation line {rot}; first-flexural line {flex}; median 1–50 Hz \
+                 {:.4} µm. The four largest lines: {}.",
                 s.delta,
                 s.floor * um,
-                top.join(", ")
+                top.join("; ")
             );
         }
-        let _ = writeln!(
-            w,
-            "\n{sensor} sensor: criterion both lines above 3 × the median (the flexural one a \
-             distinct line in the band) → **{}**.\n",
-            yes(ok)
-        );
         verdicts.push((
             format!("(c) 23 Hz spectrum, {sensor} sensor: rotation and first flexural"),
             ok,
         ));
     }
+    let _ = writeln!(
+        w,
+        "\nExplanation. A mode shows at a sensor in proportion to its mode value there: the \
+         map's eigenvalue is the same at both sensors, the line heights differ by the mode \
+         shape (AMB B and its sensor sit near a node of mode 3 on this rotor). The large lines \
+         below the rotation line are the rigid-body modes' closed-loop whirls, heavily damped \
+         and therefore broad, so a line may sit a few bins off the eigenvalue (the 9.00 Hz line \
+         the upper sensor showed, larger than the rotation line, under the earlier \
+         hand-picked damping of 3000 N·s/m is mode 2: the map puts its closed-loop whirl at \
+         9.00 Hz there, moved up from the basis's 8.20 Hz by the delay and the \
+         non-collocated sensors). A line \
+         marked \"not a line the map explains\" comes from what the linear map leaves out: the \
+         dead space (inside it the rotor drifts on the magnets' negative stiffness and is \
+         pushed back, a cycle whose period depends on its amplitude) and the relay's \
+         switching.\n"
+    );
 
     // (d)
     let avg = |p: &[TrackedPeak], lo: f64, hi: f64| {
@@ -672,12 +1005,13 @@ pub fn run(args: &CaseStudyArgs) -> Result<()> {
     let _ = writeln!(
         w,
         "## (d) The first-flexural peak grows with rotation frequency and with δ\n\n\
-         Figure: `fig6_first_flexural_peak.png` (4 s windows, hop 1 s at the paper's rate; the \
-         largest line in the band backward-whirl − 2 Hz … forward-whirl + 2 Hz of mode {} from \
-         the Campbell diagram, lines within {EXCLUDE_HZ} Hz of the rotation frequency excluded; \
-         near 14–18 Hz the 1× line sits inside the band and the exclusion removes the mode's own \
-         neighbourhood, so read that stretch with care; one 4 s window of a noise-driven line \
-         scatters by tens of per cent, hence the means over speed ranges).\n",
+         Figure: `fig6_first_flexural_peak.png` (log scale; 4 s windows, hop 1 s at the \
+         paper's rate; the largest line in the band closed-loop backward − 2 Hz … forward + \
+         2 Hz of mode {} from the stability map, lines within {EXCLUDE_HZ} Hz of the rotation \
+         frequency excluded; near 14–18 Hz the 1× line sits inside the band and the exclusion \
+         removes the mode's own neighbourhood, so read that stretch with care; one 4 s window \
+         of a noise-driven line scatters by tens of per cent, hence the means over speed \
+         ranges).\n",
         mode + 1
     );
     for sensor in &sensors {
@@ -685,25 +1019,30 @@ pub fn run(args: &CaseStudyArgs) -> Result<()> {
         let early: Vec<f64> = mine.iter().map(|s| avg(&s.tracked, 18.5, 19.5)).collect();
         let late: Vec<f64> = mine.iter().map(|s| avg(&s.tracked, 24.0, 25.1)).collect();
         let sup: Vec<f64> = mine.iter().map(|s| avg(&s.tracked, 16.5, 25.1)).collect();
-        for (i, s) in mine.iter().enumerate() {
-            let _ = writeln!(
-                w,
-                "* {sensor} sensor, δ = {:.2}: mean peak 10–14 Hz {:.3} µm, 18.5–19.5 Hz {:.3} µm, \
-                 24–25 Hz {:.3} µm (24–25 / 18.5–19.5 = {:.2}); mean over 16.5–25 Hz {:.3} µm.",
-                s.delta,
-                avg(&s.tracked, 10.0, 14.0) * um,
-                early[i] * um,
-                late[i] * um,
-                late[i] / early[i],
-                sup[i] * um
-            );
-        }
         let grows_speed = early.iter().zip(&late).all(|(e, l)| *l > 1.2 * e);
         let grows_delta = sup.len() == 2 && sup[1] > 1.2 * sup[0];
+        let obs: Vec<String> = mine
+            .iter()
+            .enumerate()
+            .map(|(i, s)| {
+                format!(
+                    "δ = {:.2}: mean peak 18.5–19.5 Hz {:.3} µm, 24–25 Hz {:.3} µm (ratio {:.2}), \
+                     16.5–25 Hz {:.3} µm",
+                    s.delta,
+                    early[i] * um,
+                    late[i] * um,
+                    late[i] / early[i],
+                    sup[i] * um
+                )
+            })
+            .collect();
         let _ = writeln!(
             w,
-            "\n{sensor} sensor: with speed, 24–25 Hz > 1.2 × 18.5–19.5 Hz for both δ → **{}**; \
-             with δ, mean over 16.5–25 Hz of δ = 0.10 > 1.2 × δ = 0.05 (ratio {:.2}) → **{}**.\n",
+            "* {sensor} sensor, with speed — criterion: mean peak 24–25 Hz > 1.2 × mean peak \
+             18.5–19.5 Hz, for both δ; observed: {}; verdict: **{}**.\n\
+             * {sensor} sensor, with δ — criterion: mean peak over 16.5–25 Hz for δ = 0.10 > \
+             1.2 × for δ = 0.05; observed: ratio {:.2}; verdict: **{}**.",
+            obs.join("; "),
             yes(grows_speed),
             sup.get(1).copied().unwrap_or(f64::NAN) / sup[0],
             yes(grows_delta)
@@ -717,6 +1056,77 @@ pub fn run(args: &CaseStudyArgs) -> Result<()> {
             grows_delta,
         ));
     }
+    // The first flexural mode under the earlier hand-picked controller damping, for contrast.
+    let hand_picked = {
+        let mut e = with("inner_damping.log_decrement", DELTAS[0]);
+        e.push(Override::builtin(
+            "case study",
+            "controller.linear.damping",
+            &toml::Value::Float(3000.0),
+        ));
+        load_rig(&args.rig, &e)
+            .and_then(|r| LoopModel::new(&r, &model, None))
+            .ok()
+            .and_then(|l| mode_at(&l.at_speed(23.0), mode, Whirl::Forward))
+            .map_or(
+                "the rig's law has no linear damping to compare".to_string(),
+                |m| {
+                    format!(
+                        "with the earlier hand-picked 3000 N·s/m its Λ at 23 Hz is {:.3}, see \
+                     `amb-hil stability --set controller.linear.damping=3000`",
+                        m.log_decrement
+                    )
+                },
+            )
+    };
+    // What the map predicts for a noise-driven line: amplitude ∝ 1/√(ζ·ω³) of a mode under
+    // white force noise (variance ∝ 1/(ζ ω³)); with the same excitation the ratio 25/19 Hz.
+    let predicted = |map: &[SpeedPoint]| {
+        let (a, b) = (
+            mode_at(point_at(map, 19.0), mode, Whirl::Forward),
+            mode_at(point_at(map, 25.0), mode, Whirl::Forward),
+        );
+        match (a, b) {
+            (Some(a), Some(b)) if a.damping_ratio > 0.0 && b.damping_ratio > 0.0 => {
+                (a.damping_ratio * a.frequency_hz.powi(3)
+                    / (b.damping_ratio * b.frequency_hz.powi(3)))
+                .sqrt()
+            }
+            _ => f64::NAN,
+        }
+    };
+    let _ = writeln!(
+        w,
+        "\nExplanation. The amplitude-independent law of the paper (α = 1) gives inner damping \
+         a fixed sign and size above the critical speed: the first-harmonic term is \
+         −(δ/2π)·ω·sign(1 − ν/ω), independent of how far above. So in this model the \
+         supercritical forward flexural whirl has about the same damping at 19 and at 25 Hz \
+         (Λ {:.4} → {:.4} for δ = 0.05, {:.4} → {:.4} for δ = 0.10, the change from the \
+         gyroscopic shift and the controller's phase at the new frequency), and a line driven \
+         by the same broadband excitation keeps its height: the map predicts a 25/19 Hz ratio \
+         of √(ζ₁₉ω₁₉³/(ζ₂₅ω₂₅³)) = {:.2} (δ = 0.05) and {:.2} (δ = 0.10). With δ it grows \
+         by √(Λ₀.₀₅/Λ₀.₁₀) = {:.2} at 23 Hz: the designed controller damps mode {} through \
+         the bearings (Λ ≈ {:.1}; it has a large share of its strain energy in the \
+         supports), far more than inner damping removes (δ = 0.05 more takes {:.3} off Λ), \
+         so neither trend can show within the scatter of a noise-driven line. What could \
+         make it grow with speed and δ in the paper's setting: a lighter-damped first \
+         flexural mode (a controller with less damping there: {}), an \
+         excitation that grows with speed (the relay's switching driven by a growing 1× \
+         current, or a dead space crossed at the 1× frequency), an amplitude-dependent \
+         inner damping (α ≠ 1, eq. 2), or a mode close to zero damping, where a small drift \
+         of Λ with speed changes the height by a large factor.\n",
+        lam(&maps[0], 19.0),
+        lam(&maps[0], 25.0),
+        lam(&maps[1], 19.0),
+        lam(&maps[1], 25.0),
+        predicted(&maps[0]),
+        predicted(&maps[1]),
+        (lam(&maps[0], 23.0) / lam(&maps[1], 23.0)).sqrt(),
+        mode + 1,
+        lam(&maps[0], 23.0),
+        lam(&maps[0], 23.0) - lam(&maps[1], 23.0),
+        hand_picked,
+    );
     let _ = writeln!(
         w,
         "## Notes\n\n\
@@ -724,9 +1134,12 @@ pub fn run(args: &CaseStudyArgs) -> Result<()> {
          switching is resolved in micro-steps of the substep: the figures depend on the polling \
          rate; compare with a run at `--set loop.rate_hz=10000 --set loop.substeps=1`.\n\
          * Every run is one realisation of seeded sensor noise and relay switching; single \
-         spectral lines of noise-driven modes scatter by tens of per cent between windows.\n",
+         spectral lines of noise-driven modes scatter by tens of per cent between windows.\n\
+         * The stability map linearizes: the relay's band and the dead space are not in it \
+         ({}).\n",
         1e6 / rig.loop_rate_hz,
-        rig.loop_rate_hz
+        rig.loop_rate_hz,
+        loops[0].amplifier_note
     );
     let _ = writeln!(w, "## Verdicts\n\n| statement | reproduced |\n|---|---|");
     for (s, ok) in &verdicts {
@@ -758,6 +1171,7 @@ pub fn run(args: &CaseStudyArgs) -> Result<()> {
             .collect(),
         subcritical: steady.clone(),
         spectral: spec,
+        stability: maps,
         verdicts: verdicts.clone(),
     };
     let path = out.join("case_study.json");
@@ -785,18 +1199,28 @@ fn yes(b: bool) -> &'static str {
     }
 }
 
-/// "relay amplifiers, dead zone 0.1 A" and the like.
+/// "relay amplifiers (0.1 A band) with a 0.05 A dead space" and the like.
 fn describe_amplifier(rig: &crate::config::Rig) -> String {
     use crate::plant::amplifier::AmplifierKind;
-    match rig.plant_config().map(|p| p.amplifier.kind) {
-        Ok(AmplifierKind::Relay { dead_zone_a, .. }) => {
-            format!("relay amplifiers with a {dead_zone_a} A dead zone")
+    let Ok(a) = rig.plant_config().map(|p| p.amplifier) else {
+        return "?".into();
+    };
+    let kind = match a.kind {
+        AmplifierKind::Relay { dead_zone_a, .. } => {
+            format!("relay amplifiers ({dead_zone_a} A current-error band)")
         }
-        Ok(AmplifierKind::Linear { bandwidth_hz, .. }) => {
+        AmplifierKind::Linear { bandwidth_hz, .. } => {
             format!("linear amplifiers ({bandwidth_hz} Hz)")
         }
-        Ok(AmplifierKind::Ideal) => "ideal amplifiers".into(),
-        Err(_) => "?".into(),
+        AmplifierKind::Ideal => "ideal amplifiers".into(),
+    };
+    if a.input_dead_zone_a > 0.0 {
+        format!(
+            "{kind} with a {} A dead space on the command",
+            a.input_dead_zone_a
+        )
+    } else {
+        format!("{kind} without dead space")
     }
 }
 

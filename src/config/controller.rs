@@ -403,9 +403,17 @@ mod rsm {
     use crate::config::Rig;
     use crate::control::ControllerConfig;
 
+    /// The linear law with the default stiffness, delay and filter; its damping is the one
+    /// `amb-hil design` derives (checked in `tests/stability.rs`).
     #[test]
     fn rsm_rig_has_the_linear_law_with_default_stiffness() {
         let rig = Rig::load("hil/rsm.toml".as_ref()).unwrap();
-        assert_eq!(rig.controller, Some(ControllerConfig::linear(3000.0)));
+        let c = match rig.controller.as_ref().map(|c| c.law) {
+            Some(crate::control::Law::Linear {
+                damping_n_s_per_m, ..
+            }) => damping_n_s_per_m,
+            other => panic!("{other:?}"),
+        };
+        assert_eq!(rig.controller, Some(ControllerConfig::linear(c)));
     }
 }

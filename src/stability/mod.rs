@@ -749,3 +749,63 @@ pub fn parse_speeds(text: &str) -> Result<Vec<f64>> {
     }
     Ok((0..count).map(|i| from + i as f64 * step).collect())
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::control::NotchSpec;
+
+    /// The notch as a state-space block has the biquad's own frequency response
+    /// (`Notch::gain_at`) to round-off, at the centre, off it and near Nyquist.
+    #[test]
+    fn notch_block_has_the_biquads_response() {
+        let t = 1.0 / 5000.0;
+        let spec = NotchSpec {
+            frequency_hz: 77.5,
+            width_hz: 10.0,
+            depth_db: 30.0,
+        };
+        let n = Notch::new(&spec, t);
+        let block = notch_siso(&n);
+        for f in [1.0, 60.0, 77.5, 90.0, 2400.0] {
+            let a = block.response(f, t).norm();
+            let b = n.gain_at(f, t);
+            assert!((a - b).abs() < 1e-9, "{f} Hz: {a} vs {b}");
+        }
+    }
+
+    /// Blocks in series multiply their responses: notch, gain 3, notch = 3 × notch² (to
+    /// 1e-6 relative: the lightly damped poles near the unit circle cost digits in the
+    /// (zI − A)⁻¹ of the check).
+    #[test]
+    fn series_blocks_multiply() {
+        let t = 1e-4;
+        let n = notch_siso(&Notch::new(
+            &NotchSpec {
+                frequency_hz: 40.0,
+                width_hz: 5.0,
+                depth_db: f64::INFINITY,
+            },
+            t,
+        ));
+        let both = n.then(&Siso::gain(3.0)).then(&n);
+        for f in [10.0, 39.0, 40.0, 200.0] {
+            let want = n.response(f, t) * n.response(f, t) * 3.0;
+            let got = both.response(f, t);
+            assert!(
+                (got - want).norm() < 1e-6 * want.norm().max(0.1),
+                "{f} Hz: {got} vs {want}"
+            );
+        }
+    }
+
+    /// `parse_speeds`: FROM:TO:STEP inclusive of TO, errors for the rest.
+    #[test]
+    fn speeds_parse() {
+        assert_eq!(parse_speeds("0:1:0.5").unwrap(), vec![0.0, 0.5, 1.0]);
+        assert_eq!(parse_speeds("5:5:1").unwrap(), vec![5.0]);
+        for bad in ["0:1", "1:0:1", "0:1:0", "a:b:c", "0:1000:0.01", "-1:2:1"] {
+            assert!(parse_speeds(bad).is_err(), "{bad}");
+        }
+    }
+}
