@@ -20,6 +20,7 @@ pub mod plot;
 pub mod progress;
 pub mod runtime;
 pub mod sim;
+pub mod stability;
 pub mod supervision;
 pub mod telemetry;
 

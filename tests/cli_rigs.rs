@@ -5,6 +5,8 @@
 //! over vcan0 is `tests/vcan_classic.rs`. A rig added to `hil/` is tested here without a
 //! line changed.
 
+mod common;
+
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
@@ -103,8 +105,9 @@ fn every_rig_runs_modes() {
 
 /// `simulate` on every rig: a 1.5 s lift-off from rest at 5 Hz with the rig's built-in
 /// controller at the rig's rate; the run succeeds and the rotor is held: every sensor within
-/// ±20 µm over the last 0.5 s (the touchdown clearance is 250 µm), no contact then. The
-/// classic rig at 1 kHz failed this with the 5 kHz rig's damping (3000 N·s/m).
+/// ±(10 µm + 2·x*) over the last 0.5 s (the touchdown clearance is 250 µm; x* the offset the
+/// rig's amplifier dead space allows, `common::rig::dead_space_offset_m`), no contact then.
+/// The classic rig at 1 kHz failed this with the 5 kHz rig's damping (3000 N·s/m).
 #[test]
 fn every_rig_runs_simulate_and_holds_the_rotor_after_a_lift_off() {
     for rig in rigs() {
@@ -135,11 +138,13 @@ fn every_rig_runs_simulate_and_holds_the_rotor_after_a_lift_off() {
         for (n, c) in names.iter().zip(&cols) {
             if n.starts_with("sensor_") {
                 let peak = late.iter().map(|&k| c[k].abs()).fold(0.0, f64::max);
+                let bound = 10e-6 + 2.0 * common::rig::dead_space_offset_m(&rig);
                 assert!(
-                    peak <= 20e-6,
-                    "{}: {n} {:.1} µm over the last 0.5 s",
+                    peak <= bound,
+                    "{}: {n} {:.1} µm over the last 0.5 s (bound {:.1} µm)",
                     rig.display(),
-                    peak * 1e6
+                    peak * 1e6,
+                    bound * 1e6
                 );
             }
         }

@@ -15,6 +15,7 @@ pub mod modes;
 pub mod rehearse;
 pub mod run;
 pub mod simulate;
+pub mod stability;
 pub mod sweep;
 
 /// Real-time hardware-in-the-loop emulator of a flexible rotor on active magnetic bearings.
@@ -70,6 +71,10 @@ pub enum Command {
     /// Commissioning measurements against the controller under test (ISO 14839-3
     /// sensitivity).
     Commission(commission::CommissionArgs),
+    /// Closed-loop stability map: every mode's frequency, damping and log decrement vs speed.
+    Stability(stability::StabilityArgs),
+    /// The linear law's damping derived from a rigid-body damping-ratio target, printed.
+    Design(stability::DesignArgs),
 }
 
 /// Installs the global tracing subscriber according to the flags and `RUST_LOG`.
@@ -169,6 +174,8 @@ pub fn run(cli: Cli) -> Result<()> {
         Command::Demo(args) => demo::run(args),
         Command::Rehearse(args) => rehearse::run(args),
         Command::Commission(args) => commission::run(args),
+        Command::Stability(args) => stability::run(args),
+        Command::Design(args) => stability::run_design(args),
     }
 }
 
