@@ -101,7 +101,8 @@ fn the_c_client_compiles_as_c99_without_warnings() {
     assert!(bin.is_file());
 }
 
-/// The C client lifts the RSM rotor off (its own bias ramp, 0.5 s) and holds it: over the
+/// The C client lifts the RSM rotor off (its own bias ramp, 0.5 s) and holds it (PD with integral
+/// action against the amplifier's dead space, ICD §7): over the
 /// last half second of 1.2 s every sensor reads within ±20 µm; the supervisor armed it and
 /// never tripped; every receive counter of the emulator but `accepted` is zero (no bad kind,
 /// length, CRC, counter gap or duplicate, no command out of the amplifier's range); the

@@ -56,13 +56,15 @@ enum emu_state { EMU_WAITING = 0, EMU_ARMED = 1, EMU_TRIPPED = 2, EMU_REARMING =
 
 /* ---- The controller design (ICD §7, the RSM rig's figures) ----------------------------- */
 /* Per bearing: k_i = 300 N/A and k_s = 1.8e6 N/m at the 3 A bias. The PD makes the bearing a
- * spring k_t and a damper c: Kp = (k_s + k_t)/k_i, Kd = c/k_i, i_c = -(Kp x + Kd v). */
+ * spring k_t and a damper c: Kp = (k_s + k_t)/k_i, Kd = c/k_i, i_c = -(Kp x + Kd v).
+ * k_t from the hold band (ICD section 7): the amplifier's 0.05 A dead space leaves an offset
+ * x* = k_i D / k_t, at most 10 um; c is the rig's designed damping. */
 #define BIAS_A 3.0
 #define MAX_COIL_A 8.0
 #define KI_N_PER_A 300.0
 #define KS_N_PER_M 1.8e6
-#define C_N_S_PER_M 3000.0
-static const double KT_N_PER_M[2] = {9.43e5, 6.37e5}; /* upper, lower */
+#define C_N_S_PER_M 10703.0
+static const double KT_N_PER_M[2] = {1.5e6, 1.5e6}; /* upper, lower */
 #define VELOCITY_CUTOFF_HZ 1000.0
 #define LIFT_OFF_RAMP_S 0.5
 #define DESIGN_RATE_HZ 5000.0
