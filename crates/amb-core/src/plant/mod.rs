@@ -54,7 +54,7 @@ use imbalance::Unbalance;
 use inner_damping::{InnerDamping, InnerDampingLaw};
 use sensor::{Channel, Reading};
 pub use settle::Settled;
-use station::{StationMotion, StationShape};
+use station::{StationMotion, StationSet, StationShape};
 use touchdown::{ContactForce, TouchdownParams};
 
 /// A displacement sensor of the plant.
@@ -174,6 +174,8 @@ pub struct Outputs {
 
 struct Bearing {
     shape: StationShape,
+    /// Row of its station in [`Plant::stations`].
+    row: usize,
     assigned: f64,
     kind: BearingKind,
     /// Index of the x axis among the AMB axes (AMB only).
@@ -202,6 +204,11 @@ pub struct Plant {
     step_count: u64,
     // Force elements.
     bearings: Vec<Bearing>,
+    /// The distinct stations of bearings, touchdowns and cross-couplings: their motions
+    /// come from one pass over the state per force evaluation, into `motion`.
+    stations: StationSet,
+    motion: Box<[StationMotion]>,
+    /// Modal gyroscopic matrix G, column-major (G·u as a sum of columns, vectorized over rows).
     gyroscopic: Box<[f64]>,
     external_damping: Box<[f64]>,
     gravity_force: Box<[f64]>,
@@ -209,7 +216,11 @@ pub struct Plant {
     /// (sin β, cos β) of each unbalance's phase.
     unbalance_phase: Box<[(f64, f64)]>,
     touchdowns: Vec<(StationShape, TouchdownParams)>,
+    /// Row in `stations` of each touchdown bearing.
+    touchdown_rows: Box<[usize]>,
     cross_couplings: Vec<(StationShape, CrossCoupling)>,
+    /// Row in `stations` of each cross-coupling.
+    cross_rows: Box<[usize]>,
     inner_damping: Option<InnerDamping>,
     inner_damping_enabled: bool,
     // Faults in force.
@@ -223,6 +234,9 @@ pub struct Plant {
     drive: DriveConfig,
     // Sensing.
     sensors: Vec<(StationShape, Channel)>,
+    /// The sensors' stations, one row each in sensor order, and their displacements.
+    sensor_set: StationSet,
+    sensor_disp: Box<[(f64, f64)]>,
     current_sensor: Channel,
     rng: Xoshiro256PlusPlus,
     // Scratch.
@@ -268,14 +282,17 @@ impl Plant {
         let substep_s = step_s / config.substeps as f64;
         let omega: Vec<f64> = model.omega_sq.iter().map(|w2| w2.sqrt()).collect();
         let mut bearings = Vec::new();
+        let mut stations = StationSet::new(n);
         let mut axes = 0;
         for b in &config.bearings {
             let first_axis = axes;
             if matches!(b.kind, BearingKind::Amb(_)) {
                 axes += 2;
             }
+            let shape = shape_of(model, StationKind::Bearing, &b.name)?;
             bearings.push(Bearing {
-                shape: shape_of(model, StationKind::Bearing, &b.name)?,
+                row: stations.row_of(&shape),
+                shape,
                 assigned: b.assigned_stiffness_n_per_m,
                 kind: b.kind,
                 first_axis,
@@ -284,6 +301,11 @@ impl Plant {
         let unbalances = place(model, &config.unbalances)?;
         let touchdowns = place(model, &config.touchdowns)?;
         let cross_couplings = place(model, &config.cross_couplings)?;
+        let touchdown_rows = touchdowns.iter().map(|(s, _)| stations.row_of(s)).collect();
+        let cross_rows = cross_couplings
+            .iter()
+            .map(|(s, _)| stations.row_of(s))
+            .collect();
         let load_shapes = config
             .load_stations
             .iter()
@@ -300,6 +322,11 @@ impl Plant {
             .iter()
             .map(|s| Ok((shape_of(model, StationKind::Sensor, &s.name)?, s.channel)))
             .collect::<Result<Vec<_>>>()?;
+        let mut sensor_set = StationSet::new(n);
+        for (shape, _) in &sensors {
+            // One row per sensor (not shared: a sensor's index is its row).
+            sensor_set.push_row(shape);
+        }
         let zeta = |k: usize| {
             config
                 .external_damping_ratio
@@ -344,7 +371,9 @@ impl Plant {
             accel_rad_s2: 0.0,
             step_count: 0,
             bearings,
-            gyroscopic: model.gyroscopic.transpose().iter().copied().collect(),
+            motion: vec![StationMotion::default(); stations.len()].into_boxed_slice(),
+            stations,
+            gyroscopic: model.gyroscopic.iter().copied().collect(),
             external_damping: (0..n)
                 .map(|k| 2.0 * zeta(k) * omega[k] * model.mass_kg)
                 .collect(),
@@ -360,7 +389,9 @@ impl Plant {
                 .collect(),
             unbalances,
             touchdowns,
+            touchdown_rows,
             cross_couplings,
+            cross_rows,
             inner_damping: config
                 .inner_damping
                 .as_ref()
@@ -373,7 +404,9 @@ impl Plant {
             lags,
             coil_reference: vec![0.0; 2 * axes].into_boxed_slice(),
             drive: config.drive,
+            sensor_disp: vec![(0.0, 0.0); sensors.len()].into_boxed_slice(),
             sensors,
+            sensor_set,
             current_sensor: config.current_sensor,
             rng: Xoshiro256PlusPlus::seed_from_u64(config.seed),
             f1: zeros(),
@@ -681,13 +714,29 @@ impl Plant {
             Span::Half => &self.half,
             Span::Full => &self.full,
         };
-        for k in 0..self.n {
-            let (x, v) = p.apply(k, self.c1_0[k], self.c1_dot_0[k], self.f1[k] * inv_m);
-            self.c1[k] = x;
-            self.c1_dot[k] = v;
-            let (x, v) = p.apply(k, self.c2_0[k], self.c2_dot_0[k], self.f2[k] * inv_m);
-            self.c2[k] = x;
-            self.c2_dot[k] = v;
+        // Every slice cut to n up front: no bounds checks, so the loop vectorizes.
+        let n = self.n;
+        let (cos, sin_w, w_sin, omc) = (
+            &p.cos[..n],
+            &p.sin_over_w[..n],
+            &p.w_sin[..n],
+            &p.one_minus_cos_over_w2[..n],
+        );
+        let (x1_0, v1_0, x2_0, v2_0) = (
+            &self.c1_0[..n],
+            &self.c1_dot_0[..n],
+            &self.c2_0[..n],
+            &self.c2_dot_0[..n],
+        );
+        let (f1, f2) = (&self.f1[..n], &self.f2[..n]);
+        let (x1, v1) = (&mut self.c1[..n], &mut self.c1_dot[..n]);
+        let (x2, v2) = (&mut self.c2[..n], &mut self.c2_dot[..n]);
+        for k in 0..n {
+            let (a1, a2) = (f1[k] * inv_m, f2[k] * inv_m);
+            x1[k] = cos[k] * x1_0[k] + sin_w[k] * v1_0[k] + omc[k] * a1;
+            v1[k] = -w_sin[k] * x1_0[k] + cos[k] * v1_0[k] + sin_w[k] * a1;
+            x2[k] = cos[k] * x2_0[k] + sin_w[k] * v2_0[k] + omc[k] * a2;
+            v2[k] = -w_sin[k] * x2_0[k] + cos[k] * v2_0[k] + sin_w[k] * a2;
         }
     }
 
@@ -701,14 +750,18 @@ impl Plant {
     fn evaluate_forces(&mut self, stage: Stage) {
         let n = self.n;
         let (c1, c2, v1, v2) = (&self.c1, &self.c2, &self.c1_dot, &self.c2_dot);
-        let (f1, f2) = (&mut self.f1, &mut self.f2);
+        let (f1, f2) = (&mut self.f1[..n], &mut self.f2[..n]);
+        let (damping, gravity) = (&self.external_damping[..n], &self.gravity_force[..n]);
+        let (v1n, v2n) = (&v1[..n], &v2[..n]);
         for k in 0..n {
-            f1[k] = -self.external_damping[k] * v1[k];
-            f2[k] = self.gravity_force[k] - self.external_damping[k] * v2[k];
+            f1[k] = -damping[k] * v1n[k];
+            f2[k] = gravity[k] - damping[k] * v2n[k];
         }
+        // Every station's motion at once (bearings, touchdowns, cross-couplings share rows).
+        self.stations.motions(c1, c2, v1, v2, &mut self.motion);
         // Bearings: assigned stiffness back in, then the device.
         for b in &self.bearings {
-            let m = b.shape.motion(c1, c2, v1, v2);
+            let m = self.motion[b.row];
             let (mut fx, mut fy) = (b.assigned * m.x, b.assigned * m.y);
             match b.kind {
                 BearingKind::Amb(magnet) => {
@@ -735,22 +788,31 @@ impl Plant {
         // Gyroscopic: F₁ −= φ'·G·C₂' + φ''·G·C₂, F₂ += φ'·G·C₁' + φ''·G·C₁.
         let (w, a) = (self.speed_rad_s, self.accel_rad_s2);
         if w != 0.0 || a != 0.0 {
-            // u = φ'·C' + φ''·C once, then G·u row by row with iterators (no bounds checks);
-            // the same products summed in the same order as term by term.
-            let (u2, u1) = (&mut self.tmp1[..n], &mut self.tmp2[..n]);
-            for k in 0..n {
-                u2[k] = w * v2[k] + a * c2[k];
-                u1[k] = w * v1[k] + a * c1[k];
-            }
-            for (r, row) in self.gyroscopic.chunks_exact(n).enumerate() {
-                let mut g1 = 0.0;
-                let mut g2 = 0.0;
-                for ((g, x2), x1) in row.iter().zip(u2.iter()).zip(u1.iter()) {
-                    g1 += g * x2;
-                    g2 += g * x1;
+            // u = φ'·C' + φ''·C once, then G·u as a sum of G's columns: each row's sum runs
+            // over the columns in order from +0.0, as a row-by-row dot product would, but the
+            // rows are independent lanes the compiler vectorizes.
+            let (g1, g2) = (&mut self.tmp1[..n], &mut self.tmp2[..n]);
+            g1.fill(0.0);
+            g2.fill(0.0);
+            for (col, (x2, x1)) in self
+                .gyroscopic
+                .chunks_exact(n)
+                .zip(v2.iter().zip(c2.iter()).zip(v1.iter().zip(c1.iter())))
+            {
+                let u2 = w * x2.0 + a * x2.1;
+                let u1 = w * x1.0 + a * x1.1;
+                for ((g, s1), s2) in col.iter().zip(g1.iter_mut()).zip(g2.iter_mut()) {
+                    *s1 += g * u2;
+                    *s2 += g * u1;
                 }
-                f1[r] -= g1;
-                f2[r] += g2;
+            }
+            for ((f1, f2), (g1, g2)) in f1
+                .iter_mut()
+                .zip(f2.iter_mut())
+                .zip(g1.iter().zip(g2.iter()))
+            {
+                *f1 -= g1;
+                *f2 += g2;
             }
         }
         let sin_cos = self.angle_rad.sin_cos();
@@ -761,15 +823,21 @@ impl Plant {
             shape.add_force(f1, fx);
             shape.add_force(f2, fy);
         }
-        for (shape, k) in &self.cross_couplings {
-            let (fx, fy) = k.force(shape.displacement(c1), shape.displacement(c2));
+        for ((shape, k), &row) in self.cross_couplings.iter().zip(self.cross_rows.iter()) {
+            let m = self.motion[row];
+            let (fx, fy) = k.force(m.x, m.y);
             shape.add_force(f1, fx);
             shape.add_force(f2, fy);
         }
         let mut touching = false;
-        for (j, (shape, td)) in self.touchdowns.iter().enumerate() {
+        for (j, ((shape, td), &row)) in self
+            .touchdowns
+            .iter()
+            .zip(self.touchdown_rows.iter())
+            .enumerate()
+        {
             // Relative to the catcher's centre (displaced by a rub fault; x − 0 is x exactly).
-            let mut motion = shape.motion(c1, c2, v1, v2);
+            let mut motion = self.motion[row];
             let (dx, dy) = self.faults.touchdown_offset_m[j];
             motion.x -= dx;
             motion.y -= dy;
@@ -800,9 +868,13 @@ impl Plant {
                     &mut self.inner_f2,
                 );
             }
-            for k in 0..n {
-                f1[k] += self.inner_f1[k];
-                f2[k] += self.inner_f2[k];
+            for ((f1, f2), (i1, i2)) in f1
+                .iter_mut()
+                .zip(f2.iter_mut())
+                .zip(self.inner_f1[..n].iter().zip(&self.inner_f2[..n]))
+            {
+                *f1 += i1;
+                *f2 += i2;
             }
         }
         // Base acceleration, loads and fault unbalances: nothing at all when none is set.
@@ -810,9 +882,10 @@ impl Plant {
     }
 
     fn sample_outputs(&mut self) {
-        for (j, (shape, ch)) in self.sensors.iter().enumerate() {
-            let x = shape.displacement(&self.c1);
-            let y = shape.displacement(&self.c2);
+        self.sensor_set
+            .displacements(&self.c1, &self.c2, &mut self.sensor_disp);
+        for (j, ((_, ch), &(x, y))) in self.sensors.iter().zip(self.sensor_disp.iter()).enumerate()
+        {
             self.outputs.displacement[2 * j] = ch.sample(x, &mut self.rng);
             self.outputs.displacement[2 * j + 1] = ch.sample(y, &mut self.rng);
         }
@@ -939,14 +1012,6 @@ impl Propagator {
                 .map(|w| 2.0 * (0.5 * w * dt).sin().powi(2) / (w * w))
                 .collect(),
         }
-    }
-
-    #[inline]
-    fn apply(&self, k: usize, x: f64, v: f64, accel: f64) -> (f64, f64) {
-        (
-            self.cos[k] * x + self.sin_over_w[k] * v + self.one_minus_cos_over_w2[k] * accel,
-            -self.w_sin[k] * x + self.cos[k] * v + self.sin_over_w[k] * accel,
-        )
     }
 }
 

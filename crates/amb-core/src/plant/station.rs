@@ -55,3 +55,185 @@ impl StationShape {
         }
     }
 }
+
+/// The distinct stations of the force elements (or the sensors), stacked: the motions of all
+/// of them come from one pass over the modal state, two stations at a time with their eight
+/// sums in registers (independent sums, so they overlap instead of waiting on each other).
+/// Each sum runs over the modes in order from −0.0, exactly as [`StationShape::displacement`]
+/// (`Iterator::sum`) does, so the result is bit-identical to the station-by-station one.
+#[derive(Debug, Clone)]
+pub struct StationSet {
+    n: usize,
+    /// Row-major: station r's mode values at `shapes[r·n .. (r+1)·n]`.
+    shapes: Box<[f64]>,
+}
+
+impl StationSet {
+    /// An empty set for `n` modes.
+    pub fn new(n: usize) -> Self {
+        StationSet {
+            n,
+            shapes: Box::new([]),
+        }
+    }
+
+    /// Number of stations.
+    pub fn len(&self) -> usize {
+        self.shapes.len().checked_div(self.n).unwrap_or(0)
+    }
+
+    /// True when the set holds no station.
+    pub fn is_empty(&self) -> bool {
+        self.shapes.is_empty()
+    }
+
+    /// The row of `shape`: an existing row with the same mode values (bit for bit), or a new
+    /// one (start-up only: it reallocates).
+    pub fn row_of(&mut self, shape: &StationShape) -> usize {
+        assert_eq!(shape.shape.len(), self.n, "station shape of another basis");
+        if let Some(r) = (0..self.len()).find(|&r| self.row(r) == &shape.shape[..]) {
+            return r;
+        }
+        self.push_row(shape)
+    }
+
+    /// Appends `shape` as a new row and returns its index (start-up only: it reallocates).
+    pub fn push_row(&mut self, shape: &StationShape) -> usize {
+        assert_eq!(shape.shape.len(), self.n, "station shape of another basis");
+        let mut all = std::mem::take(&mut self.shapes).into_vec();
+        all.extend_from_slice(&shape.shape);
+        self.shapes = all.into_boxed_slice();
+        self.len() - 1
+    }
+
+    fn row(&self, r: usize) -> &[f64] {
+        &self.shapes[r * self.n..(r + 1) * self.n]
+    }
+
+    /// Motion of every station (`out[r]` for row r) from the modal state of both planes.
+    #[inline]
+    pub fn motions(
+        &self,
+        c1: &[f64],
+        c2: &[f64],
+        c1_dot: &[f64],
+        c2_dot: &[f64],
+        out: &mut [StationMotion],
+    ) {
+        let n = self.n;
+        let (c1, c2, v1, v2) = (&c1[..n], &c2[..n], &c1_dot[..n], &c2_dot[..n]);
+        let mut pairs = self.shapes.chunks_exact(2 * n);
+        let mut out_pairs = out.chunks_exact_mut(2);
+        for (p, o) in (&mut pairs).zip(&mut out_pairs) {
+            let (a, b) = p.split_at(n);
+            let mut s = [-0.0f64; 8];
+            for k in 0..n {
+                let x = [c1[k], c2[k], v1[k], v2[k]];
+                for j in 0..4 {
+                    s[j] += a[k] * x[j];
+                    s[4 + j] += b[k] * x[j];
+                }
+            }
+            o[0] = motion(&s[..4]);
+            o[1] = motion(&s[4..]);
+        }
+        if let (Some(o), a) = (out_pairs.into_remainder().first_mut(), pairs.remainder()) {
+            if a.len() == n {
+                let mut s = [-0.0f64; 4];
+                for k in 0..n {
+                    let x = [c1[k], c2[k], v1[k], v2[k]];
+                    for j in 0..4 {
+                        s[j] += a[k] * x[j];
+                    }
+                }
+                *o = motion(&s);
+            }
+        }
+    }
+
+    /// Displacement (x, y) of every station (`out[r]` for row r) from C₁, C₂.
+    #[inline]
+    pub fn displacements(&self, c1: &[f64], c2: &[f64], out: &mut [(f64, f64)]) {
+        let n = self.n;
+        let (c1, c2) = (&c1[..n], &c2[..n]);
+        let mut pairs = self.shapes.chunks_exact(2 * n);
+        let mut out_pairs = out.chunks_exact_mut(2);
+        for (p, o) in (&mut pairs).zip(&mut out_pairs) {
+            let (a, b) = p.split_at(n);
+            let mut s = [-0.0f64; 4];
+            for k in 0..n {
+                s[0] += a[k] * c1[k];
+                s[1] += a[k] * c2[k];
+                s[2] += b[k] * c1[k];
+                s[3] += b[k] * c2[k];
+            }
+            o[0] = (s[0], s[1]);
+            o[1] = (s[2], s[3]);
+        }
+        if let (Some(o), a) = (out_pairs.into_remainder().first_mut(), pairs.remainder()) {
+            if a.len() == n {
+                let mut s = [-0.0f64; 2];
+                for k in 0..n {
+                    s[0] += a[k] * c1[k];
+                    s[1] += a[k] * c2[k];
+                }
+                *o = (s[0], s[1]);
+            }
+        }
+    }
+}
+
+#[inline(always)]
+fn motion(s: &[f64]) -> StationMotion {
+    StationMotion {
+        x: s[0],
+        y: s[1],
+        x_dot: s[2],
+        y_dot: s[3],
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The stacked motions equal the station-by-station sums bit for bit (signed zeros
+    /// included), for 1 … 5 stations, with duplicates sharing one row.
+    #[test]
+    fn stacked_motions_are_bit_identical_to_one_station_at_a_time() {
+        let n = 7;
+        let value = |i: usize| {
+            let x = ((i * 7919) % 1009) as f64 / 97.0 - 5.0;
+            if i % 11 == 0 {
+                -0.0
+            } else {
+                x * 1e-3f64.powi((i % 3) as i32)
+            }
+        };
+        let vecs: Vec<Vec<f64>> = (0..4)
+            .map(|j| (0..n).map(|k| value(100 * j + k)).collect())
+            .collect();
+        let shapes: Vec<StationShape> = (0..5)
+            .map(|r| {
+                StationShape::new(&(0..n).map(|k| value(1000 + 31 * r + k)).collect::<Vec<_>>())
+            })
+            .collect();
+        for count in 1..=shapes.len() {
+            let mut set = StationSet::new(n);
+            let rows: Vec<usize> = shapes[..count].iter().map(|s| set.row_of(s)).collect();
+            assert_eq!(set.row_of(&shapes[0]), 0, "a duplicate shares its row");
+            assert_eq!(set.len(), count);
+            let mut out = vec![StationMotion::default(); count];
+            set.motions(&vecs[0], &vecs[1], &vecs[2], &vecs[3], &mut out);
+            let mut disp = vec![(0.0, 0.0); count];
+            set.displacements(&vecs[0], &vecs[1], &mut disp);
+            for (s, &r) in shapes[..count].iter().zip(&rows) {
+                let m = s.motion(&vecs[0], &vecs[1], &vecs[2], &vecs[3]);
+                let bits = |m: &StationMotion| [m.x, m.y, m.x_dot, m.y_dot].map(f64::to_bits);
+                assert_eq!(bits(&out[r]), bits(&m));
+                assert_eq!(disp[r].0.to_bits(), m.x.to_bits());
+                assert_eq!(disp[r].1.to_bits(), m.y.to_bits());
+            }
+        }
+    }
+}
