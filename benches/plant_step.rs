@@ -1,9 +1,12 @@
 //! `cargo bench --bench plant_step`: ns per plant step for n = 5, 10, 20, 50 modes with all
 //! forces on, ideal and relay amplifiers, and the RSM rig with inner damping on and off.
+//! Separate criterion runs of on and off differ by tens of per cent on a shared machine, so
+//! the on/off ratio is also measured in alternating blocks of one run and printed at the end
+//! (the same measurement as `amb-hil bench`).
 
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion};
 
-use amb_hil::bench::workload;
+use amb_hil::bench::{inner_damping_ratio, workload};
 use amb_hil::config::Rig;
 
 fn modes(c: &mut Criterion) {
@@ -23,6 +26,11 @@ fn modes(c: &mut Criterion) {
         group.bench_function(format!("rsm_{label}"), |b| b.iter(|| pd.step(&mut plant)));
     }
     group.finish();
+    let (on, off, _) = inner_damping_ratio(&rig, true, 11, 50_000).expect("workload");
+    println!(
+        "plant_step/rsm inner damping on/off in alternating blocks of one run: {on:.0} / {off:.0} ns, ratio {:.3}",
+        on / off
+    );
 }
 
 criterion_group!(benches, modes);

@@ -119,6 +119,28 @@ pub fn run(plant: &mut Plant, pd: &mut PdLoop, steps: u64) -> f64 {
     start.elapsed().as_nanos() as f64 / done.max(1) as f64
 }
 
+/// Runs each workload for `steps_per_block` steps in turn, `blocks` rounds, so that machine
+/// noise falls on all of them alike; returns each one's median ns per step over its blocks.
+pub fn alternating(
+    workloads: &mut [(Plant, PdLoop)],
+    blocks: usize,
+    steps_per_block: u64,
+) -> Vec<f64> {
+    let mut times = vec![Vec::with_capacity(blocks); workloads.len()];
+    for _ in 0..blocks {
+        for ((plant, pd), t) in workloads.iter_mut().zip(times.iter_mut()) {
+            t.push(run(plant, pd, steps_per_block));
+        }
+    }
+    times
+        .into_iter()
+        .map(|mut v| {
+            v.sort_by(f64::total_cmp);
+            v.get(v.len() / 2).copied().unwrap_or(f64::NAN)
+        })
+        .collect()
+}
+
 /// Inner damping on and off on the same rig, measured in alternating blocks of one run so
 /// that machine noise falls on both alike: (ns on, ns off, both stayed levitated).
 pub fn inner_damping_ratio(
@@ -127,20 +149,32 @@ pub fn inner_damping_ratio(
     blocks: usize,
     steps_per_block: u64,
 ) -> Result<(f64, f64, bool)> {
-    let (mut on, mut pd_on) = workload(rig, rig.modes, relay, true)?;
-    let (mut off, mut pd_off) = workload(rig, rig.modes, relay, false)?;
-    let (mut t_on, mut t_off) = (Vec::new(), Vec::new());
-    for _ in 0..blocks {
-        t_on.push(run(&mut on, &mut pd_on, steps_per_block));
-        t_off.push(run(&mut off, &mut pd_off, steps_per_block));
-    }
-    let median = |v: &mut Vec<f64>| {
-        v.sort_by(f64::total_cmp);
-        v[v.len() / 2]
-    };
-    Ok((
-        median(&mut t_on),
-        median(&mut t_off),
-        levitated(&on) && levitated(&off),
-    ))
+    let mut w = vec![
+        workload(rig, rig.modes, relay, true)?,
+        workload(rig, rig.modes, relay, false)?,
+    ];
+    let t = alternating(&mut w, blocks, steps_per_block);
+    Ok((t[0], t[1], w.iter().all(|(p, _)| levitated(p))))
+}
+
+/// ns per step of the rig with each mode count in `modes` (inner damping on), in alternating
+/// blocks of one run: (modes, ns per step, stayed levitated).
+pub fn modes_sweep(
+    rig: &Rig,
+    modes: &[usize],
+    relay: bool,
+    blocks: usize,
+    steps_per_block: u64,
+) -> Result<Vec<(usize, f64, bool)>> {
+    let mut w = modes
+        .iter()
+        .map(|&n| workload(rig, n, relay, true))
+        .collect::<Result<Vec<_>>>()?;
+    let t = alternating(&mut w, blocks, steps_per_block);
+    Ok(modes
+        .iter()
+        .zip(t)
+        .zip(&w)
+        .map(|((&n, t), (p, _))| (n, t, levitated(p)))
+        .collect())
 }

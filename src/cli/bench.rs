@@ -1,5 +1,6 @@
 //! `amb-hil bench`: prints the cost of one plant step of a rig and the inner-damping overhead
 //! (on/off, measured in alternating blocks of one run). Figures, not a pass/fail test.
+//! `--table` prints the plant-step rows of README's performance table instead (markdown).
 
 use std::path::PathBuf;
 
@@ -35,7 +36,14 @@ pub struct BenchArgs {
     /// Ideal amplifiers instead of the rig's.
     #[arg(long)]
     pub ideal: bool,
+    /// Print README's plant-step rows (markdown): the rig at its rate and at 10 kHz with one
+    /// substep (inner damping on/off) and 5, 10, 20, 50 modes, each set in alternating blocks.
+    #[arg(long)]
+    pub table: bool,
 }
+
+/// Mode counts of the `--table` sweep.
+const TABLE_MODES: [usize; 4] = [5, 10, 20, 50];
 
 /// Runs the command.
 pub fn run(args: &BenchArgs) -> Result<()> {
@@ -57,6 +65,9 @@ pub fn run(args: &BenchArgs) -> Result<()> {
         rig.substeps = substeps as usize;
     }
     let relay = !args.ideal;
+    if args.table {
+        return table(&rig, relay, blocks, steps);
+    }
     let (on, off, levitated) = crate::bench::inner_damping_ratio(&rig, relay, blocks, steps)?;
     let period_ns = 1e9 / rig.loop_rate_hz;
     println!(
@@ -77,5 +88,46 @@ pub fn run(args: &BenchArgs) -> Result<()> {
     if !levitated {
         println!("  (the bench's PD loop let the rotor touch down: the figures include contact)");
     }
+    Ok(())
+}
+
+/// The `--table` rows: one markdown row per figure, µs per step (median of the blocks).
+fn table(rig: &Rig, relay: bool, blocks: usize, steps: u64) -> Result<()> {
+    let amp = if relay { "relay" } else { "ideal" };
+    let us = |ns: f64| format!("{:.2}", ns / 1e3);
+    let fast = {
+        let mut r = rig.with_loop_rate(10_000.0, "--table")?;
+        r.substeps = 1;
+        r
+    };
+    for r in [rig, &fast] {
+        let (on, off, lev) = crate::bench::inner_damping_ratio(r, relay, blocks, steps)?;
+        println!(
+            "| `amb-hil bench`: plant step, {} ({} modes, {amp}, all forces, PD loop) at {} Hz, {} substep(s): inner damping on / off{} | {} / {} µs, ratio {:.3} |",
+            r.name,
+            r.modes,
+            r.loop_rate_hz,
+            r.substeps,
+            if lev { "" } else { " (touched down)" },
+            us(on),
+            us(off),
+            on / off
+        );
+    }
+    let sweep = crate::bench::modes_sweep(rig, &TABLE_MODES, relay, blocks, steps)?;
+    let counts: Vec<String> = sweep.iter().map(|(n, _, _)| n.to_string()).collect();
+    let times: Vec<String> = sweep.iter().map(|(_, t, _)| us(*t)).collect();
+    println!(
+        "| `amb-hil bench`: plant step vs modes, {amp}, {} Hz, {} substep(s), n = {}{} | {} µs |",
+        rig.loop_rate_hz,
+        rig.substeps,
+        counts.join(" / "),
+        if sweep.iter().all(|s| s.2) {
+            ""
+        } else {
+            " (some touched down)"
+        },
+        times.join(" / ")
+    );
     Ok(())
 }
