@@ -50,6 +50,19 @@ fn case_study_writes_figures_and_report() {
     ] {
         assert!(report.contains(needle), "{needle}\n{report}");
     }
+    // ISO 14839-2: a row per run-up and sensor, its zone the one of its fraction of C_min.
+    let rows: Vec<&str> = report
+        .lines()
+        .skip_while(|l| !l.starts_with("## Vibration zones (ISO 14839-2)"))
+        .filter(|l| l.starts_with("| δ = "))
+        .collect();
+    assert_eq!(rows.len(), 4, "2 run-ups × 2 sensors\n{report}");
+    for row in rows {
+        let cells: Vec<&str> = row.split('|').map(str::trim).collect();
+        let f: f64 = cells[4].parse().unwrap();
+        let zone = ["A", "B", "C", "D"][[0.3, 0.4, 0.5].iter().filter(|&&l| f >= l).count()];
+        assert_eq!(cells[5], zone, "{row}");
+    }
     let json: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(out.join("case_study.json")).unwrap())
             .unwrap();

@@ -241,3 +241,68 @@ fn a_closed_stdout_pipe_is_not_a_sigpipe_death() {
     assert_eq!(summary(&dir.join("s.json"))["steps"], 100);
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// ISO 14839-2 in `run`'s summary. Each sensor's `peak_displacement_m` is the largest radius
+/// √(x² + y²) it read — the telemetry's largest to the last digit, as every step is a row —
+/// and its zone is that peak as a fraction of C_min (the smallest touchdown clearance,
+/// 250 µm) against 0.3 / 0.4 / 0.5. Without a controller no `DRIVE_CMD` sets a bias, so the
+/// coils pull nothing and the vertical rotor stays centred: the sensors read their noise
+/// (0.1 µm rms; peaks under 1 µm), zone A.
+#[test]
+fn run_reports_the_vibration_zone_of_each_sensor() {
+    let dir = workdir("zones");
+    let out = Command::new(BIN)
+        .args(["-q", "run", "--rig"])
+        .arg(root().join("hil/rsm.toml"))
+        .args(["--iface", "loopback", "--levitated", "--duration", "0.2"])
+        .args(["--watchdog-ms", "0", "--startup-grace-s", "0"])
+        .args(["--heartbeat-missing", "0", "--log"])
+        .arg(dir.join("log"))
+        .arg("--summary")
+        .arg(dir.join("s.json"))
+        .stdout(Stdio::null())
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let s = summary(&dir.join("s.json"));
+    let c = s["clearance_m"].as_f64().unwrap();
+    assert_eq!(c, 250e-6);
+    let (names, cols) =
+        amb_hil::cli::demo::read_telemetry(&dir.join("log").join("telemetry.csv")).unwrap();
+    let col = |n: &str| &cols[names.iter().position(|x| x == n).unwrap()];
+    let peaks = s["peak_displacement_m"].as_object().unwrap();
+    assert_eq!(peaks.len(), 2, "{s}");
+    for (name, peak) in peaks {
+        let peak = peak.as_f64().unwrap();
+        let (x, y) = (
+            col(&format!("sensor_{name}_x")),
+            col(&format!("sensor_{name}_y")),
+        );
+        let logged = x
+            .iter()
+            .zip(y)
+            .map(|(x, y)| x.hypot(*y))
+            .fold(0.0, f64::max);
+        assert!(
+            (peak - logged).abs() <= 1e-12 * peak,
+            "{name}: summary {peak} m, telemetry {logged} m"
+        );
+        let z = &s["vibration_zones"][name];
+        let f = peak / c;
+        assert!((z["fraction_of_clearance"].as_f64().unwrap() - f).abs() < 1e-12);
+        let zone = match f {
+            f if f < 0.3 => "A",
+            f if f < 0.4 => "B",
+            f if f < 0.5 => "C",
+            _ => "D",
+        };
+        assert_eq!(z["zone"], zone, "{name}: {z}");
+        assert_eq!(z["below_cd"], f < 0.5);
+        assert!(peak < 1e-6 && zone == "A", "{name}: {z}");
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}

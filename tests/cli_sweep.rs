@@ -320,7 +320,7 @@ fn sweep_with_a_diverged_variant_exits_1() {
     assert_eq!(code, 1, "{stdout}{stderr}");
     assert!(
         stderr.contains(&format!(
-            "sweep: 1 of 2 variant(s) failed (see {}): variant 1 (\"linear\", 1e11, 1): \
+            "sweep: 1 of 2 variant(s) failed (see {}): variant 1 (\"linear\", 1e11, 1, 0.0): \
              non-finite: plant state is not finite at step",
             out.join("sweep.csv").display()
         )),

@@ -94,7 +94,7 @@ fn bad_rig_files_name_line_and_key() {
 }
 
 /// The binary: a bad rig exits 2 and prints exactly one line naming file, line and key; an
-/// unknown flag exits 2 with one line; a missing file exits 1 with one line.
+/// unknown flag exits 2 with clap's usage block; a missing file exits 1 with one line.
 #[test]
 fn binary_reports_one_line_and_exit_code() {
     let dir = std::env::temp_dir().join(format!("amb-hil-rigerr-{}", std::process::id()));
@@ -112,10 +112,15 @@ fn binary_reports_one_line_and_exit_code() {
     assert_eq!(out.status.code(), Some(2), "{err}");
     assert_eq!(err.trim_end().lines().count(), 1, "{err}");
     assert!(err.contains("bad.toml:29: model.modes"), "{err}");
+    // An unknown flag is clap's own usage block (the argument, the usage, where help is).
     let out = run(&["modes", "--rig", "x.toml", "--frobnicate"]);
     let err = String::from_utf8_lossy(&out.stderr);
     assert_eq!(out.status.code(), Some(2), "{err}");
-    assert_eq!(err.trim_end().lines().count(), 1, "{err}");
+    assert!(
+        err.starts_with("error: unexpected argument '--frobnicate' found"),
+        "{err}"
+    );
+    assert!(err.contains("try 'amb-hil modes --help'"), "{err}");
     let out = run(&["modes", "--rig", "/nonexistent/rig.toml"]);
     let err = String::from_utf8_lossy(&out.stderr);
     assert_eq!(out.status.code(), Some(1), "{err}");

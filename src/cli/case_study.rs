@@ -1138,6 +1138,28 @@ pub fn run(args: &CaseStudyArgs) -> Result<()> {
         lam(&maps[0], 23.0) - lam(&maps[1], 23.0),
         hand_picked,
     );
+    // ISO 14839-2 at every sensor over each run-up (the summaries' verdicts).
+    let _ = writeln!(
+        w,
+        "## Vibration zones (ISO 14839-2)\n\n\
+         Each sensor's largest radius over the run-up against the smallest touchdown clearance \
+         C_min, zone limits A/B, B/C, C/D at 0.3, 0.4, 0.5 × C_min (as the AMB literature \
+         quotes the standard's table; not checked against its text here).\n\n\
+         | run | sensor | largest radius | × C_min | zone |\n|---|---|---|---|---|"
+    );
+    for (r, d) in runs.iter().zip(DELTAS) {
+        for (sensor, v) in &r.summary.vibration_zones {
+            let f = |k: &str| v[k].as_f64().unwrap_or(f64::NAN);
+            let _ = writeln!(
+                w,
+                "| δ = {d:.2} | {sensor} | {:.1} µm | {:.3} | {} |",
+                f("peak_m") * um,
+                f("fraction_of_clearance"),
+                v["zone"].as_str().unwrap_or("?")
+            );
+        }
+    }
+    let _ = writeln!(w);
     let _ = writeln!(
         w,
         "## Notes\n\n\

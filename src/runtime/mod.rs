@@ -642,6 +642,12 @@ pub struct Summary {
     pub lockstep_timeouts: u64,
     /// Receive counters.
     pub rx: RxStatsReport,
+    /// Largest radius each sensor read, m, by sensor name.
+    pub peak_displacement_m: std::collections::BTreeMap<String, f64>,
+    /// The smallest touchdown clearance C_min, m.
+    pub clearance_m: Option<f64>,
+    /// ISO 14839-2 vibration zone of each sensor's largest radius against C_min.
+    pub vibration_zones: std::collections::BTreeMap<String, crate::sim::analysis::VibrationVerdict>,
     /// Plant fault that ended the run.
     pub fault: Option<String>,
     /// Why the run ended: `duration`, `stopped`, `fault`, `overruns`.
@@ -710,6 +716,12 @@ pub struct Emulator {
     traffic_dropped: u64,
     contacts_at_start: u64,
     touchdowns: usize,
+    /// Largest radius √(x² + y²) each sensor read so far, m (ISO 14839-2 in the summary).
+    peak_radius_m: Box<[f64]>,
+    /// The sensors' names, in the plant's order.
+    sensor_names: Vec<String>,
+    /// The smallest touchdown clearance C_min, m (None: no touchdown bearing).
+    clearance_m: Option<f64>,
     fault: Option<PlantFault>,
     speed_cmd_hz: f64,
     max_jitter_ns: u64,
@@ -853,6 +865,9 @@ impl Emulator {
             bus_events: BusEvents::default(),
             ignored: 0,
             max_current_a: rig.plant_config()?.amplifier.max_current_a,
+            peak_radius_m: vec![0.0; rig.sensors.len()].into(),
+            sensor_names: rig.sensors.iter().map(|s| s.name.clone()).collect(),
+            clearance_m: crate::commission::min_clearance_m(&rig)?,
             out_of_range: 0,
             kind_mismatch: None,
             controller_rate_hz: 0.0,
@@ -1148,6 +1163,13 @@ impl Emulator {
             }
         });
         let step = self.plant.step_count();
+        for (peak, xy) in self
+            .peak_radius_m
+            .iter_mut()
+            .zip(out.displacement.chunks_exact(2))
+        {
+            *peak = peak.max(xy[0].value.hypot(xy[1].value));
+        }
         let v = &mut self.values;
         v.fill_plant(
             &out.displacement,
@@ -1493,6 +1515,26 @@ impl Emulator {
             },
             lockstep_timeouts: self.lockstep_timeouts,
             rx,
+            peak_displacement_m: self
+                .sensor_names
+                .iter()
+                .cloned()
+                .zip(self.peak_radius_m.iter().copied())
+                .collect(),
+            clearance_m: self.clearance_m,
+            vibration_zones: match self.clearance_m {
+                Some(c) => self
+                    .sensor_names
+                    .iter()
+                    .cloned()
+                    .zip(
+                        self.peak_radius_m
+                            .iter()
+                            .map(|&p| crate::sim::analysis::vibration_zone(p, c)),
+                    )
+                    .collect(),
+                None => Default::default(),
+            },
             fault: self.fault.map(|f| f.to_string()),
             ended_by: String::new(),
             rt: rt::RtReport::default(),
