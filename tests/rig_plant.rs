@@ -161,8 +161,9 @@ fn bad_plant_values_name_line_and_key() {
 }
 
 /// The start-up check of the integrator: the RSM rig at 1 kHz with one substep has modes
-/// with ω·h > 0.5 (mode 8, 309 Hz: ω·h = 1.94) and a relay whose micro-step moves the current
-/// by more than its dead zone (3333 A/s · 0.5 ms / 5 = 0.17 A > 0.1 A): both are reported.
+/// with ω·h > 0.5 (mode 8, 309 Hz: ω·h = 1.94): reported, the slow modes not. The relay
+/// amplifier, whose switching instants are solved in closed form, needs no warning at any rate
+/// (its former micro-steps moved the current by 0.17 A > its 0.1 A dead zone at this rate).
 #[test]
 fn too_slow_a_rate_is_reported_at_start_up() {
     let rig = Rig::load("hil/rsm.toml".as_ref()).unwrap();
@@ -174,5 +175,5 @@ fn too_slow_a_rate_is_reported_at_start_up() {
     let w = plant.warnings();
     assert!(w.iter().any(|m| m.starts_with("mode 8 ")), "{w:?}");
     assert!(!w.iter().any(|m| m.starts_with("mode 1 ")), "{w:?}");
-    assert!(w.iter().any(|m| m.starts_with("relay amplifier")), "{w:?}");
+    assert!(!w.iter().any(|m| m.starts_with("relay amplifier")), "{w:?}");
 }

@@ -1163,9 +1163,10 @@ pub fn run(args: &CaseStudyArgs) -> Result<()> {
     let _ = writeln!(
         w,
         "## Notes\n\n\
-         * The controller's computation delay is one sample ({:.0} µs at {} Hz) and the relay \
-         switching is resolved in micro-steps of the substep: the figures depend on the polling \
-         rate; compare with a run at `--set loop.rate_hz=10000 --set loop.substeps=1`.\n\
+         * The controller's computation delay is one sample ({:.0} µs at {} Hz) and the \
+         forces are held over each half-substep (the relay's switching instants are solved \
+         exactly): the figures depend on the polling rate; compare with a run at \
+         `--set loop.rate_hz=10000 --set loop.substeps=1`.\n\
          * Every run is one realisation of seeded sensor noise and relay switching; single \
          spectral lines of noise-driven modes scatter by tens of per cent between windows.\n\
          * The stability map linearizes: the relay's band and the dead space are not in it \

@@ -1,7 +1,8 @@
 //! Current amplifiers, one per coil: `ideal` (current = reference), `linear` (first-order
 //! current loop of a bandwidth, limited by the supply voltage across L·di/dt = V − R·i) and
 //! `relay` (three-level switching with dead zone and hysteresis on the current error driving
-//! L·di/dt = V − R·i, integrated in micro-steps fine enough for its switching). A lag of whole
+//! L·di/dt = V − R·i, in closed form: the exact exponential between switching events and the
+//! switching instants solved for, [`CoilAmplifier::advance`]). A lag of whole
 //! samples between command and amplifier input ("lag in forming of control signal") and an
 //! input dead zone sit in front of all three.
 //!
@@ -46,8 +47,10 @@ pub enum AmplifierKind {
         dead_zone_a: f64,
         /// Hysteresis between switching on and off, A.
         hysteresis_a: f64,
-        /// Micro-steps per coil advance for the switching logic (the plant advances coils
-        /// twice per substep: to its midpoint and to its end).
+        /// The most switching instants solved per coil advance (the plant advances coils
+        /// twice per substep: to its midpoint and to its end); past them the level is held
+        /// to the end of the advance, which bounds the work per step. The dead amplifier's
+        /// freewheel is integrated in this many exact intervals.
         micro_steps: usize,
     },
 }
@@ -127,11 +130,24 @@ pub struct CoilAmplifier {
     decay: f64,
     /// Micro-step, s.
     dt_micro_s: f64,
+    /// exp(−R·Δt/L) over one whole advance Δt (relay).
+    decay_advance: f64,
+    /// One advance, s.
+    dt_advance_s: f64,
+    /// Time constant L/R, s (relay; ∞ for the ideal amplifier).
+    tau_s: f64,
 }
 
 impl CoilAmplifier {
     /// A coil at current `initial_a`, advanced in plant substeps of `substep_s` seconds.
     pub fn new(config: &AmplifierConfig, substep_s: f64, initial_a: f64) -> Self {
+        let (tau_s, decay_advance) = match config.kind {
+            AmplifierKind::Ideal => (f64::INFINITY, 1.0),
+            AmplifierKind::Linear { coil, .. } | AmplifierKind::Relay { coil, .. } => {
+                let tau = coil.inductance_h / coil.resistance_ohm;
+                (tau, (-substep_s / tau).exp())
+            }
+        };
         let (decay, dt_micro_s) = match config.kind {
             AmplifierKind::Ideal => (0.0, substep_s),
             AmplifierKind::Linear { coil, .. } => (
@@ -157,6 +173,9 @@ impl CoilAmplifier {
             switches: 0,
             decay,
             dt_micro_s,
+            decay_advance,
+            dt_advance_s: substep_s,
+            tau_s,
         }
     }
 
@@ -234,42 +253,98 @@ impl CoilAmplifier {
                 dead_zone_a,
                 hysteresis_a,
                 micro_steps,
-            } => {
-                let off_band = (dead_zone_a - hysteresis_a).max(0.0);
-                let i_on = coil.supply_voltage_v * self.supply_scale / coil.resistance_ohm;
-                for _ in 0..micro_steps.max(1) {
-                    let e = reference_a - self.current_a;
-                    let level = match self.level {
-                        0 if e > dead_zone_a => 1,
-                        0 if e < -dead_zone_a => -1,
-                        1 if e < off_band => {
-                            if e < -dead_zone_a {
-                                -1
-                            } else {
-                                0
-                            }
-                        }
-                        -1 if e > -off_band => {
-                            if e > dead_zone_a {
-                                1
-                            } else {
-                                0
-                            }
-                        }
-                        l => l,
-                    };
-                    if level != self.level {
-                        self.switches += 1;
-                        self.level = level;
-                    }
-                    // i_∞ = level·V_s/R = level·(V_s/R) exactly for level ∈ {−1, 0, 1}; the
-                    // division is hoisted out of the micro-step loop.
-                    let i_inf = f64::from(self.level) * i_on;
-                    self.current_a = i_inf + (self.current_a - i_inf) * self.decay;
-                }
-            }
+            } => self.relay(
+                reference_a,
+                coil,
+                dead_zone_a,
+                hysteresis_a,
+                micro_steps.max(1),
+            ),
         }
         self.current_a = self.current_a.clamp(0.0, self.limit_a);
+    }
+
+    /// The relay over one coil advance, in closed form. Between switching events the current
+    /// follows L·di/dt = V − R·i exactly, i(t) = i_∞ + (i₀ − i_∞)·e^{−t/τ} (τ = L/R,
+    /// i_∞ = level·V_s/R), monotone towards i_∞: whether it reaches its level's switching
+    /// threshold within the advance is one comparison of the end value, and if it does the
+    /// instant is solved, t = τ·ln((i₀ − i_∞)/(i_th − i_∞)), the level switched there and the
+    /// rest of the advance taken from it. Thresholds, on e = i_ref − i: level 0 → +1 at
+    /// e = dead zone (the current decays to i_ref − d), +1 → 0 at e = d − hysteresis (it rises
+    /// to i_ref − b), −1 → 0 at e = −b; a reference that jumped between advances is met by
+    /// the comparator at the start of the advance (0 → −1 beyond −d as well). With no
+    /// hysteresis the two levels around a threshold chatter infinitely fast: the current
+    /// slides on the threshold (the limit of that chatter) for the rest of the advance. At
+    /// most `max_events` switching instants are solved per advance (bounded work); past them
+    /// the level is held to its end.
+    #[inline]
+    fn relay(
+        &mut self,
+        reference_a: f64,
+        coil: Coil,
+        dead_zone_a: f64,
+        hysteresis_a: f64,
+        max_events: usize,
+    ) {
+        let d = dead_zone_a;
+        let b = (dead_zone_a - hysteresis_a).max(0.0);
+        let i_on = coil.supply_voltage_v * self.supply_scale / coil.resistance_ohm;
+        let e = reference_a - self.current_a;
+        let level = match self.level {
+            0 if e > d => 1,
+            0 if e < -d => -1,
+            1 if e < b => {
+                if e < -d {
+                    -1
+                } else {
+                    0
+                }
+            }
+            -1 if e > -b => {
+                if e > d {
+                    1
+                } else {
+                    0
+                }
+            }
+            l => l,
+        };
+        if level != self.level {
+            self.switches += 1;
+            self.level = level;
+        }
+        // The threshold of each level and the level it switches to there.
+        let threshold = |level: i8| match level {
+            0 => (reference_a - d, 1),
+            1 => (reference_a - b, 0),
+            _ => (reference_a + b, 0),
+        };
+        let mut remaining_s = self.dt_advance_s;
+        let mut decay = self.decay_advance;
+        for event in 0..=max_events {
+            let i_inf = f64::from(self.level) * i_on;
+            let end = i_inf + (self.current_a - i_inf) * decay;
+            let (th, next) = threshold(self.level);
+            let crossed = if self.level == 1 { end > th } else { end < th };
+            if !crossed || event == max_events {
+                self.current_a = end;
+                return;
+            }
+            let t = (self.tau_s * ((self.current_a - i_inf) / (th - i_inf)).ln())
+                .clamp(0.0, remaining_s);
+            remaining_s -= t;
+            self.current_a = th;
+            self.level = next;
+            self.switches += 1;
+            // With no hysteresis the new level's threshold is the same one; if its current
+            // moves across it too, the two levels chatter there: the current slides on it.
+            let i_next = f64::from(next) * i_on;
+            let pushes_across = if next == 1 { i_next > th } else { i_next < th };
+            if threshold(next).0 == th && pushes_across {
+                return;
+            }
+            decay = (-remaining_s / self.tau_s).exp();
+        }
     }
 
     /// A dead amplifier: the current freewheels through the bridge diodes against the supply,
@@ -392,35 +467,89 @@ mod tests {
         assert!(a.current_a <= max_step * (1.0 + 1e-9) && a.current_a > 0.9 * max_step);
     }
 
-    /// Relay: the current settles into the band ±(dead zone) around the reference and keeps
-    /// switching; with no hysteresis and a zero dead zone it chatters at every micro-step.
+    const RELAY: AmplifierKind = AmplifierKind::Relay {
+        coil: COIL,
+        dead_zone_a: 0.05,
+        hysteresis_a: 0.02,
+        micro_steps: 20,
+    };
+
+    /// Relay in closed form: from rest the current rises at +V_s, then stays in the band
+    /// [i_ref − d, i_ref − (d − hysteresis)] = [2.95, 2.97] A exactly (to 1e-12 A: the
+    /// switching instants are solved, so nothing overshoots) and keeps switching.
     #[test]
     fn relay_amplifier_holds_current_in_its_band() {
-        let kind = AmplifierKind::Relay {
-            coil: COIL,
-            dead_zone_a: 0.05,
-            hysteresis_a: 0.02,
-            micro_steps: 20,
-        };
-        let mut a = CoilAmplifier::new(&config(kind), 1e-4, 0.0);
+        let mut a = CoilAmplifier::new(&config(RELAY), 1e-4, 0.0);
         for _ in 0..200 {
             a.advance(3.0);
         }
         let mut lo = f64::INFINITY;
         let mut hi = f64::NEG_INFINITY;
         let before = a.switches;
-        for _ in 0..200 {
+        for _ in 0..2000 {
             a.advance(3.0);
             lo = lo.min(a.current_a);
             hi = hi.max(a.current_a);
         }
-        // One micro-step of full voltage overshoots the band by at most V·Δt/L.
-        let overshoot = COIL.supply_voltage_v * 5e-6 / COIL.inductance_h;
-        assert!(
-            lo > 3.0 - 0.05 - overshoot && hi < 3.0 + 0.05 + overshoot,
-            "{lo} … {hi}"
-        );
+        assert!(lo >= 2.95 - 1e-12 && hi <= 2.97 + 1e-12, "{lo} … {hi}");
+        assert!(hi - lo > 0.015, "uses the band: {lo} … {hi}");
         assert!(a.switches > before, "keeps switching");
+    }
+
+    /// The switching period of the closed form is the exact one of L·di/dt = V − R·i between
+    /// the thresholds, τ = L/R: off (0 V) from 2.97 to 2.95 A, t_off = τ·ln(2.97/2.95), on
+    /// (+V_s, i_∞ = V_s/R = 150 A) from 2.95 to 2.97 A, t_on = τ·ln((150 − 2.95)/(150 − 2.97)):
+    /// over 2 s of advances of 100 µs the switch count is 2·T/(t_on + t_off) within ±2.
+    #[test]
+    fn relay_switching_period_is_the_exact_one() {
+        let mut a = CoilAmplifier::new(&config(RELAY), 1e-4, 0.0);
+        for _ in 0..200 {
+            a.advance(3.0);
+        }
+        let tau = COIL.inductance_h / COIL.resistance_ohm;
+        let i_on = COIL.supply_voltage_v / COIL.resistance_ohm;
+        let t_off = tau * (2.97f64 / 2.95).ln();
+        let t_on = tau * ((i_on - 2.95) / (i_on - 2.97)).ln();
+        let before = a.switches;
+        let advances = 20_000;
+        for _ in 0..advances {
+            a.advance(3.0);
+        }
+        let expect = 2.0 * (advances as f64 * 1e-4) / (t_on + t_off);
+        let got = (a.switches - before) as f64;
+        assert!(
+            (got - expect).abs() <= 2.0,
+            "{got} switches, expected {expect:.1}"
+        );
+    }
+
+    /// With no hysteresis the two levels meet at one threshold, i_ref − d: the current slides
+    /// on it (the limit of infinitely fast chatter) instead of running away between events.
+    /// A jump of the reference down by more than the dead zone switches to −V_s at once; the
+    /// current falls to i_ref + d, decays at 0 V to i_ref − d and slides there again.
+    #[test]
+    fn relay_without_hysteresis_slides_on_its_threshold() {
+        let kind = AmplifierKind::Relay {
+            coil: COIL,
+            dead_zone_a: 0.05,
+            hysteresis_a: 0.0,
+            micro_steps: 4,
+        };
+        let mut a = CoilAmplifier::new(&config(kind), 1e-4, 0.0);
+        for _ in 0..200 {
+            a.advance(3.0);
+        }
+        for _ in 0..100 {
+            a.advance(3.0);
+            assert!((a.current_a - 2.95).abs() < 1e-12, "{}", a.current_a);
+        }
+        a.advance(1.0);
+        assert_eq!(a.level, -1);
+        // −V_s: 1.9 A in 0.38 ms; 0 V: 0.1 A at ≈ 1 A/ms (τ = 20 ms) in about 2 ms.
+        for _ in 0..100 {
+            a.advance(1.0);
+        }
+        assert!((a.current_a - 0.95).abs() < 1e-12, "{}", a.current_a);
     }
 
     #[test]

@@ -903,8 +903,8 @@ pub const EXPLICIT_OMEGA_H_LIMIT: f64 = 0.5;
 /// The integrator's limits, checked once at start-up (see ARCHITECTURE.md, "Integrator"):
 /// modes are propagated exactly at any rate, but forces are held over a substep, so a mode
 /// with ω_k·h > 0.5, a contact or bearing spring whose frequency on the rotor mass is that
-/// fast, a mode above the Nyquist frequency of the polling rate, or a relay amplifier that
-/// moves its current by more than its dead zone in one micro-step are reported.
+/// fast, or a mode above the Nyquist frequency of the polling rate are reported. (The relay
+/// amplifier needs no check: its switching instants are solved in closed form.)
 fn integration_warnings(model: &ModalModel, config: &PlantConfig, h: f64) -> Vec<String> {
     let mut out = Vec::new();
     for k in 0..model.modes() {
@@ -957,18 +957,6 @@ fn integration_warnings(model: &ModalModel, config: &PlantConfig, h: f64) -> Vec
         let wh = (k * phi2 / model.mass_kg).sqrt() * h;
         if wh > EXPLICIT_OMEGA_H_LIMIT {
             out.push(format!("{what}: stiffness {k:e} N/m gives ω·h = {wh:.2} > {EXPLICIT_OMEGA_H_LIMIT}; raise [loop] substeps"));
-        }
-    }
-    if let amplifier::AmplifierKind::Relay {
-        coil,
-        dead_zone_a,
-        micro_steps,
-        ..
-    } = config.amplifier.kind
-    {
-        let di = coil.supply_voltage_v / coil.inductance_h * (0.5 * h / micro_steps.max(1) as f64);
-        if di > dead_zone_a {
-            out.push(format!("relay amplifier: one micro-step moves the current by {di:.3} A, more than its dead zone {dead_zone_a} A; raise amplifier.micro_steps"));
         }
     }
     out
