@@ -114,3 +114,65 @@ fn vcan_sensitivity_matches_the_analytic_model_and_the_loopback() {
     }
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// `amb-hil commission land --lockstep` over vcan0 against `amb-hil controller --land-at-s
+/// 0.2` (the same landing time given to both, as an operator would): the rotor rests on both
+/// catchers at the end with contacts at each, and — lock-step being virtual time — the
+/// figures are those of the same plan over the in-process loopback (peak per sensor and
+/// settling time to the JSON's round trip). 0.2 + 1.8 s: 10 000 lock-step steps.
+#[test]
+fn vcan_landing_rests_and_matches_the_loopback() {
+    let Some(iface) = common::vcan::vcan_iface_or_skip("commission land") else {
+        return;
+    };
+    let _bus = bus();
+    let dir = workdir("commission-land");
+    let _ctrl = controller(&iface, &dir, &["--land-at-s", "0.2"]);
+    let out = dir.join("out");
+    let log = std::fs::File::create(dir.join("commission.log")).unwrap();
+    let mut c = Command::new(BIN);
+    c.args(["--log-format", "json", "commission", "land", "--rig"])
+        .arg(repo("hil/rsm.toml"))
+        .args(["--iface", &iface, "--lockstep", "--land-at-s", "0.2"])
+        .args(["--duration-s", "1.8", "--out"])
+        .arg(&out)
+        .stdout(Stdio::null())
+        .stderr(log);
+    let mut p = Kill(c.spawn().expect("spawn amb-hil commission land"));
+    let status = p.wait_exit("amb-hil commission land");
+    let log_text = std::fs::read_to_string(dir.join("commission.log")).unwrap();
+    assert!(status.success(), "{status}: {log_text}");
+    let j: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("land.json")).unwrap()).unwrap();
+    assert_eq!(j["lockstep"], true);
+    assert_eq!(j["trips"], 0, "{j}");
+    let o = &j["outcome"];
+    assert_eq!(o["succeeded"], true, "{o}");
+    for c in o["contacts"].as_array().unwrap() {
+        assert!(c["new_contacts"].as_u64().unwrap() > 0, "{c}");
+    }
+    assert!(out.join("report.md").exists());
+
+    let rig = load_rig(&repo("hil/rsm.toml"), &[]).unwrap();
+    let plan = commission::transient::TransientPlan {
+        iface: "loopback".into(),
+        lockstep: true,
+        manoeuvre: commission::transient::Manoeuvre::Land,
+        land_at_s: 0.2,
+        duration_s: 1.8,
+    };
+    let local = dir.join("loopback");
+    let r = commission::transient::run(&rig, &plan, &local).unwrap();
+    if j["lockstep_timeouts"] != 0 {
+        eprintln!(
+            "exact comparison skipped: {} lock-step timeouts",
+            j["lockstep_timeouts"]
+        );
+        return;
+    }
+    let lo = serde_json::to_value(&r.outcome).unwrap();
+    assert_eq!(o["settling_s"], lo["settling_s"]);
+    assert_eq!(o["sensors"], lo["sensors"]);
+    assert_eq!(o["contacts"], lo["contacts"]);
+    let _ = std::fs::remove_dir_all(&dir);
+}

@@ -1,11 +1,14 @@
 //! `amb-hil commission`: commissioning rehearsals against the controller under test.
-//! `sensitivity`: the ISO 14839-3 sensitivity function per axis (src/commission).
+//! `sensitivity`: the ISO 14839-3 sensitivity function per axis (src/commission);
+//! `lift-off` and `land`: the transients with their peak displacement, settling and contacts
+//! (src/commission/transient.rs).
 
 use std::path::PathBuf;
 
 use clap::{Args, Subcommand};
 
 use crate::commission::signal::ExcitationKind;
+use crate::commission::transient::{self, Manoeuvre, TransientPlan};
 use crate::commission::{self, Plan};
 use crate::config::load_rig;
 use crate::{Error, Result};
@@ -24,6 +27,42 @@ pub enum What {
     /// Sensitivity function G_s per axis (ISO 14839-3), with Bode plots, coherence, CSV and
     /// report.md.
     Sensitivity(SensitivityArgs),
+    /// Lift-off from rest on the touchdown bearings: peak displacement per sensor (ISO
+    /// 14839-2 zone), settling time, contacts; report.md, lift-off.json, telemetry.csv.
+    LiftOff(TransientArgs),
+    /// Landing from centred levitation: peak displacement per sensor, settling time,
+    /// contacts; report.md, land.json, telemetry.csv.
+    Land(TransientArgs),
+}
+
+/// `amb-hil commission lift-off|land`.
+#[derive(Debug, Args)]
+pub struct TransientArgs {
+    /// Rig file.
+    #[arg(long)]
+    pub rig: PathBuf,
+    /// CAN interface of the controller under test (`loopback`: the built-in controller in
+    /// this process; on a bus, the controller lifts off or lands by itself — e.g.
+    /// `amb-hil controller --lift-off` or `--land-at-s S`).
+    #[arg(long)]
+    pub iface: String,
+    /// Virtual time: step when the controller has answered (exact, repeatable).
+    #[arg(long)]
+    pub lockstep: bool,
+    /// `land`: levitated time before the controller lands, s (the start of the manoeuvre;
+    /// give the controller under test the same time).
+    #[arg(long, default_value_t = 0.5)]
+    pub land_at_s: f64,
+    /// Run length after the start of the manoeuvre, s (default: the rig's bias ramp, plus
+    /// the 1 s longest bias hold of a landing, plus 1 s).
+    #[arg(long)]
+    pub duration_s: Option<f64>,
+    /// Override a rig value, e.g. `--set 'amplifier={ type = "ideal" }'` (repeatable).
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    pub set: Vec<String>,
+    /// Output directory.
+    #[arg(long)]
+    pub out: PathBuf,
 }
 
 /// `amb-hil commission sensitivity`.
@@ -79,7 +118,64 @@ pub struct SensitivityArgs {
 pub fn run(args: &CommissionArgs) -> Result<()> {
     match &args.what {
         What::Sensitivity(a) => sensitivity(a),
+        What::LiftOff(a) => transient(a, Manoeuvre::LiftOff),
+        What::Land(a) => transient(a, Manoeuvre::Land),
     }
+}
+
+fn transient(a: &TransientArgs, manoeuvre: Manoeuvre) -> Result<()> {
+    let rig = load_rig(&a.rig, &crate::cli::simulate::parse_sets(&a.set)?)?;
+    let plan = TransientPlan {
+        iface: a.iface.clone(),
+        lockstep: a.lockstep,
+        manoeuvre,
+        land_at_s: a.land_at_s,
+        duration_s: a
+            .duration_s
+            .unwrap_or_else(|| transient::default_duration_s(&rig, manoeuvre)),
+    };
+    let r = transient::run(&rig, &plan, &a.out)?;
+    let files = transient::write(&r, &a.out)?;
+    let o = &r.outcome;
+    for s in &o.sensors {
+        tracing::info!(
+            "{}: peak {:.1} µm = {:.2}·C_min (ISO 14839-2 zone {})",
+            s.sensor,
+            s.peak_m * 1e6,
+            s.fraction_of_clearance,
+            s.zone.letter()
+        );
+    }
+    tracing::info!(
+        "{}: settling {}, new contacts {:?}; wrote {}",
+        manoeuvre.name(),
+        o.settling_s
+            .map_or("none by the end of the run".into(), |s| format!(
+                "{:.1} ms",
+                s * 1e3
+            )),
+        o.contacts
+            .iter()
+            .map(|c| c.new_contacts)
+            .collect::<Vec<_>>(),
+        files
+            .iter()
+            .map(|p| p.display().to_string())
+            .collect::<Vec<_>>()
+            .join(", ")
+    );
+    if !o.succeeded {
+        return Err(Error::Run(format!(
+            "{}: {} at the end of the run (see {})",
+            manoeuvre.name(),
+            match manoeuvre {
+                Manoeuvre::LiftOff => "the rotor is not levitating centred",
+                Manoeuvre::Land => "the rotor has not landed on every touchdown bearing",
+            },
+            a.out.join("report.md").display()
+        )));
+    }
+    Ok(())
 }
 
 /// Parses `LOW-HIGH`.

@@ -38,6 +38,10 @@ pub struct ControllerArgs {
     /// Lift off first: bias ramp from 0 (the rig's `lift_off_ramp_s`), then levitation.
     #[arg(long)]
     pub lift_off: bool,
+    /// Land at this emulator time, s: control currents to zero, bias held until every
+    /// touchdown bearing touches (at most 1 s), then ramped to zero (`runtime::peer`).
+    #[arg(long, value_name = "S")]
+    pub land_at_s: Option<f64>,
     /// Speed command profile (a scenario file's [speed]); default: 0 Hz, drive disabled.
     #[arg(long)]
     pub speed_profile: Option<PathBuf>,
@@ -89,6 +93,14 @@ pub fn run(args: &ControllerArgs) -> Result<()> {
         },
     };
     let mut peer = Peer::new(&rig, cfg)?;
+    if let Some(t) = args.land_at_s {
+        if !(t.is_finite() && t >= 0.0) {
+            return Err(crate::Error::Usage(format!(
+                "--land-at-s {t}: not a time ≥ 0 s"
+            )));
+        }
+        peer.land_at((t * rig.loop_rate_hz).round() as u64);
+    }
     let can = rig.can.as_ref().expect("Peer::new checked [can]");
     let iface = args.iface.clone().unwrap_or_else(|| can.interface.clone());
     let mut t = SocketCan::open(&iface, can.fd, Some(&peer.input_ids()), false)

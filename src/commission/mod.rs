@@ -8,10 +8,15 @@
 //! zone ([`zones`]); the analytic G_s of the rig's built-in controller ([`model`]) is the
 //! reference the measurement is compared with. [`report`] writes the CSV, the Bode pictures
 //! and report.md.
+//!
+//! `amb-hil commission lift-off` and `land` ([`transient`]): the controller lifts the rotor
+//! off its touchdown bearings or lands it; peak displacement per sensor with its ISO 14839-2
+//! zone, settling time and contacts from the emulator's telemetry.
 
 pub mod model;
 pub mod report;
 pub mod signal;
+pub mod transient;
 pub mod zones;
 
 use std::sync::atomic::AtomicBool;

@@ -42,6 +42,20 @@ pub mod state {
     pub const LIFT_OFF: u32 = 1;
     /// Levitating.
     pub const LEVITATING: u32 = 2;
+    /// Landing (see [`super::Peer::land_at`]).
+    pub const LANDING: u32 = 3;
+}
+
+/// Longest bias hold of a landing before the bias ramps down, s (the emulator's `land`
+/// default).
+pub const LAND_HOLD_S: f64 = 1.0;
+
+/// A landing in progress (see [`Peer::land_at`]).
+#[derive(Debug, Clone, Copy)]
+struct Landing {
+    start_step: u64,
+    /// Step the bias ramp started (every touchdown in contact, or the hold ran out).
+    ramp_step: Option<u64>,
 }
 
 /// Cycle of the slow frames when the DBC gives none (the DBC comments say 10 ms).
@@ -109,6 +123,8 @@ pub struct Peer {
     lift_off_ramp_s: f64,
     controller: Controller,
     lift_off: Option<LiftOff>,
+    landing: Option<Landing>,
+    touchdown_all: u32,
     commands: ControllerCommands,
     measured: Box<[f64]>,
     axes: Box<[AxisCommand]>,
@@ -138,6 +154,7 @@ impl Peer {
                 &mut controller,
             )
         });
+        let touchdowns = rig.plant_config()?.touchdowns.len() as u32;
         let set = PeerEndpoint::peer(&can.mapping, rig.loop_rate_hz, can.brs());
         let slow_every = (0..set.outputs())
             .map(|i| {
@@ -155,6 +172,8 @@ impl Peer {
             lift_off_ramp_s: rig.controller.as_ref().map_or(1.0, |c| c.lift_off_ramp_s),
             controller,
             lift_off,
+            landing: None,
+            touchdown_all: (1u32 << touchdowns.min(31)) - 1,
             slow_every,
             cfg,
             last_step: None,
@@ -162,6 +181,36 @@ impl Peer {
             frame: Frame::classic(0, false, &[]).expect("empty frame"),
             loop_frame: Frame::classic(0, false, &[]).expect("empty frame"),
             stats: PeerStats::default(),
+        })
+    }
+
+    /// Lands the rotor from sensor frame `step` on (emulator steps), in the order the
+    /// emulator's `land` safe state uses: the control currents go to zero at once; the bias
+    /// is held — the biased magnets' negative stiffness (and, horizontal, gravity) pulls the
+    /// rotor onto the touchdown bearings — until the sensor frame reports every touchdown
+    /// bearing in contact or [`LAND_HOLD_S`] has passed; then it ramps linearly to zero over
+    /// the rig's `lift_off_ramp_s`. The heartbeat reports `landing` (3) from then on.
+    pub fn land_at(&mut self, step: u64) {
+        self.landing = Some(Landing {
+            start_step: step,
+            ramp_step: None,
+        });
+    }
+
+    /// The landing's bias fraction at `step` (None: not landing yet).
+    fn landing_fraction(&mut self, step: u64, mask: u32) -> Option<f64> {
+        let l = self.landing.as_mut().filter(|l| step >= l.start_step)?;
+        let hold = (LAND_HOLD_S / self.step_s).round() as u64;
+        if l.ramp_step.is_none()
+            && (mask & self.touchdown_all == self.touchdown_all || step - l.start_step >= hold)
+        {
+            l.ramp_step = Some(step);
+        }
+        let ramp = (self.lift_off_ramp_s / self.step_s).round() as u64;
+        Some(match l.ramp_step {
+            None => 1.0,
+            Some(_) if ramp == 0 => 0.0,
+            Some(r) => 1.0 - ((step - r) as f64 / ramp as f64).min(1.0),
         })
     }
 
@@ -223,6 +272,16 @@ impl Peer {
             l.advance(&mut self.controller);
         }
         self.controller.update(&self.measured, &mut self.axes);
+        let mask = self.set.received().touchdown_mask;
+        let landing = self.landing_fraction(step, mask);
+        if let Some(f) = landing {
+            for (j, a) in self.axes.iter_mut().enumerate() {
+                *a = AxisCommand {
+                    control_a: 0.0,
+                    bias_a: f * self.controller.nominal_bias_a(j),
+                };
+            }
+        }
         if self.waiting_rearm {
             self.axes.fill(AxisCommand::default());
         }
@@ -242,6 +301,7 @@ impl Peer {
         self.commands.drive_enable = self.cfg.speed_profile.is_some();
         self.commands.ctrl_state = match self.lift_off.map(|l| l.phase()) {
             _ if self.waiting_rearm => state::INIT,
+            _ if landing.is_some() => state::LANDING,
             Some(LiftOffPhase::Ramp) => state::LIFT_OFF,
             _ => state::LEVITATING,
         };
