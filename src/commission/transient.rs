@@ -143,7 +143,8 @@ pub fn read_trace(path: &Path) -> Result<Trace> {
 pub struct SensorPeak {
     /// Sensor name.
     pub sensor: String,
-    /// Peak radial displacement in the window, m.
+    /// Peak radial displacement in the window, m (0 when there is no window: a lift-off
+    /// that never left the catchers).
     pub peak_m: f64,
     /// Its time, s.
     pub peak_time_s: f64,
@@ -500,15 +501,18 @@ pub fn write(r: &TransientRun, dir: &Path) -> Result<Vec<PathBuf>> {
         }
     );
     for s in &o.sensors {
-        md += &format!(
-            "| {} | {:.2} | {:.4} | {:.3} | {} | {:.2} |\n",
-            s.sensor,
-            s.peak_m * 1e6,
-            s.peak_time_s,
-            s.fraction_of_clearance,
-            s.zone.letter(),
-            s.end_m * 1e6
-        );
+        md += &match o.window_start_s {
+            Some(_) => format!(
+                "| {} | {:.2} | {:.4} | {:.3} | {} | {:.2} |\n",
+                s.sensor,
+                s.peak_m * 1e6,
+                s.peak_time_s,
+                s.fraction_of_clearance,
+                s.zone.letter(),
+                s.end_m * 1e6
+            ),
+            None => format!("| {} | — | — | — | — | {:.2} |\n", s.sensor, s.end_m * 1e6),
+        };
     }
     md += &format!(
         "\n## Settling\n\nBand ±{:.2} µm (±10 % of 0.3·C_min) around {}; settling time = from \
