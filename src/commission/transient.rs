@@ -495,8 +495,9 @@ pub fn write(r: &TransientRun, dir: &Path) -> Result<Vec<PathBuf>> {
                  is not an overshoot)"
             ),
             (Manoeuvre::LiftOff, None) => "— the rotor never left its catchers".into(),
-            (Manoeuvre::Land, _) => "from the start of the landing (resting on a catcher is \
-                 r ≈ C_min by definition: above 1 the rotor presses into it)"
+            (Manoeuvre::Land, _) => "from the start of the landing (on its catchers the \
+                 rotor reads r ≈ C_min at a sensor, more when it is tilted and the sensor lies \
+                 outside the catchers; beyond that it presses into them)"
                 .into(),
         }
     );
