@@ -11,12 +11,14 @@
 //!
 //! `amb-hil commission lift-off` and `land` ([`transient`]): the controller lifts the rotor
 //! off its touchdown bearings or lands it; peak displacement per sensor with its ISO 14839-2
-//! zone, settling time and contacts from the emulator's telemetry.
+//! zone, settling time and contacts from the emulator's telemetry. [`whirl`]: the whirl
+//! direction of an orbit relative to the spin (for the drop onto the touchdown bearings).
 
 pub mod model;
 pub mod report;
 pub mod signal;
 pub mod transient;
+pub mod whirl;
 pub mod zones;
 
 use std::sync::atomic::AtomicBool;
