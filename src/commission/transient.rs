@@ -17,8 +17,9 @@
 //!   a landing from the start — as a fraction of C_min with its ISO 14839-2 zone;
 //! * settling time: from the start of the manoeuvre to the first sample from which on every
 //!   sensor stays within the band [`SETTLING_BAND_FRACTION`]·C_min (±10 % of the A/B limit
-//!   0.3·C_min) of its target — the centre (0, 0) for a lift-off, the position at the end of
-//!   the run for a landing — up to the end of the run (None: it never does);
+//!   0.3·C_min) of its position at the end of the run (not the centre: an amplifier's dead
+//!   space leaves a levitated vertical rotor where its negative stiffness balances the
+//!   smallest current the coils get, off centre) up to the end (None: it never does);
 //! * contacts per touchdown bearing: new contacts (0 → 1 of its `touchdown` bit) after the
 //!   start, time in contact, and whether it is in contact at the start and at the end.
 
@@ -190,8 +191,8 @@ pub struct Outcome {
     pub sensors: Vec<SensorPeak>,
     /// Per touchdown bearing.
     pub contacts: Vec<Contacts>,
-    /// Lift-off: levitated at the end (no contact, every sensor within the band of the
-    /// centre). Landing: landed — every touchdown bearing touched, the rotor settled, and
+    /// Lift-off: levitated at the end (no contact, settled, every sensor in ISO 14839-2
+    /// zone A, r < 0.3·C_min). Landing: landed — every touchdown bearing touched, the rotor settled, and
     /// every sensor at r ≥ (1 − 0.03)·C_min at the end (on the catchers: r = C_min at a
     /// sensor for a translated rotor, more for a tilted one). Not the contact bits at the
     /// end: a vertical rotor with the coils off has no radial load and may lie a few nm off
@@ -236,11 +237,8 @@ pub fn analyse(
         })
         .collect::<Vec<_>>();
     // Distance of sensor s at row i from its target.
-    let off = |s: usize, i: usize| match manoeuvre {
-        Manoeuvre::LiftOff => r(s, i),
-        Manoeuvre::Land => {
-            (tr.xy_m[s][0][i] - tr.xy_m[s][0][n - 1]).hypot(tr.xy_m[s][1][i] - tr.xy_m[s][1][n - 1])
-        }
+    let off = |s: usize, i: usize| {
+        (tr.xy_m[s][0][i] - tr.xy_m[s][0][n - 1]).hypot(tr.xy_m[s][1][i] - tr.xy_m[s][1][n - 1])
     };
     let outside = |i: usize| (0..tr.sensors.len()).any(|s| off(s, i) > band_m);
     let settling_s = if first >= n || outside(n - 1) {
@@ -276,7 +274,13 @@ pub fn analyse(
         .collect::<Vec<_>>();
     let succeeded = n > 0
         && match manoeuvre {
-            Manoeuvre::LiftOff => tr.touchdown[n - 1] == 0 && !outside(n - 1),
+            Manoeuvre::LiftOff => {
+                tr.touchdown[n - 1] == 0
+                    && settling_s.is_some()
+                    && sensors
+                        .iter()
+                        .all(|s| s.end_m < zones::VIBRATION_AB * clearance_m)
+            }
             Manoeuvre::Land => {
                 contacts.iter().all(|c| c.new_contacts > 0 || c.at_start)
                     && settling_s.is_some()
@@ -475,7 +479,9 @@ pub fn write(r: &TransientRun, dir: &Path) -> Result<Vec<PathBuf>> {
     md += &format!(
         "**{}**\n\n",
         match (o.manoeuvre, o.succeeded) {
-            (Manoeuvre::LiftOff, true) => "Levitated at the end (no contact, within the band).",
+            (Manoeuvre::LiftOff, true) => {
+                "Levitated at the end (no contact, settled, every sensor in zone A)."
+            }
             (Manoeuvre::LiftOff, false) => "NOT levitated at the end.",
             (Manoeuvre::Land, true) => {
                 "Landed: every touchdown bearing touched, the rotor settled on its catchers."
@@ -516,14 +522,10 @@ pub fn write(r: &TransientRun, dir: &Path) -> Result<Vec<PathBuf>> {
         };
     }
     md += &format!(
-        "\n## Settling\n\nBand ±{:.2} µm (±10 % of 0.3·C_min) around {}; settling time = from \
-         the start to the first sample from which on every sensor stays in the band to the end \
-         of the run: **{}**.\n\n",
+        "\n## Settling\n\nBand ±{:.2} µm (±10 % of 0.3·C_min) around each sensor's position at \
+         the end of the run; settling time = from the start to the first sample from which on \
+         every sensor stays in the band to the end of the run: **{}**.\n\n",
         o.band_m * 1e6,
-        match o.manoeuvre {
-            Manoeuvre::LiftOff => "the centre",
-            Manoeuvre::Land => "each sensor's position at the end of the run",
-        },
         o.settling_s
             .map_or("not settled by the end of the run".into(), |s| format!(
                 "{:.1} ms",
@@ -564,7 +566,7 @@ mod tests {
     }
 
     /// C_min = 1 m, band 0.03 m. A lift-off that leaves the catcher at row 2, overshoots to
-    /// 0.35 (zone B) at row 3 and is within 0.03 of the centre from row 5 on: window from
+    /// 0.35 (zone B) at row 3 and is within 0.03 of where it ends (the centre) from row 5 on: window from
     /// t = 2 ms, peak 0.35 at 3 ms, settled at 5 ms, no new contact.
     #[test]
     fn lift_off_figures() {

@@ -3,5 +3,6 @@
 #![allow(dead_code)]
 
 pub mod notify;
+pub mod rig;
 pub mod tools;
 pub mod vcan;
