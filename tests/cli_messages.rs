@@ -5,6 +5,8 @@
 //! `hil/scenarios/`, files written said once, `-q` and `--json` on stdout, rounded JSON,
 //! progress lines of a sweep, and TOML quotes kept out of the sweep CSV.
 
+mod common;
+
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
@@ -33,10 +35,7 @@ fn amb(args: &[&str]) -> Out {
 }
 
 fn tmp(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("amb-hil-cli-msg-{}-{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
+    common::cli::fresh_dir("cli-msg", name)
 }
 
 fn short_scenario(dir: &Path) -> PathBuf {

@@ -4,32 +4,18 @@
 //! tripped the watchdog and the controller re-armed, and that no row was lost; a run that
 //! cannot complete is exit 1 and named in the report.
 
+mod common;
+
+use common::cli::amb;
+
 use std::path::{Path, PathBuf};
-use std::process::Command;
 
 use amb_hil::cli::rehearse::{analyse, BAND_FLOOR_M};
 use amb_hil::faults::{FaultEvent, FaultLog, FaultReport};
 use amb_hil::runtime::Summary;
 
-fn amb(args: &[&str]) -> (i32, String, String) {
-    let out = Command::new(env!("CARGO_BIN_EXE_amb-hil"))
-        .arg("-q")
-        .args(args)
-        .current_dir(env!("CARGO_MANIFEST_DIR"))
-        .output()
-        .unwrap();
-    (
-        out.status.code().unwrap_or(-1),
-        String::from_utf8_lossy(&out.stdout).into_owned(),
-        String::from_utf8_lossy(&out.stderr).into_owned(),
-    )
-}
-
 fn tmp(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("amb-hil-rehearse-{}-{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
+    common::cli::fresh_dir("rehearse", name)
 }
 
 fn fault(name: &str) -> FaultReport {

@@ -29,10 +29,7 @@ fn rigs() -> Vec<PathBuf> {
 }
 
 fn tmp(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("amb-hil-rigs-{name}-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
+    common::cli::fresh_dir("rigs", name)
 }
 
 /// Runs `amb-hil ARGS`, asserts success, returns (stdout, stderr).

@@ -2,28 +2,14 @@
 //! diverged plant is exit 1 with one line (as `run`), an override's error names the override
 //! (exit 2), every flag number is range-checked (exit 2, one line naming the flag and unit).
 
-use std::path::{Path, PathBuf};
-use std::process::Command;
+mod common;
 
-fn amb(args: &[&str]) -> (i32, String, String) {
-    let out = Command::new(env!("CARGO_BIN_EXE_amb-hil"))
-        .arg("-q")
-        .args(args)
-        .current_dir(env!("CARGO_MANIFEST_DIR"))
-        .output()
-        .unwrap();
-    (
-        out.status.code().unwrap_or(-1),
-        String::from_utf8_lossy(&out.stdout).into_owned(),
-        String::from_utf8_lossy(&out.stderr).into_owned(),
-    )
-}
+use common::cli::amb;
+
+use std::path::{Path, PathBuf};
 
 fn tmp(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("amb-hil-cli-sim-{}-{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
+    common::cli::fresh_dir("cli-sim", name)
 }
 
 fn short_scenario(dir: &Path, extra: &str) -> PathBuf {

@@ -4,22 +4,11 @@
 //! given as `./hil/rsm.toml` is the same sweep; an edited rig at the same path is not), the
 //! refusals (duplicate shard, missing shard, another sweep) and the outcome of each variant.
 
-use std::path::{Path, PathBuf};
-use std::process::Command;
+mod common;
 
-fn amb(args: &[&str]) -> (i32, String, String) {
-    let out = Command::new(env!("CARGO_BIN_EXE_amb-hil"))
-        .arg("-q")
-        .args(args)
-        .current_dir(env!("CARGO_MANIFEST_DIR"))
-        .output()
-        .unwrap();
-    (
-        out.status.code().unwrap_or(-1),
-        String::from_utf8_lossy(&out.stdout).into_owned(),
-        String::from_utf8_lossy(&out.stderr).into_owned(),
-    )
-}
+use common::cli::amb;
+
+use std::path::{Path, PathBuf};
 
 /// `amb-hil sweep merge DIRS… --out OUT`: (exit code, stderr).
 fn merge(dirs: &[&Path], out: &Path) -> (i32, String) {
@@ -31,10 +20,7 @@ fn merge(dirs: &[&Path], out: &Path) -> (i32, String) {
 }
 
 fn tmp(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("amb-hil-cli-sweep-{}-{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
+    common::cli::fresh_dir("cli-sweep", name)
 }
 
 fn rows(dir: &Path) -> Vec<serde_json::Value> {

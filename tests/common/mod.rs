@@ -2,6 +2,7 @@
 //! and uses only what it needs, hence the `dead_code` allowance.
 #![allow(dead_code)]
 
+pub mod cli;
 pub mod notify;
 pub mod rig;
 pub mod tools;

@@ -1,0 +1,27 @@
+//! Running the `amb-hil` binary from the CLI tests, and their scratch folders.
+
+use std::path::PathBuf;
+use std::process::Command;
+
+/// `amb-hil -q ARGS` in the crate's folder: (exit code, stdout, stderr); -1 for a signal.
+pub fn amb(args: &[&str]) -> (i32, String, String) {
+    let out = Command::new(env!("CARGO_BIN_EXE_amb-hil"))
+        .arg("-q")
+        .args(args)
+        .current_dir(env!("CARGO_MANIFEST_DIR"))
+        .output()
+        .unwrap();
+    (
+        out.status.code().unwrap_or(-1),
+        String::from_utf8_lossy(&out.stdout).into_owned(),
+        String::from_utf8_lossy(&out.stderr).into_owned(),
+    )
+}
+
+/// An empty folder `amb-hil-PREFIX-PID-NAME` in the temporary directory (emptied if there).
+pub fn fresh_dir(prefix: &str, name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("amb-hil-{prefix}-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
