@@ -1,16 +1,18 @@
-//! The two instances of the plant's kernels (baseline x86-64 and AVX2, chosen at run time by
-//! `amb_core::plant::kernels::Kernels`) give bit-identical states: the same run on both
-//! paths, compared bit for bit at every step — the RSM rig lifting off with everything on
-//! (relay, noise, inner damping, gyroscopics, touchdowns) and a 50-mode copy of it.
+//! The instances of the plant's kernels (baseline x86-64, AVX2 and AVX-512, chosen at run time
+//! by `amb_core::plant::kernels::Kernels`) give bit-identical states: the same run on every
+//! path the CPU has and on the baseline side by side, compared bit for bit at every step — the
+//! RSM rig lifting off with everything on (relay, noise, inner damping, gyroscopics,
+//! touchdowns) and a 50-mode copy of it (whose gyroscopic rows go in the widest blocks).
 //!
-//! On a CPU without AVX2 both plants run the baseline path and the test only shows that the
-//! switch changes nothing. The vectorized code is what the release build runs: this test
+//! On a CPU without AVX2 only the baseline runs and the test only shows that the switch
+//! changes nothing. The vectorized code is what the release build runs: this test
 //! means most under `cargo test --release --test plant_dispatch` (a debug build widens
 //! little).
 
 use std::path::Path;
 
 use amb_hil::config::{load_rig, Override};
+use amb_hil::plant::kernels::Kernels;
 use amb_hil::sim::{Scenario, Simulation};
 
 /// Every bit the plant exposes after a step: readings, coil currents, AMB forces, modal
@@ -33,9 +35,42 @@ fn state_bits(sim: &Simulation) -> Vec<u64> {
     bits
 }
 
-/// Runs the lift-off and run-up of the golden test on the detected path and on the baseline
-/// path side by side for `steps` steps; returns the number of touchdown contacts begun.
-fn compare_paths(overrides: &[Override], steps: u64) -> u64 {
+/// Runs the lift-off and run-up of the golden test on every available path and on the
+/// baseline path side by side for `steps` steps.
+fn compare_paths(overrides: &[Override], steps: u64) {
+    let available = Kernels::available();
+    assert_eq!(
+        Simulation::new(
+            &load_rig(
+                &Path::new(env!("CARGO_MANIFEST_DIR")).join("hil/rsm.toml"),
+                &[]
+            )
+            .unwrap(),
+            &Scenario::constant("dispatch", 0.0, 0.1)
+        )
+        .unwrap()
+        .plant
+        .kernels(),
+        *available.last().unwrap(),
+        "a new plant runs the widest instance the CPU has"
+    );
+    #[cfg(target_arch = "x86_64")]
+    assert_eq!(
+        available.len(),
+        1 + usize::from(std::arch::is_x86_feature_detected!("avx2"))
+            + usize::from(
+                std::arch::is_x86_feature_detected!("avx512f")
+                    && std::arch::is_x86_feature_detected!("avx512vl")
+            ),
+        "every instance the CPU has is available"
+    );
+    for &kernels in available {
+        compare_path(kernels, overrides, steps);
+    }
+}
+
+/// [`compare_paths`] for one instance.
+fn compare_path(kernels: Kernels, overrides: &[Override], steps: u64) {
     let root = Path::new(env!("CARGO_MANIFEST_DIR"));
     let rig = load_rig(&root.join("hil/rsm.toml"), overrides).unwrap();
     let mut sc = Scenario::constant("dispatch", 0.0, 0.4);
@@ -47,33 +82,31 @@ fn compare_paths(overrides: &[Override], steps: u64) -> u64 {
     }];
     let mut wide = Simulation::new(&rig, &sc).unwrap();
     let mut base = Simulation::new(&rig, &sc).unwrap();
-    base.plant.use_baseline_kernels();
-    assert!(!base.plant.kernels().is_avx2());
-    #[cfg(target_arch = "x86_64")]
-    assert_eq!(
-        wide.plant.kernels().is_avx2(),
-        std::arch::is_x86_feature_detected!("avx2"),
-        "a new plant runs the widest instance the CPU has"
-    );
+    base.plant.use_kernels(Kernels::BASELINE);
+    wide.plant.use_kernels(kernels);
     assert!(steps <= wide.total_steps());
     for step in 0..steps {
         let (a, b) = (wide.step(), base.step());
-        assert_eq!(a, b, "step {step}");
-        assert_eq!(state_bits(&wide), state_bits(&base), "step {step}");
+        assert_eq!(a, b, "{} step {step}", kernels.name());
+        assert_eq!(
+            state_bits(&wide),
+            state_bits(&base),
+            "{} step {step}",
+            kernels.name()
+        );
     }
     // The run moved the rotor: the comparison was not of two idle states.
     let (c1, _) = wide.plant.modal_coordinates();
     assert!(c1.iter().any(|&x| x != 0.0));
-    wide.plant.contacts_started()
 }
 
 #[test]
-fn rsm_rig_is_bit_identical_on_both_kernel_paths() {
+fn rsm_rig_is_bit_identical_on_every_kernel_path() {
     compare_paths(&[], 2000);
 }
 
 #[test]
-fn fifty_modes_are_bit_identical_on_both_kernel_paths() {
+fn fifty_modes_are_bit_identical_on_every_kernel_path() {
     let modes = Override::flag("model.modes", "50").unwrap();
     compare_paths(&[modes], 600);
 }

@@ -12,6 +12,7 @@ use std::time::Instant;
 use crate::config::Rig;
 use crate::plant::amplifier::AmplifierKind;
 use crate::plant::cross_coupling::CrossCoupling;
+use crate::plant::kernels::Kernels;
 use crate::plant::{AtStation, AxisCommand, Plant, PlantConfig, PlantInput};
 
 /// Largest sensor reading seen means the rotor touched down; the bench reports it.
@@ -155,6 +156,35 @@ pub fn inner_damping_ratio(
     ];
     let t = alternating(&mut w, blocks, steps_per_block);
     Ok((t[0], t[1], w.iter().all(|(p, _)| levitated(p))))
+}
+
+/// ns per step of the rig with `modes` modes (inner damping on) on every instance of the
+/// plant's kernels this CPU runs (baseline, AVX2, AVX-512), in alternating blocks of one run:
+/// (instance, ns per step, stayed levitated). The states are bit-identical on every path
+/// (`tests/plant_dispatch.rs`): only the time differs.
+pub fn kernels_sweep(
+    rig: &Rig,
+    modes: usize,
+    relay: bool,
+    blocks: usize,
+    steps_per_block: u64,
+) -> Result<Vec<(Kernels, f64, bool)>> {
+    let available = Kernels::available();
+    let mut w = available
+        .iter()
+        .map(|&k| {
+            let (mut plant, pd) = workload(rig, modes, relay, true)?;
+            plant.use_kernels(k);
+            Ok((plant, pd))
+        })
+        .collect::<Result<Vec<_>>>()?;
+    let t = alternating(&mut w, blocks, steps_per_block);
+    Ok(available
+        .iter()
+        .zip(t)
+        .zip(&w)
+        .map(|((&k, t), (p, _))| (k, t, levitated(p)))
+        .collect())
 }
 
 /// ns per step of the rig with each mode count in `modes` (inner damping on), in alternating

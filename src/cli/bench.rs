@@ -40,6 +40,10 @@ pub struct BenchArgs {
     /// substep (inner damping on/off) and 5, 10, 20, 50 modes, each set in alternating blocks.
     #[arg(long)]
     pub table: bool,
+    /// Time the step on every instance of the plant's kernels this CPU runs (baseline, AVX2,
+    /// AVX-512; bit-identical states) in alternating blocks, for the rig's mode count and 50.
+    #[arg(long, conflicts_with = "table")]
+    pub kernels: bool,
 }
 
 /// Mode counts of the `--table` sweep.
@@ -68,6 +72,9 @@ pub fn run(args: &BenchArgs) -> Result<()> {
     if args.table {
         return table(&rig, relay, blocks, steps);
     }
+    if args.kernels {
+        return kernels(&rig, relay, blocks, steps);
+    }
     let (on, off, levitated) = crate::bench::inner_damping_ratio(&rig, relay, blocks, steps)?;
     let period_ns = 1e9 / rig.loop_rate_hz;
     println!(
@@ -87,6 +94,31 @@ pub fn run(args: &BenchArgs) -> Result<()> {
     println!("  ratio on/off     : {:.3}", on / off);
     if !levitated {
         println!("  (the bench's PD loop let the rotor touch down: the figures include contact)");
+    }
+    Ok(())
+}
+
+/// `--kernels`: ns per step on each instance, the rig's mode count and 50 modes.
+fn kernels(rig: &Rig, relay: bool, blocks: usize, steps: u64) -> Result<()> {
+    println!(
+        "rig {}: {} Hz, {} substeps, all forces, {} amplifier; ns per step by kernel instance",
+        rig.name,
+        rig.loop_rate_hz,
+        rig.substeps,
+        if relay { "rig's" } else { "ideal" }
+    );
+    for modes in [rig.modes, 50] {
+        let sweep = crate::bench::kernels_sweep(rig, modes, relay, blocks, steps)?;
+        let base = sweep.first().map_or(f64::NAN, |s| s.1);
+        for (k, ns, lev) in sweep {
+            println!(
+                "  {modes:2} modes, {:8} ({} lanes): {ns:8.0} ns/step, {:.2}× baseline{}",
+                k.name(),
+                k.lanes(),
+                base / ns,
+                if lev { "" } else { " (touched down)" }
+            );
+        }
     }
     Ok(())
 }

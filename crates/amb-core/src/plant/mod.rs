@@ -700,16 +700,16 @@ impl Plant {
         shape.motion(&self.c1, &self.c2, &self.c1_dot, &self.c2_dot)
     }
 
-    /// The instance of the kernels this plant runs: AVX2 where the CPU has it (detected once,
-    /// in [`Plant::new`]), else baseline. Both give bit-identical states.
+    /// The instance of the kernels this plant runs: the widest the CPU has (AVX-512, AVX2,
+    /// else baseline; detected once, in [`Plant::new`]). All give bit-identical states.
     pub fn kernels(&self) -> Kernels {
         self.kernels
     }
 
-    /// Runs the baseline instance of the kernels from now on, whatever the CPU (to compare the
-    /// paths; the state is bit-identical either way).
-    pub fn use_baseline_kernels(&mut self) {
-        self.kernels = Kernels::BASELINE;
+    /// Runs `kernels` from now on (one of [`Kernels::available`], to compare the paths; the
+    /// state is bit-identical on every one).
+    pub fn use_kernels(&mut self, kernels: Kernels) {
+        self.kernels = kernels;
     }
 
     /// Advances one step h with the given commands. Allocation-free.
@@ -877,10 +877,10 @@ impl Plant {
             // blocks of rows held in registers across the columns.
             let g = &self.gyroscopic;
             let (u1, u2) = (&mut self.tmp1[..n], &mut self.tmp2[..n]);
-            let wide = self.kernels.is_avx2();
+            let lanes = self.kernels.lanes();
             with_modes!(
                 n,
-                gyroscopic(n, g, (c1, c2, v1, v2), (w, a), wide, u1, u2, f1, f2)
+                gyroscopic(n, g, (c1, c2, v1, v2), (w, a), lanes, u1, u2, f1, f2)
             );
         }
         let sin_cos = self.angle_rad.sin_cos();
@@ -1154,9 +1154,10 @@ fn damping_and_gravity<const N: usize>(
 }
 
 /// Gyroscopic forces, N modes (0: `n` read at run time): F₁ −= G·u₂, F₂ += G·u₁ with
-/// u = φ'·C' + φ''·C (into the scratch `u1`, `u2`); G column-major. Rows in blocks of 16
-/// (`wide`: the AVX2 path), 8, 4, 2, 1 with their sums in registers over all columns; each
-/// sum from +0.0 over the columns in order, whatever the blocks.
+/// u = φ'·C' + φ''·C (into the scratch `u1`, `u2`); G column-major. Rows in blocks of 32
+/// (`lanes` 8: AVX-512), 16 (`lanes` ≥ 4: AVX2 and up), 8, 4, 2, 1 with their sums in
+/// registers over all columns; each sum from +0.0 over the columns in order, whatever the
+/// blocks.
 #[allow(clippy::too_many_arguments)]
 #[inline(always)]
 fn gyroscopic<const N: usize>(
@@ -1164,7 +1165,7 @@ fn gyroscopic<const N: usize>(
     g: &[f64],
     (c1, c2, v1, v2): (&[f64], &[f64], &[f64], &[f64]),
     (w, a): (f64, f64),
-    wide: bool,
+    lanes: usize,
     u1: &mut [f64],
     u2: &mut [f64],
     f1: &mut [f64],
@@ -1179,8 +1180,15 @@ fn gyroscopic<const N: usize>(
         u1[k] = w * v1[k] + a * c1[k];
     }
     let mut r0 = 0;
-    // 16 rows (8 accumulators of 4 lanes) fill AVX2's 16 registers half, not SSE2's all.
-    if wide {
+    // 32 rows (8 accumulators of 8 lanes) take a quarter of AVX-512's 32 registers; 16 rows
+    // (8 accumulators of 4 lanes) fill AVX2's 16 registers half, not SSE2's all.
+    if lanes >= 8 {
+        while r0 + 32 <= n {
+            gyroscopic_rows::<32>(n, g, r0, u1, u2, f1, f2);
+            r0 += 32;
+        }
+    }
+    if lanes >= 4 {
         while r0 + 16 <= n {
             gyroscopic_rows::<16>(n, g, r0, u1, u2, f1, f2);
             r0 += 16;
