@@ -33,6 +33,9 @@ pub struct BenchArgs {
     /// Substeps override (the rig's `[loop] substeps` otherwise).
     #[arg(long)]
     pub substeps: Option<usize>,
+    /// Mode count override (the rig's `[model] modes` otherwise).
+    #[arg(long)]
+    pub modes: Option<usize>,
     /// Ideal amplifiers instead of the rig's.
     #[arg(long)]
     pub ideal: bool,
@@ -61,7 +64,14 @@ pub fn run(args: &BenchArgs) -> Result<()> {
         .substeps
         .map(|s| flag_int("--substeps", count(s), ranges::SUBSTEPS))
         .transpose()?;
+    let modes = args
+        .modes
+        .map(|n| flag_int("--modes", count(n), ranges::MODES))
+        .transpose()?;
     let mut rig = Rig::load(&args.rig)?;
+    if let Some(modes) = modes {
+        rig.modes = modes as usize;
+    }
     if let Some(rate) = rate {
         rig = rig.with_loop_rate(rate, "--rate-hz")?;
     }
