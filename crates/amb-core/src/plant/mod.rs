@@ -265,6 +265,8 @@ pub struct Plant {
     /// The sensors' stations, one row each in sensor order, and their displacements.
     sensor_set: StationSet,
     sensor_disp: Box<[(f64, f64)]>,
+    /// Scratch: the noise of every reading of a step (2 per sensor, then one per coil).
+    sensor_noise: Box<[f64]>,
     current_sensor: Sampler,
     rng: Xoshiro256PlusPlus,
     // Scratch.
@@ -441,6 +443,7 @@ impl Plant {
             coil_reference: vec![0.0; 2 * axes].into_boxed_slice(),
             drive: config.drive,
             sensor_disp: vec![(0.0, 0.0); sensors.len()].into_boxed_slice(),
+            sensor_noise: vec![0.0; 2 * sensors.len() + 2 * axes].into_boxed_slice(),
             sensors,
             sensor_set,
             current_sensor: Sampler::new(config.current_sensor),
@@ -945,14 +948,39 @@ impl Plant {
     fn sample_outputs(&mut self) {
         self.sensor_set
             .displacements(&self.c1, &self.c2, &mut self.sensor_disp);
-        for (j, ((_, ch), &(x, y))) in self.sensors.iter().zip(self.sensor_disp.iter()).enumerate()
-        {
-            self.outputs.displacement[2 * j] = ch.sample(x, &mut self.rng);
-            self.outputs.displacement[2 * j + 1] = ch.sample(y, &mut self.rng);
+        // The noise of every reading first, in the generator's order (x then y of each
+        // sensor, then each coil), then the readings from it: the same values as drawing
+        // each reading's noise as it is formed, with the draws back to back and the
+        // quantization of each channel's readings side by side.
+        let (noise_d, noise_c) = self.sensor_noise.split_at_mut(2 * self.sensors.len());
+        let rng = &mut self.rng;
+        for ((_, ch), n) in self.sensors.iter().zip(noise_d.chunks_exact_mut(2)) {
+            n[0] = ch.noise(rng);
+            n[1] = ch.noise(rng);
         }
-        for (j, coil) in self.coils.iter().enumerate() {
-            self.outputs.coil_current[j] =
-                self.current_sensor.sample(coil.current_a, &mut self.rng);
+        let current = self.current_sensor;
+        for n in noise_c.iter_mut() {
+            *n = current.noise(rng);
+        }
+        let readings = self.outputs.displacement.chunks_exact_mut(2);
+        for ((((_, ch), &(x, y)), n), r) in self
+            .sensors
+            .iter()
+            .zip(self.sensor_disp.iter())
+            .zip(noise_d.chunks_exact(2))
+            .zip(readings)
+        {
+            r[0] = ch.reading(x, n[0]);
+            r[1] = ch.reading(y, n[1]);
+        }
+        for ((r, coil), &n) in self
+            .outputs
+            .coil_current
+            .iter_mut()
+            .zip(self.coils.iter())
+            .zip(noise_c.iter())
+        {
+            *r = current.reading(coil.current_a, n);
         }
     }
 }

@@ -68,16 +68,31 @@ impl Sampler {
         }
     }
 
-    /// Samples a true value.
+    /// Samples a true value: [`Sampler::noise`] then [`Sampler::reading`].
     #[inline(always)]
     pub fn sample(&self, true_value: f64, rng: &mut Xoshiro256PlusPlus) -> Reading {
-        let ch = &self.channel;
-        let noise = if ch.noise_rms > 0.0 {
+        let noise = self.noise(rng);
+        self.reading(true_value, noise)
+    }
+
+    /// The noise of one reading, in the measured unit: noise_rms·z with z standard normal
+    /// from `rng`; 0 without a draw when the channel has no noise.
+    #[inline(always)]
+    pub fn noise(&self, rng: &mut Xoshiro256PlusPlus) -> f64 {
+        if self.channel.noise_rms > 0.0 {
             let z: f64 = StandardNormal.sample(rng);
-            ch.noise_rms * z
+            self.channel.noise_rms * z
         } else {
             0.0
-        };
+        }
+    }
+
+    /// The reading of a true value with `noise` (from [`Sampler::noise`]) added: gain,
+    /// offset, quantization, saturation. No generator: readings of one channel can be formed
+    /// side by side once their noise is drawn.
+    #[inline(always)]
+    pub fn reading(&self, true_value: f64, noise: f64) -> Reading {
+        let ch = &self.channel;
         let v = ch.gain * true_value + ch.offset + noise;
         let max_counts = self.max_counts;
         let raw = round_ties_even(v / ch.resolution);
@@ -144,6 +159,27 @@ mod tests {
         }
         let rms = (sum2 / n as f64).sqrt();
         assert!((rms - 1e-6).abs() < 3e-8, "{rms}");
+    }
+
+    /// Noise drawn first and the reading formed from it later is the sampled reading; a
+    /// channel without noise draws nothing, so batching the draws keeps the generator's order.
+    #[test]
+    fn noise_then_reading_is_sample() {
+        let noisy = Sampler::new(Channel {
+            noise_rms: 2e-7,
+            ..Channel::ideal(1e-8, 1e-3)
+        });
+        let quiet = Sampler::new(Channel::ideal(1e-8, 1e-3));
+        let mut a = Xoshiro256PlusPlus::seed_from_u64(11);
+        let mut b = a.clone();
+        for k in 0..1000 {
+            let x = 1e-6 * f64::from(k) - 3e-4;
+            let (n0, n1) = (noisy.noise(&mut b), quiet.noise(&mut b));
+            assert_eq!(n1, 0.0);
+            assert_eq!(noisy.sample(x, &mut a), noisy.reading(x, n0));
+            assert_eq!(quiet.sample(x, &mut a), quiet.reading(x, n1));
+        }
+        assert_eq!(a, b, "the generators drew the same numbers");
     }
 
     /// The inline rounding equals the library's bit for bit: ties both ways, signed zeros,
