@@ -6,7 +6,7 @@
 
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion};
 
-use amb_hil::bench::{inner_damping_ratio, workload};
+use amb_hil::bench::{inner_damping_ratio, targets, workload};
 use amb_hil::config::Rig;
 
 fn modes(c: &mut Criterion) {
@@ -28,8 +28,10 @@ fn modes(c: &mut Criterion) {
     group.finish();
     let (on, off, _) = inner_damping_ratio(&rig, true, 11, 50_000).expect("workload");
     println!(
-        "plant_step/rsm inner damping on/off in alternating blocks of one run: {on:.0} / {off:.0} ns, ratio {:.3}",
-        on / off
+        "plant_step/rsm inner damping on/off in alternating blocks of one run: {on:.0} / {off:.0} ns, ratio {:.3} (target {}); step target at the rig's rate {}",
+        on / off,
+        targets::at_most(on / off, targets::INNER_DAMPING_RATIO),
+        targets::at_most(on / 1e3, targets::RIG_STEP_US),
     );
 }
 

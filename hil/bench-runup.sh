@@ -33,8 +33,11 @@ per_step() {
   steps=$(sed -E 's/.*: ([0-9]+) steps,.*/\1/' <<< "$1")
   echo "$(echo "scale=0; 1000000000 * $(wall "$1") / $steps" | bc) ns per step"
 }
+# "met" or "not met" for a figure that should be at least TARGET: at_least VALUE TARGET
+at_least() { if [ "$(echo "$1 >= $2" | bc)" = 1 ]; then echo met; else echo "not met"; fi; }
 fast=$(runup 10k --set loop.rate_hz=10000 --set loop.substeps=1)
-echo "10 kHz, 1 substep: $fast, $(per_step "$fast")"
+rt=$(sed -E 's/.*\(([0-9.]+)× real time\).*/\1/' <<< "$fast")
+echo "10 kHz, 1 substep: $fast, $(per_step "$fast"); target ≥ 1000× real time: $(at_least "$rt" 1000)"
 rig=$(runup 5k)
 echo "5 kHz, 2 substeps: $rig, $(per_step "$rig")"
 PY=${AMB_HIL_ROSS_PYTHON:-$HOME/.cache/amb-hil/ross/bin/python}
@@ -42,8 +45,9 @@ if [ -x "$PY" ] && "$PY" -c 'import ross' > /dev/null 2>&1; then
   ross=$("$PY" tools/ross_runup.py --modes 24 2> /dev/null | grep '^ross ')
   t_ross=$(sed -E 's/.*: ([0-9.]+) s$/\1/' <<< "$ross")
   t_amb=$(wall "$fast")
+  ratio=$(echo "scale=1; $t_ross / $t_amb" | bc)
   echo "$ross (250 s run-up of the same rotor at 1 ms steps); amb-hil at 10 kHz: $t_amb s;" \
-    "amb-hil is $(echo "scale=1; $t_ross / $t_amb" | bc)x faster"
+    "amb-hil is ${ratio}x faster; target ≥ 30×: $(at_least "$ratio" 30)"
 else
   echo "ROSS not installed (no python with 'import ross' at $PY): no comparison"
 fi

@@ -22,6 +22,25 @@ pub fn levitated(plant: &Plant) -> bool {
 use crate::rotor::{ModalModel, StationKind};
 use crate::Result;
 
+/// The speed targets the figures of `amb-hil bench --table` are held against (README,
+/// "Performance"): one place for them, printed beside what was measured.
+pub mod targets {
+    /// RSM rig at its own 5 kHz with 2 substeps (8 modes, relay, all forces): µs per step.
+    pub const RIG_STEP_US: f64 = 0.5;
+    /// The same at 10 kHz with 1 substep: µs per step.
+    pub const FAST_STEP_US: f64 = 0.3;
+    /// Inner damping on / off, same-run ratio of alternating blocks.
+    pub const INNER_DAMPING_RATIO: f64 = 1.05;
+    /// The rig with 50 modes at its own rate: µs per step.
+    pub const FIFTY_MODES_STEP_US: f64 = 4.0;
+
+    /// `≤ target: met` or `≤ target: not met` for a figure that should stay at or under it.
+    pub fn at_most(value: f64, target: f64) -> String {
+        let verdict = if value <= target { "met" } else { "not met" };
+        format!("≤ {target}: {verdict}")
+    }
+}
+
 /// Spin speed of the workloads, rad/s (25 Hz, the top of the paper's run-up).
 pub const SPEED_RAD_S: f64 = 2.0 * std::f64::consts::PI * 25.0;
 

@@ -101,7 +101,11 @@ pub fn run(args: &BenchArgs) -> Result<()> {
         period_ns / 1e3
     );
     println!("  inner damping off: {off:8.0} ns/step");
-    println!("  ratio on/off     : {:.3}", on / off);
+    println!(
+        "  ratio on/off     : {:.3} (target {})",
+        on / off,
+        crate::bench::targets::at_most(on / off, crate::bench::targets::INNER_DAMPING_RATIO)
+    );
     if !levitated {
         println!("  (the bench's PD loop let the rotor touch down: the figures include contact)");
     }
@@ -133,8 +137,10 @@ fn kernels(rig: &Rig, relay: bool, blocks: usize, steps: u64) -> Result<()> {
     Ok(())
 }
 
-/// The `--table` rows: one markdown row per figure, µs per step (median of the blocks).
+/// The `--table` rows: one markdown row per figure (µs per step, median of the blocks) with
+/// its target ([`crate::bench::targets`]).
 fn table(rig: &Rig, relay: bool, blocks: usize, steps: u64) -> Result<()> {
+    use crate::bench::targets::{self, at_most};
     let amp = if relay { "relay" } else { "ideal" };
     let us = |ns: f64| format!("{:.2}", ns / 1e3);
     let fast = {
@@ -142,10 +148,10 @@ fn table(rig: &Rig, relay: bool, blocks: usize, steps: u64) -> Result<()> {
         r.substeps = 1;
         r
     };
-    for r in [rig, &fast] {
+    for (r, step_target) in [(rig, targets::RIG_STEP_US), (&fast, targets::FAST_STEP_US)] {
         let (on, off, lev) = crate::bench::inner_damping_ratio(r, relay, blocks, steps)?;
         println!(
-            "| `amb-hil bench`: plant step, {} ({} modes, {amp}, all forces, PD loop) at {} Hz, {} substep(s): inner damping on / off{} | {} / {} µs, ratio {:.3} |",
+            "| `amb-hil bench`: plant step, {} ({} modes, {amp}, all forces, PD loop) at {} Hz, {} substep(s): inner damping on / off{} | {} / {} µs, ratio {:.3} | step {} µs; ratio {} |",
             r.name,
             r.modes,
             r.loop_rate_hz,
@@ -153,14 +159,17 @@ fn table(rig: &Rig, relay: bool, blocks: usize, steps: u64) -> Result<()> {
             if lev { "" } else { " (touched down)" },
             us(on),
             us(off),
-            on / off
+            on / off,
+            at_most(on / 1e3, step_target),
+            at_most(on / off, targets::INNER_DAMPING_RATIO),
         );
     }
     let sweep = crate::bench::modes_sweep(rig, &TABLE_MODES, relay, blocks, steps)?;
     let counts: Vec<String> = sweep.iter().map(|(n, _, _)| n.to_string()).collect();
     let times: Vec<String> = sweep.iter().map(|(_, t, _)| us(*t)).collect();
+    let fifty = sweep.iter().find(|s| s.0 == 50).map_or(f64::NAN, |s| s.1);
     println!(
-        "| `amb-hil bench`: plant step vs modes, {amp}, {} Hz, {} substep(s), n = {}{} | {} µs |",
+        "| `amb-hil bench`: plant step vs modes, {amp}, {} Hz, {} substep(s), n = {}{} | {} µs | 50 modes {} µs |",
         rig.loop_rate_hz,
         rig.substeps,
         counts.join(" / "),
@@ -169,7 +178,8 @@ fn table(rig: &Rig, relay: bool, blocks: usize, steps: u64) -> Result<()> {
         } else {
             " (some touched down)"
         },
-        times.join(" / ")
+        times.join(" / "),
+        at_most(fifty / 1e3, targets::FIFTY_MODES_STEP_US),
     );
     Ok(())
 }
