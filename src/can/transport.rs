@@ -786,7 +786,9 @@ impl Transport for Loopback {
 
 /// Frames of a `candump -l` log, as a receive-only transport. Sends are accepted and dropped
 /// (counted as sent). Lines that do not parse (and error-frame lines) are skipped and counted
-/// in `recv_failed`.
+/// in `recv_failed`. A read error of the log itself (`EIO`, a directory) ends the replay: it
+/// is counted once in `recv_failed`, kept for [`Replay::read_error`], and every later
+/// `try_recv` is `None` at once — a failing reader is never read again.
 ///
 /// Unpaced (default), every `try_recv` yields the next frame. Paced ([`Replay::paced`]), a
 /// frame is yielded only once [`Replay::advance_to`] has moved the replay clock past its log
@@ -798,6 +800,8 @@ pub struct Replay<R> {
     first_ts_us: Option<u64>,
     now_ns: u64,
     pending: Option<RxFrame>,
+    /// The read error that ended the replay.
+    read_error: Option<io::Error>,
     stats: TransportStats,
 }
 
@@ -818,6 +822,7 @@ impl<R: BufRead> Replay<R> {
             first_ts_us: None,
             now_ns: 0,
             pending: None,
+            read_error: None,
             stats: TransportStats::default(),
         }
     }
@@ -839,13 +844,28 @@ impl<R: BufRead> Replay<R> {
         self.now_ns = elapsed_ns;
     }
 
+    /// The read error that ended the replay early, if one did.
+    pub fn read_error(&self) -> Option<&io::Error> {
+        self.read_error.as_ref()
+    }
+
+    /// The next frame of the log; a malformed line is skipped (it was consumed, so the loop
+    /// ends with the input), a read error ends the replay.
     fn next_frame(&mut self) -> Option<RxFrame> {
+        if self.read_error.is_some() {
+            return None;
+        }
         loop {
             let line = match self.reader.next_line() {
                 Ok(Some(Ok(l))) => l,
-                Ok(Some(Err(_))) | Err(_) => {
+                Ok(Some(Err(_))) => {
                     self.stats.recv_failed += 1;
                     continue;
+                }
+                Err(e) => {
+                    self.stats.recv_failed += 1;
+                    self.read_error = Some(e);
+                    return None;
                 }
                 Ok(None) => return None,
             };
@@ -979,6 +999,71 @@ mod tests {
         assert!(r.try_recv().is_none());
         assert_eq!(r.stats().recv_failed, 1);
         assert_eq!(r.stats().received, 2);
+    }
+
+    /// A reader whose every read fails with `EIO`; after `limit` reads it reports the end of
+    /// its input, so that a replay which retried the error returns instead of hanging.
+    struct FailingReader {
+        reads: std::rc::Rc<std::cell::Cell<usize>>,
+        limit: usize,
+    }
+
+    impl io::Read for FailingReader {
+        fn read(&mut self, _: &mut [u8]) -> io::Result<usize> {
+            unreachable!("read through BufRead")
+        }
+    }
+
+    impl BufRead for FailingReader {
+        fn fill_buf(&mut self) -> io::Result<&[u8]> {
+            self.reads.set(self.reads.get() + 1);
+            if self.reads.get() > self.limit {
+                return Ok(&[]);
+            }
+            Err(io::Error::from_raw_os_error(libc::EIO))
+        }
+        fn consume(&mut self, _: usize) {}
+    }
+
+    /// Regression: a persistent read error made `try_recv` retry forever (unbounded work
+    /// inside one period of the loop). It ends the replay after one read, counted once.
+    #[test]
+    fn replay_read_error_ends_the_replay_after_one_read() {
+        let reads = std::rc::Rc::new(std::cell::Cell::new(0));
+        let mut r = Replay::new(FailingReader {
+            reads: reads.clone(),
+            limit: 1000,
+        });
+        assert!(r.try_recv().is_none());
+        assert!(r.try_recv().is_none());
+        assert_eq!(r.drain(100, &mut |_| ()), 0);
+        assert_eq!(reads.get(), 1, "the failing reader is read once");
+        assert_eq!(r.stats().recv_failed, 1);
+        assert_eq!(
+            r.read_error().and_then(io::Error::raw_os_error),
+            Some(libc::EIO)
+        );
+        assert_eq!(r.stats().received, 0);
+    }
+
+    /// A log path that is a directory opens on Linux but every read is `EISDIR`: the replay
+    /// ends with that error instead of spinning (on a thread of its own, so that a replay
+    /// which spins fails the test after 10 s instead of hanging it).
+    #[test]
+    fn replay_of_a_directory_ends_with_its_read_error() {
+        let (tx, rx) = std::sync::mpsc::channel();
+        std::thread::spawn(move || {
+            let mut r = Replay::open(&std::env::temp_dir()).unwrap();
+            let got = (r.try_recv().is_none(), r.try_recv().is_none());
+            let e = r.read_error().and_then(io::Error::raw_os_error);
+            let _ = tx.send((got, r.stats().recv_failed, e));
+        });
+        let (got, failed, e) = rx
+            .recv_timeout(std::time::Duration::from_secs(10))
+            .expect("the replay of a directory returns");
+        assert_eq!(got, (true, true));
+        assert_eq!(failed, 1);
+        assert_eq!(e, Some(libc::EISDIR));
     }
 
     #[test]
