@@ -2,7 +2,9 @@
 //! offline runs (`simulate`, `sweep`, `case-study`) write — its name, unit and value — so the
 //! header and the row come from the same match and cannot drift apart. Each producer picks
 //! its list ([`emulator_columns`], [`simulation_columns`]) and fills a preallocated row from a
-//! [`Sample`] of its state, without allocating.
+//! [`Sample`] of its state, without allocating. Both CSV writers (the emulator's
+//! `crate::runtime::writer`, `simulate`'s `crate::sim::telemetry::CsvWriter`) turn a row into
+//! text with [`format_row`], so a value reads the same in either file.
 
 use crate::plant::{AxisCommand, Plant};
 
@@ -259,6 +261,22 @@ pub fn simulation_columns(
         c.extend((0..2 * modes).map(Column::Modal));
     }
     c
+}
+
+/// Appends one CSV line of `values` to `out`: per value the shortest decimal text that reads
+/// back to the same `f64` (`zmij`, the formatter serde_json uses: `0.0001`, `1.5e-7`,
+/// `1e+16`; `NaN`, `inf`, `-inf` as Rust prints them), comma-separated. The one text of a
+/// telemetry value, for the emulator's `telemetry.csv` and `simulate`'s alike; no allocation
+/// beyond what `out` needs.
+pub fn format_row(values: &[f64], out: &mut Vec<u8>) {
+    let mut text = zmij::Buffer::new();
+    for (i, v) in values.iter().enumerate() {
+        if i > 0 {
+            out.push(b',');
+        }
+        out.extend_from_slice(text.format(*v).as_bytes());
+    }
+    out.push(b'\n');
 }
 
 #[cfg(test)]

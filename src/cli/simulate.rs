@@ -12,7 +12,7 @@ use crate::config::{load_rig, Override, Rig};
 use crate::plant::PlantFault;
 use crate::plot::{Chart, Curve, Stroke, VLine, PALETTE};
 use crate::rotor::StationKind;
-use crate::sim::telemetry::{self, CsvWriter, Layout};
+use crate::sim::telemetry::{CsvWriter, Layout};
 use crate::sim::{analysis, Scenario, Simulation};
 use crate::{Error, Result};
 
@@ -294,7 +294,7 @@ pub fn write_run(dir: &Path, run: &Run) -> Result<()> {
     let mut text = run.layout.header().into_bytes();
     text.push(b'\n');
     for r in &run.rows {
-        telemetry::format_row(r, &mut text);
+        crate::telemetry::format_row(r, &mut text);
     }
     std::fs::write(&path, text).map_err(|e| Error::io(&path, e))?;
     write_summary(dir, run)

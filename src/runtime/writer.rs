@@ -1,7 +1,8 @@
 //! The writer thread: telemetry rows and CAN traffic records come from the loop through
 //! lock-free single-producer single-consumer rings (`rtrb`; the loop only ever pushes, a full
 //! ring drops the record and the loop counts it) and are written here: telemetry as CSV with
-//! units in the header, traffic as a `candump -l` log ([`candump::write_line_io`], the format
+//! units in the header and each value as [`crate::telemetry::format_row`] writes it (the text
+//! of `simulate`'s file too), traffic as a `candump -l` log ([`candump::write_line_io`], the format
 //! of [`crate::can::traffic_log`]).
 //!
 //! Why `rtrb` on the real-time path (hand-picked, not a general channel): a push is a few
@@ -28,6 +29,7 @@ use rtrb::{Consumer, Producer, RingBuffer};
 
 use crate::can::candump;
 use crate::can::traffic_log::LogRecord;
+use crate::telemetry::format_row;
 use crate::{Error, Result};
 
 /// Most telemetry columns a row can carry.
@@ -248,17 +250,6 @@ impl Output {
     }
 }
 
-/// Appends one CSV line: the shortest text that reads back to the same f64, per column.
-fn format_row(row: &TelemetryRow, out: &mut Vec<u8>) {
-    for (i, v) in row.values[..usize::from(row.len)].iter().enumerate() {
-        if i > 0 {
-            out.push(b',');
-        }
-        let _ = write!(out, "{v:?}");
-    }
-    out.push(b'\n');
-}
-
 fn write_all(
     mut trx: Consumer<TelemetryRow>,
     mut lrx: Consumer<LogRecord>,
@@ -276,7 +267,7 @@ fn write_all(
             if tel.failed() {
                 tel.lose();
             } else {
-                format_row(&row, &mut tel.buf);
+                format_row(&row.values[..usize::from(row.len)], &mut tel.buf);
                 tel.done();
             }
         }
@@ -379,6 +370,66 @@ mod tests {
             log.lines().nth(2).unwrap(),
             "(1700000000.000400) vcan0 100#020102"
         );
+        let _ = std::fs::remove_dir_all(&dir);
+    }
+
+    /// Regression: the emulator's file printed values with `{:?}` (`1e16`,
+    /// `1000000000000000.0`), `simulate`'s with `zmij` (`1e+16`, `1e15`). The same values
+    /// through both writers give the same text, and it reads back to the same bits.
+    #[test]
+    fn the_emulator_and_simulate_write_a_value_alike() {
+        let values = [
+            0.0,
+            -0.0,
+            1234.0,
+            0.1,
+            1e-4,
+            1.5e-7,
+            -2.5e-5,
+            1e15,
+            1e16,
+            123_456_789_012_345_680.0,
+            f64::MAX,
+            5e-324,
+            f64::NAN,
+            f64::INFINITY,
+            f64::NEG_INFINITY,
+        ];
+        let dir = tmp("alike");
+        let header = "v [1],w [1],x [1]";
+        let rows: Vec<[f64; 3]> = (0..values.len())
+            .map(|k| [values[k], values[(k + 5) % values.len()], -values[k] / 3.0])
+            .collect();
+        let (mut s, w) = Writer::start(&dir.join("run"), header, "vcan0", 64).unwrap();
+        for r in &rows {
+            let mut row = TelemetryRow {
+                len: 3,
+                ..TelemetryRow::default()
+            };
+            row.values[..3].copy_from_slice(r);
+            assert!(s.telemetry(&row));
+        }
+        drop(s);
+        assert_eq!(w.finish().unwrap().telemetry_rows, rows.len() as u64);
+        let offline = dir.join("simulate.csv");
+        let mut c = crate::sim::telemetry::CsvWriter::create(&offline, header, 3).unwrap();
+        for r in &rows {
+            c.push(r);
+        }
+        c.finish().unwrap();
+        let run = std::fs::read_to_string(dir.join("run/telemetry.csv")).unwrap();
+        let sim = std::fs::read_to_string(&offline).unwrap();
+        assert_eq!(run, sim);
+        for (line, r) in run.lines().skip(1).zip(&rows) {
+            for (text, v) in line.split(',').zip(r) {
+                let back: f64 = text.parse().unwrap();
+                assert!(
+                    back.to_bits() == v.to_bits() || (back.is_nan() && v.is_nan()),
+                    "{text} for {v:?}"
+                );
+            }
+        }
+        assert!(run.contains("1e+16"), "{run}");
         let _ = std::fs::remove_dir_all(&dir);
     }
 

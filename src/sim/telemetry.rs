@@ -12,7 +12,7 @@ use crossbeam_channel::{Receiver, Sender};
 
 use super::Simulation;
 use crate::rotor::StationKind;
-use crate::telemetry::{simulation_columns, Names, Sample};
+use crate::telemetry::{format_row, simulation_columns, Names, Sample};
 use crate::{Error, Result};
 
 /// Names and units of the telemetry columns of a simulation.
@@ -79,20 +79,6 @@ pub const ROWS_PER_BLOCK: usize = 1024;
 /// Blocks in flight between the run and its writer; when the writer falls this far behind,
 /// the run waits for it (an offline run loses no row).
 const BLOCKS_IN_FLIGHT: usize = 4;
-
-/// Appends one CSV line of `values` to `out`: per value the shortest decimal text that reads
-/// back to the same `f64` (`zmij`, the formatter serde_json uses: `0.0001`, `1.5e-7`,
-/// `1e+16`; `NaN`, `inf`, `-inf` as Rust prints them), comma-separated.
-pub fn format_row(values: &[f64], out: &mut Vec<u8>) {
-    let mut text = zmij::Buffer::new();
-    for (i, v) in values.iter().enumerate() {
-        if i > 0 {
-            out.push(b',');
-        }
-        out.extend_from_slice(text.format(*v).as_bytes());
-    }
-    out.push(b'\n');
-}
 
 /// `telemetry.csv` of an offline run, written by its own thread: the run copies each row into
 /// a block of [`ROWS_PER_BLOCK`] rows ([`CsvWriter::push`], a copy of a few values), a full
