@@ -708,6 +708,15 @@ pub fn run(args: &RehearseArgs) -> Result<()> {
                     ("wake-up latency p99, µs", s.latency_us.p99),
                     ("wake-up latency max, µs", s.latency_us.max),
                     ("loop delay τ p99, µs", s.loop_delay.tau_us.p99),
+                    // Percentiles above the histograms' range read the maximum: counted.
+                    (
+                        "wake-up latency samples above its range",
+                        s.latency_us.above_range as f64,
+                    ),
+                    (
+                        "compute samples above its range",
+                        s.compute_us.above_range as f64,
+                    ),
                     ("kernel drops per run", s.rx.kernel_drops as f64),
                 ] {
                     let w = worst.entry(k.into()).or_insert(0.0);

@@ -321,6 +321,9 @@ pub fn run(args: &RunArgs) -> Result<()> {
         args.log.as_deref(),
         control,
     )?;
+    for note in summary.range_notes() {
+        tracing::warn!("{note}");
+    }
     let log = written.as_ref().map(|w| LogFigures {
         telemetry_rows_written: w.telemetry_rows,
         traffic_lines_written: w.traffic_lines,

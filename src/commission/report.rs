@@ -479,12 +479,12 @@ pub fn markdown(m: &Measurement) -> String {
     let _ = writeln!(
         r,
         "\n## Loop delay\n\nτ end to end (loop frame sent → the command echoing its counter \
-         seen by the loop): mean {:.1} µs, p99 {:.1} µs, max {:.1} µs over {} frames; commands \
+         seen by the loop): mean {:.1} µs, p99 {}, max {:.1} µs over {} frames; commands \
          applied at most {} period(s) old. Phase it costs at {:.0} Hz: {:.2}° (p99 {:.2}°). In \
          lock-step τ is the controller's round trip in wall time and does not enter the \
          virtual-time loop; the controller's own sample delay is in G_s.",
         d.tau_us.mean,
-        d.tau_us.p99,
+        d.tau_us.text(d.tau_us.p99),
         d.tau_us.max,
         d.tau_us.count,
         d.command_age_periods_max,

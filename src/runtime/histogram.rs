@@ -1,6 +1,9 @@
 //! A fixed-bucket histogram of durations (ns), allocated once: record is O(1) and
 //! allocation-free, percentiles are read from the buckets (upper bucket edge, so a reported
 //! percentile is never below the true one by more than one bucket), min, max and mean exact.
+//! Samples above the range (`buckets · bucket_ns`) are counted, not bucketed: a percentile
+//! among them is reported as the exact maximum — an upper bound, not a measured figure — and
+//! [`Percentiles`] says so (`range_us`, `above_range`, [`Percentiles::text`]).
 //!
 //! Single writer, any readers: the loop thread records with relaxed loads and stores (no
 //! lock, no read-modify-write bus lock), and the status thread reads quantiles from the same
@@ -45,6 +48,40 @@ pub struct Percentiles {
     pub p999: f64,
     /// Largest, µs.
     pub max: f64,
+    /// Top of the histogram's range, µs. Every bucket edge is at most this, so a percentile
+    /// above it is one whose sample lies beyond the range: it is reported as `max`, an upper
+    /// bound of the true value, which lies between `range_us` and `max`.
+    pub range_us: f64,
+    /// Samples above the range (not in any bucket).
+    pub above_range: u64,
+}
+
+impl Percentiles {
+    /// Whether `value_us` (one of the percentiles) lies beyond the range: then it is the
+    /// maximum, not a figure read from the buckets.
+    pub fn beyond_range(&self, value_us: f64) -> bool {
+        value_us > self.range_us
+    }
+
+    /// A percentile as text: `12.3 µs`, or beyond the range `> 10000.0 µs (max 26800.0 µs)`.
+    pub fn text(&self, value_us: f64) -> String {
+        if self.beyond_range(value_us) {
+            format!("> {:.1} µs (max {:.1} µs)", self.range_us, self.max)
+        } else {
+            format!("{value_us:.1} µs")
+        }
+    }
+
+    /// One line when samples fell above the range (`what`: "wake-up latency"), else None.
+    pub fn range_note(&self, what: &str) -> Option<String> {
+        (self.above_range > 0).then(|| {
+            format!(
+                "{what}: {} of {} samples above the histogram's {:.1} µs range (max {:.1} µs); \
+                 percentiles beyond it read the maximum",
+                self.above_range, self.count, self.range_us, self.max
+            )
+        })
+    }
 }
 
 impl Histogram {
@@ -82,6 +119,16 @@ impl Histogram {
     /// Samples recorded.
     pub fn count(&self) -> u64 {
         self.n.load(Relaxed)
+    }
+
+    /// Top of the range, ns: samples at or above it are counted in the overflow.
+    pub fn range_ns(&self) -> u64 {
+        self.bucket_ns * self.counts.len() as u64
+    }
+
+    /// Samples above the range.
+    pub fn above_range(&self) -> u64 {
+        self.overflow.load(Relaxed)
     }
 
     /// Largest sample, ns (0 when empty).
@@ -133,6 +180,8 @@ impl Histogram {
             p99: us(self.quantile_ns(0.99)),
             p999: us(self.quantile_ns(0.999)),
             max: us(self.max_ns()),
+            range_us: us(self.range_ns()),
+            above_range: self.above_range(),
         }
     }
 }
@@ -171,10 +220,53 @@ mod tests {
     #[test]
     fn empty_and_single() {
         let h = Histogram::new(100, 10);
-        assert_eq!(h.percentiles(), Percentiles::default());
+        let empty = Percentiles {
+            range_us: 1.0,
+            ..Percentiles::default()
+        };
+        assert_eq!(h.percentiles(), empty);
         let h = Histogram::new(100, 10);
         h.record(250);
         let p = h.percentiles();
         assert_eq!((p.min, p.p50, p.p99, p.max), (0.25, 0.25, 0.25, 0.25));
+    }
+
+    /// Samples beyond the 10 ms range of the loop's histograms (100 ns × 100 000): the
+    /// overflow count and the exact maximum are in the figures, a percentile among them reads
+    /// the maximum and says it is beyond the range — never a figure that looks measured — and
+    /// one in range is unchanged.
+    #[test]
+    fn samples_beyond_the_range_are_said_not_hidden() {
+        let h = Histogram::new(100, 100_000);
+        for _ in 0..980 {
+            h.record(49_950);
+        }
+        for k in 0..20 {
+            h.record(12_000_000 + k * 1_000_000);
+        }
+        let p = h.percentiles();
+        assert_eq!(p.range_us, 10_000.0);
+        assert_eq!(p.above_range, 20);
+        assert_eq!(p.max, 31_000.0, "the exact largest sample");
+        assert_eq!(p.p50, 50.0);
+        assert!(!p.beyond_range(p.p50));
+        assert_eq!(p.text(p.p50), "50.0 µs");
+        assert_eq!(p.p99, 31_000.0, "rank 990 lies above the range");
+        assert!(p.beyond_range(p.p99) && p.beyond_range(p.p999));
+        assert_eq!(p.text(p.p99), "> 10000.0 µs (max 31000.0 µs)");
+        let note = p.range_note("wake-up latency").unwrap();
+        assert!(
+            note.starts_with("wake-up latency: 20 of 1000 samples above the histogram's 10000.0 µs range (max 31000.0 µs)"),
+            "{note}"
+        );
+        // At the range's edge a sample is already above it; below, it is in the last bucket.
+        let h = Histogram::new(100, 100_000);
+        h.record(9_999_999);
+        assert_eq!(
+            (h.above_range(), h.percentiles().range_note("x")),
+            (0, None)
+        );
+        h.record(10_000_000);
+        assert_eq!(h.above_range(), 1);
     }
 }

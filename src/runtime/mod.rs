@@ -659,6 +659,21 @@ pub struct Summary {
     pub rt: rt::RtReport,
 }
 
+impl Summary {
+    /// One line per duration histogram (wake-up latency, compute, loop delay τ) that had
+    /// samples above its range: their percentiles beyond it read the maximum.
+    pub fn range_notes(&self) -> Vec<String> {
+        [
+            (&self.latency_us, "wake-up latency"),
+            (&self.compute_us, "compute time"),
+            (&self.loop_delay.tau_us, "loop delay τ"),
+        ]
+        .into_iter()
+        .filter_map(|(p, what)| p.range_note(what))
+        .collect()
+    }
+}
+
 /// What one period needs from outside: transport, clock, telemetry sinks, the shared
 /// counters and the stop flag.
 pub struct Io<'a> {

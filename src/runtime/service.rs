@@ -66,12 +66,18 @@ impl Every {
 /// The status line: steps, simulated time, overruns, p99 wake-up latency, frames, trips.
 pub fn status_line(live: &Live, rate_hz: f64) -> String {
     let steps = live.steps.load(Ordering::Relaxed);
+    let p99_ns = live.latency_p99_ns.load(Ordering::Relaxed);
+    // Beyond the histogram's range the p99 is the maximum: said as a bound, not a figure.
+    let p99 = if p99_ns > live.latency.range_ns() {
+        format!("> {:.1} µs", live.latency.range_ns() as f64 / 1e3)
+    } else {
+        format!("{:.1} µs", p99_ns as f64 / 1e3)
+    };
     format!(
-        "steps {steps} ({:.2} s simulated), overruns {}, latency p99 {:.1} µs, \
+        "steps {steps} ({:.2} s simulated), overruns {}, latency p99 {p99}, \
          frames in {} out {}, watchdog trips {}",
         steps as f64 / rate_hz,
         live.overruns.load(Ordering::Relaxed),
-        live.latency_p99_ns.load(Ordering::Relaxed) as f64 / 1e3,
         live.frames_in.load(Ordering::Relaxed),
         live.frames_out.load(Ordering::Relaxed),
         live.watchdog_trips.load(Ordering::Relaxed),
@@ -190,6 +196,28 @@ mod tests {
         assert!(!p.ping_due(5), "stalled: no ping");
         assert!(!p.ping_due(5));
         assert!(p.ping_due(6));
+    }
+
+    /// A p99 wake-up latency beyond the histogram's 10 ms range is the maximum: the status
+    /// line says it is above the range instead of printing it as a measured figure.
+    #[test]
+    fn the_status_line_says_a_p99_beyond_the_range() {
+        let live = Live::default();
+        for _ in 0..100 {
+            live.latency.record(30_000);
+        }
+        live.refresh();
+        assert!(
+            status_line(&live, 1000.0).contains("latency p99 30.0 µs,"),
+            "{}",
+            status_line(&live, 1000.0)
+        );
+        for _ in 0..10 {
+            live.latency.record(25_000_000);
+        }
+        live.refresh();
+        let line = status_line(&live, 1000.0);
+        assert!(line.contains("latency p99 > 10000.0 µs,"), "{line}");
     }
 
     #[test]
