@@ -127,3 +127,67 @@ fn case_study_verdicts_match_the_snapshot() {
     );
     let _ = std::fs::remove_dir_all(&out);
 }
+
+/// Regression: a run whose plant state diverged (and so stopped early) left the case study
+/// at exit 0 with verdicts drawn from it. Now the command still writes the report, the JSON
+/// and the figures of what ran, lists the diverged runs in `report.md`, and exits 1 with one
+/// error line naming the first of them. The overrides (a linear bearing far too stiff for
+/// one substep, no dead space to hold the rotor at rest: as `tests/cli_simulate.rs`) make
+/// every run diverge within a few hundred steps.
+#[test]
+fn a_diverged_run_fails_the_case_study_after_writing_what_it_can() {
+    let out = std::env::temp_dir().join(format!(
+        "amb-hil-case-study-diverged-{}",
+        std::process::id()
+    ));
+    let _ = std::fs::remove_dir_all(&out);
+    let o = Command::new(env!("CARGO_BIN_EXE_amb-hil"))
+        .args([
+            "-q",
+            "case-study",
+            "--rig",
+            "hil/rsm.toml",
+            "--duration-scale",
+            "0.01",
+            "--set",
+            "bearing[0].type=\"linear\"",
+            "--set",
+            "bearing[0].stiffness=1e11",
+            "--set",
+            "loop.substeps=1",
+            "--set",
+            "amplifier.input_dead_zone=0.0",
+        ])
+        .arg("--out")
+        .arg(&out)
+        .current_dir(env!("CARGO_MANIFEST_DIR"))
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(1), "{stderr}");
+    let errors: Vec<&str> = stderr.lines().filter(|l| l.contains("error")).collect();
+    assert_eq!(errors.len(), 1, "{stderr}");
+    assert!(
+        errors[0].contains("case study: run-up δ = 0.05 stopped at")
+            && errors[0].contains("plant state is not finite")
+            && errors[0].contains("more diverged runs"),
+        "{stderr}"
+    );
+    let report = std::fs::read_to_string(out.join("report.md")).unwrap();
+    assert!(report.contains("## Diverged runs"), "{report}");
+    assert!(report.contains("12 of 12 runs stopped early"), "{report}");
+    assert!(report.contains("* 5 Hz, relay, no dead space: plant state is not finite"));
+    let json: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("case_study.json")).unwrap())
+            .unwrap();
+    assert!(json["runs"][1]["fault"].is_string(), "{}", json["runs"]);
+    assert!(json["subcritical"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .all(|s| s["fault"].is_string()));
+    for p in amb_hil::cli::case_study::figure_paths(&out) {
+        assert!(p.exists(), "{}", p.display());
+    }
+    let _ = std::fs::remove_dir_all(&out);
+}

@@ -65,7 +65,7 @@ pub fn amplifier_variants(d_a: f64) -> Vec<(String, Vec<String>)> {
 }
 
 /// Steady displacement of one subcritical run: (largest, rms) radius after 2 s, m.
-#[derive(Debug, Clone, Copy, Serialize)]
+#[derive(Debug, Clone, Serialize)]
 pub struct Steady {
     /// Rotation frequency, Hz.
     pub speed_hz: f64,
@@ -75,6 +75,8 @@ pub struct Steady {
     pub peak_m: f64,
     /// Rms radius after 2 s, m.
     pub rms_m: f64,
+    /// Why the run stopped early (its plant state diverged), if it did.
+    pub fault: Option<String>,
 }
 
 /// Arguments of `amb-hil case-study`.
@@ -444,10 +446,30 @@ pub fn run(args: &CaseStudyArgs) -> Result<()> {
             amplifier: a,
             peak_m,
             rms_m,
+            fault: run.summary.fault.map(|f| f.to_string()),
         })
     });
     progress.end();
     let steady = steady.into_iter().collect::<Result<Vec<_>>>()?;
+    // The runs whose plant state diverged (each stopped there): named in the report and the
+    // command's error, after everything that can be written is.
+    let diverged: Vec<String> = runs
+        .iter()
+        .zip(DELTAS)
+        .filter_map(|(r, d)| {
+            r.summary.fault.map(|f| {
+                format!(
+                    "run-up δ = {d:.2} stopped at {:.3} s: {f}",
+                    r.summary.simulated_s
+                )
+            })
+        })
+        .chain(steady.iter().filter_map(|s| {
+            s.fault
+                .as_ref()
+                .map(|f| format!("{} Hz, {}: {f}", s.speed_hz, variants[s.amplifier].0))
+        }))
+        .collect();
     let traces = runs
         .iter()
         .map(|r| Traces::of(r, &args.sensor))
@@ -1178,6 +1200,18 @@ pub fn run(args: &CaseStudyArgs) -> Result<()> {
         rig.loop_rate_hz,
         loops[0].amplifier_note
     );
+    if !diverged.is_empty() {
+        let _ = writeln!(
+            w,
+            "## Diverged runs\n\n{} of {jobs} runs stopped early: their plant state diverged, \
+             so the figures and verdicts that use them are not findings.\n",
+            diverged.len()
+        );
+        for d in &diverged {
+            let _ = writeln!(w, "* {d}");
+        }
+        let _ = writeln!(w);
+    }
     let _ = writeln!(w, "## Verdicts\n\n| statement | reproduced |\n|---|---|");
     for (s, ok) in &verdicts {
         let _ = writeln!(w, "| {s} | {} |", yes(*ok));
@@ -1225,7 +1259,22 @@ pub fn run(args: &CaseStudyArgs) -> Result<()> {
         println!("  {s}: {}", yes(*ok));
     }
     println!("  wrote {} (report.md, fig1…fig6 .png/.svg)", out.display());
-    Ok(())
+    // A diverged run is a failed case study (as a diverged `simulate`): one line naming it.
+    match diverged.split_first() {
+        None => Ok(()),
+        Some((first, rest)) => Err(Error::Run(format!(
+            "case study: {first}{}; what could be written is in {}",
+            if rest.is_empty() {
+                String::new()
+            } else {
+                format!(
+                    " (and {} more diverged runs, listed in report.md)",
+                    rest.len()
+                )
+            },
+            out.display()
+        ))),
+    }
 }
 
 fn yes(b: bool) -> &'static str {
