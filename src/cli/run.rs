@@ -108,7 +108,8 @@ pub struct RunArgs {
     /// Folder for telemetry.csv and traffic.log (candump -l).
     #[arg(long)]
     pub log: Option<PathBuf>,
-    /// One telemetry row every this many steps.
+    /// One telemetry row every this many steps (every step by default; a scenario's
+    /// `[output] decimation` is `simulate`'s and does not apply here).
     #[arg(long, default_value_t = 1)]
     pub telemetry_every: u64,
     /// Write the summary JSON here too.
