@@ -1,12 +1,13 @@
 //! `cargo bench --bench plant_step`: ns per plant step for n = 5, 10, 20, 50 modes with all
-//! forces on, ideal and relay amplifiers, and the RSM rig with inner damping on and off.
+//! forces on, ideal and relay amplifiers (each at the fewest substeps from the rig's that keep
+//! its plant finite, named in the benchmark's id), and the RSM rig with inner damping on and off.
 //! Separate criterion runs of on and off differ by tens of per cent on a shared machine, so
 //! the on/off ratio is also measured in alternating blocks of one run and printed at the end
 //! (the same measurement as `amb-hil bench`).
 
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion};
 
-use amb_hil::bench::{inner_damping_ratio, targets, workload};
+use amb_hil::bench::{bounded_substeps, inner_damping_ratio, ratio, targets, workload};
 use amb_hil::config::Rig;
 
 fn modes(c: &mut Criterion) {
@@ -14,24 +15,37 @@ fn modes(c: &mut Criterion) {
     let mut group = c.benchmark_group("plant_step");
     for relay in [false, true] {
         for n in [5, 10, 20, 50] {
-            let (mut plant, mut pd) = workload(&rig, n, relay, true).expect("workload");
+            // The fewest substeps (from the rig's) that keep this plant finite: a plant that
+            // diverges has no step time (with 50 modes the rig's 2 substeps do not).
+            let substeps = bounded_substeps(&rig, n, relay, 1_000_000, 4 * rig.substeps)
+                .expect("workload")
+                .expect("a substep count that keeps the plant finite");
+            let mut r = rig.clone();
+            r.substeps = substeps;
+            let (mut plant, mut pd) = workload(&r, n, relay, true).expect("workload");
             let amp = if relay { "relay" } else { "ideal" };
-            group.bench_function(BenchmarkId::new(format!("modes_{amp}"), n), |b| {
-                b.iter(|| pd.step(&mut plant))
+            let id = format!("modes_{amp}_{substeps}_substeps");
+            group.bench_function(BenchmarkId::new(id, n), |b| {
+                b.iter(|| assert!(pd.step(&mut plant), "the plant diverged"))
             });
         }
     }
     for (label, inner) in [("inner_damping_on", true), ("inner_damping_off", false)] {
         let (mut plant, mut pd) = workload(&rig, rig.modes, true, inner).expect("workload");
-        group.bench_function(format!("rsm_{label}"), |b| b.iter(|| pd.step(&mut plant)));
+        group.bench_function(format!("rsm_{label}"), |b| {
+            b.iter(|| assert!(pd.step(&mut plant), "the plant diverged"))
+        });
     }
     group.finish();
-    let (on, off, _) = inner_damping_ratio(&rig, true, 11, 50_000).expect("workload");
+    let (on, off) = inner_damping_ratio(&rig, true, 11, 50_000).expect("workload");
+    let r = ratio(&on, &off);
     println!(
-        "plant_step/rsm inner damping on/off in alternating blocks of one run: {on:.0} / {off:.0} ns, ratio {:.3} (target {}); step target at the rig's rate {}",
-        on / off,
-        targets::at_most(on / off, targets::INNER_DAMPING_RATIO),
-        targets::at_most(on / 1e3, targets::RIG_STEP_US),
+        "plant_step/rsm inner damping on/off in alternating blocks of one run: {} / {}, ratio {} (target {}); step target at the rig's rate {}",
+        on.text(),
+        off.text(),
+        r.map_or("none".into(), |r| format!("{r:.3}")),
+        targets::at_most(r, targets::INNER_DAMPING_RATIO, ""),
+        targets::at_most(on.us(), targets::RIG_STEP_US, "µs"),
     );
 }
 

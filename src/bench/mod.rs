@@ -34,10 +34,21 @@ pub mod targets {
     /// The rig with 50 modes at its own rate: µs per step.
     pub const FIFTY_MODES_STEP_US: f64 = 4.0;
 
-    /// `≤ target: met` or `≤ target: not met` for a figure that should stay at or under it.
-    pub fn at_most(value: f64, target: f64) -> String {
-        let verdict = if value <= target { "met" } else { "not met" };
-        format!("≤ {target}: {verdict}")
+    /// `≤ 0.5 µs: met` or `≤ 0.5 µs: not met` for a figure that should stay at or under
+    /// its target (`unit` empty for a ratio); `no figure` when there is none (the workload
+    /// faulted).
+    pub fn at_most(value: Option<f64>, target: f64, unit: &str) -> String {
+        let unit = if unit.is_empty() {
+            String::new()
+        } else {
+            format!(" {unit}")
+        };
+        let verdict = match value {
+            Some(v) if v <= target => "met",
+            Some(_) => "not met",
+            None => "no figure",
+        };
+        format!("≤ {target}{unit}: {verdict}")
     }
 }
 
@@ -126,68 +137,121 @@ impl PdLoop {
 }
 
 /// Runs `steps` samples; returns the wall time per step, ns (the PD law included; it is a
-/// few multiplications per axis). Faults end the run early.
-pub fn run(plant: &mut Plant, pd: &mut PdLoop, steps: u64) -> f64 {
+/// few multiplications per axis), or None when the plant faulted (its state went
+/// non-finite) within them: the time of a run cut short is no figure.
+pub fn run(plant: &mut Plant, pd: &mut PdLoop, steps: u64) -> Option<f64> {
     let start = Instant::now();
-    let mut done = 0u64;
     for _ in 0..steps {
         if !pd.step(plant) {
-            break;
+            return None;
         }
-        done += 1;
     }
-    start.elapsed().as_nanos() as f64 / done.max(1) as f64
+    Some(start.elapsed().as_nanos() as f64 / steps.max(1) as f64)
+}
+
+/// What one workload gave over the blocks of a run.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Timing {
+    /// Median wall time per step over the blocks, ns; NaN when the plant faulted.
+    pub ns_per_step: f64,
+    /// No touchdown contact began.
+    pub levitated: bool,
+    /// The plant faulted at this step (1-based, counted from its construction with the
+    /// settling included): the workload has no figure, and later blocks skip it.
+    pub failed_at_step: Option<u64>,
+}
+
+impl Timing {
+    /// µs per step, None when the plant faulted.
+    pub fn us(&self) -> Option<f64> {
+        match self.failed_at_step {
+            None => Some(self.ns_per_step / 1e3),
+            Some(_) => None,
+        }
+    }
+
+    /// `1.23 µs` (two decimals) or `diverged at step N` when the plant faulted.
+    pub fn text(&self) -> String {
+        match (self.us(), self.failed_at_step) {
+            (Some(us), _) => format!("{us:.2} µs"),
+            (None, Some(step)) => format!("diverged at step {step}"),
+            (None, None) => unreachable!("a timing without a figure has faulted"),
+        }
+    }
+}
+
+/// `on / off` of two timings, None when either faulted.
+pub fn ratio(on: &Timing, off: &Timing) -> Option<f64> {
+    Some(on.us()? / off.us()?)
 }
 
 /// Runs each workload for `steps_per_block` steps in turn, `blocks` rounds, so that machine
-/// noise falls on all of them alike; returns each one's median ns per step over its blocks.
+/// noise falls on all of them alike; returns each one's median over its blocks. A workload
+/// whose plant faults has no figure and is not run again.
 pub fn alternating(
     workloads: &mut [(Plant, PdLoop)],
     blocks: usize,
     steps_per_block: u64,
-) -> Vec<f64> {
+) -> Vec<Timing> {
     let mut times = vec![Vec::with_capacity(blocks); workloads.len()];
+    let mut failed = vec![None; workloads.len()];
     for _ in 0..blocks {
-        for ((plant, pd), t) in workloads.iter_mut().zip(times.iter_mut()) {
-            t.push(run(plant, pd, steps_per_block));
+        for (((plant, pd), t), f) in workloads.iter_mut().zip(times.iter_mut()).zip(&mut failed) {
+            if f.is_some() {
+                continue;
+            }
+            match run(plant, pd, steps_per_block) {
+                Some(ns) => t.push(ns),
+                None => *f = Some(plant.step_count()),
+            }
         }
     }
     times
         .into_iter()
-        .map(|mut v| {
+        .zip(failed)
+        .zip(workloads.iter())
+        .map(|((mut v, failed_at_step), (plant, _))| {
             v.sort_by(f64::total_cmp);
-            v.get(v.len() / 2).copied().unwrap_or(f64::NAN)
+            let median = v.get(v.len() / 2).copied().unwrap_or(f64::NAN);
+            Timing {
+                ns_per_step: if failed_at_step.is_some() {
+                    f64::NAN
+                } else {
+                    median
+                },
+                levitated: levitated(plant),
+                failed_at_step,
+            }
         })
         .collect()
 }
 
 /// Inner damping on and off on the same rig, measured in alternating blocks of one run so
-/// that machine noise falls on both alike: (ns on, ns off, both stayed levitated).
+/// that machine noise falls on both alike: (on, off).
 pub fn inner_damping_ratio(
     rig: &Rig,
     relay: bool,
     blocks: usize,
     steps_per_block: u64,
-) -> Result<(f64, f64, bool)> {
+) -> Result<(Timing, Timing)> {
     let mut w = vec![
         workload(rig, rig.modes, relay, true)?,
         workload(rig, rig.modes, relay, false)?,
     ];
     let t = alternating(&mut w, blocks, steps_per_block);
-    Ok((t[0], t[1], w.iter().all(|(p, _)| levitated(p))))
+    Ok((t[0], t[1]))
 }
 
-/// ns per step of the rig with `modes` modes (inner damping on) on every instance of the
-/// plant's kernels this CPU runs (baseline, AVX2, AVX-512), in alternating blocks of one run:
-/// (instance, ns per step, stayed levitated). The states are bit-identical on every path
-/// (`tests/plant_dispatch.rs`): only the time differs.
+/// The rig with `modes` modes (inner damping on) on every instance of the plant's kernels
+/// this CPU runs (baseline, AVX2, AVX-512), in alternating blocks of one run. The states are
+/// bit-identical on every path (`tests/plant_dispatch.rs`): only the time differs.
 pub fn kernels_sweep(
     rig: &Rig,
     modes: usize,
     relay: bool,
     blocks: usize,
     steps_per_block: u64,
-) -> Result<Vec<(Kernels, f64, bool)>> {
+) -> Result<Vec<(Kernels, Timing)>> {
     let available = Kernels::available();
     let mut w = available
         .iter()
@@ -198,32 +262,125 @@ pub fn kernels_sweep(
         })
         .collect::<Result<Vec<_>>>()?;
     let t = alternating(&mut w, blocks, steps_per_block);
-    Ok(available
-        .iter()
-        .zip(t)
-        .zip(&w)
-        .map(|((&k, t), (p, _))| (k, t, levitated(p)))
-        .collect())
+    Ok(available.iter().copied().zip(t).collect())
 }
 
-/// ns per step of the rig with each mode count in `modes` (inner damping on), in alternating
-/// blocks of one run: (modes, ns per step, stayed levitated).
+/// The rig with each mode count in `modes` (inner damping on), in alternating blocks of one
+/// run.
 pub fn modes_sweep(
     rig: &Rig,
     modes: &[usize],
     relay: bool,
     blocks: usize,
     steps_per_block: u64,
-) -> Result<Vec<(usize, f64, bool)>> {
+) -> Result<Vec<(usize, Timing)>> {
     let mut w = modes
         .iter()
         .map(|&n| workload(rig, n, relay, true))
         .collect::<Result<Vec<_>>>()?;
     let t = alternating(&mut w, blocks, steps_per_block);
-    Ok(modes
-        .iter()
-        .zip(t)
-        .zip(&w)
-        .map(|((&n, t), (p, _))| (n, t, levitated(p)))
-        .collect())
+    Ok(modes.iter().copied().zip(t).collect())
+}
+
+/// The fewest substeps, from the rig's up to `max_substeps`, with which the workload of
+/// `modes` modes stays finite through `steps` steps (None if none does). Modes are
+/// propagated exactly, but forces are held over a substep: with modes far above
+/// ω·h = [`crate::plant::EXPLICIT_OMEGA_H_LIMIT`] the explicit coupling can grow without
+/// bound, and a plant that diverges has no step time to measure.
+pub fn bounded_substeps(
+    rig: &Rig,
+    modes: usize,
+    relay: bool,
+    steps: u64,
+    max_substeps: usize,
+) -> Result<Option<usize>> {
+    for substeps in rig.substeps..=max_substeps {
+        let mut r = rig.clone();
+        r.substeps = substeps;
+        let (mut plant, mut pd) = workload(&r, modes, relay, true)?;
+        if (0..steps).all(|_| pd.step(&mut plant)) {
+            return Ok(Some(substeps));
+        }
+    }
+    Ok(None)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn rsm() -> Rig {
+        let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));
+        Rig::load(&root.join("hil/rsm.toml")).expect("hil/rsm.toml")
+    }
+
+    /// A plant whose state goes non-finite in a block has no figure: its timing says at
+    /// which step, it is not run again, and a ratio or target check with it has none either;
+    /// the workload beside it is timed as usual.
+    #[test]
+    fn a_plant_that_faults_has_no_figure() {
+        let rig = rsm();
+        let mut w = vec![
+            workload(&rig, rig.modes, true, true).unwrap(),
+            workload(&rig, rig.modes, true, true).unwrap(),
+        ];
+        let n = w[1].0.modes();
+        let nan = vec![f64::NAN; n];
+        let zero = vec![0.0; n];
+        w[1].0.set_modal_state(&nan, &zero, &zero, &zero);
+        let settled = w[1].0.step_count();
+        let t = alternating(&mut w, 3, 50);
+        assert_eq!(t[0].failed_at_step, None);
+        assert!(t[0].us().is_some_and(|us| us > 0.0), "{:?}", t[0]);
+        // The plant counts the step that went non-finite (1-based, settling included).
+        let faulted = settled + 1;
+        assert_eq!(
+            t[1].failed_at_step,
+            Some(faulted),
+            "faulted at its first step"
+        );
+        assert_eq!(
+            w[1].0.step_count(),
+            faulted,
+            "not run again after the fault"
+        );
+        assert_eq!(w[0].0.step_count(), settled + 150);
+        assert_eq!(t[1].us(), None);
+        assert_eq!(t[1].text(), format!("diverged at step {faulted}"));
+        assert_eq!(ratio(&t[0], &t[1]), None);
+        assert_eq!(
+            targets::at_most(t[1].us(), targets::RIG_STEP_US, "µs"),
+            "≤ 0.5 µs: no figure"
+        );
+    }
+
+    #[test]
+    fn targets_are_said_with_their_unit() {
+        assert_eq!(targets::at_most(Some(0.5), 0.5, "µs"), "≤ 0.5 µs: met");
+        assert_eq!(targets::at_most(Some(1.051), 1.05, ""), "≤ 1.05: not met");
+    }
+
+    /// With a substep far too long for the flexural modes (200 Hz, one substep) the plant
+    /// diverges; the fewest substeps that keep it finite are found, and at them it is.
+    #[test]
+    fn bounded_substeps_is_the_fewest_that_stay_finite() {
+        let mut rig = rsm().with_loop_rate(200.0, "test").unwrap();
+        rig.substeps = 1;
+        let steps = 400;
+        let (mut p, mut pd) = workload(&rig, rig.modes, false, true).unwrap();
+        assert!(
+            run(&mut p, &mut pd, steps).is_none(),
+            "one substep diverges"
+        );
+        let s = bounded_substeps(&rig, rig.modes, false, steps, 64)
+            .unwrap()
+            .expect("some substep count is stable");
+        assert!(s > 1);
+        rig.substeps = s;
+        let (mut p, mut pd) = workload(&rig, rig.modes, false, true).unwrap();
+        assert!(run(&mut p, &mut pd, steps).is_some());
+        rig.substeps = s - 1;
+        let (mut p, mut pd) = workload(&rig, rig.modes, false, true).unwrap();
+        assert!(run(&mut p, &mut pd, steps).is_none(), "one fewer diverges");
+    }
 }

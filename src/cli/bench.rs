@@ -6,6 +6,8 @@ use std::path::PathBuf;
 
 use clap::Args;
 
+use crate::bench::targets::{self, at_most};
+use crate::bench::{ratio, Timing};
 use crate::config::range::{flag, flag_int, ranges, Range};
 use crate::config::Rig;
 use crate::Result;
@@ -85,8 +87,8 @@ pub fn run(args: &BenchArgs) -> Result<()> {
     if args.kernels {
         return kernels(&rig, relay, blocks, steps);
     }
-    let (on, off, levitated) = crate::bench::inner_damping_ratio(&rig, relay, blocks, steps)?;
-    let period_ns = 1e9 / rig.loop_rate_hz;
+    let (on, off) = crate::bench::inner_damping_ratio(&rig, relay, blocks, steps)?;
+    let period_us = 1e6 / rig.loop_rate_hz;
     println!(
         "rig {}: {} modes, {} Hz, {} substeps, all forces, {} amplifier",
         rig.name,
@@ -95,19 +97,27 @@ pub fn run(args: &BenchArgs) -> Result<()> {
         rig.substeps,
         if relay { "rig's" } else { "ideal" }
     );
+    let line = |t: &Timing| match t.us() {
+        Some(us) => format!(
+            "{:8.0} ns/step ({:.2}% of the {period_us:.0} µs period)",
+            us * 1e3,
+            100.0 * us / period_us
+        ),
+        None => t.text(),
+    };
+    println!("  inner damping on : {}", line(&on));
+    println!("  inner damping off: {}", line(&off));
+    let r = ratio(&on, &off);
     println!(
-        "  inner damping on : {on:8.0} ns/step ({:.2}% of the {:.0} µs period)",
-        100.0 * on / period_ns,
-        period_ns / 1e3
+        "  ratio on/off     : {} (target {})",
+        r.map_or("none".into(), |r| format!("{r:.3}")),
+        at_most(r, targets::INNER_DAMPING_RATIO, "")
     );
-    println!("  inner damping off: {off:8.0} ns/step");
-    println!(
-        "  ratio on/off     : {:.3} (target {})",
-        on / off,
-        crate::bench::targets::at_most(on / off, crate::bench::targets::INNER_DAMPING_RATIO)
-    );
-    if !levitated {
+    if !(on.levitated && off.levitated) {
         println!("  (the bench's PD loop let the rotor touch down: the figures include contact)");
+    }
+    if on.failed_at_step.is_some() || off.failed_at_step.is_some() {
+        println!("  (a plant diverged: its state went non-finite; see `--substeps`)");
     }
     Ok(())
 }
@@ -123,14 +133,19 @@ fn kernels(rig: &Rig, relay: bool, blocks: usize, steps: u64) -> Result<()> {
     );
     for modes in [rig.modes, 50] {
         let sweep = crate::bench::kernels_sweep(rig, modes, relay, blocks, steps)?;
-        let base = sweep.first().map_or(f64::NAN, |s| s.1);
-        for (k, ns, lev) in sweep {
+        let base = sweep.first().and_then(|s| s.1.us());
+        for (k, t) in sweep {
+            let figure = match (t.us(), base) {
+                (Some(us), Some(base)) => {
+                    format!("{:8.0} ns/step, {:.2}× baseline", us * 1e3, base / us)
+                }
+                _ => t.text(),
+            };
             println!(
-                "  {modes:2} modes, {:8} ({} lanes): {ns:8.0} ns/step, {:.2}× baseline{}",
+                "  {modes:2} modes, {:8} ({} lanes): {figure}{}",
                 k.name(),
                 k.lanes(),
-                base / ns,
-                if lev { "" } else { " (touched down)" }
+                if t.levitated { "" } else { " (touched down)" }
             );
         }
     }
@@ -140,46 +155,71 @@ fn kernels(rig: &Rig, relay: bool, blocks: usize, steps: u64) -> Result<()> {
 /// The `--table` rows: one markdown row per figure (µs per step, median of the blocks) with
 /// its target ([`crate::bench::targets`]).
 fn table(rig: &Rig, relay: bool, blocks: usize, steps: u64) -> Result<()> {
-    use crate::bench::targets::{self, at_most};
     let amp = if relay { "relay" } else { "ideal" };
-    let us = |ns: f64| format!("{:.2}", ns / 1e3);
     let fast = {
         let mut r = rig.with_loop_rate(10_000.0, "--table")?;
         r.substeps = 1;
         r
     };
     for (r, step_target) in [(rig, targets::RIG_STEP_US), (&fast, targets::FAST_STEP_US)] {
-        let (on, off, lev) = crate::bench::inner_damping_ratio(r, relay, blocks, steps)?;
+        let (on, off) = crate::bench::inner_damping_ratio(r, relay, blocks, steps)?;
+        let ratio = ratio(&on, &off);
         println!(
-            "| `amb-hil bench`: plant step, {} ({} modes, {amp}, all forces, PD loop) at {} Hz, {} substep(s): inner damping on / off{} | {} / {} µs, ratio {:.3} | step {} µs; ratio {} |",
+            "| `amb-hil bench`: plant step, {} ({} modes, {amp}, all forces, PD loop) at {} Hz, {} substep(s): inner damping on / off{} | {} / {}, ratio {} | step {}; ratio {} |",
             r.name,
             r.modes,
             r.loop_rate_hz,
             r.substeps,
-            if lev { "" } else { " (touched down)" },
-            us(on),
-            us(off),
-            on / off,
-            at_most(on / 1e3, step_target),
-            at_most(on / off, targets::INNER_DAMPING_RATIO),
+            if on.levitated && off.levitated { "" } else { " (touched down)" },
+            on.text(),
+            off.text(),
+            ratio.map_or("none".into(), |r| format!("{r:.3}")),
+            at_most(on.us(), step_target, "µs"),
+            at_most(ratio, targets::INNER_DAMPING_RATIO, ""),
         );
     }
     let sweep = crate::bench::modes_sweep(rig, &TABLE_MODES, relay, blocks, steps)?;
-    let counts: Vec<String> = sweep.iter().map(|(n, _, _)| n.to_string()).collect();
-    let times: Vec<String> = sweep.iter().map(|(_, t, _)| us(*t)).collect();
-    let fifty = sweep.iter().find(|s| s.0 == 50).map_or(f64::NAN, |s| s.1);
+    let counts: Vec<String> = sweep.iter().map(|(n, _)| n.to_string()).collect();
+    let times: Vec<String> = sweep.iter().map(|(_, t)| t.text()).collect();
     println!(
-        "| `amb-hil bench`: plant step vs modes, {amp}, {} Hz, {} substep(s), n = {}{} | {} µs | 50 modes {} µs |",
+        "| `amb-hil bench`: plant step vs modes, {amp}, {} Hz, {} substep(s), n = {}{} | {} | |",
         rig.loop_rate_hz,
         rig.substeps,
         counts.join(" / "),
-        if sweep.iter().all(|s| s.2) {
+        if sweep.iter().all(|s| s.1.levitated) {
             ""
         } else {
             " (some touched down)"
         },
         times.join(" / "),
-        at_most(fifty / 1e3, targets::FIFTY_MODES_STEP_US),
     );
+    // 50 modes at the fewest substeps that keep the plant finite through the blocks: the
+    // step there, and per substep times the rig's substeps, the figure the target is on.
+    let fifty = 50;
+    match crate::bench::bounded_substeps(rig, fifty, relay, blocks as u64 * steps, 4 * rig.substeps)? {
+        Some(s) => {
+            let mut r = rig.clone();
+            r.substeps = s;
+            let t = crate::bench::modes_sweep(&r, &[fifty], relay, blocks, steps)?[0].1;
+            let at_rig = t.us().map(|us| us * rig.substeps as f64 / s as f64);
+            println!(
+                "| `amb-hil bench`: plant step, {fifty} modes, {amp}, {} Hz, {s} substeps (the fewest from {} on that stay finite through the blocks){} | {}; per substep × {} = {} µs | {} |",
+                rig.loop_rate_hz,
+                rig.substeps,
+                if t.levitated { "" } else { " (touched down)" },
+                t.text(),
+                rig.substeps,
+                at_rig.map_or("none".into(), |us| format!("{us:.2}")),
+                at_most(at_rig, targets::FIFTY_MODES_STEP_US, "µs"),
+            );
+        }
+        None => println!(
+            "| `amb-hil bench`: plant step, {fifty} modes, {amp}, {} Hz | diverged with {} to {} substeps | {} |",
+            rig.loop_rate_hz,
+            rig.substeps,
+            4 * rig.substeps,
+            at_most(None, targets::FIFTY_MODES_STEP_US, "µs"),
+        ),
+    }
     Ok(())
 }
