@@ -46,7 +46,8 @@ pub struct BenchArgs {
     #[arg(long)]
     pub table: bool,
     /// Time the step on every instance of the plant's kernels this CPU runs (baseline, AVX2,
-    /// AVX-512; bit-identical states) in alternating blocks, for the rig's mode count and 50.
+    /// AVX-512; bit-identical states) in alternating blocks, for the rig's mode count and 50
+    /// (each at the fewest substeps from the rig's that keep its plant finite).
     #[arg(long, conflicts_with = "table")]
     pub kernels: bool,
 }
@@ -132,7 +133,22 @@ fn kernels(rig: &Rig, relay: bool, blocks: usize, steps: u64) -> Result<()> {
         if relay { "rig's" } else { "ideal" }
     );
     for modes in [rig.modes, 50] {
-        let sweep = crate::bench::kernels_sweep(rig, modes, relay, blocks, steps)?;
+        // At the fewest substeps from the rig's that keep this plant finite (a plant that
+        // diverges has no step time; 50 modes need more than the RSM's 2).
+        let budget = blocks as u64 * steps;
+        let mut r = rig.clone();
+        match crate::bench::bounded_substeps(rig, modes, relay, budget, 4 * rig.substeps)? {
+            Some(s) => r.substeps = s,
+            None => println!(
+                "  {modes:2} modes: diverges with {} to {} substeps",
+                rig.substeps,
+                4 * rig.substeps
+            ),
+        }
+        if r.substeps != rig.substeps {
+            println!("  {modes:2} modes at {} substeps:", r.substeps);
+        }
+        let sweep = crate::bench::kernels_sweep(&r, modes, relay, blocks, steps)?;
         let base = sweep.first().and_then(|s| s.1.us());
         for (k, t) in sweep {
             let figure = match (t.us(), base) {
