@@ -7,7 +7,7 @@
 
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion};
 
-use amb_hil::bench::{bounded_substeps, inner_damping_ratio, ratio, targets, workload};
+use amb_hil::bench::{inner_damping_ratio, ratio, targets, with_bounded_substeps, workload};
 use amb_hil::config::Rig;
 
 fn modes(c: &mut Criterion) {
@@ -17,14 +17,12 @@ fn modes(c: &mut Criterion) {
         for n in [5, 10, 20, 50] {
             // The fewest substeps (from the rig's) that keep this plant finite: a plant that
             // diverges has no step time (with 50 modes the rig's 2 substeps do not).
-            let substeps = bounded_substeps(&rig, n, relay, 1_000_000, 4 * rig.substeps)
+            let r = with_bounded_substeps(&rig, n, relay, 1_000_000, 4 * rig.substeps)
                 .expect("workload")
                 .expect("a substep count that keeps the plant finite");
-            let mut r = rig.clone();
-            r.substeps = substeps;
             let (mut plant, mut pd) = workload(&r, n, relay, true).expect("workload");
             let amp = if relay { "relay" } else { "ideal" };
-            let id = format!("modes_{amp}_{substeps}_substeps");
+            let id = format!("modes_{amp}_{}_substeps", r.substeps);
             group.bench_function(BenchmarkId::new(id, n), |b| {
                 b.iter(|| assert!(pd.step(&mut plant), "the plant diverged"))
             });

@@ -4,32 +4,30 @@
 //! paper's rate the verdicts against their snapshot `tests/data/case_study_verdicts.json`.
 //! The physics behind them is in `tests/case_study.rs`.
 
-use std::process::Command;
+mod common;
+
+use std::path::Path;
+
+use common::cli::{amb, fresh_dir, DIVERGING_OVERRIDES};
+
+/// `amb-hil -q case-study --rig hil/rsm.toml --out OUT EXTRA…`: (exit code, stdout, stderr).
+fn case_study(out: &Path, extra: &[&str]) -> (i32, String, String) {
+    let mut args = vec![
+        "case-study",
+        "--rig",
+        "hil/rsm.toml",
+        "--out",
+        out.to_str().unwrap(),
+    ];
+    args.extend(extra);
+    amb(&args)
+}
 
 #[test]
 fn case_study_writes_figures_and_report() {
-    let out = std::env::temp_dir().join(format!("amb-hil-case-study-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&out);
-    let o = Command::new(env!("CARGO_BIN_EXE_amb-hil"))
-        .args([
-            "-q",
-            "case-study",
-            "--rig",
-            "hil/rsm.toml",
-            "--duration-scale",
-            "0.01",
-        ])
-        .arg("--out")
-        .arg(&out)
-        .current_dir(env!("CARGO_MANIFEST_DIR"))
-        .output()
-        .unwrap();
-    let stdout = String::from_utf8_lossy(&o.stdout);
-    assert!(
-        o.status.success(),
-        "{stdout}{}",
-        String::from_utf8_lossy(&o.stderr)
-    );
+    let out = fresh_dir("case-study", "smoke");
+    let (code, stdout, stderr) = case_study(&out, &["--duration-scale", "0.01"]);
+    assert_eq!(code, 0, "{stdout}{stderr}");
     assert!(stdout.contains("run-up δ = 0.05: 12500 steps"), "{stdout}");
     for p in amb_hil::cli::case_study::figure_paths(&out) {
         assert!(p.exists(), "{}", p.display());
@@ -77,16 +75,10 @@ fn case_study_writes_figures_and_report() {
 /// the reason in its commit. About 2 CPU-minutes in a debug build.
 #[test]
 fn case_study_verdicts_match_the_snapshot() {
-    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));
-    let out = std::env::temp_dir().join(format!("amb-hil-case-study-full-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&out);
-    let o = Command::new(env!("CARGO_BIN_EXE_amb-hil"))
-        .args(["-q", "case-study", "--rig", "hil/rsm.toml", "--out"])
-        .arg(&out)
-        .current_dir(root)
-        .output()
-        .unwrap();
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let out = fresh_dir("case-study", "full");
+    let (code, _, stderr) = case_study(&out, &[]);
+    assert_eq!(code, 0, "{stderr}");
     let json: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(out.join("case_study.json")).unwrap())
             .unwrap();
@@ -131,40 +123,15 @@ fn case_study_verdicts_match_the_snapshot() {
 /// Regression: a run whose plant state diverged (and so stopped early) left the case study
 /// at exit 0 with verdicts drawn from it. Now the command still writes the report, the JSON
 /// and the figures of what ran, lists the diverged runs in `report.md`, and exits 1 with one
-/// error line naming the first of them. The overrides (a linear bearing far too stiff for
-/// one substep, no dead space to hold the rotor at rest: as `tests/cli_simulate.rs`) make
-/// every run diverge within a few hundred steps.
+/// error line naming the first of them. [`DIVERGING_OVERRIDES`] make every run diverge
+/// within a few hundred steps.
 #[test]
 fn a_diverged_run_fails_the_case_study_after_writing_what_it_can() {
-    let out = std::env::temp_dir().join(format!(
-        "amb-hil-case-study-diverged-{}",
-        std::process::id()
-    ));
-    let _ = std::fs::remove_dir_all(&out);
-    let o = Command::new(env!("CARGO_BIN_EXE_amb-hil"))
-        .args([
-            "-q",
-            "case-study",
-            "--rig",
-            "hil/rsm.toml",
-            "--duration-scale",
-            "0.01",
-            "--set",
-            "bearing[0].type=\"linear\"",
-            "--set",
-            "bearing[0].stiffness=1e11",
-            "--set",
-            "loop.substeps=1",
-            "--set",
-            "amplifier.input_dead_zone=0.0",
-        ])
-        .arg("--out")
-        .arg(&out)
-        .current_dir(env!("CARGO_MANIFEST_DIR"))
-        .output()
-        .unwrap();
-    let stderr = String::from_utf8_lossy(&o.stderr);
-    assert_eq!(o.status.code(), Some(1), "{stderr}");
+    let out = fresh_dir("case-study", "diverged");
+    let mut extra = vec!["--duration-scale", "0.01"];
+    extra.extend(DIVERGING_OVERRIDES);
+    let (code, _, stderr) = case_study(&out, &extra);
+    assert_eq!(code, 1, "{stderr}");
     let errors: Vec<&str> = stderr.lines().filter(|l| l.contains("error")).collect();
     assert_eq!(errors.len(), 1, "{stderr}");
     assert!(

@@ -31,7 +31,7 @@ fn a_diverged_plant_is_exit_1() {
     let dir = tmp("diverged");
     let sc = short_scenario(&dir, "");
     let out = dir.join("out");
-    let (code, stdout, stderr) = amb(&[
+    let mut args = vec![
         "simulate",
         "--rig",
         "hil/rsm.toml",
@@ -40,18 +40,9 @@ fn a_diverged_plant_is_exit_1() {
         "--out",
         out.to_str().unwrap(),
         "--no-plots",
-        "--set",
-        "bearing[0].type=\"linear\"",
-        "--set",
-        "bearing[0].stiffness=1e11",
-        "--set",
-        "loop.substeps=1",
-        // The rig's dead space on the command eats the small noise-driven currents and
-        // holds the rotor exactly at rest, where nothing can diverge: the explicit
-        // instability needs them to seed it.
-        "--set",
-        "amplifier.input_dead_zone=0.0",
-    ]);
+    ];
+    args.extend(common::cli::DIVERGING_OVERRIDES);
+    let (code, stdout, stderr) = amb(&args);
     assert_eq!(code, 1, "{stdout}{stderr}");
     let errors: Vec<&str> = stderr.lines().filter(|l| l.contains("error")).collect();
     assert_eq!(errors.len(), 1, "{stderr}");

@@ -39,18 +39,14 @@ fn state_bits(sim: &Simulation) -> Vec<u64> {
 /// baseline path side by side for `steps` steps.
 fn compare_paths(overrides: &[Override], steps: u64) {
     let available = Kernels::available();
+    let rig = load_rig(
+        &Path::new(env!("CARGO_MANIFEST_DIR")).join("hil/rsm.toml"),
+        &[],
+    )
+    .unwrap();
+    let new = Simulation::new(&rig, &Scenario::constant("dispatch", 0.0, 0.1)).unwrap();
     assert_eq!(
-        Simulation::new(
-            &load_rig(
-                &Path::new(env!("CARGO_MANIFEST_DIR")).join("hil/rsm.toml"),
-                &[]
-            )
-            .unwrap(),
-            &Scenario::constant("dispatch", 0.0, 0.1)
-        )
-        .unwrap()
-        .plant
-        .kernels(),
+        new.plant.kernels(),
         *available.last().unwrap(),
         "a new plant runs the widest instance the CPU has"
     );

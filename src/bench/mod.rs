@@ -172,10 +172,9 @@ impl Timing {
 
     /// `1.23 µs` (two decimals) or `diverged at step N` when the plant faulted.
     pub fn text(&self) -> String {
-        match (self.us(), self.failed_at_step) {
-            (Some(us), _) => format!("{us:.2} µs"),
-            (None, Some(step)) => format!("diverged at step {step}"),
-            (None, None) => unreachable!("a timing without a figure has faulted"),
+        match self.failed_at_step {
+            None => format!("{:.2} µs", self.ns_per_step / 1e3),
+            Some(step) => format!("diverged at step {step}"),
         }
     }
 }
@@ -282,24 +281,24 @@ pub fn modes_sweep(
     Ok(modes.iter().copied().zip(t).collect())
 }
 
-/// The fewest substeps, from the rig's up to `max_substeps`, with which the workload of
-/// `modes` modes stays finite through `steps` steps (None if none does). Modes are
-/// propagated exactly, but forces are held over a substep: with modes far above
+/// The rig at the fewest substeps, from its own up to `max_substeps`, with which the
+/// workload of `modes` modes stays finite through `steps` steps (None if none does). Modes
+/// are propagated exactly, but forces are held over a substep: with modes far above
 /// ω·h = [`crate::plant::EXPLICIT_OMEGA_H_LIMIT`] the explicit coupling can grow without
 /// bound, and a plant that diverges has no step time to measure.
-pub fn bounded_substeps(
+pub fn with_bounded_substeps(
     rig: &Rig,
     modes: usize,
     relay: bool,
     steps: u64,
     max_substeps: usize,
-) -> Result<Option<usize>> {
+) -> Result<Option<Rig>> {
     for substeps in rig.substeps..=max_substeps {
         let mut r = rig.clone();
         r.substeps = substeps;
         let (mut plant, mut pd) = workload(&r, modes, relay, true)?;
         if (0..steps).all(|_| pd.step(&mut plant)) {
-            return Ok(Some(substeps));
+            return Ok(Some(r));
         }
     }
     Ok(None)
@@ -363,7 +362,7 @@ mod tests {
     /// With a substep far too long for the flexural modes (200 Hz, one substep) the plant
     /// diverges; the fewest substeps that keep it finite are found, and at them it is.
     #[test]
-    fn bounded_substeps_is_the_fewest_that_stay_finite() {
+    fn with_bounded_substeps_is_the_fewest_that_stay_finite() {
         let mut rig = rsm().with_loop_rate(200.0, "test").unwrap();
         rig.substeps = 1;
         let steps = 400;
@@ -372,9 +371,10 @@ mod tests {
             run(&mut p, &mut pd, steps).is_none(),
             "one substep diverges"
         );
-        let s = bounded_substeps(&rig, rig.modes, false, steps, 64)
+        let s = with_bounded_substeps(&rig, rig.modes, false, steps, 64)
             .unwrap()
-            .expect("some substep count is stable");
+            .expect("some substep count is stable")
+            .substeps;
         assert!(s > 1);
         rig.substeps = s;
         let (mut p, mut pd) = workload(&rig, rig.modes, false, true).unwrap();

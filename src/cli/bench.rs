@@ -7,7 +7,7 @@ use std::path::PathBuf;
 use clap::Args;
 
 use crate::bench::targets::{self, at_most};
-use crate::bench::{ratio, Timing};
+use crate::bench::{ratio, with_bounded_substeps, Timing};
 use crate::config::range::{flag, flag_int, ranges, Range};
 use crate::config::Rig;
 use crate::Result;
@@ -135,16 +135,17 @@ fn kernels(rig: &Rig, relay: bool, blocks: usize, steps: u64) -> Result<()> {
     for modes in [rig.modes, 50] {
         // At the fewest substeps from the rig's that keep this plant finite (a plant that
         // diverges has no step time; 50 modes need more than the RSM's 2).
-        let budget = blocks as u64 * steps;
-        let mut r = rig.clone();
-        match crate::bench::bounded_substeps(rig, modes, relay, budget, 4 * rig.substeps)? {
-            Some(s) => r.substeps = s,
-            None => println!(
-                "  {modes:2} modes: diverges with {} to {} substeps",
-                rig.substeps,
-                4 * rig.substeps
-            ),
-        }
+        let max = 4 * rig.substeps;
+        let r = match with_bounded_substeps(rig, modes, relay, blocks as u64 * steps, max)? {
+            Some(r) => r,
+            None => {
+                println!(
+                    "  {modes:2} modes: diverges with {} to {max} substeps",
+                    rig.substeps
+                );
+                rig.clone()
+            }
+        };
         if r.substeps != rig.substeps {
             println!("  {modes:2} modes at {} substeps:", r.substeps);
         }
@@ -212,10 +213,10 @@ fn table(rig: &Rig, relay: bool, blocks: usize, steps: u64) -> Result<()> {
     // 50 modes at the fewest substeps that keep the plant finite through the blocks: the
     // step there, and per substep times the rig's substeps, the figure the target is on.
     let fifty = 50;
-    match crate::bench::bounded_substeps(rig, fifty, relay, blocks as u64 * steps, 4 * rig.substeps)? {
-        Some(s) => {
-            let mut r = rig.clone();
-            r.substeps = s;
+    let max = 4 * rig.substeps;
+    match with_bounded_substeps(rig, fifty, relay, blocks as u64 * steps, max)? {
+        Some(r) => {
+            let s = r.substeps;
             let t = crate::bench::modes_sweep(&r, &[fifty], relay, blocks, steps)?[0].1;
             let at_rig = t.us().map(|us| us * rig.substeps as f64 / s as f64);
             println!(
@@ -230,10 +231,9 @@ fn table(rig: &Rig, relay: bool, blocks: usize, steps: u64) -> Result<()> {
             );
         }
         None => println!(
-            "| `amb-hil bench`: plant step, {fifty} modes, {amp}, {} Hz | diverged with {} to {} substeps | {} |",
+            "| `amb-hil bench`: plant step, {fifty} modes, {amp}, {} Hz | diverged with {} to {max} substeps | {} |",
             rig.loop_rate_hz,
             rig.substeps,
-            4 * rig.substeps,
             at_most(None, targets::FIFTY_MODES_STEP_US, "µs"),
         ),
     }

@@ -18,6 +18,21 @@ pub fn amb(args: &[&str]) -> (i32, String, String) {
     )
 }
 
+/// `--set` overrides that make any run of `hil/rsm.toml` diverge within a few hundred
+/// steps: a linear bearing far too stiff for one substep. The rig's dead space on the command
+/// eats the small noise-driven currents and holds the rotor exactly at rest, where nothing
+/// can diverge: the explicit instability needs them to seed it, so it goes too.
+pub const DIVERGING_OVERRIDES: [&str; 8] = [
+    "--set",
+    "bearing[0].type=\"linear\"",
+    "--set",
+    "bearing[0].stiffness=1e11",
+    "--set",
+    "loop.substeps=1",
+    "--set",
+    "amplifier.input_dead_zone=0.0",
+];
+
 /// An empty folder `amb-hil-PREFIX-PID-NAME` in the temporary directory (emptied if there).
 pub fn fresh_dir(prefix: &str, name: &str) -> PathBuf {
     let d = std::env::temp_dir().join(format!("amb-hil-{prefix}-{}-{name}", std::process::id()));
