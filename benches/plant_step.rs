@@ -7,8 +7,8 @@
 
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion};
 
-use amb_hil::bench::{inner_damping_ratio, ratio, targets, with_bounded_substeps, workload};
-use amb_hil::config::Rig;
+use amb_rig::config::Rig;
+use amb_studies::bench::{inner_damping_ratio, ratio, targets, with_bounded_substeps, workload};
 
 fn modes(c: &mut Criterion) {
     let rig = Rig::load("hil/rsm.toml".as_ref()).expect("hil/rsm.toml");

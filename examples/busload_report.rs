@@ -4,8 +4,8 @@
 
 use std::path::Path;
 
-use amb_hil::can::busload::{bus_load, Bitrates, FrameSpec};
-use amb_hil::can::Database;
+use amb_can::busload::{bus_load, Bitrates, FrameSpec};
+use amb_can::Database;
 
 fn frames(db: &Database, loop_hz: f64) -> Vec<(FrameSpec, f64)> {
     db.messages

@@ -1,5 +1,7 @@
 //! The `amb-hil` binary: parse → run → exit code. Errors are printed once, as one line.
 
+mod cli;
+
 use std::process::ExitCode;
 
 use clap::Parser;
@@ -11,7 +13,7 @@ fn main() -> ExitCode {
     unsafe {
         libc::signal(libc::SIGPIPE, libc::SIG_DFL);
     }
-    let cli = match amb_hil::cli::Cli::try_parse() {
+    let cli = match cli::Cli::try_parse() {
         Ok(cli) => cli,
         Err(e) => {
             // clap's own rendering: the missing arguments by name, "a similar argument
@@ -19,17 +21,17 @@ fn main() -> ExitCode {
             // terminal without NO_COLOR.
             use clap::error::ErrorKind;
             let ok = matches!(e.kind(), ErrorKind::DisplayHelp | ErrorKind::DisplayVersion);
-            if ok || (amb_hil::cli::colour_on_stderr() && !amb_hil::cli::is_one_line(&e)) {
+            if ok || (cli::colour_on_stderr() && !cli::is_one_line(&e)) {
                 let _ = e.print();
             } else {
                 // Plain text: the help pointer names the subcommand the error is about.
-                eprint!("{}", amb_hil::cli::usage_error_text(&e, std::env::args()));
+                eprint!("{}", cli::usage_error_text(&e, std::env::args()));
             }
             return ExitCode::from(if ok { 0 } else { 2 });
         }
     };
-    amb_hil::cli::init_logging(&cli);
-    match amb_hil::cli::run(cli) {
+    cli::init_logging(&cli);
+    match cli::run(cli) {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
             // One line, whatever a library's message holds (TOML parse errors quote the

@@ -6,10 +6,10 @@
 #[path = "support/counting_alloc.rs"]
 mod counting_alloc;
 
-use amb_hil::can::candump::Frame;
-use amb_hil::can::mapping::{EmulatorEndpoint, EmulatorValues};
-use amb_hil::config::Rig;
-use amb_hil::plant::sensor::Reading;
+use amb_can::candump::Frame;
+use amb_can::mapping::{EmulatorEndpoint, EmulatorValues};
+use amb_core::plant::sensor::Reading;
+use amb_rig::config::Rig;
 
 #[test]
 fn tx_encode_and_rx_accept_allocate_nothing() {

@@ -5,8 +5,8 @@ mod common;
 
 use std::path::Path;
 
-use amb_hil::can::candump::{write_line_io, Frame};
-use amb_hil::can::{crc, Database, MessagePlan};
+use amb_can::candump::{write_line_io, Frame};
+use amb_can::{crc, Database, MessagePlan};
 
 #[test]
 fn cantools_decodes_our_candump_log() {

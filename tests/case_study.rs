@@ -12,15 +12,17 @@ use std::collections::HashMap;
 use std::path::Path;
 use std::sync::{Arc, Mutex, OnceLock};
 
-use amb_hil::cli::case_study::{
+use amb_core::rotor::ModalModel;
+use amb_rig::config::load_rig;
+use amb_rig::config::parse_sets;
+use amb_rig::scenario::Scenario;
+use amb_studies::case_study::{
     amplifier_variants, closed_loop_hz, distinct_peak, explain_line, first_flexural, flexural_band,
     Traces, EXCLUDE_HZ,
 };
-use amb_hil::cli::simulate::{parse_sets, run_scenario};
-use amb_hil::config::load_rig;
-use amb_hil::rotor::ModalModel;
-use amb_hil::sim::{analysis, Scenario};
-use amb_hil::stability::{LoopModel, ModeEigen, SpeedPoint, Whirl};
+use amb_studies::sim::analysis;
+use amb_studies::sim::run::run_scenario;
+use amb_studies::stability::{LoopModel, ModeEigen, SpeedPoint, Whirl};
 
 const SECONDS: f64 = 8.0;
 const SETTLE: f64 = 2.0;
@@ -97,7 +99,7 @@ fn dead_space_sets_an_offset_proportional_to_it() {
 fn amplifier_variants_bracket_the_rigs_dead_space() {
     let v = amplifier_variants(0.05);
     assert_eq!(v.len(), 5);
-    assert!(v[amb_hil::cli::case_study::RIG_AMPLIFIER].1.is_empty());
+    assert!(v[amb_studies::case_study::RIG_AMPLIFIER].1.is_empty());
     assert!(v[2].1[0].ends_with("=0.025"));
     assert!(v[4].1[0].ends_with("=0.1"));
     assert!(v[1].1[0].ends_with("=0.0"));

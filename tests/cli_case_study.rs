@@ -29,7 +29,7 @@ fn case_study_writes_figures_and_report() {
     let (code, stdout, stderr) = case_study(&out, &["--duration-scale", "0.01"]);
     assert_eq!(code, 0, "{stdout}{stderr}");
     assert!(stdout.contains("run-up δ = 0.05: 12500 steps"), "{stdout}");
-    for p in amb_hil::cli::case_study::figure_paths(&out) {
+    for p in amb_studies::case_study::figure_paths(&out) {
         assert!(p.exists(), "{}", p.display());
         assert!(p.with_extension("svg").exists(), "{}", p.display());
     }
@@ -153,7 +153,7 @@ fn a_diverged_run_fails_the_case_study_after_writing_what_it_can() {
         .unwrap()
         .iter()
         .all(|s| s["fault"].is_string()));
-    for p in amb_hil::cli::case_study::figure_paths(&out) {
+    for p in amb_studies::case_study::figure_paths(&out) {
         assert!(p.exists(), "{}", p.display());
     }
     let _ = std::fs::remove_dir_all(&out);

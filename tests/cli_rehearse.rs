@@ -10,9 +10,9 @@ use common::cli::amb;
 
 use std::path::{Path, PathBuf};
 
-use amb_hil::cli::rehearse::{analyse, BAND_FLOOR_M};
-use amb_hil::faults::{FaultEvent, FaultLog, FaultReport};
-use amb_hil::runtime::Summary;
+use amb_emu::faults::{FaultEvent, FaultLog, FaultReport};
+use amb_emu::runtime::Summary;
+use amb_studies::rehearse::{analyse, BAND_FLOOR_M};
 
 fn tmp(name: &str) -> PathBuf {
     common::cli::fresh_dir("rehearse", name)

@@ -127,7 +127,7 @@ fn every_rig_runs_simulate_and_holds_the_rotor_after_a_lift_off() {
             s(&out),
             "--no-plots",
         ]);
-        let (names, cols) = amb_hil::cli::demo::read_telemetry(&out.join("telemetry.csv")).unwrap();
+        let (names, cols) = amb_emu::telemetry::read_columns(&out.join("telemetry.csv")).unwrap();
         let col = |n: &str| &cols[names.iter().position(|x| x == n).unwrap()];
         let time = col("time");
         let late: Vec<usize> = (0..time.len()).filter(|&k| time[k] > 1.0).collect();

@@ -272,7 +272,7 @@ fn run_reports_the_vibration_zone_of_each_sensor() {
     let c = s["clearance_m"].as_f64().unwrap();
     assert_eq!(c, 250e-6);
     let (names, cols) =
-        amb_hil::cli::demo::read_telemetry(&dir.join("log").join("telemetry.csv")).unwrap();
+        amb_emu::telemetry::read_columns(&dir.join("log").join("telemetry.csv")).unwrap();
     let col = |n: &str| &cols[names.iter().position(|x| x == n).unwrap()];
     let peaks = s["peak_displacement_m"].as_object().unwrap();
     assert_eq!(peaks.len(), 2, "{s}");

@@ -11,8 +11,8 @@
 
 use std::path::Path;
 
-use amb_hil::can::codec::Encoded;
-use amb_hil::can::{
+use amb_can::codec::Encoded;
+use amb_can::{
     decode, decode_raw, decode_raw_signed, encode, encode_raw, ByteOrder, Database, MessagePlan,
     MuxRole, Signal, SignalPlan, ValueType,
 };

@@ -6,13 +6,13 @@
 //! The rig's relay amplifier is replaced by an ideal one (`--set amplifier={ type = "ideal" }`
 //! as a user would): the relay's switching band is not linear, the rest is.
 
-use amb_hil::commission::report::{agreement, TOLERANCE_PEAK_DB};
-use amb_hil::commission::signal::ExcitationKind;
-use amb_hil::commission::zones::Zone;
-use amb_hil::commission::{self, Plan};
-use amb_hil::config::{load_rig, Override};
+use amb_rig::config::{load_rig, Override};
+use amb_rig::zones::Zone;
+use amb_studies::commission::report::{agreement, TOLERANCE_PEAK_DB};
+use amb_studies::commission::signal::ExcitationKind;
+use amb_studies::commission::{self, Plan};
 
-fn rig() -> amb_hil::config::Rig {
+fn rig() -> amb_rig::config::Rig {
     let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("hil/rsm.toml");
     let ideal = Override::flag(
         "amplifier",
@@ -33,7 +33,7 @@ fn rig() -> amb_hil::config::Rig {
 #[test]
 fn loopback_sensitivity_matches_the_analytic_model() {
     let rig = rig();
-    let clearance = commission::min_clearance_m(&rig).unwrap().unwrap();
+    let clearance = amb_rig::assembly::min_clearance_m(&rig).unwrap().unwrap();
     let plan = Plan {
         iface: "loopback".into(),
         lockstep: true,
@@ -109,10 +109,10 @@ fn refuses_an_amplitude_beyond_zone_a() {
 /// limit, in `summary.json`; 10 Hz constant speed levitated stays in zone A.
 #[test]
 fn simulate_reports_the_iso_14839_2_zone_per_sensor() {
-    use amb_hil::cli::simulate::run_scenario;
+    use amb_studies::sim::run::run_scenario;
     let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));
     let mut sc =
-        amb_hil::sim::Scenario::load(&root.join("hil/scenarios/constant-10hz.toml")).unwrap();
+        amb_rig::scenario::Scenario::load(&root.join("hil/scenarios/constant-10hz.toml")).unwrap();
     sc.duration_s = sc.duration_s.min(1.0);
     let run = run_scenario(&root.join("hil/rsm.toml"), &sc, &[], false).unwrap();
     let s = &run.summary;
@@ -122,7 +122,7 @@ fn simulate_reports_the_iso_14839_2_zone_per_sensor() {
         let peak = s.peak_displacement_m[name].as_f64().unwrap();
         let f = peak / 2.5e-4;
         assert!((z["fraction_of_clearance"].as_f64().unwrap() - f).abs() < 1e-12);
-        let expect = Zone::of(f, &amb_hil::commission::zones::VIBRATION_LIMITS);
+        let expect = Zone::of(f, &amb_rig::zones::VIBRATION_LIMITS);
         assert_eq!(z["zone"], serde_json::json!(expect), "{name}: {z}");
         assert_eq!(z["below_ab"], f < 0.3);
         assert_eq!(expect, Zone::A, "{name}: {z}");
@@ -141,7 +141,7 @@ fn simulate_reports_the_iso_14839_2_zone_per_sensor() {
 #[test]
 fn loopback_sine_sweep_matches_the_analytic_model_at_least_as_well_as_the_multisine() {
     let rig = rig();
-    let clearance = commission::min_clearance_m(&rig).unwrap().unwrap();
+    let clearance = amb_rig::assembly::min_clearance_m(&rig).unwrap().unwrap();
     let plan = |kind, lines, settle_periods, periods| Plan {
         iface: "loopback".into(),
         lockstep: true,

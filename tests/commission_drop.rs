@@ -22,10 +22,10 @@
 
 use std::path::{Path, PathBuf};
 
-use amb_hil::commission::drop::{self, BearingKill, DropPlan, STOP_FRACTION};
-use amb_hil::commission::whirl::Whirl;
-use amb_hil::config::{load_rig, Override, Rig};
-use amb_hil::rotor::ModalModel;
+use amb_core::rotor::ModalModel;
+use amb_rig::config::{load_rig, Override, Rig};
+use amb_studies::commission::drop::{self, BearingKill, DropPlan, STOP_FRACTION};
+use amb_studies::commission::whirl::OrbitWhirl;
 
 fn rig(overrides: &[Override]) -> Rig {
     load_rig(
@@ -137,11 +137,11 @@ fn horizontal_drop_lands_stops_and_dissipates_the_spin_energy() {
         "{stop} vs {t_expected} s"
     );
     assert!(c.speed_at_end_hz >= 0.0 && c.speed_at_end_hz < STOP_FRACTION * plan.speed_hz);
-    // Whirl: two windows per sensor, the flag their summary.
+    // OrbitWhirl: two windows per sensor, the flag their summary.
     assert_eq!(o.whirl.len(), 2 * rig.sensors.len());
     assert_eq!(
         o.backward_whirl,
-        o.whirl.iter().any(|w| w.direction == Whirl::Backward)
+        o.whirl.iter().any(|w| w.direction == OrbitWhirl::Backward)
     );
     // Files.
     for f in [

@@ -14,12 +14,12 @@
 
 use std::path::{Path, PathBuf};
 
-use amb_hil::commission::transient::{
+use amb_rig::config::load_rig;
+use amb_studies::commission::transient::{
     self, read_trace, Manoeuvre, TransientPlan, SETTLING_BAND_FRACTION,
 };
-use amb_hil::config::load_rig;
 
-fn rig() -> amb_hil::config::Rig {
+fn rig() -> amb_rig::config::Rig {
     load_rig(
         &Path::new(env!("CARGO_MANIFEST_DIR")).join("hil/rsm.toml"),
         &[],
@@ -159,7 +159,7 @@ fn landing_rests_on_the_catchers() {
 /// rather than report the standstill position as a lift-off.
 #[test]
 fn horizontal_lift_off_is_reported_as_not_levitated() {
-    let o = amb_hil::config::Override::flag("rotor.orientation", "\"horizontal\"").unwrap();
+    let o = amb_rig::config::Override::flag("rotor.orientation", "\"horizontal\"").unwrap();
     let rig = load_rig(
         &Path::new(env!("CARGO_MANIFEST_DIR")).join("hil/rsm.toml"),
         &[o],

@@ -4,11 +4,11 @@
 #[path = "support/plant_rigs.rs"]
 mod plant_rigs;
 
-use amb_hil::config::Rig;
-use amb_hil::control::{Controller, ControllerConfig, Law, LiftOff, LiftOffPhase};
-use amb_hil::plant::amplifier::AmplifierKind;
-use amb_hil::plant::{AxisCommand, Plant, PlantConfig, PlantInput};
-use amb_hil::rotor::{ModalModel, StationKind};
+use amb_core::control::{Controller, ControllerConfig, Law, LiftOff, LiftOffPhase};
+use amb_core::plant::amplifier::AmplifierKind;
+use amb_core::plant::{AxisCommand, Plant, PlantConfig, PlantInput};
+use amb_core::rotor::{ModalModel, StationKind};
+use amb_rig::config::Rig;
 use plant_rigs::*;
 
 /// One closed-loop sample: sensor readings → controller → plant step.
@@ -293,7 +293,7 @@ fn lift_off_from_the_touchdown_bearings_to_centred_levitation() {
         .iter()
         .map(|b| {
             let s = model.station(StationKind::Bearing, &b.name).unwrap();
-            let shape = amb_hil::plant::station::StationShape::new(s.shape.as_slice());
+            let shape = amb_core::plant::station::StationShape::new(s.shape.as_slice());
             lp.plant.motion_at(&shape).y
         })
         .collect();
@@ -329,7 +329,7 @@ fn lift_off_from_the_touchdown_bearings_to_centred_levitation() {
     );
     for b in &rig.bearings {
         let s = model.station(StationKind::Bearing, &b.name).unwrap();
-        let shape = amb_hil::plant::station::StationShape::new(s.shape.as_slice());
+        let shape = amb_core::plant::station::StationShape::new(s.shape.as_slice());
         eprintln!(
             "journal {}: y = {:.3e} m",
             b.name,

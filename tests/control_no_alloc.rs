@@ -6,11 +6,11 @@
 #[path = "support/counting_alloc.rs"]
 mod counting_alloc;
 
-use amb_hil::control::{
+use amb_core::control::{
     BearingSetup, Controller, ControllerConfig, Law, LiftOff, NotchConfig, NotchSpec,
 };
-use amb_hil::plant::amb::Electromagnet;
-use amb_hil::plant::AxisCommand;
+use amb_core::plant::amb::Electromagnet;
+use amb_core::plant::AxisCommand;
 
 #[test]
 fn controller_update_allocates_nothing() {

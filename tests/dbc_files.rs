@@ -7,7 +7,7 @@ mod common;
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
-use amb_hil::can::{crc, Database, MessagePlan, MuxRole};
+use amb_can::{crc, Database, MessagePlan, MuxRole};
 
 fn dbc_path(name: &str) -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("dbc").join(name)
@@ -178,7 +178,7 @@ fn the_heartbeat_loop_rate_agrees_with_cantools() {
         }
         let mut data = [0u8; 8];
         assert_eq!(plan.encode(&values, &mut data), Ok(0));
-        amb_hil::can::crc::seal(&mut data);
+        amb_can::crc::seal(&mut data);
         let hex: String = data.iter().map(|b| format!("{b:02X}")).collect();
         let out = Command::new(&py)
             .args([

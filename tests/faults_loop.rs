@@ -10,7 +10,7 @@ mod fault_expect;
 #[path = "support/loop_run.rs"]
 mod loop_run;
 
-use amb_hil::runtime::peer::PeerConfig;
+use amb_emu::runtime::sim_controller::PeerConfig;
 use loop_run::{run, scenario_file, Run, RATE_HZ};
 
 /// Steps of fault `i`'s activation and end, from the summary's event log.

@@ -12,11 +12,11 @@
 use std::path::Path;
 use std::time::{Duration, Instant};
 
-use amb_hil::can::Database;
-use amb_hil::config::{Rig, Source};
-use amb_hil::plant::Plant;
-use amb_hil::rotor::ModalModel;
-use amb_hil::sim::Scenario;
+use amb_can::Database;
+use amb_core::plant::Plant;
+use amb_core::rotor::ModalModel;
+use amb_rig::config::{Rig, Source};
+use amb_rig::scenario::Scenario;
 use proptest::prelude::*;
 
 /// Longest a single case may take: far above the normal milliseconds, so a case that nears
@@ -314,7 +314,7 @@ proptest! {
         let start = Instant::now();
         match Scenario::from_source(&src) {
             Ok(s) => {
-                match amb_hil::config::load_rig(&root().join("hil/rsm.toml"), &s.overrides) {
+                match amb_rig::config::load_rig(&root().join("hil/rsm.toml"), &s.overrides) {
                     Ok(rig) => {
                         if let Err(e) = s.check_memory(rig.loop_rate_hz) {
                             one_line(&e);

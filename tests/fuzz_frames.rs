@@ -10,8 +10,8 @@
 use std::io::BufReader;
 use std::path::Path;
 
-use amb_hil::can::candump::{parse_line, write_line, Reader};
-use amb_hil::can::{Database, Frame, MessagePlan};
+use amb_can::candump::{parse_line, write_line, Reader};
+use amb_can::{Database, Frame, MessagePlan};
 use proptest::prelude::*;
 
 /// Every message plan of the three databases, compiled once.

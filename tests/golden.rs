@@ -10,8 +10,9 @@
 
 use std::path::Path;
 
-use amb_hil::config::load_rig;
-use amb_hil::sim::{Scenario, Simulation};
+use amb_rig::config::load_rig;
+use amb_rig::scenario::Scenario;
+use amb_studies::sim::Simulation;
 
 struct Fnv(u64);
 
@@ -29,7 +30,7 @@ fn run_hash() -> (u64, u64) {
     let rig = load_rig(&root.join("hil/rsm.toml"), &[]).unwrap();
     let mut sc = Scenario::constant("golden", 0.0, 0.4);
     sc.levitated = false;
-    sc.segments = vec![amb_hil::sim::scenario::SpeedSegment {
+    sc.segments = vec![amb_rig::scenario::SpeedSegment {
         to_hz: 5.0,
         rate_hz_per_s: Some(12.5),
         hold_s: 0.0,

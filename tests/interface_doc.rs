@@ -7,7 +7,7 @@
 
 use std::path::{Path, PathBuf};
 
-use amb_hil::can::dbc::{Database, Message, Signal, ValueType};
+use amb_can::dbc::{Database, Message, Signal, ValueType};
 
 fn repo(rel: &str) -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join(rel)
@@ -183,5 +183,5 @@ fn the_dbc_cycle_times_are_the_documents() {
 fn the_documented_crc_check_value_is_the_codecs() {
     let doc = doc();
     assert!(doc.contains("`\"123456789\"`: 0x4B"), "the check value");
-    assert_eq!(amb_hil::can::crc::crc8_j1850(b"123456789"), 0x4B);
+    assert_eq!(amb_can::crc::crc8_j1850(b"123456789"), 0x4B);
 }

@@ -11,9 +11,10 @@
 
 use std::path::Path;
 
-use amb_hil::config::{load_rig, Override};
-use amb_hil::plant::kernels::Kernels;
-use amb_hil::sim::{Scenario, Simulation};
+use amb_core::plant::kernels::Kernels;
+use amb_rig::config::{load_rig, Override};
+use amb_rig::scenario::Scenario;
+use amb_studies::sim::Simulation;
 
 /// Every bit the plant exposes after a step: readings, coil currents, AMB forces, modal
 /// state, spin.
@@ -71,7 +72,7 @@ fn compare_path(kernels: Kernels, overrides: &[Override], steps: u64) {
     let rig = load_rig(&root.join("hil/rsm.toml"), overrides).unwrap();
     let mut sc = Scenario::constant("dispatch", 0.0, 0.4);
     sc.levitated = false;
-    sc.segments = vec![amb_hil::sim::scenario::SpeedSegment {
+    sc.segments = vec![amb_rig::scenario::SpeedSegment {
         to_hz: 5.0,
         rate_hz_per_s: Some(12.5),
         hold_s: 0.0,

@@ -8,9 +8,9 @@ mod plant_rigs;
 
 use std::f64::consts::PI;
 
-use amb_hil::plant::touchdown::TouchdownParams;
-use amb_hil::plant::{AtStation, Plant, PlantConfig, PlantInput};
-use amb_hil::rotor::{ModalModel, StationKind};
+use amb_core::plant::touchdown::TouchdownParams;
+use amb_core::plant::{AtStation, Plant, PlantConfig, PlantInput};
+use amb_core::rotor::{ModalModel, StationKind};
 use plant_rigs::*;
 
 /// μ and journal radius R of the catchers of the coast-down tests.

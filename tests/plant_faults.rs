@@ -1,4 +1,4 @@
-//! Faults injected into the plant (`amb_hil::plant::faults`): actuation faults of an AMB axis
+//! Faults injected into the plant (`amb_core::plant::faults`): actuation faults of an AMB axis
 //! (coil open, amplifier dead, reduced current limit, supply sag) and mechanical ones (base
 //! acceleration, load impulse, fault unbalance, displaced touchdown bearing). Each test states
 //! the physics it checks, with its formula and tolerance.
@@ -10,12 +10,12 @@ use std::f64::consts::PI;
 
 use nalgebra::{Complex, DMatrix, DVector};
 
-use amb_hil::plant::amplifier::{AmplifierKind, Coil};
-use amb_hil::plant::faults::{AxisFault, FaultError};
-use amb_hil::plant::imbalance::Unbalance;
-use amb_hil::plant::touchdown::TouchdownParams;
-use amb_hil::plant::{AtStation, AxisCommand, Plant, PlantConfig, PlantInput};
-use amb_hil::rotor::{ModalModel, StationKind};
+use amb_core::plant::amplifier::{AmplifierKind, Coil};
+use amb_core::plant::faults::{AxisFault, FaultError};
+use amb_core::plant::imbalance::Unbalance;
+use amb_core::plant::touchdown::TouchdownParams;
+use amb_core::plant::{AtStation, AxisCommand, Plant, PlantConfig, PlantInput};
+use amb_core::rotor::{ModalModel, StationKind};
 use plant_rigs::*;
 
 /// Coil and supply of the amplifier tests: 20 mH, 1 Ω, 150 V.

@@ -9,15 +9,15 @@ mod plant_rigs;
 #[path = "support/counting_alloc.rs"]
 mod counting_alloc;
 
-use amb_hil::config::Rig;
-use amb_hil::plant::amb::Electromagnet;
-use amb_hil::plant::amplifier::{AmplifierKind, Coil};
-use amb_hil::plant::cross_coupling::CrossCoupling;
-use amb_hil::plant::faults::AxisFault;
-use amb_hil::plant::imbalance::Unbalance;
-use amb_hil::plant::inner_damping::InnerDampingLaw;
-use amb_hil::plant::{AtStation, AxisCommand, Plant, PlantInput};
-use amb_hil::rotor::{ModalModel, StationKind};
+use amb_core::plant::amb::Electromagnet;
+use amb_core::plant::amplifier::{AmplifierKind, Coil};
+use amb_core::plant::cross_coupling::CrossCoupling;
+use amb_core::plant::faults::AxisFault;
+use amb_core::plant::imbalance::Unbalance;
+use amb_core::plant::inner_damping::InnerDampingLaw;
+use amb_core::plant::{AtStation, AxisCommand, Plant, PlantInput};
+use amb_core::rotor::{ModalModel, StationKind};
+use amb_rig::config::Rig;
 
 #[test]
 fn plant_step_allocates_nothing() {

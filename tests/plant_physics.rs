@@ -6,12 +6,12 @@ mod plant_rigs;
 
 use std::f64::consts::PI;
 
-use amb_hil::config::Rig;
-use amb_hil::plant::amb::Electromagnet;
-use amb_hil::plant::imbalance::Unbalance;
-use amb_hil::plant::inner_damping::InnerDampingLaw;
-use amb_hil::plant::{AtStation, AxisCommand, Plant, PlantInput};
-use amb_hil::rotor::{ModalModel, StationKind, StationSpec};
+use amb_core::plant::amb::Electromagnet;
+use amb_core::plant::imbalance::Unbalance;
+use amb_core::plant::inner_damping::InnerDampingLaw;
+use amb_core::plant::{AtStation, AxisCommand, Plant, PlantInput};
+use amb_core::rotor::{ModalModel, StationKind, StationSpec};
+use amb_rig::config::Rig;
 use nalgebra::{Complex, DMatrix, DVector};
 use plant_rigs::*;
 
@@ -230,7 +230,7 @@ fn subcritical_unbalance_orbit_matches_linear_solution_with_and_without_inner_da
             plant.set_modal_state(&re, &im, &v1, &v2);
         }
         assert_eq!(n, z.len());
-        let shape = amb_hil::plant::station::StationShape::new(sensor.shape.as_slice());
+        let shape = amb_core::plant::station::StationShape::new(sensor.shape.as_slice());
         let (mut lo, mut hi) = (f64::INFINITY, 0.0f64);
         let steps = if from_rest { 80_000 } else { 50_000 };
         for i in 0..steps {

@@ -18,12 +18,13 @@
 #[path = "support/plant_rigs.rs"]
 mod plant_rigs;
 
-use amb_hil::config::{load_rig, Override};
-use amb_hil::plant::amplifier::{AmplifierKind, Coil};
-use amb_hil::plant::station::StationShape;
-use amb_hil::plant::{AxisCommand, Plant, PlantConfig, PlantInput};
-use amb_hil::rotor::{ModalModel, StationKind};
-use amb_hil::sim::{Scenario, Simulation};
+use amb_core::plant::amplifier::{AmplifierKind, Coil};
+use amb_core::plant::station::StationShape;
+use amb_core::plant::{AxisCommand, Plant, PlantConfig, PlantInput};
+use amb_core::rotor::{ModalModel, StationKind};
+use amb_rig::config::{load_rig, Override};
+use amb_rig::scenario::Scenario;
+use amb_studies::sim::Simulation;
 use plant_rigs::*;
 
 /// Largest displacement change of any station over a hold, m.

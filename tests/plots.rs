@@ -4,14 +4,14 @@
 //! orbits at equal axis scales, the Campbell diagram's critical speeds on the 1× line and the
 //! mode shapes' station marks at their positions.
 
-use amb_hil::cli::simulate::{charts, run_scenario};
-use amb_hil::config::Rig;
-use amb_hil::plot::modes::{
+use amb_core::rotor::{campbell, ModalModel};
+use amb_rig::config::Rig;
+use amb_rig::scenario::Scenario;
+use amb_studies::plot::modes::{
     campbell_chart, critical_speeds, positions, shapes_chart, STATION_COLORS,
 };
-use amb_hil::plot::{Chart, Curve, Rendered, Stroke, SIZE_PX};
-use amb_hil::rotor::{campbell, ModalModel};
-use amb_hil::sim::Scenario;
+use amb_studies::plot::{Chart, Curve, Rendered, Stroke, SIZE_PX};
+use amb_studies::sim::run::{charts, run_scenario};
 
 fn root() -> std::path::PathBuf {
     std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR"))
@@ -339,13 +339,13 @@ fn simulate_charts_of_a_constant_speed_run() {
 #[test]
 fn simulate_charts_of_a_run_up() {
     let mut scenario = Scenario::constant("runup", 0.0, 0.6);
-    scenario.segments = vec![amb_hil::sim::scenario::SpeedSegment {
+    scenario.segments = vec![amb_rig::scenario::SpeedSegment {
         to_hz: 6.0,
         rate_hz_per_s: Some(10.0),
         hold_s: 0.0,
     }];
     // The rig's drive is limited to 1 Hz/s; the run-up wants 10.
-    let fast = amb_hil::config::Override::flag("drive.max_acceleration_hz_per_s", "10.0").unwrap();
+    let fast = amb_rig::config::Override::flag("drive.max_acceleration_hz_per_s", "10.0").unwrap();
     let run = run_scenario(&root().join("hil/rsm.toml"), &scenario, &[fast], false).unwrap();
     let all = charts(&run);
     let stems: Vec<&str> = all.iter().map(|c| c.0).collect();

@@ -4,9 +4,9 @@
 
 use std::path::Path;
 
-use amb_hil::can::mapping::{CtrlQuantity, Quantity, SlotKind};
-use amb_hil::config::{Rig, Source};
-use amb_hil::Error;
+use amb_can::mapping::{CtrlQuantity, Quantity, SlotKind};
+use amb_rig::config::{Rig, Source};
+use amb_rig::Error;
 
 fn root() -> &'static Path {
     Path::new(env!("CARGO_MANIFEST_DIR"))
@@ -60,7 +60,7 @@ fn shipped_rsm_rig_maps_everything() {
         (can.nominal_bitrate, can.data_bitrate),
         (1_000_000, Some(8_000_000))
     );
-    let names = |v: &[amb_hil::can::mapping::MappedMessage]| {
+    let names = |v: &[amb_can::mapping::MappedMessage]| {
         v.iter().map(|m| m.plan.name.clone()).collect::<Vec<_>>()
     };
     assert_eq!(names(&can.mapping.tx), ["EMU_LOOP", "EMU_STATUS"]);
@@ -69,9 +69,8 @@ fn shipped_rsm_rig_maps_everything() {
         ["CTRL_LOOP", "DRIVE_CMD", "CTRL_HEARTBEAT"]
     );
     // Counter and Crc found by name; EchoCounter only in what we receive.
-    let kinds = |m: &amb_hil::can::mapping::MappedMessage| {
-        m.slots.iter().map(|s| s.kind).collect::<Vec<_>>()
-    };
+    let kinds =
+        |m: &amb_can::mapping::MappedMessage| m.slots.iter().map(|s| s.kind).collect::<Vec<_>>();
     let emu = kinds(&can.mapping.tx[0]);
     assert_eq!(emu[0], SlotKind::Counter);
     assert_eq!(*emu.last().unwrap(), SlotKind::Crc);

@@ -1,8 +1,8 @@
 //! Bad rig files: each gives one clear error naming the file, the line and the key — never a
 //! panic — and the binary exits 2 with one line on stderr.
 
-use amb_hil::config::{Rig, Source};
-use amb_hil::Error;
+use amb_rig::config::{Rig, Source};
+use amb_rig::Error;
 
 const GOOD: &str = r#"[rotor]
 orientation = "horizontal"
@@ -264,7 +264,7 @@ fn rsm() -> std::path::PathBuf {
 /// the user did not write.
 #[test]
 fn override_errors_name_the_override() {
-    use amb_hil::config::{load_rig, Override};
+    use amb_rig::config::{load_rig, Override};
     let flag = |k: &str, v: &str| Override::flag(k, v).unwrap();
     let e = load_rig(&rsm(), &[flag("inner_damping.log_decrament", "0.1")]).unwrap_err();
     assert!(
@@ -301,7 +301,7 @@ fn override_errors_name_the_override() {
     let rig = load_rig(&rsm(), &[flag("bearing[1].gap", "4e-4")]).unwrap();
     let plant = rig.plant_config().unwrap();
     match plant.bearings[1].kind {
-        amb_hil::plant::bearing::BearingKind::Amb(m) => assert_eq!(m.gap_m, 4e-4),
+        amb_core::plant::bearing::BearingKind::Amb(m) => assert_eq!(m.gap_m, 4e-4),
         other => panic!("{other:?}"),
     }
 }
@@ -311,9 +311,9 @@ fn override_errors_name_the_override() {
 /// line and `set."key"`.
 #[test]
 fn scenario_set_replaces_tables_and_names_its_line() {
-    use amb_hil::config::load_rig;
-    use amb_hil::plant::inner_damping::InnerDampingLaw;
-    use amb_hil::sim::Scenario;
+    use amb_core::plant::inner_damping::InnerDampingLaw;
+    use amb_rig::config::load_rig;
+    use amb_rig::scenario::Scenario;
     let scenario = |set: &str| {
         let text = format!("[scenario]\nduration_s = 1.0\n\n[set]\n{set}\n");
         Scenario::from_source(&Source::inline("hil/scenarios/x.toml", &text)).unwrap()
@@ -353,7 +353,7 @@ fn scenario_set_replaces_tables_and_names_its_line() {
 /// Bad scenario files: one error naming the file, the line and the key.
 #[test]
 fn bad_scenario_files_name_line_and_key() {
-    use amb_hil::sim::Scenario;
+    use amb_rig::scenario::Scenario;
     let cases = [
         (
             "duration_s = 1e300",

@@ -1,12 +1,12 @@
 //! The plant sections of the rig file: the shipped RSM rig builds a plant with the documented
 //! values; incomplete and impossible plant sections give one clear error naming line and key.
 
-use amb_hil::config::{Rig, Source};
-use amb_hil::plant::amplifier::AmplifierKind;
-use amb_hil::plant::bearing::BearingKind;
-use amb_hil::plant::Plant;
-use amb_hil::rotor::ModalModel;
-use amb_hil::Error;
+use amb_core::plant::amplifier::AmplifierKind;
+use amb_core::plant::bearing::BearingKind;
+use amb_core::plant::Plant;
+use amb_core::rotor::ModalModel;
+use amb_rig::config::{Rig, Source};
+use amb_rig::Error;
 
 #[test]
 fn rsm_rig_builds_a_plant_without_integrator_warnings() {

@@ -1,8 +1,8 @@
 //! Rotor model against the paper's case study, the ROSS reference results and analytic
 //! limits of joints: `hil/rsm.toml`, `tests/data/reference/rsm_reference.json`.
 
-use amb_hil::config::{Rig, Source};
-use amb_hil::rotor::{campbell, Joint, ModalModel, StationKind};
+use amb_core::rotor::{campbell, Joint, ModalModel, StationKind};
+use amb_rig::config::{Rig, Source};
 
 const PAPER_HZ: [f64; 5] = [7.5, 8.2, 15.8, 39.3, 77.5];
 
@@ -30,7 +30,7 @@ fn rsm_rig_meets_paper_frequencies() {
             k + 1
         );
     }
-    use amb_hil::rotor::ModeKind::*;
+    use amb_core::rotor::ModeKind::*;
     let kinds: Vec<_> = (0..5).map(|k| model.kind(k)).collect();
     assert_eq!(kinds, [RigidBody, RigidBody, Flexural, Flexural, Flexural]);
     assert!(

@@ -21,15 +21,15 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Mutex};
 use std::time::Duration;
 
-use amb_hil::can::bus_timing::PacedBus;
-use amb_hil::can::transport::loopback_pair;
-use amb_hil::config::load_rig;
-use amb_hil::runtime::clock::MonotonicClock;
-use amb_hil::runtime::excitation::{Injection, Segment};
-use amb_hil::runtime::peer::{Peer, PeerConfig};
-use amb_hil::runtime::writer::Writer;
-use amb_hil::runtime::{Emulator, Io, Live, LoopConfig, Pacing, Stop};
-use amb_hil::sim::Scenario;
+use amb_can::bus_timing::PacedBus;
+use amb_can::transport::loopback_pair;
+use amb_emu::runtime::clock::MonotonicClock;
+use amb_emu::runtime::excitation::{Injection, Segment};
+use amb_emu::runtime::sim_controller::{Peer, PeerConfig};
+use amb_emu::runtime::writer::Writer;
+use amb_emu::runtime::{Emulator, Io, Live, LoopConfig, Pacing, Stop};
+use amb_rig::config::load_rig;
+use amb_rig::scenario::Scenario;
 use rt_no_alloc::{allocations, count_here, counted_run, events, BUS, LOOP, NONE};
 
 /// The counters are per slot, not per test: one test at a time.
@@ -176,21 +176,18 @@ fn the_bus_timing_thread_and_the_loop_through_it_allocate_nothing() {
 /// The controller's side of the paced bus: it reads what the bus thread delivered and
 /// answers on the loop's receive pair.
 struct Duplex<'a> {
-    rx: &'a mut amb_hil::can::transport::Loopback,
-    tx: &'a mut amb_hil::can::transport::Loopback,
+    rx: &'a mut amb_can::transport::Loopback,
+    tx: &'a mut amb_can::transport::Loopback,
 }
 
-impl amb_hil::can::transport::Transport for Duplex<'_> {
-    fn send(
-        &mut self,
-        frame: &amb_hil::can::candump::Frame,
-    ) -> amb_hil::can::transport::SendOutcome {
+impl amb_can::transport::Transport for Duplex<'_> {
+    fn send(&mut self, frame: &amb_can::candump::Frame) -> amb_can::transport::SendOutcome {
         self.tx.send(frame)
     }
-    fn try_recv(&mut self) -> Option<amb_hil::can::transport::RxEvent> {
+    fn try_recv(&mut self) -> Option<amb_can::transport::RxEvent> {
         self.rx.try_recv()
     }
-    fn stats(&self) -> amb_hil::can::transport::TransportStats {
+    fn stats(&self) -> amb_can::transport::TransportStats {
         self.rx.stats()
     }
     fn wait_readable(&mut self, timeout_ns: u64) -> bool {

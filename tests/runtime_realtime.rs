@@ -9,15 +9,15 @@
 use std::path::Path;
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 
-use amb_hil::can::candump::Frame;
-use amb_hil::can::mapping::{ControllerCommands, PeerEndpoint, RxOutcome};
-use amb_hil::can::transport::{loopback_pair, Loopback, RxEvent, Transport};
-use amb_hil::config::load_rig;
-use amb_hil::config::Rig;
-use amb_hil::runtime::clock::{Clock, OverrunPolicy};
-use amb_hil::runtime::writer::Sinks;
-use amb_hil::runtime::{Emulator, Io, Live, LoopConfig, Pacing, Stop};
-use amb_hil::sim::Scenario;
+use amb_can::candump::Frame;
+use amb_can::mapping::{ControllerCommands, PeerEndpoint, RxOutcome};
+use amb_can::transport::{loopback_pair, Loopback, RxEvent, Transport};
+use amb_emu::runtime::clock::{Clock, OverrunPolicy};
+use amb_emu::runtime::writer::Sinks;
+use amb_emu::runtime::{Emulator, Io, Live, LoopConfig, Pacing, Stop};
+use amb_rig::config::load_rig;
+use amb_rig::config::Rig;
+use amb_rig::scenario::Scenario;
 
 const RATE_HZ: f64 = 5000.0;
 const PERIOD_NS: u64 = 200_000;
@@ -266,11 +266,11 @@ fn a_controller_that_never_answers_trips_at_the_end_of_the_grace() {
 /// the loopback: the loop counts them by kind, keeps running, and the summary says so.
 struct WithBusErrors {
     inner: Loopback,
-    errors: Vec<amb_hil::can::transport::ErrorFrame>,
+    errors: Vec<amb_can::transport::ErrorFrame>,
 }
 
 impl Transport for WithBusErrors {
-    fn send(&mut self, frame: &Frame) -> amb_hil::can::transport::SendOutcome {
+    fn send(&mut self, frame: &Frame) -> amb_can::transport::SendOutcome {
         self.inner.send(frame)
     }
     fn try_recv(&mut self) -> Option<RxEvent> {
@@ -279,14 +279,14 @@ impl Transport for WithBusErrors {
             None => self.inner.try_recv(),
         }
     }
-    fn stats(&self) -> amb_hil::can::transport::TransportStats {
+    fn stats(&self) -> amb_can::transport::TransportStats {
         self.inner.stats()
     }
 }
 
 #[test]
 fn bus_errors_are_counted_by_kind_and_the_loop_goes_on() {
-    use amb_hil::can::transport::{err_class, ErrorFrame};
+    use amb_can::transport::{err_class, ErrorFrame};
     let rig = rig();
     let (a, mut b) = loopback_pair(1 << 16);
     let e = |class: u32, d1: u8| ErrorFrame {

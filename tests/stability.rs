@@ -1,26 +1,27 @@
-//! The closed-loop stability map (`amb_hil::stability`) checked against two independent
+//! The closed-loop stability map (`amb_studies::stability`) checked against two independent
 //! references: ROSS's damped Campbell diagram of the same rotor on linear bearings (values in
 //! `tests/data/ross_damped_campbell.json`, computed once by `tools/ross_damped_campbell.py`),
 //! and the growth rates of the nonlinear plant with the built-in controller in the time domain.
 
 use std::path::Path;
 
-use amb_hil::cli::simulate::parse_sets;
-use amb_hil::config::load_rig;
-use amb_hil::rotor::ModalModel;
-use amb_hil::sim::{Scenario, Simulation};
-use amb_hil::stability::{LoopModel, Whirl};
+use amb_core::rotor::ModalModel;
+use amb_rig::config::load_rig;
+use amb_rig::config::parse_sets;
+use amb_rig::scenario::Scenario;
+use amb_studies::sim::Simulation;
+use amb_studies::stability::{LoopModel, Whirl};
 
 const RIG: &str = "hil/rsm.toml";
 
-fn rig_with(sets: &[&str]) -> amb_hil::config::Rig {
+fn rig_with(sets: &[&str]) -> amb_rig::config::Rig {
     let sets: Vec<String> = sets.iter().map(|s| s.to_string()).collect();
     load_rig(Path::new(RIG), &parse_sets(&sets).unwrap()).unwrap()
 }
 
 /// The rig's rotor on linear bearings of the assigned stiffness and the damping of the ROSS
 /// reference (its file says which); no inner damping (ROSS has none).
-fn linear_rig(damping: f64) -> amb_hil::config::Rig {
+fn linear_rig(damping: f64) -> amb_rig::config::Rig {
     let mut sets = vec!["inner_damping.log_decrement=0.0".to_string()];
     for (i, k) in [(0, 6.37e5), (1, 9.43e5)] {
         sets.push(format!("bearing[{i}].type=\"linear\""));
@@ -104,7 +105,7 @@ fn linear_bearings_match_ross_damped_campbell() {
 /// The plant's rig for the time-domain checks: ideal amplifier (the map's small-signal
 /// model of the relay), no sensor noise, a fine ADC, no unbalance, so that a free whirl of one
 /// mode is all there is.
-fn quiet_rig(extra: &[&str]) -> amb_hil::config::Rig {
+fn quiet_rig(extra: &[&str]) -> amb_rig::config::Rig {
     let mut sets = vec![
         "amplifier={type=\"ideal\",lag_samples=1,max_current=8.0}",
         "sensor[0].noise=0.0",
@@ -124,7 +125,7 @@ fn quiet_rig(extra: &[&str]) -> amb_hil::config::Rig {
 /// eigenvectors in the start decayed) over 5/|σ| (a decay or growth by e⁵ at the map's rate
 /// σ), at most 3 s.
 fn simulated_growth(
-    rig: &amb_hil::config::Rig,
+    rig: &amb_rig::config::Rig,
     speed_hz: f64,
     mode: usize,
     whirl: Whirl,
@@ -343,13 +344,13 @@ fn stability_command_prints_the_map() {
 #[test]
 fn rig_damping_is_the_design_result() {
     let rig = rig_with(&[]);
-    let speeds = amb_hil::stability::parse_speeds("0:25:1").unwrap();
-    let d = amb_hil::cli::stability::design(&rig, 0.2, &speeds).unwrap();
+    let speeds = amb_studies::stability::parse_speeds("0:25:1").unwrap();
+    let d = amb_studies::stability::design::design(&rig, 0.2, &speeds).unwrap();
     let c = match rig.controller.as_ref().unwrap().law {
-        amb_hil::control::Law::Linear {
+        amb_core::control::Law::Linear {
             damping_n_s_per_m, ..
         } => damping_n_s_per_m,
-        amb_hil::control::Law::Pid { .. } => panic!("pid"),
+        amb_core::control::Law::Pid { .. } => panic!("pid"),
     };
     eprintln!("design {} N·s/m, rig {c} N·s/m", d.damping_n_s_per_m);
     assert!(

@@ -15,8 +15,8 @@ mod loop_run;
 
 use std::time::{Duration, Instant};
 
-use amb_hil::runtime::peer::{Misbehaviour, PeerConfig};
-use amb_hil::supervision::{flags, ReleasePolicy};
+use amb_emu::runtime::sim_controller::{Misbehaviour, PeerConfig};
+use amb_emu::supervision::{flags, ReleasePolicy};
 use loop_run::{lift_off, run, Run, RATE_HZ};
 
 /// Whether `step` is `expected` within the little a late controller thread can move it: on a

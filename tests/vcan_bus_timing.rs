@@ -7,10 +7,10 @@ mod common;
 
 use std::time::{Duration, Instant};
 
-use amb_hil::can::bus_timing::PacedBus;
-use amb_hil::can::busload::Bitrates;
-use amb_hil::can::candump::Frame;
-use amb_hil::can::transport::{RxEvent, SendOutcome, SocketCan, Transport};
+use amb_can::bus_timing::PacedBus;
+use amb_can::busload::Bitrates;
+use amb_can::candump::Frame;
+use amb_can::transport::{RxEvent, SendOutcome, SocketCan, Transport};
 
 /// Four 64-byte FD frames handed over together on a slow modelled bus (50 kbit/s in both
 /// phases: 14 ms a frame, far longer than handing the other three over takes even inside
@@ -52,8 +52,8 @@ fn paced_frames_leave_in_arbitration_order_after_their_wire_time() {
     let elapsed = start.elapsed();
     assert_eq!(got, vec![0x300, 0x110, 0x120, 0x200], "arbitration order");
     assert_eq!(stats.delivered, 4);
-    let wire = Duration::from_secs_f64(amb_hil::can::busload::frame_time_s(
-        &amb_hil::can::busload::FrameSpec {
+    let wire = Duration::from_secs_f64(amb_can::busload::frame_time_s(
+        &amb_can::busload::FrameSpec {
             extended: false,
             fd: true,
             brs: true,

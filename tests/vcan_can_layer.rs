@@ -10,13 +10,13 @@ use std::path::Path;
 use std::sync::Mutex;
 use std::time::{Duration, Instant};
 
-use amb_hil::can::mapping::{CounterCheck, EmulatorEndpoint, EmulatorValues, RxOutcome};
-use amb_hil::can::traffic_log::{Direction, LogRecord, TrafficLogger};
-use amb_hil::can::transport::{
+use amb_can::mapping::{CounterCheck, EmulatorEndpoint, EmulatorValues, RxOutcome};
+use amb_can::traffic_log::{Direction, LogRecord, TrafficLogger};
+use amb_can::transport::{
     err_class, BusEvent, RxEvent, RxFrame, SendOutcome, SocketCan, TimeSource, Transport,
 };
-use amb_hil::can::{crc, Frame, MessagePlan};
-use amb_hil::config::{CanConfig, Rig};
+use amb_can::{crc, Frame, MessagePlan};
+use amb_rig::config::{CanConfig, Rig};
 
 static BUS: Mutex<()> = Mutex::new(());
 

@@ -16,10 +16,10 @@ mod common;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
 
-use amb_hil::commission::signal::ExcitationKind;
-use amb_hil::commission::zones::Zone;
-use amb_hil::commission::{self, Plan};
-use amb_hil::config::{load_rig, Override};
+use amb_rig::config::{load_rig, Override};
+use amb_rig::zones::Zone;
+use amb_studies::commission::signal::ExcitationKind;
+use amb_studies::commission::{self, Plan};
 use vcan_procs::{bus, controller, repo, workdir, Kill, BIN};
 
 const IDEAL: &str = "amplifier={ type = \"ideal\", lag_samples = 1, max_current = 8.0 }";
@@ -122,7 +122,7 @@ fn vcan_sensitivity_matches_the_analytic_model_and_the_loopback() {
         band_hz: (4.0, 1000.0),
         kind: ExcitationKind::Multisine,
         amplitude_m: commission::DEFAULT_AMPLITUDE_FRACTION
-            * commission::min_clearance_m(&rig).unwrap().unwrap(),
+            * amb_rig::assembly::min_clearance_m(&rig).unwrap().unwrap(),
         lines: 40,
         settle_periods: 3,
         periods: 4,
@@ -337,7 +337,7 @@ fn vcan_sine_sweep_matches_the_analytic_model_and_the_loopback() {
         band_hz: (5.0, 1000.0),
         kind: ExcitationKind::SineSweep,
         amplitude_m: commission::DEFAULT_AMPLITUDE_FRACTION
-            * commission::min_clearance_m(&rig).unwrap().unwrap(),
+            * amb_rig::assembly::min_clearance_m(&rig).unwrap().unwrap(),
         lines: 8,
         settle_periods: 2,
         periods: 4,

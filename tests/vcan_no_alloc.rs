@@ -16,11 +16,11 @@ mod rt_no_alloc;
 use std::sync::Mutex;
 use std::time::Duration;
 
-use amb_hil::can::bus_timing::PacedBus;
-use amb_hil::can::transport::SocketCan;
-use amb_hil::cli::run::open_transport;
-use amb_hil::config::Rig;
-use amb_hil::runtime::peer::{Peer, PeerConfig};
+use amb_can::bus_timing::PacedBus;
+use amb_can::transport::SocketCan;
+use amb_emu::runtime::sim_controller::{Peer, PeerConfig};
+use amb_emu::session::open_transport;
+use amb_rig::config::Rig;
 use rt_no_alloc::{allocations, count_here, counted_run, BUS};
 
 /// The tests share the bus and the counters: one at a time.

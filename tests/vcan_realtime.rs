@@ -17,7 +17,7 @@ use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
 
-use amb_hil::cli::demo::read_telemetry;
+use amb_emu::telemetry::read_columns;
 
 const BIN: &str = env!("CARGO_BIN_EXE_amb-hil");
 /// Bound of every process wait.
@@ -168,7 +168,7 @@ fn real_time_at_2_khz_with_the_controller_as_its_own_process() {
     assert!(s["overruns"].is_u64());
     // The commands were applied: lifted off, centred, off the touchdown bearings.
     assert_eq!(s["touchdown_mask_end"], 0, "{s}");
-    let (names, cols) = read_telemetry(&dir.join("telemetry.csv")).unwrap();
+    let (names, cols) = read_columns(&dir.join("telemetry.csv")).unwrap();
     let col = |n: &str| &cols[names.iter().position(|h| h == n).expect(n)];
     let time = col("time");
     for sensor in ["lower_x", "lower_y", "upper_x", "upper_y"] {

@@ -19,9 +19,10 @@ use std::process::{Child, Command, Stdio};
 use std::sync::Mutex;
 use std::time::{Duration, Instant};
 
-use amb_hil::cli::demo::read_telemetry;
-use amb_hil::config::load_rig;
-use amb_hil::sim::{Scenario, Simulation};
+use amb_emu::telemetry::read_columns;
+use amb_rig::config::load_rig;
+use amb_rig::scenario::Scenario;
+use amb_studies::sim::Simulation;
 
 static BUS: Mutex<()> = Mutex::new(());
 const BIN: &str = env!("CARGO_BIN_EXE_amb-hil");
@@ -113,7 +114,7 @@ struct Traces {
 
 impl Traces {
     fn read(dir: &Path) -> Traces {
-        let (names, cols) = read_telemetry(&dir.join("telemetry.csv")).unwrap();
+        let (names, cols) = read_columns(&dir.join("telemetry.csv")).unwrap();
         Traces { names, cols }
     }
     fn col(&self, n: &str) -> &[f64] {
@@ -138,7 +139,7 @@ fn count_flip_a() -> f64 {
     let rig = load_rig(&rig_path(), &[]).unwrap();
     let plant = rig.plant_config().unwrap();
     let c = match rig.controller.as_ref().map(|c| c.law) {
-        Some(amb_hil::control::Law::Linear {
+        Some(amb_core::control::Law::Linear {
             damping_n_s_per_m, ..
         }) => damping_n_s_per_m,
         other => panic!("the parity test assumes the linear law: {other:?}"),
@@ -147,7 +148,7 @@ fn count_flip_a() -> f64 {
         .bearings
         .iter()
         .find_map(|b| match b.kind {
-            amb_hil::plant::bearing::BearingKind::Amb(m) => Some(m.current_gain_n_per_a()),
+            amb_core::plant::bearing::BearingKind::Amb(m) => Some(m.current_gain_n_per_a()),
             _ => None,
         })
         .unwrap();

@@ -9,8 +9,8 @@ mod common;
 
 use std::time::{Duration, Instant};
 
-use amb_hil::can::transport::{RxEvent, SendOutcome, SocketCan, Transport};
-use amb_hil::can::Frame;
+use amb_can::transport::{RxEvent, SendOutcome, SocketCan, Transport};
+use amb_can::Frame;
 
 /// An identifier no other test uses, so the reader's filter sees only this test's frames.
 const ID: u32 = 0x7A5;

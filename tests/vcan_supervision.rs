@@ -24,7 +24,7 @@ mod common;
 
 use std::time::{Duration, Instant};
 
-use amb_hil::supervision::flags;
+use amb_emu::supervision::flags;
 use vcan_procs::{bus, controller, emulator, lift_off, run, wait_line, workdir, RATE_HZ, WAIT};
 
 fn u(v: &serde_json::Value) -> u64 {

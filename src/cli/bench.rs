@@ -6,11 +6,11 @@ use std::path::PathBuf;
 
 use clap::Args;
 
-use crate::bench::targets::{self, at_most};
-use crate::bench::{ratio, with_bounded_substeps, Timing};
-use crate::config::range::{flag, flag_int, ranges, Range};
-use crate::config::Rig;
-use crate::Result;
+use amb_rig::config::range::{flag, flag_int, ranges, Range};
+use amb_rig::config::Rig;
+use amb_rig::Result;
+use amb_studies::bench::targets::{self, at_most};
+use amb_studies::bench::{ratio, with_bounded_substeps, Timing};
 
 /// A count flag as `i64` for the range check (saturating: larger is out of range anyway).
 fn count(n: impl TryInto<i64>) -> i64 {
@@ -88,7 +88,7 @@ pub fn run(args: &BenchArgs) -> Result<()> {
     if args.kernels {
         return kernels(&rig, relay, blocks, steps);
     }
-    let (on, off) = crate::bench::inner_damping_ratio(&rig, relay, blocks, steps)?;
+    let (on, off) = amb_studies::bench::inner_damping_ratio(&rig, relay, blocks, steps)?;
     let period_us = 1e6 / rig.loop_rate_hz;
     println!(
         "rig {}: {} modes, {} Hz, {} substeps, all forces, {} amplifier",
@@ -149,7 +149,7 @@ fn kernels(rig: &Rig, relay: bool, blocks: usize, steps: u64) -> Result<()> {
         if r.substeps != rig.substeps {
             println!("  {modes:2} modes at {} substeps:", r.substeps);
         }
-        let sweep = crate::bench::kernels_sweep(&r, modes, relay, blocks, steps)?;
+        let sweep = amb_studies::bench::kernels_sweep(&r, modes, relay, blocks, steps)?;
         let base = sweep.first().and_then(|s| s.1.us());
         for (k, t) in sweep {
             let figure = match (t.us(), base) {
@@ -170,7 +170,7 @@ fn kernels(rig: &Rig, relay: bool, blocks: usize, steps: u64) -> Result<()> {
 }
 
 /// The `--table` rows: one markdown row per figure (µs per step, median of the blocks) with
-/// its target ([`crate::bench::targets`]).
+/// its target ([`amb_studies::bench::targets`]).
 fn table(rig: &Rig, relay: bool, blocks: usize, steps: u64) -> Result<()> {
     let amp = if relay { "relay" } else { "ideal" };
     let fast = {
@@ -179,7 +179,7 @@ fn table(rig: &Rig, relay: bool, blocks: usize, steps: u64) -> Result<()> {
         r
     };
     for (r, step_target) in [(rig, targets::RIG_STEP_US), (&fast, targets::FAST_STEP_US)] {
-        let (on, off) = crate::bench::inner_damping_ratio(r, relay, blocks, steps)?;
+        let (on, off) = amb_studies::bench::inner_damping_ratio(r, relay, blocks, steps)?;
         let ratio = ratio(&on, &off);
         println!(
             "| `amb-hil bench`: plant step, {} ({} modes, {amp}, all forces, PD loop) at {} Hz, {} substep(s): inner damping on / off{} | {} / {}, ratio {} | step {}; ratio {} |",
@@ -195,7 +195,7 @@ fn table(rig: &Rig, relay: bool, blocks: usize, steps: u64) -> Result<()> {
             at_most(ratio, targets::INNER_DAMPING_RATIO, ""),
         );
     }
-    let sweep = crate::bench::modes_sweep(rig, &TABLE_MODES, relay, blocks, steps)?;
+    let sweep = amb_studies::bench::modes_sweep(rig, &TABLE_MODES, relay, blocks, steps)?;
     let counts: Vec<String> = sweep.iter().map(|(n, _)| n.to_string()).collect();
     let times: Vec<String> = sweep.iter().map(|(_, t)| t.text()).collect();
     println!(
@@ -217,7 +217,7 @@ fn table(rig: &Rig, relay: bool, blocks: usize, steps: u64) -> Result<()> {
     match with_bounded_substeps(rig, fifty, relay, blocks as u64 * steps, max)? {
         Some(r) => {
             let s = r.substeps;
-            let t = crate::bench::modes_sweep(&r, &[fifty], relay, blocks, steps)?[0].1;
+            let t = amb_studies::bench::modes_sweep(&r, &[fifty], relay, blocks, steps)?[0].1;
             let at_rig = t.us().map(|us| us * rig.substeps as f64 / s as f64);
             println!(
                 "| `amb-hil bench`: plant step, {fifty} modes, {amp}, {} Hz, {s} substeps (the fewest from {} on that stay finite through the blocks){} | {}; per substep × {} = {} µs | {} |",

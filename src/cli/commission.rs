@@ -8,12 +8,12 @@ use std::path::PathBuf;
 
 use clap::{Args, Subcommand};
 
-use crate::commission::drop::{self, BearingKill, DropPlan};
-use crate::commission::signal::ExcitationKind;
-use crate::commission::transient::{self, Manoeuvre, TransientPlan};
-use crate::commission::{self, Plan};
-use crate::config::load_rig;
-use crate::{Error, Result};
+use amb_rig::config::load_rig;
+use amb_rig::{Error, Result};
+use amb_studies::commission::drop::{self, BearingKill, DropPlan};
+use amb_studies::commission::signal::ExcitationKind;
+use amb_studies::commission::transient::{self, Manoeuvre, TransientPlan};
+use amb_studies::commission::{self, Plan};
 
 /// `amb-hil commission …`.
 #[derive(Debug, Args)]
@@ -125,8 +125,8 @@ pub struct SensitivityArgs {
     /// Band `LOW-HIGH`, Hz.
     #[arg(long, default_value = "1-2000")]
     pub band: String,
-    /// Excitation signal.
-    #[arg(long, value_enum, default_value_t = ExcitationKind::Multisine)]
+    /// Excitation signal: multisine, chirp or sine-sweep.
+    #[arg(long, default_value = "multisine")]
     pub excitation: ExcitationKind,
     /// Peak excitation, m (default 0.05 × the smallest touchdown clearance).
     #[arg(long)]
@@ -152,9 +152,9 @@ pub struct SensitivityArgs {
     #[arg(long = "set", value_name = "KEY=VALUE")]
     pub set: Vec<String>,
     /// Design target: the worst ISO 14839-3 zone accepted on any axis (the report says
-    /// whether the measurement meets it).
-    #[arg(long, value_enum, default_value = "a")]
-    pub target: crate::commission::zones::Zone,
+    /// whether the measurement meets it): A, B, C or D.
+    #[arg(long, default_value = "A")]
+    pub target: amb_rig::zones::Zone,
     /// Output directory.
     #[arg(long)]
     pub out: PathBuf,
@@ -171,7 +171,7 @@ pub fn run(args: &CommissionArgs) -> Result<()> {
 }
 
 fn drop_at_speed(a: &DropArgs) -> Result<()> {
-    let rig = load_rig(&a.rig, &crate::cli::simulate::parse_sets(&a.set)?)?;
+    let rig = load_rig(&a.rig, &amb_rig::config::parse_sets(&a.set)?)?;
     let plan = DropPlan {
         iface: a.iface.clone(),
         lockstep: a.lockstep,
@@ -182,57 +182,12 @@ fn drop_at_speed(a: &DropArgs) -> Result<()> {
     };
     let r = drop::run(&rig, &plan, &a.out)?;
     let files = drop::write(&r, &a.out)?;
-    let o = &r.outcome;
-    for c in &o.contacts {
-        tracing::info!(
-            "touchdown {}: peak normal force {:.1} N at t = {:.4} s, RMS {:.1} N",
-            c.touchdown,
-            c.peak_n,
-            c.peak_time_s,
-            c.rms_n
-        );
-    }
-    tracing::info!(
-        "whirl: {}; energy at the drop {:.1} J, dissipated {:.1} J (balance {}); {}; wrote {}",
-        if o.backward_whirl {
-            "BACKWARD whirl after the drop"
-        } else {
-            "no backward whirl"
-        },
-        o.energy.at_drop_j,
-        o.energy.dissipated_j,
-        if o.energy.balance_closes {
-            "closes"
-        } else {
-            "does not close"
-        },
-        match o.coast.time_to_stop_s {
-            Some(s) => format!("stopped {s:.3} s after the drop"),
-            None => format!(
-                "did not stop: {:.2} Hz at the end, {:.3} rad/s²",
-                o.coast.speed_at_end_hz, o.coast.deceleration_rad_s2
-            ),
-        },
-        files
-            .iter()
-            .map(|p| p.display().to_string())
-            .collect::<Vec<_>>()
-            .join(", ")
-    );
-    if !o.energy.balance_closes {
-        tracing::warn!(
-            "the energy balance does not close (plant counter {:.2e}, telemetry {:.2e} of the \
-             loss): see {}",
-            o.energy.balance_error,
-            o.energy.balance_error_telemetry,
-            a.out.join("report.md").display()
-        );
-    }
+    drop::announce(&r, &files, &a.out);
     Ok(())
 }
 
 fn transient(a: &TransientArgs, manoeuvre: Manoeuvre) -> Result<()> {
-    let rig = load_rig(&a.rig, &crate::cli::simulate::parse_sets(&a.set)?)?;
+    let rig = load_rig(&a.rig, &amb_rig::config::parse_sets(&a.set)?)?;
     let plan = TransientPlan {
         iface: a.iface.clone(),
         lockstep: a.lockstep,
@@ -244,64 +199,12 @@ fn transient(a: &TransientArgs, manoeuvre: Manoeuvre) -> Result<()> {
     };
     let r = transient::run(&rig, &plan, &a.out)?;
     let files = transient::write(&r, &a.out)?;
-    let o = &r.outcome;
-    for s in &o.sensors {
-        tracing::info!(
-            "{}: peak {:.1} µm = {:.2}·C_min (ISO 14839-2 zone {})",
-            s.sensor,
-            s.peak_m * 1e6,
-            s.fraction_of_clearance,
-            s.zone.letter()
-        );
-    }
-    tracing::info!(
-        "{}: settling {}, new contacts {:?}; wrote {}",
-        manoeuvre.name(),
-        o.settling_s
-            .map_or("none by the end of the run".into(), |s| format!(
-                "{:.1} ms",
-                s * 1e3
-            )),
-        o.contacts
-            .iter()
-            .map(|c| c.new_contacts)
-            .collect::<Vec<_>>(),
-        files
-            .iter()
-            .map(|p| p.display().to_string())
-            .collect::<Vec<_>>()
-            .join(", ")
-    );
-    if !o.succeeded {
-        return Err(Error::Run(format!(
-            "{}: {} at the end of the run (see {})",
-            manoeuvre.name(),
-            match manoeuvre {
-                Manoeuvre::LiftOff => "the rotor is not levitating centred",
-                Manoeuvre::Land => "the rotor has not landed on every touchdown bearing",
-            },
-            a.out.join("report.md").display()
-        )));
-    }
-    Ok(())
-}
-
-/// Parses `LOW-HIGH`.
-pub fn parse_band(text: &str) -> Result<(f64, f64)> {
-    let bad = || {
-        Error::Usage(format!(
-            "--band {text}: expected LOW-HIGH in Hz, e.g. 1-2000"
-        ))
-    };
-    let (lo, hi) = text.split_once('-').ok_or_else(bad)?;
-    let lo: f64 = lo.trim().parse().map_err(|_| bad())?;
-    let hi: f64 = hi.trim().parse().map_err(|_| bad())?;
-    Ok((lo, hi))
+    transient::announce(&r, &files, &a.out)
 }
 
 fn sensitivity(a: &SensitivityArgs) -> Result<()> {
-    let rig = load_rig(&a.rig, &crate::cli::simulate::parse_sets(&a.set)?)?;
-    let clearance = commission::min_clearance_m(&rig)?.ok_or_else(|| {
+    let rig = load_rig(&a.rig, &amb_rig::config::parse_sets(&a.set)?)?;
+    let clearance = amb_rig::assembly::min_clearance_m(&rig)?.ok_or_else(|| {
         Error::Usage("the rig has no [[touchdown]] bearings: no clearance to judge by".into())
     })?;
     let lines = a.lines.unwrap_or(a.excitation.default_lines());
@@ -320,7 +223,7 @@ fn sensitivity(a: &SensitivityArgs) -> Result<()> {
         iface: a.iface.clone(),
         lockstep: a.lockstep,
         axes: commission::parse_axes(&rig, &a.axes)?,
-        band_hz: parse_band(&a.band)?,
+        band_hz: commission::parse_band(&a.band)?,
         kind: a.excitation,
         amplitude_m: a
             .amplitude
@@ -333,40 +236,5 @@ fn sensitivity(a: &SensitivityArgs) -> Result<()> {
     };
     let m = commission::measure(&rig, &plan)?;
     let files = commission::report::write(&m, &a.out)?;
-    for ax in &m.axes {
-        if let Some((g, f)) = ax.peak(commission::report::MIN_COHERENCE) {
-            tracing::info!(
-                "{}: peak |G_s| {:.2} ({:.1} dB) at {f:.1} Hz: ISO 14839-3 zone {}",
-                ax.name,
-                g,
-                commission::zones::db(g),
-                commission::zones::Zone::of(g, &commission::zones::SENSITIVITY_LIMITS).letter()
-            );
-        }
-    }
-    tracing::info!(
-        "wrote {}",
-        files
-            .iter()
-            .map(|p| p.display().to_string())
-            .collect::<Vec<_>>()
-            .join(", ")
-    );
-    if !m.in_zone_a() {
-        return Err(Error::Run(format!(
-            "the rotor left zone A while exciting ({:.1} µm ≥ 0.3·C_min): lower --amplitude; \
-             the report in {} is not valid",
-            m.peak_displacement_m * 1e6,
-            a.out.display()
-        )));
-    }
-    if !m.in_linear_range() {
-        tracing::warn!(
-            "the control current reached {:.2} A ≥ the bias {:.2} A (a coil went to zero): \
-             the response is not linear; lower --amplitude",
-            m.peak_control_a,
-            m.bias_a
-        );
-    }
-    Ok(())
+    commission::report::announce(&m, &files, &a.out)
 }

@@ -11,11 +11,11 @@ use std::time::Duration;
 
 use clap::Args;
 
-use crate::can::transport::SocketCan;
-use crate::config::load_rig;
-use crate::runtime::peer::{Misbehaviour, Peer, PeerConfig};
-use crate::sim::Scenario;
-use crate::Result;
+use amb_can::transport::SocketCan;
+use amb_emu::runtime::sim_controller::{Misbehaviour, Peer, PeerConfig};
+use amb_rig::config::load_rig;
+use amb_rig::scenario::Scenario;
+use amb_rig::Result;
 
 /// Arguments of `amb-hil controller`.
 #[derive(Debug, Args)]
@@ -95,7 +95,7 @@ pub fn run(args: &ControllerArgs) -> Result<()> {
     let mut peer = Peer::new(&rig, cfg)?;
     if let Some(t) = args.land_at_s {
         if !(t.is_finite() && t >= 0.0) {
-            return Err(crate::Error::Usage(format!(
+            return Err(amb_rig::Error::Usage(format!(
                 "--land-at-s {t}: not a time ≥ 0 s"
             )));
         }
@@ -104,7 +104,7 @@ pub fn run(args: &ControllerArgs) -> Result<()> {
     let can = rig.can.as_ref().expect("Peer::new checked [can]");
     let iface = args.iface.clone().unwrap_or_else(|| can.interface.clone());
     let mut t = SocketCan::open(&iface, can.fd, Some(&peer.input_ids()), false)
-        .map_err(|e| crate::can::transport::open_error(&iface, &e))?;
+        .map_err(|e| amb_can::transport::open_error(&iface, &e))?;
     let stop = Arc::new(AtomicBool::new(false));
     for sig in [libc::SIGINT, libc::SIGTERM] {
         // The peer has no tokio runtime: a plain flag handler via signal-safe atomics.

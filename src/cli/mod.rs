@@ -3,7 +3,7 @@
 
 use clap::{Parser, Subcommand, ValueEnum};
 
-use crate::Result;
+use amb_rig::Result;
 
 pub mod bench;
 pub mod case_study;

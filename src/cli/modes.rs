@@ -6,13 +6,13 @@ use std::path::PathBuf;
 use clap::Args;
 use serde::Serialize;
 
-use crate::config::range::{flag, Range};
-use crate::config::Rig;
+use amb_rig::config::range::{flag, Range};
+use amb_rig::config::Rig;
 
 /// Range of `--max-speed-hz`: the rotation speeds of the scenario files.
 pub const MAX_SPEED_HZ: Range = Range::new(0.1, 2000.0, "Hz");
-use crate::rotor::{campbell, ModalModel, ModeKind, StationKind};
-use crate::{Error, Result};
+use amb_core::rotor::{campbell, ModalModel, ModeKind, StationKind};
+use amb_rig::{Error, Result};
 
 /// Arguments of `amb-hil modes`.
 #[derive(Debug, Args)]
@@ -48,7 +48,7 @@ struct ModesJson {
     length_m: f64,
     nodes: usize,
     modes: Vec<ModeJson>,
-    campbell: Vec<crate::rotor::CampbellPoint>,
+    campbell: Vec<amb_core::rotor::CampbellPoint>,
 }
 
 fn values(
@@ -85,7 +85,7 @@ pub fn run(args: &ModesArgs) -> Result<()> {
                     .collect()
             })
             .unwrap_or_default();
-        let files = crate::plot::modes::write(dir, &rig.name, &model, &diagram, &touchdowns)?;
+        let files = amb_studies::plot::modes::write(dir, &rig.name, &model, &diagram, &touchdowns)?;
         tracing::info!(
             "wrote {} pictures (mode_shapes, campbell; PNG and SVG) in {}",
             files.len(),

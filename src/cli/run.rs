@@ -3,27 +3,19 @@
 //! (absolute deadlines); `--lockstep` for virtual time.
 
 use std::path::{Path, PathBuf};
-use std::sync::atomic::AtomicBool;
-use std::sync::Arc;
 
 use clap::Args;
 
-use crate::can::bus_timing::PacedBus;
-use crate::can::transport::{loopback_pair, SocketCan, Transport};
-use crate::config::load_rig;
-use crate::config::Rig;
-use crate::runtime::clock::{MonotonicClock, OverrunPolicy};
-use crate::runtime::control::{self, ControlServer, ControlSource};
-use crate::runtime::notify::SdNotifier;
-use crate::runtime::rt::{self, RtSetup};
-use crate::runtime::writer::{Sinks, Writer, Written};
-use crate::runtime::{
-    service, Emulator, Io, Live, LoopConfig, Pacing, Summary, SupervisionSettings,
-};
-use crate::sim::Scenario;
-use crate::supervision::safe_state::SafeState;
-use crate::supervision::ReleasePolicy;
-use crate::{Error, Result};
+use amb_emu::runtime::clock::OverrunPolicy;
+use amb_emu::runtime::operator::{self, OperatorSource};
+use amb_emu::runtime::rt::RtSetup;
+use amb_emu::runtime::{LoopConfig, Pacing, Summary, SupervisionSettings};
+use amb_emu::session::{Bus, Host, ServiceHost, Session};
+use amb_emu::supervision::safe_state::SafeState;
+use amb_emu::supervision::ReleasePolicy;
+use amb_rig::config::load_rig;
+use amb_rig::scenario::Scenario;
+use amb_rig::{Error, Result};
 
 /// Arguments of `amb-hil run`.
 #[derive(Debug, Args)]
@@ -121,49 +113,6 @@ pub struct RunArgs {
     pub control: Option<String>,
 }
 
-/// Opens `iface` for the emulator (receive filter: the command ids). `loopback` gives an
-/// in-process pair; its other end is returned to be kept (or served) by the caller.
-pub fn open_transport(
-    rig: &Rig,
-    iface: &str,
-    ids: &[(u32, bool)],
-) -> Result<(
-    Box<dyn Transport + Send>,
-    Option<crate::can::transport::Loopback>,
-)> {
-    let can = rig.can.as_ref().ok_or_else(|| Error::Config {
-        file: rig.path.clone(),
-        line: 0,
-        key: "can".into(),
-        message: "missing: a run over CAN needs a [can] section".into(),
-    })?;
-    if iface == "loopback" {
-        if can.bus_timing {
-            tracing::warn!("[can] bus_timing applies to CAN interfaces, not to the loopback");
-        }
-        let (a, b) = loopback_pair(4096);
-        return Ok((Box::new(a), Some(b)));
-    }
-    let open = |ids: &[(u32, bool)], errors: bool| {
-        SocketCan::open(iface, can.fd, Some(ids), errors)
-            .map_err(|e| crate::can::transport::open_error(iface, &e))
-    };
-    let s = open(ids, true)?;
-    if can.bus_timing {
-        // Sends go through the bus timing model on its own thread and a second socket that
-        // receives nothing; the loop's socket keeps receiving.
-        let tx = open(&[], false)?;
-        let paced = PacedBus::spawn(s, tx, can.bitrates(), 256)
-            .map_err(|e| Error::Run(format!("bus timing model: {e}")))?;
-        tracing::info!(
-            "bus timing model on: sends take their wire time at {:?} bit/s",
-            can.bitrates()
-        );
-        return Ok((Box::new(paced), None));
-    }
-    Ok((Box::new(s), None))
-}
-
 /// What the writer thread wrote, in the summary of `amb-hil run --log DIR` (key `log`).
 #[derive(Debug, Clone, serde::Serialize)]
 pub struct LogFigures {
@@ -182,7 +131,7 @@ pub struct LogFigures {
 
 /// The summary of `amb-hil run`: the loop's figures and, with `--log`, the writer's.
 #[derive(Debug, serde::Serialize)]
-struct RunReport<'a> {
+struct RunOutput<'a> {
     #[serde(flatten)]
     summary: &'a Summary,
     log: Option<LogFigures>,
@@ -203,7 +152,7 @@ pub fn report<S: serde::Serialize>(summary: &S, path: Option<&Path>) -> Result<(
     unsafe {
         libc::signal(libc::SIGPIPE, libc::SIG_IGN);
     }
-    crate::cli::print_stdout(&text);
+    super::print_stdout(&text);
     Ok(())
 }
 
@@ -303,25 +252,42 @@ pub fn run(args: &RunArgs) -> Result<()> {
         require: args.require_rt,
     };
     let control = args.control.as_deref().map(|c| match c {
-        "stdin" => ControlSource::Stdin,
-        "socket" => ControlSource::Socket(control::default_socket(&rig.name)),
-        path => ControlSource::Socket(PathBuf::from(path)),
+        "stdin" => OperatorSource::Lines {
+            commands: Box::new(std::io::BufReader::new(std::io::stdin())),
+            answers: Box::new(std::io::stdout()),
+        },
+        "socket" => OperatorSource::Socket(operator::default_socket(&rig.name)),
+        path => OperatorSource::Socket(PathBuf::from(path)),
     });
     if let Some(can) = &rig.can {
         tracing::info!(
             "interface: {}",
-            crate::cli::check::interface_line(&rig, can, &iface, args.lockstep)
+            amb_studies::check::interface_line(&rig, can, &iface, args.lockstep)
         );
     }
-    let (summary, written) = run_emulator(
-        &rig,
-        &init,
-        cfg,
-        &iface,
-        setup,
-        args.log.as_deref(),
-        control,
-    )?;
+    let mut session = Session::new(&rig, &init, cfg, Bus::named(&iface));
+    session.log = args.log.clone();
+    session.host = Host::Service(ServiceHost {
+        rt: setup,
+        notify_systemd: true,
+        operator: control,
+    });
+    let outcome = session.run()?;
+    let (summary, written) = (outcome.summary, outcome.written);
+    if let Some(w) = &written {
+        tracing::info!(
+            rows = w.telemetry_rows,
+            frames = w.traffic_lines,
+            rows_lost = w.telemetry_lost,
+            frames_lost = w.traffic_lost,
+            "wrote {}",
+            w.files
+                .iter()
+                .map(|p| p.display().to_string())
+                .collect::<Vec<_>>()
+                .join(", ")
+        );
+    }
     for note in summary.range_notes() {
         tracing::warn!("{note}");
     }
@@ -337,7 +303,7 @@ pub fn run(args: &RunArgs) -> Result<()> {
             .map(|(p, e)| format!("{}: {e}", p.display())),
     });
     report(
-        &RunReport {
+        &RunOutput {
             summary: &summary,
             log,
         },
@@ -370,103 +336,4 @@ fn flag(name: &str, v: f64, unit: &str, lo: f64, hi: f64) -> Result<f64> {
             "{name} {v}: not in {lo} … {hi} {unit}"
         )))
     }
-}
-
-/// Builds the emulator, opens `iface`, starts the writer (with `log`) and runs the loop on its
-/// own thread under the tokio supervisor. Returns the summary and, with `log`, what the
-/// writer wrote (its I/O errors are in it, not an `Err`: the caller reports them after the
-/// summary).
-pub fn run_emulator(
-    rig: &Rig,
-    init: &Scenario,
-    cfg: LoopConfig,
-    iface: &str,
-    setup: RtSetup,
-    log: Option<&Path>,
-    control: Option<ControlSource>,
-) -> Result<(Summary, Option<Written>)> {
-    let rate = cfg.rate_hz;
-    let mut emu = Emulator::new(rig, init, cfg, iface)?;
-    let live = Arc::new(Live::default());
-    let server = match control {
-        Some(source) => {
-            let (rx, tx) = control::channel(emu.fault_names(), live.clone(), rate);
-            emu.attach_control(rx);
-            Some(ControlServer::start(source, tx)?)
-        }
-        None => None,
-    };
-    let ids = emu.input_ids();
-    let (mut transport, other_end) = open_transport(rig, iface, &ids)?;
-    // `loopback` without a controller: a slow reader empties the other end every 10 ms (off
-    // the loop's thread) so the loop's sends do not fail once the ring is full.
-    let sink_stop = Arc::new(AtomicBool::new(false));
-    let sink = other_end.map(|mut end| {
-        let stop = sink_stop.clone();
-        std::thread::spawn(move || {
-            while !stop.load(std::sync::atomic::Ordering::Relaxed) {
-                std::thread::sleep(std::time::Duration::from_millis(10));
-                while end.try_recv().is_some() {}
-            }
-        })
-    });
-    let (mut sinks, writer) = match log {
-        Some(dir) => {
-            let (s, w) = Writer::start(dir, &emu.telemetry_header(), iface, 1 << 16)?;
-            (s, Some(w))
-        }
-        None => (Sinks::default(), None),
-    };
-    let stop = Arc::new(AtomicBool::new(false));
-    let (stop_l, live_l) = (stop.clone(), live.clone());
-    let result = service::supervise(
-        move || {
-            let (report, guard) = rt::apply(&setup)?;
-            let r = emu.run(&mut Io {
-                transport: transport.as_mut(),
-                clock: &MonotonicClock,
-                sinks: &mut sinks,
-                live: &live_l,
-                stop: &stop_l,
-            });
-            drop(guard);
-            drop(sinks);
-            r.map(|mut s| {
-                s.rt = report;
-                s
-            })
-        },
-        rate,
-        stop,
-        live,
-        &SdNotifier::from_env(),
-    );
-    sink_stop.store(true, std::sync::atomic::Ordering::Relaxed);
-    if let Some(s) = server {
-        s.finish();
-    }
-    if let Some(h) = sink {
-        let _ = h.join();
-    }
-    let written = match writer {
-        Some(w) => {
-            let written = w.finish()?;
-            tracing::info!(
-                rows = written.telemetry_rows,
-                frames = written.traffic_lines,
-                rows_lost = written.telemetry_lost,
-                frames_lost = written.traffic_lost,
-                "wrote {}",
-                written
-                    .files
-                    .iter()
-                    .map(|p| p.display().to_string())
-                    .collect::<Vec<_>>()
-                    .join(", ")
-            );
-            Some(written)
-        }
-        None => None,
-    };
-    result.map(|s| (s, written))
 }

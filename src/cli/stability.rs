@@ -1,20 +1,18 @@
 //! `amb-hil stability` (the closed-loop damped Campbell diagram of a rig, from
-//! [`crate::stability`]) and `amb-hil design` (the linear law's damping derived from a stated
+//! [`amb_studies::stability`]) and `amb-hil design` (the linear law's damping derived from a stated
 //! damping-ratio target for the rigid-body modes, printed with the map it gives).
 
-use std::fmt::Write as _;
 use std::path::PathBuf;
 
 use clap::Args;
-use serde::Serialize;
 
-use crate::config::range::{flag, Range};
-use crate::config::{load_rig, Rig};
-use crate::control::{ControllerConfig, Law};
-use crate::plot::{LineChart, Series, PALETTE};
-use crate::rotor::{ModalModel, ModeKind};
-use crate::stability::{crossings, parse_speeds, Crossing, LoopModel, SpeedPoint, Whirl};
-use crate::{Error, Result};
+use amb_core::control::Law;
+use amb_rig::config::range::flag;
+use amb_rig::config::{load_rig, parse_sets};
+use amb_rig::{Error, Result};
+use amb_studies::stability::design::{design, TARGET_ZETA};
+use amb_studies::stability::map::{format_map, plot_map, stability_map};
+use amb_studies::stability::parse_speeds;
 
 /// Arguments of `amb-hil stability`.
 #[derive(Debug, Args)]
@@ -36,179 +34,10 @@ pub struct StabilityArgs {
     pub set: Vec<String>,
 }
 
-/// The map of a rig with its description, as `--json` prints it.
-#[derive(Debug, Serialize)]
-pub struct StabilityMap {
-    /// Rig name.
-    pub rig: String,
-    /// Modal-basis frequencies on the assigned stiffness, Hz, and kinds.
-    pub basis: Vec<(f64, ModeKind)>,
-    /// "sampled at … Hz, … samples of delay" or "continuous".
-    pub model: String,
-    /// The amplifier as the map models it.
-    pub amplifier: String,
-    /// Eigenvalues per speed.
-    pub points: Vec<SpeedPoint>,
-    /// Zero-damping crossings.
-    pub crossings: Vec<Crossing>,
-}
-
-/// Builds the map of `rig` over `speeds_hz`.
-pub fn stability_map(rig: &Rig, speeds_hz: &[f64]) -> Result<StabilityMap> {
-    let model = ModalModel::build(&rig.rotor, rig.modes)?;
-    let lm = LoopModel::new(rig, &model, None)?;
-    let points = lm.map(speeds_hz);
-    let crossings = crossings(&points);
-    Ok(StabilityMap {
-        rig: rig.name.clone(),
-        basis: (0..model.modes())
-            .map(|k| (model.frequency_hz(k), model.kind(k)))
-            .collect(),
-        model: describe_model(rig, &lm),
-        amplifier: lm.amplifier_note.clone(),
-        points,
-        crossings,
-    })
-}
-
-fn describe_model(rig: &Rig, lm: &LoopModel) -> String {
-    if lm.is_sampled() {
-        format!(
-            "discrete time at the polling rate {} Hz (zero-order hold, exact), {} sample(s) of \
-             delay from reading to held current",
-            rig.loop_rate_hz,
-            lm.delay_samples()
-        )
-    } else {
-        "continuous time (no AMB: linear bearings only)".into()
-    }
-}
-
-fn whirl_name(w: Whirl) -> &'static str {
-    match w {
-        Whirl::Forward => "fwd",
-        Whirl::Backward => "bwd",
-    }
-}
-
-/// The map as text.
-pub fn format_map(map: &StabilityMap) -> String {
-    let mut w = String::new();
-    let _ = writeln!(w, "rig {}: {}", map.rig, map.model);
-    let _ = writeln!(w, "amplifier: {}", map.amplifier);
-    let basis: Vec<String> = map
-        .basis
-        .iter()
-        .enumerate()
-        .map(|(k, (f, kind))| format!("{} {:.2} Hz {:?}", k + 1, f, kind))
-        .collect();
-    let _ = writeln!(w, "basis: {}", basis.join(", "));
-    let _ = writeln!(
-        w,
-        "per speed and mode: forward | backward whirl — frequency, damping ratio ζ, log decrement Λ"
-    );
-    for p in &map.points {
-        let _ = writeln!(w, "{:7.2} Hz", p.speed_hz);
-        let modes = map.basis.len();
-        for k in 0..modes {
-            let cell = |whirl| {
-                p.modes
-                    .iter()
-                    .find(|m| m.mode == k && m.whirl == whirl)
-                    .map_or("            –            ".to_string(), |m| {
-                        format!(
-                            "{:8.3} Hz ζ {:+.4} Λ {:+.4}",
-                            m.frequency_hz, m.damping_ratio, m.log_decrement
-                        )
-                    })
-            };
-            let _ = writeln!(
-                w,
-                "   mode {}  {} | {}",
-                k + 1,
-                cell(Whirl::Forward),
-                cell(Whirl::Backward)
-            );
-        }
-        for (re, f) in &p.other_unstable {
-            let _ = writeln!(
-                w,
-                "   UNSTABLE eigenvalue of no rotor mode: Re s = {re:+.3}/s at {f:+.2} Hz"
-            );
-        }
-    }
-    if map.crossings.is_empty() {
-        let _ = writeln!(w, "no mode crosses zero damping in this speed range");
-    }
-    for c in &map.crossings {
-        let _ = writeln!(
-            w,
-            "zero damping: mode {} {} at {:.2} Hz ({})",
-            c.mode + 1,
-            whirl_name(c.whirl),
-            c.speed_hz,
-            if c.destabilizes {
-                "becomes unstable"
-            } else {
-                "becomes stable"
-            }
-        );
-    }
-    w
-}
-
-/// Writes `stability_frequency` and `stability_log_decrement` charts into `dir`.
-pub fn plot_map(map: &StabilityMap, dir: &std::path::Path) -> Result<()> {
-    std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, e))?;
-    let curves = |value: &dyn Fn(&crate::stability::ModeEigen) -> f64| -> Vec<Series> {
-        let mut out = Vec::new();
-        for (k, &color) in PALETTE.iter().enumerate().take(map.basis.len()) {
-            for whirl in [Whirl::Forward, Whirl::Backward] {
-                let points: Vec<(f64, f64)> = map
-                    .points
-                    .iter()
-                    .filter_map(|p| {
-                        p.modes
-                            .iter()
-                            .find(|m| m.mode == k && m.whirl == whirl)
-                            .map(|m| (p.speed_hz, value(m)))
-                    })
-                    .filter(|p| p.1.is_finite())
-                    .collect();
-                out.push(Series {
-                    name: format!("mode {} {}", k + 1, whirl_name(whirl)),
-                    points,
-                    color,
-                    markers: whirl == Whirl::Backward,
-                });
-            }
-        }
-        out
-    };
-    LineChart {
-        title: format!(
-            "{}: closed-loop whirl frequencies (damped Campbell)",
-            map.rig
-        ),
-        x_label: "spin speed [Hz]".into(),
-        y_label: "whirl frequency [Hz]".into(),
-        series: curves(&|m| m.frequency_hz),
-    }
-    .write(dir, "stability_frequency")?;
-    LineChart {
-        title: format!("{}: log decrement of every mode (< 0: unstable)", map.rig),
-        x_label: "spin speed [Hz]".into(),
-        y_label: "log decrement Λ".into(),
-        series: curves(&|m| m.log_decrement.clamp(-2.0, 5.0)),
-    }
-    .write(dir, "stability_log_decrement")?;
-    Ok(())
-}
-
 /// Runs `amb-hil stability`.
 pub fn run(args: &StabilityArgs) -> Result<()> {
     let speeds = parse_speeds(&args.speeds)?;
-    let sets = crate::cli::simulate::parse_sets(&args.set)?;
+    let sets = parse_sets(&args.set)?;
     let rig = load_rig(&args.rig, &sets)?;
     let map = stability_map(&rig, &speeds)?;
     if args.json {
@@ -238,103 +67,6 @@ pub struct DesignArgs {
     /// Speeds over which the target must hold, FROM:TO:STEP Hz (the case study's run-up).
     #[arg(long, default_value = "0:25:1")]
     pub speeds: String,
-}
-
-/// Range of `--rigid-damping-ratio`.
-pub const TARGET_ZETA: Range = Range::new(0.01, 0.9, "");
-
-/// Result of a design: the damping and what it gives.
-#[derive(Debug, Clone)]
-pub struct Design {
-    /// The linear law's damping c, N·s/m.
-    pub damping_n_s_per_m: f64,
-    /// The least rigid-body damping ratio at that c over the speeds.
-    pub rigid_min_zeta: f64,
-    /// The least damping ratio of every mode at that c.
-    pub min_zeta: f64,
-    /// The scan: (c, least rigid-body ζ, least ζ of all modes).
-    pub scan: Vec<(f64, f64, f64)>,
-}
-
-/// Least damping ratio over `points` of the modes where `pick(mode)` holds.
-fn least_zeta(points: &[SpeedPoint], pick: &dyn Fn(usize) -> bool) -> f64 {
-    points
-        .iter()
-        .flat_map(|p| p.modes.iter())
-        .filter(|m| pick(m.mode))
-        .map(|m| m.damping_ratio)
-        .fold(f64::INFINITY, f64::min)
-}
-
-/// The smallest damping c of the linear law (k left as the rig has it) for which every
-/// rigid-body mode has ζ ≥ `target` at every speed of `speeds_hz`: a logarithmic scan of c
-/// over 200 … 2·10⁵ N·s/m, then bisection to 0.1 % between the last c below the target and
-/// the first above it. The smallest such c, because more damping raises the gain at high
-/// frequency (noise, and the phase-lagged flexural modes).
-pub fn design(rig: &Rig, target: f64, speeds_hz: &[f64]) -> Result<Design> {
-    let model = ModalModel::build(&rig.rotor, rig.modes)?;
-    let base = rig
-        .controller
-        .clone()
-        .ok_or_else(|| Error::Check("the rig has no [controller] section".into()))?;
-    let Law::Linear {
-        stiffness_n_per_m,
-        integral_n_per_m_s,
-        ..
-    } = base.law
-    else {
-        return Err(Error::Check(
-            "design derives the linear law's damping; the rig's law is pid".into(),
-        ));
-    };
-    let rigid = |k: usize| model.kind(k) == ModeKind::RigidBody;
-    let eval = |c: f64| -> Result<(f64, f64)> {
-        let cfg = ControllerConfig {
-            law: Law::Linear {
-                stiffness_n_per_m,
-                damping_n_s_per_m: c,
-                integral_n_per_m_s,
-            },
-            ..base.clone()
-        };
-        let lm = LoopModel::new(rig, &model, Some(&cfg))?;
-        let pts = lm.map(speeds_hz);
-        Ok((least_zeta(&pts, &rigid), least_zeta(&pts, &|_| true)))
-    };
-    let mut scan = Vec::new();
-    let mut bracket = None;
-    let mut prev: Option<f64> = None;
-    for i in 0..=30 {
-        let c = 200.0 * 1000f64.powf(i as f64 / 30.0);
-        let (zr, za) = eval(c)?;
-        scan.push((c, zr, za));
-        if zr >= target {
-            bracket = Some((prev.unwrap_or(c), c));
-            break;
-        }
-        prev = Some(c);
-    }
-    let Some((mut lo, mut hi)) = bracket else {
-        let best = scan.iter().map(|s| s.1).fold(f64::NEG_INFINITY, f64::max);
-        return Err(Error::Check(format!(
-            "no damping in 200 … 2e5 N·s/m gives the rigid-body modes ζ ≥ {target} (best {best:.3})"
-        )));
-    };
-    while hi - lo > 1e-3 * hi {
-        let mid = 0.5 * (lo + hi);
-        if eval(mid)?.0 >= target {
-            hi = mid;
-        } else {
-            lo = mid;
-        }
-    }
-    let (zr, za) = eval(hi)?;
-    Ok(Design {
-        damping_n_s_per_m: hi,
-        rigid_min_zeta: zr,
-        min_zeta: za,
-        scan,
-    })
 }
 
 /// Runs `amb-hil design`.

@@ -2,7 +2,7 @@
 
 use std::path::Path;
 
-use amb_hil::config::load_rig;
+use amb_rig::config::load_rig;
 
 /// The largest dead-space offset x* = k_i·D/k over the rig's AMBs, m: inside the dead space D
 /// on the control-current command the coils get no control current, so the rotor rests where
@@ -18,8 +18,8 @@ pub fn dead_space_offset_m(rig_path: &Path) -> f64 {
         .iter()
         .filter_map(|b| match (b.kind, rig.controller.as_ref().map(|c| c.law)) {
             (
-                amb_hil::plant::bearing::BearingKind::Amb(m),
-                Some(amb_hil::control::Law::Linear {
+                amb_core::plant::bearing::BearingKind::Amb(m),
+                Some(amb_core::control::Law::Linear {
                     stiffness_n_per_m, ..
                 }),
             ) => Some(

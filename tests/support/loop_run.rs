@@ -1,22 +1,17 @@
-//! The in-process loop harness of the supervision and fault tests: the emulator
-//! (`Emulator::run`, lock-step) and the simulated controller (`Peer`) on two threads over the
-//! loopback, the RSM rig at its 5 kHz; the summary and the telemetry come back.
+//! The in-process loop harness of the supervision and fault tests: a `Session` of the
+//! emulator (lock-step) and the simulated controller on two threads over the loopback, the RSM rig at its 5 kHz; the summary and the telemetry come back.
 
 // Each test binary uses a part of the harness.
 #![allow(dead_code)]
 
 use std::path::{Path, PathBuf};
-use std::sync::atomic::{AtomicBool, Ordering};
-use std::sync::Arc;
 
-use amb_hil::can::transport::loopback_pair;
-use amb_hil::cli::demo::read_telemetry;
-use amb_hil::config::{load_rig, Source};
-use amb_hil::runtime::clock::MonotonicClock;
-use amb_hil::runtime::peer::{Peer, PeerConfig, PeerStats};
-use amb_hil::runtime::writer::Writer;
-use amb_hil::runtime::{Emulator, Io, Live, LoopConfig, Pacing, Summary};
-use amb_hil::sim::Scenario;
+use amb_emu::runtime::sim_controller::{PeerConfig, PeerStats};
+use amb_emu::runtime::{LoopConfig, Pacing, Summary};
+use amb_emu::session::{Bus, Session};
+use amb_emu::telemetry::read_columns;
+use amb_rig::config::{load_rig, Source};
+use amb_rig::scenario::Scenario;
 
 pub const RATE_HZ: f64 = 5000.0;
 
@@ -82,39 +77,19 @@ pub fn run(
     // As `amb-hil run --scenario`: the drive follows the scenario's speed profile.
     cfg.speed_profile = Some(sc.clone());
     edit(&mut cfg);
-    let mut emu = Emulator::new(&rig, &sc, cfg, "loopback").unwrap();
-    let mut peer = Peer::new(
-        &rig,
-        PeerConfig {
-            lift_off: !sc.levitated,
-            ..peer_cfg
-        },
-    )
-    .unwrap();
     let dir = std::env::temp_dir().join(format!("amb-hil-sup-{name}-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&dir);
-    let (mut sinks, writer) =
-        Writer::start(&dir, &emu.telemetry_header(), "loopback", 1 << 18).unwrap();
-    let (mut a, mut b) = loopback_pair(4096);
-    let stop = Arc::new(AtomicBool::new(false));
-    let peer_stop = stop.clone();
-    let peer_thread = std::thread::spawn(move || peer.serve(&mut b, &peer_stop, None, &mut |_| {}));
-    let live = Live::default();
-    let never = AtomicBool::new(false);
-    let s = emu
-        .run(&mut Io {
-            transport: &mut a,
-            clock: &MonotonicClock,
-            sinks: &mut sinks,
-            live: &live,
-            stop: &never,
-        })
-        .unwrap();
-    stop.store(true, Ordering::Relaxed);
-    let peer = peer_thread.join().unwrap();
-    drop(sinks);
-    writer.finish().unwrap();
-    let (names, cols) = read_telemetry(&dir.join("telemetry.csv")).unwrap();
+    let mut session = Session::new(&rig, &sc, cfg, Bus::Loopback);
+    session.controller = PeerConfig {
+        lift_off: !sc.levitated,
+        ..peer_cfg
+    }
+    .into();
+    session.log = Some(dir.clone());
+    session.log_ring_rows = 1 << 18;
+    let outcome = session.run().unwrap();
+    let (s, peer) = (outcome.summary, outcome.sim_controller.unwrap());
+    let (names, cols) = read_columns(&dir.join("telemetry.csv")).unwrap();
     let _ = std::fs::remove_dir_all(&dir);
     Run {
         s,

@@ -2,18 +2,18 @@
 //! the RSM rig, on linear supports or AMBs.
 #![allow(dead_code)]
 
-use amb_hil::config::Rig;
-use amb_hil::control::BearingSetup;
-use amb_hil::plant::amb::Electromagnet;
-use amb_hil::plant::amplifier::{AmplifierConfig, AmplifierKind, Coil};
-use amb_hil::plant::bearing::{BearingConfig, BearingKind};
-use amb_hil::plant::sensor::Channel;
-use amb_hil::plant::station::StationShape;
-use amb_hil::plant::touchdown::TouchdownParams;
-use amb_hil::plant::{AtStation, DriveConfig, PlantConfig, SensorConfig};
-use amb_hil::rotor::{
+use amb_core::control::BearingSetup;
+use amb_core::plant::amb::Electromagnet;
+use amb_core::plant::amplifier::{AmplifierConfig, AmplifierKind, Coil};
+use amb_core::plant::bearing::{BearingConfig, BearingKind};
+use amb_core::plant::sensor::Channel;
+use amb_core::plant::station::StationShape;
+use amb_core::plant::touchdown::TouchdownParams;
+use amb_core::plant::{AtStation, DriveConfig, PlantConfig, SensorConfig};
+use amb_core::rotor::{
     Joint, Material, ModalModel, Orientation, RotorSpec, Segment, StationKind, StationSpec, Support,
 };
+use amb_rig::config::Rig;
 
 /// A 1.2 m, 60 mm steel shaft on stiff supports near its ends (first mode: first bending),
 /// with a force station `mid` at mid-span and a sensor `s` at 0.3 m.

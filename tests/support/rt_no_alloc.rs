@@ -20,13 +20,13 @@ use std::path::Path;
 use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 use std::time::{Duration, Instant};
 
-use amb_hil::can::transport::{RxEvent, Transport};
-use amb_hil::config::{load_rig, Rig, Source};
-use amb_hil::runtime::clock::ManualClock;
-use amb_hil::runtime::peer::{Peer, PeerConfig, PeerStats};
-use amb_hil::runtime::writer::{Writer, Written};
-use amb_hil::runtime::{Emulator, Io, Live, LoopConfig, Stop, Summary};
-use amb_hil::sim::Scenario;
+use amb_can::transport::{RxEvent, Transport};
+use amb_emu::runtime::clock::ManualClock;
+use amb_emu::runtime::sim_controller::{Peer, PeerConfig, PeerStats};
+use amb_emu::runtime::writer::{Writer, Written};
+use amb_emu::runtime::{Emulator, Io, Live, LoopConfig, Stop, Summary};
+use amb_rig::config::{load_rig, Rig, Source};
+use amb_rig::scenario::Scenario;
 
 /// Not counted.
 pub const NONE: usize = 0;
@@ -281,7 +281,7 @@ struct LateClock<'a> {
     late_ns: u64,
 }
 
-impl amb_hil::runtime::clock::Clock for LateClock<'_> {
+impl amb_emu::runtime::clock::Clock for LateClock<'_> {
     fn now_ns(&self) -> u64 {
         self.inner.now_ns()
     }

@@ -16,7 +16,7 @@ use std::sync::mpsc::{channel, Receiver, RecvTimeoutError};
 use std::sync::{Mutex, MutexGuard};
 use std::time::{Duration, Instant};
 
-use amb_hil::cli::demo::read_telemetry;
+use amb_emu::telemetry::read_columns;
 
 /// The tests share the bus: one at a time.
 static BUS: Mutex<()> = Mutex::new(());
@@ -258,7 +258,7 @@ impl Emulator {
             .collect();
         let text = std::fs::read_to_string(self.dir.join("summary.json")).expect("summary.json");
         let s: serde_json::Value = serde_json::from_str(&text).unwrap();
-        let (names, cols) = read_telemetry(&self.dir.join("telemetry.csv")).unwrap();
+        let (names, cols) = read_columns(&self.dir.join("telemetry.csv")).unwrap();
         eprintln!(
             "{}: {} steps in {:.2} s wall ({:.0} steps/s), {} lock-step timeouts",
             self.dir.display(),

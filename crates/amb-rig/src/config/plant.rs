@@ -1,0 +1,768 @@
+//! Rig-file sections of the plant: the device at each bearing (AMB or linear), amplifiers,
+//! sensor channels, touchdown bearings, unbalances, cross-coupled stiffness, inner and
+//! external damping, drive and gravity. All SI; angles in degrees where the key says `_deg`.
+//!
+//! `amb-hil modes` does not need these: a rig without AMB parameters is valid, and
+//! [`crate::config::Rig::plant_config`] reports what is missing when a command needs the plant.
+
+use serde::Deserialize;
+use toml::Spanned;
+
+use super::range::{ranges, Range};
+use super::Source;
+use crate::Result;
+use amb_core::plant::amb::Electromagnet;
+use amb_core::plant::amplifier::{AmplifierConfig, AmplifierKind, Coil};
+use amb_core::plant::bearing::{BearingConfig, BearingKind};
+use amb_core::plant::cross_coupling::CrossCoupling;
+use amb_core::plant::imbalance::Unbalance;
+use amb_core::plant::inner_damping::InnerDampingLaw;
+use amb_core::plant::sensor::Channel;
+use amb_core::plant::touchdown::TouchdownParams;
+use amb_core::plant::{AtStation, DriveConfig, PlantConfig, SensorConfig};
+use amb_core::rotor::{Segment, StationKind, StationSpec, Support};
+
+/// Default displacement-sensor resolution (one ADC count), m.
+pub const DEFAULT_SENSOR_RESOLUTION_M: f64 = 5e-8;
+/// Default displacement-sensor range, ±m.
+pub const DEFAULT_SENSOR_RANGE_M: f64 = 1.6e-3;
+
+/// Standard gravity, m/s².
+pub const STANDARD_GRAVITY_M_S2: f64 = 9.80665;
+
+/// A `[[bearing]]`: the modal-basis keys and the device keys of the plant.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub(super) struct RawBearing {
+    pub name: Spanned<String>,
+    pub position: Spanned<f64>,
+    pub assigned_stiffness: Spanned<f64>,
+    #[serde(rename = "type")]
+    pub kind: Option<Spanned<String>>,
+    pub gap: Option<Spanned<f64>>,
+    pub bias_current: Option<Spanned<f64>>,
+    pub force_constant: Option<Spanned<f64>>,
+    pub turns: Option<Spanned<f64>>,
+    pub pole_area: Option<Spanned<f64>>,
+    pub pole_angle_deg: Option<Spanned<f64>>,
+    pub max_current: Option<Spanned<f64>>,
+    pub stiffness: Option<Spanned<f64>>,
+    pub damping: Option<Spanned<f64>>,
+}
+
+/// A `[[sensor]]`: station keys and its measurement channel.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub(super) struct RawSensor {
+    pub name: Spanned<String>,
+    pub position: Spanned<f64>,
+    pub bearing: Spanned<String>,
+    pub gain: Option<Spanned<f64>>,
+    pub offset: Option<Spanned<f64>>,
+    pub noise: Option<Spanned<f64>>,
+    pub resolution: Option<Spanned<f64>>,
+    pub range: Option<Spanned<f64>>,
+}
+
+/// `[current_sensor]`: the coil-current measurement channel.
+#[derive(Debug, Deserialize, Default)]
+#[serde(deny_unknown_fields)]
+pub(super) struct RawChannel {
+    pub gain: Option<Spanned<f64>>,
+    pub offset: Option<Spanned<f64>>,
+    pub noise: Option<Spanned<f64>>,
+    pub resolution: Option<Spanned<f64>>,
+    pub range: Option<Spanned<f64>>,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub(super) struct RawTouchdown {
+    pub bearing: Option<Spanned<String>>,
+    pub position: Option<Spanned<f64>>,
+    pub clearance: Spanned<f64>,
+    pub contact_stiffness: Spanned<f64>,
+    pub contact_damping: Option<Spanned<f64>>,
+    pub friction: Option<Spanned<f64>>,
+    pub journal_radius: Option<Spanned<f64>>,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub(super) struct RawUnbalance {
+    pub position: Spanned<f64>,
+    pub magnitude: Spanned<f64>,
+    pub phase_deg: Option<Spanned<f64>>,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub(super) struct RawCrossCoupling {
+    pub position: Spanned<f64>,
+    pub stiffness: Spanned<f64>,
+}
+
+/// One number or one per mode.
+#[derive(Debug, Deserialize)]
+#[serde(untagged)]
+pub(super) enum OneOrMany {
+    One(f64),
+    Many(Vec<f64>),
+}
+
+impl OneOrMany {
+    fn to_vec(&self) -> Vec<f64> {
+        match self {
+            OneOrMany::One(x) => vec![*x],
+            OneOrMany::Many(v) => v.clone(),
+        }
+    }
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub(super) struct RawInnerDamping {
+    pub enabled: Option<bool>,
+    pub log_decrement: Option<Spanned<OneOrMany>>,
+    pub chi: Option<Spanned<f64>>,
+    pub alpha: Option<Spanned<f64>>,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub(super) struct RawDamping {
+    pub external_ratio: Spanned<OneOrMany>,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub(super) struct RawAmplifier {
+    #[serde(rename = "type")]
+    pub kind: Option<Spanned<String>>,
+    pub inductance: Option<Spanned<f64>>,
+    pub resistance: Option<Spanned<f64>>,
+    pub supply_voltage: Option<Spanned<f64>>,
+    pub bandwidth_hz: Option<Spanned<f64>>,
+    pub dead_zone: Option<Spanned<f64>>,
+    pub hysteresis: Option<Spanned<f64>>,
+    pub micro_steps: Option<Spanned<i64>>,
+    pub lag_samples: Option<Spanned<i64>>,
+    pub input_dead_zone: Option<Spanned<f64>>,
+    pub max_current: Option<Spanned<f64>>,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub(super) struct RawDrive {
+    pub max_acceleration_hz_per_s: Spanned<f64>,
+}
+
+/// The plant sections of a rig file, as read.
+pub(super) struct RawPlant<'a> {
+    pub bearings: &'a [RawBearing],
+    pub sensors: &'a [RawSensor],
+    pub current_sensor: Option<&'a RawChannel>,
+    pub touchdown: &'a [RawTouchdown],
+    pub unbalance: &'a [RawUnbalance],
+    pub cross_coupling: &'a [RawCrossCoupling],
+    pub inner_damping: Option<&'a RawInnerDamping>,
+    pub damping: Option<&'a RawDamping>,
+    pub amplifier: Option<&'a RawAmplifier>,
+    pub drive: Option<&'a RawDrive>,
+    pub gravity: Option<&'a Spanned<f64>>,
+    pub seed: Option<&'a Spanned<i64>>,
+}
+
+/// A key the section needs: its value in `range`, or a "missing" error at `at` (deferred by
+/// the rig until a command needs the plant).
+fn required(
+    src: &Source,
+    v: &Option<Spanned<f64>>,
+    key: &str,
+    range: Range,
+    at: &Spanned<String>,
+    why: &str,
+) -> Result<f64> {
+    match v {
+        Some(v) => src.number(v, key, range),
+        None => Err(src.error_at(at, key, format!("missing: {why}"))),
+    }
+}
+
+/// A per-mode list (`log_decrement`, `external_ratio`): one value for every mode, or exactly
+/// one per kept mode; each in `range`.
+fn per_mode(
+    src: &Source,
+    v: &Spanned<OneOrMany>,
+    key: &str,
+    range: Range,
+    modes: usize,
+) -> Result<Vec<f64>> {
+    let list = v.get_ref().to_vec();
+    if list.len() != 1 && list.len() != modes {
+        return Err(src.error_at(
+            v,
+            key,
+            format!(
+                "{} values for {modes} modes: give one value (all modes) or one per mode",
+                list.len()
+            ),
+        ));
+    }
+    for (i, x) in list.iter().enumerate() {
+        range.check(*x).map_err(|m| {
+            let what = if list.len() == 1 {
+                m
+            } else {
+                format!("mode {}: {m}", i + 1)
+            };
+            src.error_at(v, key, what)
+        })?;
+    }
+    Ok(list)
+}
+
+/// Outer radius of the rotor at `z_m` (the segment there), m.
+fn radius_at(segments: &[Segment], z_m: f64) -> f64 {
+    let mut z0 = 0.0;
+    for s in segments {
+        if z_m <= z0 + s.length_m + 1e-12 {
+            return s.outer_diameter_m / 2.0;
+        }
+        z0 += s.length_m;
+    }
+    segments.last().map_or(0.0, |s| s.outer_diameter_m / 2.0)
+}
+
+/// Force stations the plant elements need in the modal model (named `unbalance0`, …).
+pub(super) fn stations(raw: &RawPlant) -> Vec<StationSpec> {
+    let mut out = Vec::new();
+    for (i, u) in raw.unbalance.iter().enumerate() {
+        out.push(StationSpec {
+            name: format!("unbalance{i}"),
+            kind: StationKind::Force,
+            position_m: *u.position.get_ref(),
+        });
+    }
+    for (i, c) in raw.cross_coupling.iter().enumerate() {
+        out.push(StationSpec {
+            name: format!("cross_coupling{i}"),
+            kind: StationKind::Force,
+            position_m: *c.position.get_ref(),
+        });
+    }
+    for (i, t) in raw.touchdown.iter().enumerate() {
+        if let (None, Some(p)) = (&t.bearing, &t.position) {
+            out.push(StationSpec {
+                name: format!("touchdown{i}"),
+                kind: StationKind::Force,
+                position_m: *p.get_ref(),
+            });
+        }
+    }
+    out
+}
+
+/// Validates the plant sections. `loop_rate_hz` and `substeps` come from `[loop]`, `modes`
+/// from `[model]` (per-mode lists have one value or one per mode).
+#[allow(clippy::too_many_arguments)]
+pub(super) fn build(
+    src: &Source,
+    raw: &RawPlant,
+    supports: &[Support],
+    segments: &[Segment],
+    horizontal: bool,
+    length_m: f64,
+    loop_rate_hz: f64,
+    substeps: usize,
+    modes: usize,
+) -> Result<PlantConfig> {
+    // Amplifier first: AMB current limits default to it.
+    let amp_key = |k: &str| format!("amplifier.{k}");
+    let none = RawAmplifier {
+        kind: None,
+        inductance: None,
+        resistance: None,
+        supply_voltage: None,
+        bandwidth_hz: None,
+        dead_zone: None,
+        hysteresis: None,
+        micro_steps: None,
+        lag_samples: None,
+        input_dead_zone: None,
+        max_current: None,
+    };
+    let a = raw.amplifier.unwrap_or(&none);
+    let num = |v: &Option<Spanned<f64>>, key: &str, default: f64, range: Range| {
+        src.number_or(v, key, default, range)
+    };
+    let max_current_a = num(
+        &a.max_current,
+        &amp_key("max_current"),
+        10.0,
+        ranges::CURRENT_A,
+    )?;
+    let coil = || -> Result<Coil> {
+        Ok(Coil {
+            inductance_h: num(
+                &a.inductance,
+                &amp_key("inductance"),
+                0.01,
+                ranges::INDUCTANCE_H,
+            )?,
+            resistance_ohm: num(
+                &a.resistance,
+                &amp_key("resistance"),
+                0.5,
+                ranges::RESISTANCE_OHM,
+            )?,
+            supply_voltage_v: num(
+                &a.supply_voltage,
+                &amp_key("supply_voltage"),
+                150.0,
+                ranges::SUPPLY_VOLTAGE_V,
+            )?,
+        })
+    };
+    let kind = match a.kind.as_ref().map(|k| k.get_ref().as_str()) {
+        None | Some("ideal") => AmplifierKind::Ideal,
+        Some("linear") => AmplifierKind::Linear {
+            bandwidth_hz: num(
+                &a.bandwidth_hz,
+                &amp_key("bandwidth_hz"),
+                1000.0,
+                ranges::BANDWIDTH_HZ,
+            )?,
+            coil: coil()?,
+        },
+        Some("relay") => {
+            let dead_zone_a = num(
+                &a.dead_zone,
+                &amp_key("dead_zone"),
+                0.05,
+                ranges::CURRENT_BAND_A,
+            )?;
+            let hysteresis_a = num(
+                &a.hysteresis,
+                &amp_key("hysteresis"),
+                0.0,
+                ranges::CURRENT_BAND_A,
+            )?;
+            let micro_steps = match &a.micro_steps {
+                None => 10,
+                Some(v) => src.count(v, &amp_key("micro_steps"), ranges::MICRO_STEPS)?,
+            };
+            AmplifierKind::Relay {
+                coil: coil()?,
+                dead_zone_a,
+                hysteresis_a,
+                micro_steps,
+            }
+        }
+        Some(other) => {
+            let k = a.kind.as_ref().expect("matched Some");
+            return Err(src.error_at(
+                k,
+                &amp_key("type"),
+                format!("`{other}` is not one of \"ideal\", \"linear\", \"relay\""),
+            ));
+        }
+    };
+    let lag_samples = match &a.lag_samples {
+        None => 0,
+        Some(v) => src.count(v, &amp_key("lag_samples"), ranges::LAG_SAMPLES)?,
+    };
+    let amplifier = AmplifierConfig {
+        kind,
+        lag_samples,
+        input_dead_zone_a: num(
+            &a.input_dead_zone,
+            &amp_key("input_dead_zone"),
+            0.0,
+            ranges::CURRENT_BAND_A,
+        )?,
+        max_current_a,
+    };
+
+    let mut bearings = Vec::new();
+    for (i, (dev, support)) in raw.bearings.iter().zip(supports).enumerate() {
+        let name = &dev.name;
+        let key = |k: &str| format!("bearing[{i}].{k}");
+        let kind = match dev.kind.as_ref().map(|k| k.get_ref().as_str()) {
+            None | Some("amb") => {
+                let why =
+                    "an AMB needs gap, bias_current and force_constant (or turns and pole_area)";
+                let gap_m = required(src, &dev.gap, &key("gap"), ranges::GAP_M, name, why)?;
+                let bias_current_a = required(
+                    src,
+                    &dev.bias_current,
+                    &key("bias_current"),
+                    ranges::CURRENT_A,
+                    name,
+                    why,
+                )?;
+                let pole_angle = num(
+                    &dev.pole_angle_deg,
+                    &key("pole_angle_deg"),
+                    22.5,
+                    ranges::POLE_ANGLE_DEG,
+                )?;
+                let cos = pole_angle.to_radians().cos();
+                let k = match (&dev.force_constant, &dev.turns, &dev.pole_area) {
+                    (Some(f), None, None) => {
+                        src.number(
+                            f,
+                            &key("force_constant"),
+                            ranges::FORCE_CONSTANT_N_M2_PER_A2,
+                        )? * cos
+                    }
+                    (None, Some(turns), Some(area)) => {
+                        let k = Electromagnet::force_constant_from_winding(
+                            src.number(turns, &key("turns"), ranges::TURNS)?,
+                            src.number(area, &key("pole_area"), ranges::POLE_AREA_M2)?,
+                            pole_angle.to_radians(),
+                        );
+                        ranges::FORCE_CONSTANT_N_M2_PER_A2.check(k).map_err(|m| {
+                            src.error_at(turns, &key("turns"), format!("force constant {m}"))
+                        })?
+                    }
+                    (Some(f), _, _) => {
+                        return Err(src.error_at(
+                            f,
+                            &key("force_constant"),
+                            "give force_constant or turns and pole_area, not both",
+                        ))
+                    }
+                    _ => {
+                        return Err(src.error_at(
+                            name,
+                            &key("force_constant"),
+                            format!("missing: {why}"),
+                        ))
+                    }
+                };
+                let max = num(
+                    &dev.max_current,
+                    &key("max_current"),
+                    max_current_a,
+                    ranges::CURRENT_A,
+                )?;
+                if bias_current_a > max {
+                    return Err(src.error_at(
+                        dev.bias_current.as_ref().expect("required"),
+                        &key("bias_current"),
+                        format!("{bias_current_a} A is above max_current {max} A"),
+                    ));
+                }
+                BearingKind::Amb(Electromagnet {
+                    force_constant_n_m2_per_a2: k,
+                    gap_m,
+                    bias_current_a,
+                    max_current_a: max,
+                })
+            }
+            Some("linear") => BearingKind::Linear {
+                stiffness_n_per_m: num(
+                    &dev.stiffness,
+                    &key("stiffness"),
+                    support.assigned_stiffness_n_per_m,
+                    ranges::BEARING_STIFFNESS_N_PER_M,
+                )?,
+                damping_n_s_per_m: num(
+                    &dev.damping,
+                    &key("damping"),
+                    0.0,
+                    ranges::DAMPING_N_S_PER_M,
+                )?,
+            },
+            Some(other) => {
+                let k = dev.kind.as_ref().expect("matched Some");
+                return Err(src.error_at(
+                    k,
+                    &key("type"),
+                    format!("`{other}` is not one of \"amb\", \"linear\""),
+                ));
+            }
+        };
+        bearings.push(BearingConfig {
+            name: support.name.clone(),
+            assigned_stiffness_n_per_m: support.assigned_stiffness_n_per_m,
+            kind,
+        });
+    }
+
+    /// Ranges of a measurement channel: offset, noise, resolution, range.
+    struct ChannelRanges {
+        offset: Range,
+        noise: Range,
+        resolution: Range,
+        range: Range,
+    }
+    let channel = |c: &RawChannel,
+                   key: &dyn Fn(&str) -> String,
+                   resolution: f64,
+                   range: f64,
+                   r: &ChannelRanges|
+     -> Result<Channel> {
+        let ch = Channel {
+            gain: num(&c.gain, &key("gain"), 1.0, ranges::GAIN)?,
+            offset: num(&c.offset, &key("offset"), 0.0, r.offset)?,
+            noise_rms: num(&c.noise, &key("noise"), 0.0, r.noise)?,
+            resolution: num(&c.resolution, &key("resolution"), resolution, r.resolution)?,
+            range: num(&c.range, &key("range"), range, r.range)?,
+        };
+        // Readings are i32 ADC counts: range / resolution must fit.
+        if ch.range / ch.resolution > ranges::MAX_COUNTS {
+            let at = c.range.as_ref().or(c.resolution.as_ref());
+            let message = format!(
+                "range {} / resolution {} is more than 2³¹ − 1 ADC counts",
+                super::range::num(ch.range),
+                super::range::num(ch.resolution)
+            );
+            return Err(match at {
+                Some(v) => src.error_at(v, &key("range"), message),
+                None => src.error_at_offset(0, &key("range"), message),
+            });
+        }
+        Ok(ch)
+    };
+    let displacement = ChannelRanges {
+        offset: ranges::SENSOR_OFFSET_M,
+        noise: ranges::SENSOR_NOISE_M,
+        resolution: ranges::SENSOR_RESOLUTION_M,
+        range: ranges::SENSOR_RANGE_M,
+    };
+    let mut sensors = Vec::new();
+    for (i, s) in raw.sensors.iter().enumerate() {
+        let key = |k: &str| format!("sensor[{i}].{k}");
+        let c = RawChannel {
+            gain: s.gain.clone(),
+            offset: s.offset.clone(),
+            noise: s.noise.clone(),
+            resolution: s.resolution.clone(),
+            range: s.range.clone(),
+        };
+        sensors.push(SensorConfig {
+            name: s.name.get_ref().clone(),
+            channel: channel(
+                &c,
+                &key,
+                DEFAULT_SENSOR_RESOLUTION_M,
+                DEFAULT_SENSOR_RANGE_M,
+                &displacement,
+            )?,
+        });
+    }
+    let empty = RawChannel::default();
+    let current_sensor = channel(
+        raw.current_sensor.unwrap_or(&empty),
+        &|k| format!("current_sensor.{k}"),
+        1e-3,
+        2.0 * max_current_a,
+        &ChannelRanges {
+            offset: ranges::CURRENT_OFFSET_A,
+            noise: ranges::CURRENT_NOISE_A,
+            resolution: ranges::CURRENT_RESOLUTION_A,
+            range: ranges::CURRENT_RANGE_A,
+        },
+    )?;
+
+    let on_rotor = |v: &Spanned<f64>, key: &str| src.position_on_rotor(v, key, length_m);
+    let mut touchdowns = Vec::new();
+    for (i, t) in raw.touchdown.iter().enumerate() {
+        let key = |k: &str| format!("touchdown[{i}].{k}");
+        let (kind, station, z) = match (&t.bearing, &t.position) {
+            (Some(b), None) => {
+                let s = supports
+                    .iter()
+                    .find(|s| s.name == *b.get_ref())
+                    .ok_or_else(|| {
+                        src.error_at(
+                            b,
+                            &key("bearing"),
+                            format!("no [[bearing]] named `{}`", b.get_ref()),
+                        )
+                    })?;
+                (StationKind::Bearing, s.name.clone(), s.position_m)
+            }
+            (None, Some(p)) => (
+                StationKind::Force,
+                format!("touchdown{i}"),
+                on_rotor(p, &key("position"))?,
+            ),
+            (Some(b), Some(_)) => {
+                return Err(src.error_at(b, &key("bearing"), "give bearing or position, not both"))
+            }
+            (None, None) => {
+                return Err(src.error_at(
+                    &t.clearance,
+                    &key("bearing"),
+                    "missing: give bearing (name) or position (m)",
+                ))
+            }
+        };
+        let clearance_m = src.number(&t.clearance, &key("clearance"), ranges::CLEARANCE_M)?;
+        if let Some(BearingKind::Amb(m)) = bearings
+            .iter()
+            .find(|b| b.name == station && kind == StationKind::Bearing)
+            .map(|b| b.kind)
+        {
+            if clearance_m >= m.gap_m {
+                return Err(src.error_at(
+                    &t.clearance,
+                    &key("clearance"),
+                    format!(
+                        "{clearance_m} m is not smaller than the AMB gap {} m",
+                        m.gap_m
+                    ),
+                ));
+            }
+        }
+        let journal_default = radius_at(segments, z)
+            .clamp(ranges::JOURNAL_RADIUS_M.min, ranges::JOURNAL_RADIUS_M.max);
+        touchdowns.push(AtStation {
+            kind,
+            station,
+            element: TouchdownParams {
+                clearance_m,
+                contact_stiffness_n_per_m: src.number(
+                    &t.contact_stiffness,
+                    &key("contact_stiffness"),
+                    ranges::CONTACT_STIFFNESS_N_PER_M,
+                )?,
+                contact_damping_n_s_per_m: num(
+                    &t.contact_damping,
+                    &key("contact_damping"),
+                    0.0,
+                    ranges::DAMPING_N_S_PER_M,
+                )?,
+                friction_coefficient: num(&t.friction, &key("friction"), 0.1, ranges::FRICTION)?,
+                journal_radius_m: num(
+                    &t.journal_radius,
+                    &key("journal_radius"),
+                    journal_default,
+                    ranges::JOURNAL_RADIUS_M,
+                )?,
+            },
+        });
+    }
+    let mut unbalances = Vec::new();
+    for (i, u) in raw.unbalance.iter().enumerate() {
+        let key = |k: &str| format!("unbalance[{i}].{k}");
+        on_rotor(&u.position, &key("position"))?;
+        unbalances.push(AtStation {
+            kind: StationKind::Force,
+            station: format!("unbalance{i}"),
+            element: Unbalance {
+                magnitude_kg_m: src.number(
+                    &u.magnitude,
+                    &key("magnitude"),
+                    ranges::UNBALANCE_KG_M,
+                )?,
+                phase_rad: num(&u.phase_deg, &key("phase_deg"), 0.0, ranges::PHASE_DEG)?
+                    .to_radians(),
+            },
+        });
+    }
+    let mut cross_couplings = Vec::new();
+    for (i, c) in raw.cross_coupling.iter().enumerate() {
+        let key = |k: &str| format!("cross_coupling[{i}].{k}");
+        on_rotor(&c.position, &key("position"))?;
+        cross_couplings.push(AtStation {
+            kind: StationKind::Force,
+            station: format!("cross_coupling{i}"),
+            element: CrossCoupling {
+                stiffness_n_per_m: src.number(
+                    &c.stiffness,
+                    &key("stiffness"),
+                    ranges::CROSS_STIFFNESS_N_PER_M,
+                )?,
+            },
+        });
+    }
+    let inner_damping = match raw.inner_damping {
+        None => None,
+        Some(d) => {
+            let law = match (&d.log_decrement, &d.chi, &d.alpha) {
+                (Some(ld), None, None) => InnerDampingLaw::LogDecrement(per_mode(
+                    src,
+                    ld,
+                    "inner_damping.log_decrement",
+                    ranges::LOG_DECREMENT,
+                    modes,
+                )?),
+                (None, Some(chi), Some(alpha)) => InnerDampingLaw::Friction {
+                    chi: src.number(chi, "inner_damping.chi", ranges::CHI)?,
+                    alpha: src.number(alpha, "inner_damping.alpha", ranges::ALPHA)?,
+                },
+                (Some(ld), chi, alpha) => {
+                    // At the friction-law key: of two ways to give the law, it is the one
+                    // that switches (e.g. an override of a rig that has log_decrement).
+                    let (at, key) = match (chi, alpha) {
+                        (Some(c), _) => (c.span().start, "inner_damping.chi"),
+                        (None, Some(a)) => (a.span().start, "inner_damping.alpha"),
+                        (None, None) => (ld.span().start, "inner_damping.log_decrement"),
+                    };
+                    return Err(src.error_at_offset(
+                        at,
+                        key,
+                        "give log_decrement, or chi and alpha, not both (an override that \
+                         switches the law sets the table: inner_damping = { chi = …, alpha = … })",
+                    ));
+                }
+                (None, Some(v), None) | (None, None, Some(v)) => {
+                    return Err(src.error_at(v, "inner_damping", "chi and alpha go together"))
+                }
+                (None, None, None) => InnerDampingLaw::LogDecrement(vec![0.0]),
+            };
+            d.enabled.unwrap_or(true).then_some(law)
+        }
+    };
+    let external_damping_ratio = match raw.damping {
+        None => vec![],
+        Some(d) => per_mode(
+            src,
+            &d.external_ratio,
+            "damping.external_ratio",
+            ranges::DAMPING_RATIO,
+            modes,
+        )?,
+    };
+    let gravity = match raw.gravity {
+        None => STANDARD_GRAVITY_M_S2,
+        Some(g) => src.number(g, "model.gravity", ranges::GRAVITY_M_S2)?,
+    };
+    let drive_hz_per_s = match raw.drive {
+        None => 1.0,
+        Some(d) => src.number(
+            &d.max_acceleration_hz_per_s,
+            "drive.max_acceleration_hz_per_s",
+            ranges::DRIVE_HZ_PER_S,
+        )?,
+    };
+    let seed = match raw.seed {
+        None => 1,
+        Some(s) => src.integer(s, "model.seed", ranges::SEED)? as u64,
+    };
+    Ok(PlantConfig {
+        rate_hz: loop_rate_hz,
+        substeps,
+        bearings,
+        amplifier,
+        sensors,
+        current_sensor,
+        unbalances,
+        touchdowns,
+        cross_couplings,
+        // Fault stations are the scenario's business (the fault layer adds them).
+        load_stations: vec![],
+        fault_unbalances: vec![],
+        inner_damping,
+        external_damping_ratio,
+        gravity_m_s2: if horizontal { gravity } else { 0.0 },
+        drive: DriveConfig {
+            max_acceleration_rad_s2: 2.0 * std::f64::consts::PI * drive_hz_per_s,
+        },
+        seed,
+    })
+}

@@ -1,0 +1,982 @@
+//! A commissioning rehearsal (`amb-hil rehearse`) — fault scenarios run one after the other
+//! against the simulated controller (as `amb-hil demo` runs it: emulator and `Peer` on two
+//! threads, over a CAN interface or the in-process loopback), each with its files, and one
+//! report (`report.md`, `report.json`): per fault what was injected, what the supervision and
+//! the controller did, touchdown contacts, peak displacements and the time to recover or
+//! trip. `--minutes N` repeats the list for a soak and sums what every run handled.
+
+use std::collections::BTreeMap;
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::Arc;
+use std::time::Instant;
+
+use amb_can::transport::iface_up;
+use amb_emu::runtime::clock::OverrunPolicy;
+use amb_emu::runtime::sim_controller::{PeerConfig, PeerStats};
+use amb_emu::runtime::writer::Written;
+use amb_emu::runtime::{LoopConfig, Pacing, Summary};
+use amb_emu::session::{Bus, Host, ServiceHost, Session};
+use amb_emu::telemetry::read_columns;
+use amb_rig::config::{load_rig, Override, Rig};
+use amb_rig::scenario::Scenario;
+
+use crate::{Error, Result};
+
+/// Recovery band: a sensor is back when within this many times its pre-fault peak …
+pub const BAND_FACTOR: f64 = 3.0;
+/// … and never tighter than this, m.
+pub const BAND_FLOOR_M: f64 = 20e-6;
+/// The pre-fault peak is taken over this long before the fault starts, s.
+pub const BASELINE_S: f64 = 0.2;
+
+/// What a rehearsal is asked to do (`amb-hil rehearse`'s flags).
+#[derive(Debug, Clone)]
+pub struct Rehearsal {
+    /// Rig file with a [can] section.
+    pub rig: PathBuf,
+    /// Scenario files, or folders whose `*.toml` files run in name order.
+    pub scenarios: Vec<PathBuf>,
+    /// `auto` (vcan0 if up, else loopback), `loopback` or a CAN interface.
+    pub iface: String,
+    /// Real time (absolute deadlines, the controller answering asynchronously) instead of
+    /// lock-step.
+    pub realtime: bool,
+    /// Loop rate, Hz (default: the rig's); the substeps are raised so that the integration
+    /// step stays no longer than the rig's.
+    pub rate_hz: Option<f64>,
+    /// Lock-step: step anyway after this long without an answer (counted), ms.
+    pub lockstep_timeout_ms: f64,
+    /// Soak: repeat the scenario list until this much wall time has passed (0: once), min.
+    /// Each round overwrites the per-scenario files; the report sums every round.
+    pub minutes: f64,
+    /// Output folder: <scenario>/{summary.json,telemetry.csv,traffic.log}, report.md,
+    /// report.json.
+    pub out: PathBuf,
+}
+
+/// One activation of one fault, and what followed it.
+#[derive(Debug, Clone, serde::Serialize)]
+pub struct FaultOutcome {
+    /// The fault's name.
+    pub name: String,
+    /// Its kind (`sensor.stuck`, …).
+    pub kind: String,
+    /// Its target.
+    pub target: String,
+    /// Start, step and s.
+    pub start_step: u64,
+    /// Start, s.
+    pub start_s: f64,
+    /// End, step (None: active to the end of the run).
+    pub end_step: Option<u64>,
+    /// End, s.
+    pub end_s: Option<f64>,
+    /// Frames the fault dropped, delayed, duplicated, corrupted or added (bus faults).
+    pub frames_affected: u64,
+    /// Frames the emulator ignored (controller loss).
+    pub frames_ignored: u64,
+    /// Per sensor reading (`sensor_*`, the plant's): peak |x| over [`BASELINE_S`] before the
+    /// start, m.
+    pub baseline_peak_m: Vec<f64>,
+    /// The recovery band per reading, m: max(BAND_FACTOR × baseline, BAND_FLOOR_M).
+    pub band_m: Vec<f64>,
+    /// Peak |x| while active, m.
+    pub peak_during_m: Vec<f64>,
+    /// Peak |x| from the end to the next fault's start (or the run's end), m.
+    pub peak_after_m: Vec<f64>,
+    /// Peak |control-current command| over all axes while active, A.
+    pub peak_command_during_a: f64,
+    /// The same over the baseline window, A.
+    pub peak_command_baseline_a: f64,
+    /// Contact onsets in the telemetry (rows where a touchdown bit turns on) from the start
+    /// to the next fault's start (or the end).
+    pub contacts: u64,
+    /// Trips from the start to the next fault's start (or the end): cause, s, release s.
+    pub trips: Vec<TripOutcome>,
+    /// Time from the end to the first moment from which every reading stays within its band
+    /// up to the next fault's start (or the run's end), s. None: not recovered, or no end.
+    pub recovered_after_s: Option<f64>,
+    /// The verdict in words.
+    pub outcome: String,
+}
+
+/// A trip attributed to a fault.
+#[derive(Debug, Clone, serde::Serialize)]
+pub struct TripOutcome {
+    /// Why (`command_timeout`, …).
+    pub cause: String,
+    /// When, s.
+    pub time_s: f64,
+    /// Released at, s (None: still tripped at the end).
+    pub released_s: Option<f64>,
+    /// Time in the safe state, s.
+    pub safe_s: f64,
+}
+
+/// One run of one scenario.
+#[derive(Debug, Clone, serde::Serialize)]
+pub struct ScenarioReport {
+    /// Round of the soak (0: the first).
+    pub round: u64,
+    /// Scenario name.
+    pub scenario: String,
+    /// Its description.
+    pub description: String,
+    /// Its file.
+    pub file: String,
+    /// The run's folder.
+    pub dir: String,
+    /// Completed: the loop ran every step, no thread panicked, the plant stayed finite.
+    pub completed: bool,
+    /// Why it did not complete.
+    pub error: Option<String>,
+    /// Steps done and expected.
+    pub steps: u64,
+    /// Steps the scenario asks for.
+    pub steps_expected: u64,
+    /// Telemetry rows written.
+    pub telemetry_rows: u64,
+    /// Rows lost: expected (one per step) minus written, plus rows the loop or the writer
+    /// dropped.
+    pub rows_lost: u64,
+    /// Wall time, s.
+    pub wall_s: f64,
+    /// Trips over the run.
+    pub trips: u64,
+    /// Touchdown contacts begun over the run.
+    pub touchdown_contacts: u64,
+    /// What the controller did: sensor frames answered, re-arm sequences run, frames it
+    /// rejected.
+    pub controller_answered: u64,
+    /// Re-arm sequences the controller ran (state `init` after a trip, then a lift-off).
+    pub controller_rearms: u64,
+    /// Frames the controller rejected (CRC, length, kind) or did not know.
+    pub controller_rejected: u64,
+    /// Frames seen on the interface from other senders (the flood), from the interface's
+    /// transmit counter minus our own frames; None on the loopback.
+    pub foreign_frames: Option<u64>,
+    /// The readings of the per-fault peaks and bands, in order (`sensor_*` columns).
+    pub readings: Vec<String>,
+    /// Per-fault outcomes.
+    pub faults: Vec<FaultOutcome>,
+    /// Counts of what the run handled (rx.*, supervision.*, faults.*, loop.*).
+    pub events: BTreeMap<String, u64>,
+    /// The loop's figures (None when it did not return a summary).
+    #[serde(skip)]
+    pub summary: Option<Summary>,
+}
+
+/// The whole rehearsal (`report.json`).
+#[derive(Debug, Clone, serde::Serialize)]
+pub struct Report {
+    /// Rig file.
+    pub rig: String,
+    /// Interface used.
+    pub iface: String,
+    /// `lock-step` or `real time`.
+    pub pacing: String,
+    /// Loop rate, Hz.
+    pub rate_hz: f64,
+    /// How recovery is judged, in words.
+    pub criteria: String,
+    /// Rounds run (a soak repeats the list).
+    pub rounds: u64,
+    /// Runs in all.
+    pub runs: u64,
+    /// Runs that did not complete.
+    pub crashed: u64,
+    /// Telemetry rows lost over all runs.
+    pub rows_lost: u64,
+    /// Wall time of the whole rehearsal, s.
+    pub wall_s: f64,
+    /// Every event count summed over all runs.
+    pub totals: BTreeMap<String, u64>,
+    /// Largest per-run figures: overruns, compute time, wake-up latency, loop delay.
+    pub worst: BTreeMap<String, f64>,
+    /// The runs of the last round, in full.
+    pub last_round: Vec<ScenarioReport>,
+}
+
+/// The recovery criterion, as the report states it.
+pub fn criteria() -> String {
+    format!(
+        "Displacements are the plant's sensor readings (`sensor_*`: before any sensor fault). \
+         Baseline: peak |x| per reading over the {BASELINE_S} s before the fault. Band: \
+         max({BAND_FACTOR} × baseline, {:.0} µm) per reading. Recovered: the first time after \
+         the fault's end from which every reading stays within its band up to the next \
+         fault's start (or the run's end); the time to recover counts from the fault's end. \
+         Contacts and trips count from the fault's start to the next fault's start. A trip \
+         is a finding, not a failure; a run fails when it crashes or loses telemetry rows.",
+        BAND_FLOOR_M * 1e6
+    )
+}
+
+/// The scenario files of `paths`: files as given, folders' `*.toml` in name order.
+pub fn scenario_files(paths: &[PathBuf]) -> Result<Vec<PathBuf>> {
+    let mut out = Vec::new();
+    for p in paths {
+        if p.is_dir() {
+            let mut v: Vec<PathBuf> = std::fs::read_dir(p)
+                .map_err(|e| Error::io(p, e))?
+                .filter_map(|e| e.ok().map(|e| e.path()))
+                .filter(|f| f.extension().is_some_and(|x| x == "toml"))
+                .collect();
+            v.sort();
+            if v.is_empty() {
+                return Err(Error::Usage(format!(
+                    "--scenarios {}: no *.toml in this folder",
+                    p.display()
+                )));
+            }
+            out.extend(v);
+        } else {
+            out.push(p.clone());
+        }
+    }
+    Ok(out)
+}
+
+/// Reads `/sys/class/net/<iface>/statistics/tx_packets` (None where there is none).
+fn tx_packets(iface: &str) -> Option<u64> {
+    std::fs::read_to_string(format!("/sys/class/net/{iface}/statistics/tx_packets"))
+        .ok()?
+        .trim()
+        .parse()
+        .ok()
+}
+
+/// How one run is set up.
+struct Setup<'a> {
+    rig_path: &'a Path,
+    iface: &'a str,
+    rate: Option<(f64, usize)>,
+    realtime: bool,
+    lockstep_timeout_ns: u64,
+}
+
+/// The rig with the scenario's overrides and, with `--rate-hz`, the rate and substeps.
+fn rig_for(setup: &Setup, sc: &Scenario) -> Result<Rig> {
+    let mut ov = sc.overrides.clone();
+    if let Some((rate, substeps)) = setup.rate {
+        ov.push(Override::builtin(
+            "--rate-hz",
+            "loop.rate_hz",
+            &toml::Value::Float(rate),
+        ));
+        ov.push(Override::builtin(
+            "--rate-hz",
+            "loop.substeps",
+            &toml::Value::Integer(substeps as i64),
+        ));
+    }
+    load_rig(setup.rig_path, &ov)
+}
+
+/// What a finished run left behind.
+struct Ran {
+    summary: Summary,
+    written: Written,
+    peer: PeerStats,
+    foreign: Option<u64>,
+}
+
+/// Runs `sc` once into `dir`: emulator on a loop thread under the service supervisor
+/// (signals stop it), the simulated controller on its own thread.
+fn run_once(setup: &Setup, sc: &Scenario, dir: &Path, stop: &Arc<AtomicBool>) -> Result<Ran> {
+    let rig = rig_for(setup, sc)?;
+    let rate = rig.loop_rate_hz;
+    let mut cfg = LoopConfig::new(rate);
+    cfg.steps = (sc.duration_s * rate).round() as u64;
+    cfg.pacing = if setup.realtime {
+        Pacing::RealTime {
+            overrun: OverrunPolicy::Count,
+        }
+    } else {
+        Pacing::lockstep_with_timeout(setup.lockstep_timeout_ns)
+    };
+    // As in `amb-hil demo`: the controller commands the speed (DRIVE_CMD, from the profile),
+    // so after a trip the drive coasts down and the controller runs it up again.
+    let mut session = Session::new(&rig, sc, cfg, Bus::named(setup.iface));
+    session.controller = PeerConfig {
+        lift_off: !sc.levitated,
+        speed_profile: Some(sc.clone()),
+        ..PeerConfig::default()
+    }
+    .into();
+    session.log = Some(dir.to_path_buf());
+    // Under the service supervisor, as `amb-hil run`: a signal stops the run (and, through
+    // the shared flag, the rehearsal).
+    session.host = Host::Service(ServiceHost::default());
+    session.stop = stop.clone();
+    let tx0 = tx_packets(setup.iface);
+    let outcome = session.run()?;
+    let summary = outcome.summary;
+    let written = outcome
+        .written
+        .ok_or_else(|| Error::Run("the telemetry was not written".into()))?;
+    let peer = outcome
+        .sim_controller
+        .ok_or_else(|| Error::Run("the simulated controller did not report".into()))?;
+    let path = dir.join("summary.json");
+    let text = serde_json::to_string_pretty(&summary).map_err(|e| Error::json("summary", e))?;
+    std::fs::write(&path, format!("{text}\n")).map_err(|e| Error::io(&path, e))?;
+    let foreign = tx0
+        .zip(tx_packets(setup.iface))
+        .map(|(a, b)| (b - a).saturating_sub(summary.frames_out + peer.sent));
+    Ok(Ran {
+        summary,
+        written,
+        peer,
+        foreign,
+    })
+}
+
+/// Peak |x| of column `c` over the rows `rows`.
+fn peak(c: &[f64], rows: std::ops::Range<usize>) -> f64 {
+    c[rows].iter().fold(0.0f64, |m, v| m.max(v.abs()))
+}
+
+/// One activation: fault index, start step, start s, end (step, s) if it ended.
+type Activation = (usize, u64, f64, Option<(u64, f64)>);
+
+/// The per-fault analysis of one run from its summary and telemetry.
+pub fn analyse(s: &Summary, names: &[String], cols: &[Vec<f64>]) -> Vec<FaultOutcome> {
+    let col = |n: &str| names.iter().position(|h| h == n).map(|i| &cols[i][..]);
+    let (Some(time), Some(touch)) = (col("time"), col("touchdown")) else {
+        return vec![];
+    };
+    let sensors: Vec<&[f64]> = names
+        .iter()
+        .zip(cols)
+        .filter(|(n, _)| n.starts_with("sensor_"))
+        .map(|(_, c)| &c[..])
+        .collect();
+    let commands: Vec<&[f64]> = names
+        .iter()
+        .zip(cols)
+        .filter(|(n, _)| n.starts_with("command_"))
+        .map(|(_, c)| &c[..])
+        .collect();
+    let n = time.len();
+    // First row at or after time t.
+    let row = |t: f64| time.partition_point(|&x| x < t - 1e-12);
+    let end_t = time.last().copied().unwrap_or(0.0);
+    // Activations: each start event with the next end event of the same fault.
+    let ev = &s.faults.events;
+    let mut acts: Vec<Activation> = ev
+        .iter()
+        .enumerate()
+        .filter(|(_, e)| e.active)
+        .map(|(k, e)| {
+            let end = ev[k + 1..]
+                .iter()
+                .find(|x| x.fault == e.fault && !x.active)
+                .map(|x| (x.step, x.time_s));
+            (e.fault, e.step, e.time_s, end)
+        })
+        .collect();
+    acts.sort_by_key(|a| a.1);
+    let rate = s.rate_hz;
+    let mut out = Vec::new();
+    for (k, &(fi, start_step, start_s, end)) in acts.iter().enumerate() {
+        let spec = &s.faults.faults[fi];
+        let end_s = end.map(|e| e.1);
+        // The fault's effect window ends at the next activation after its end (or its start,
+        // for a fault without an end), else at the run's end.
+        let after_from = end_s.unwrap_or(start_s);
+        let next_s = acts[k + 1..]
+            .iter()
+            .map(|a| a.2)
+            .find(|&t| t >= after_from)
+            .unwrap_or(end_t + 1.0 / rate);
+        let (b0, r0) = (row(start_s - BASELINE_S), row(start_s));
+        let r_end = end_s.map_or(n, row);
+        let r_next = row(next_s);
+        let baseline: Vec<f64> = sensors.iter().map(|c| peak(c, b0..r0)).collect();
+        let band: Vec<f64> = baseline
+            .iter()
+            .map(|b| (BAND_FACTOR * b).max(BAND_FLOOR_M))
+            .collect();
+        let during: Vec<f64> = sensors
+            .iter()
+            .map(|c| peak(c, r0..r_end.max(r0 + 1).min(n)))
+            .collect();
+        let after: Vec<f64> = sensors
+            .iter()
+            .map(|c| peak(c, r_end.min(r_next)..r_next))
+            .collect();
+        let cmd = |rows: std::ops::Range<usize>| {
+            commands
+                .iter()
+                .map(|c| peak(c, rows.clone()))
+                .fold(0.0, f64::max)
+        };
+        let contacts = (r0..r_next)
+            .filter(|&i| {
+                let now = touch[i] as u32;
+                let before = if i == 0 { 0 } else { touch[i - 1] as u32 };
+                now & !before != 0
+            })
+            .count() as u64;
+        let next_step = (next_s * rate).round() as u64;
+        let trips: Vec<TripOutcome> = s
+            .supervision
+            .trips
+            .iter()
+            .filter(|t| t.step >= start_step && t.step < next_step)
+            .map(|t| TripOutcome {
+                cause: serde_json::to_value(t.cause)
+                    .ok()
+                    .and_then(|v| v.as_str().map(str::to_owned))
+                    .unwrap_or_default(),
+                time_s: t.time_s,
+                released_s: t.released_step.map(|r| r as f64 / rate),
+                safe_s: t.safe_s,
+            })
+            .collect();
+        // Recovered at the first row from which every reading stays in its band to r_next.
+        let recovered_row = end_s.and_then(|_| {
+            let in_band = |i: usize| sensors.iter().zip(&band).all(|(c, b)| c[i].abs() <= *b);
+            let mut first = r_next;
+            while first > r_end && in_band(first - 1) {
+                first -= 1;
+            }
+            (first < r_next).then_some(first)
+        });
+        let recovered_after_s = recovered_row
+            .zip(end_s)
+            .map(|(r, e)| (time[r] - e).max(0.0));
+        let trip_words = trips
+            .iter()
+            .map(|t| {
+                format!(
+                    "tripped ({}) at {:.3} s, {}",
+                    t.cause,
+                    t.time_s,
+                    t.released_s.map_or("not released".to_string(), |r| format!(
+                        "released at {r:.3} s ({:.3} s safe)",
+                        t.safe_s
+                    ))
+                )
+            })
+            .collect::<Vec<_>>()
+            .join("; ");
+        let recovery = match (end_s, recovered_after_s) {
+            (None, _) => "active to the end (no recovery to judge)".to_string(),
+            (Some(_), Some(t)) if t == 0.0 && during.iter().zip(&band).all(|(d, b)| d <= b) => {
+                "stayed within the band".to_string()
+            }
+            (Some(_), Some(t)) => format!("recovered {:.1} ms after the end", t * 1e3),
+            (Some(_), None) if r_next <= r_end => {
+                "not judged (the next fault starts at its end)".to_string()
+            }
+            (Some(_), None) => "not recovered".to_string(),
+        };
+        let outcome = if trip_words.is_empty() {
+            recovery
+        } else {
+            format!("{trip_words}; {recovery}")
+        };
+        out.push(FaultOutcome {
+            name: spec.name.clone(),
+            kind: spec.kind.clone(),
+            target: spec.target.clone(),
+            start_step,
+            start_s,
+            end_step: end.map(|e| e.0),
+            end_s,
+            frames_affected: spec.frames_affected,
+            frames_ignored: spec.frames_ignored,
+            peak_command_baseline_a: cmd(b0..r0),
+            peak_command_during_a: cmd(r0..r_end.max(r0 + 1).min(n)),
+            baseline_peak_m: baseline,
+            band_m: band,
+            peak_during_m: during,
+            peak_after_m: after,
+            contacts,
+            trips,
+            recovered_after_s,
+            outcome,
+        });
+    }
+    out
+}
+
+/// The event counts of one run, by name.
+pub fn events_of(s: &Summary, peer: &PeerStats) -> BTreeMap<String, u64> {
+    let rx = &s.rx;
+    let st = &s.supervision.statuses;
+    let mut m: BTreeMap<String, u64> = [
+        ("rx.accepted", rx.accepted),
+        ("rx.unknown_ids", rx.unknown_ids),
+        ("rx.wrong_kind", rx.wrong_kind),
+        ("rx.wrong_length", rx.wrong_length),
+        ("rx.bad_crc", rx.bad_crc),
+        ("rx.counter_gaps", rx.counter_gaps),
+        ("rx.frames_missed", rx.frames_missed),
+        ("rx.counter_duplicates", rx.counter_duplicates),
+        ("rx.kernel_drops", rx.kernel_drops),
+        ("rx.ignored", rx.ignored),
+        ("e2e.ok", st.ok),
+        ("e2e.ok_some_lost", st.ok_some_lost),
+        ("e2e.repeated", st.repeated),
+        ("e2e.wrong_sequence", st.wrong_sequence),
+        ("e2e.wrong_crc", st.wrong_crc),
+        ("e2e.no_new_data", st.no_new_data),
+        ("loop.steps", s.steps),
+        ("loop.frames_in", s.frames_in),
+        ("loop.frames_out", s.frames_out),
+        ("loop.send_failures", s.send_failures),
+        ("loop.bus_errors", s.bus_errors),
+        ("loop.overruns", s.overruns),
+        ("loop.lockstep_timeouts", s.lockstep_timeouts),
+        ("loop.telemetry_dropped", s.telemetry_dropped),
+        ("loop.traffic_dropped", s.traffic_dropped),
+        ("touchdown.contacts", s.touchdown_contacts),
+        ("supervision.trips", s.watchdog_trips),
+        (
+            "supervision.releases",
+            s.supervision
+                .trips
+                .iter()
+                .filter(|t| t.released_step.is_some())
+                .count() as u64,
+        ),
+        ("controller.answered", peer.answered),
+        ("controller.rearms", peer.rearms),
+        ("controller.rejected", peer.rejected),
+        ("controller.send_failures", peer.send_failures),
+        (
+            "faults.activations",
+            s.faults.faults.iter().map(|f| f.activations).sum(),
+        ),
+        (
+            "faults.frames_affected",
+            s.faults.faults.iter().map(|f| f.frames_affected).sum(),
+        ),
+    ]
+    .into_iter()
+    .map(|(k, v)| (k.to_string(), v))
+    .collect();
+    for t in &s.supervision.trips {
+        let cause = serde_json::to_value(t.cause)
+            .ok()
+            .and_then(|v| v.as_str().map(str::to_owned))
+            .unwrap_or_default();
+        *m.entry(format!("supervision.trips.{cause}")).or_default() += 1;
+    }
+    m
+}
+
+/// Runs the command.
+pub fn run(args: &Rehearsal) -> Result<Outcome> {
+    let wall = Instant::now();
+    if !(args.minutes.is_finite() && (0.0..=10_080.0).contains(&args.minutes)) {
+        return Err(Error::Usage(format!(
+            "--minutes {}: not in 0 … 10080 min",
+            args.minutes
+        )));
+    }
+    let timeout_ms = args.lockstep_timeout_ms;
+    if !(timeout_ms.is_finite() && (0.01..=600_000.0).contains(&timeout_ms)) {
+        return Err(Error::Usage(format!(
+            "--lockstep-timeout-ms {timeout_ms}: not in 0.01 … 600000 ms"
+        )));
+    }
+    let files = scenario_files(&args.scenarios)?;
+    let scenarios: Vec<(PathBuf, Scenario)> = files
+        .iter()
+        .map(|f| Scenario::load(f).map(|s| (f.clone(), s)))
+        .collect::<Result<_>>()?;
+    let base = load_rig(&args.rig, &[])?;
+    let rate = match args.rate_hz {
+        None => None,
+        Some(r) => {
+            let r = amb_rig::config::range::flag(
+                "--rate-hz",
+                r,
+                amb_rig::config::range::ranges::LOOP_RATE_HZ,
+            )?;
+            let h = 1.0 / (base.loop_rate_hz * base.substeps as f64);
+            Some((r, ((1.0 / r) / h).ceil().max(1.0) as usize))
+        }
+    };
+    let iface = match args.iface.as_str() {
+        "auto" if iface_up("vcan0") => "vcan0".to_string(),
+        "auto" => "loopback".to_string(),
+        other => other.to_string(),
+    };
+    let setup = Setup {
+        rig_path: &args.rig,
+        iface: &iface,
+        rate,
+        realtime: args.realtime,
+        lockstep_timeout_ns: (timeout_ms * 1e6) as u64,
+    };
+    let pacing = if args.realtime {
+        "real time"
+    } else {
+        "lock-step"
+    };
+    let rate_hz = rate.map_or(base.loop_rate_hz, |r| r.0);
+    tracing::info!(
+        iface,
+        "rehearsal: {} scenarios, {pacing} at {rate_hz} Hz{}",
+        scenarios.len(),
+        if args.minutes > 0.0 {
+            format!(", repeated for {} min", args.minutes)
+        } else {
+            String::new()
+        }
+    );
+    std::fs::create_dir_all(&args.out).map_err(|e| Error::io(&args.out, e))?;
+    let stop = Arc::new(AtomicBool::new(false));
+    let mut totals: BTreeMap<String, u64> = BTreeMap::new();
+    let mut worst: BTreeMap<String, f64> = BTreeMap::new();
+    let (mut runs, mut crashed, mut rows_lost, mut round) = (0u64, 0u64, 0u64, 0u64);
+    let mut last_round = Vec::new();
+    loop {
+        let mut this_round = Vec::new();
+        for (file, sc) in &scenarios {
+            if stop.load(Ordering::Relaxed) {
+                break;
+            }
+            let dir = args.out.join(&sc.name);
+            let r = rehearse_one(&setup, file, sc, &dir, &stop, round);
+            runs += 1;
+            crashed += u64::from(!r.completed);
+            rows_lost += r.rows_lost;
+            for (k, v) in &r.events {
+                *totals.entry(k.clone()).or_default() += v;
+            }
+            *totals.entry("bus.foreign_frames".into()).or_default() +=
+                r.foreign_frames.unwrap_or(0);
+            if let Some(s) = &r.summary {
+                for (k, v) in [
+                    ("overruns per run", s.overruns as f64),
+                    ("compute p99.9, µs", s.compute_us.p999),
+                    ("compute max, µs", s.compute_us.max),
+                    ("wake-up latency p99, µs", s.latency_us.p99),
+                    ("wake-up latency max, µs", s.latency_us.max),
+                    ("loop delay τ p99, µs", s.loop_delay.tau_us.p99),
+                    // Percentiles above the histograms' range read the maximum: counted.
+                    (
+                        "wake-up latency samples above its range",
+                        s.latency_us.above_range as f64,
+                    ),
+                    (
+                        "compute samples above its range",
+                        s.compute_us.above_range as f64,
+                    ),
+                    ("kernel drops per run", s.rx.kernel_drops as f64),
+                ] {
+                    let w = worst.entry(k.into()).or_insert(0.0);
+                    *w = w.max(v);
+                }
+            }
+            tracing::info!(
+                "{} (round {}): {}",
+                r.scenario,
+                round + 1,
+                if r.completed {
+                    format!(
+                        "{} steps, {} trips, {} contacts, {} rows lost",
+                        r.steps, r.trips, r.touchdown_contacts, r.rows_lost
+                    )
+                } else {
+                    format!("did not complete: {}", r.error.as_deref().unwrap_or(""))
+                }
+            );
+            this_round.push(r);
+        }
+        round += 1;
+        if !this_round.is_empty() {
+            last_round = this_round;
+        }
+        let elapsed_min = wall.elapsed().as_secs_f64() / 60.0;
+        if stop.load(Ordering::Relaxed) || elapsed_min >= args.minutes {
+            break;
+        }
+    }
+    let report = Report {
+        rig: args.rig.display().to_string(),
+        iface: iface.clone(),
+        pacing: pacing.into(),
+        rate_hz,
+        criteria: criteria(),
+        rounds: round,
+        runs,
+        crashed,
+        rows_lost,
+        wall_s: wall.elapsed().as_secs_f64(),
+        totals,
+        worst,
+        last_round,
+    };
+    let json = serde_json::to_string_pretty(&report).map_err(|e| Error::json("report", e))?;
+    let jpath = args.out.join("report.json");
+    std::fs::write(&jpath, format!("{json}\n")).map_err(|e| Error::io(&jpath, e))?;
+    let md = markdown(&report);
+    let mpath = args.out.join("report.md");
+    std::fs::write(&mpath, &md).map_err(|e| Error::io(&mpath, e))?;
+    Ok(Outcome {
+        report,
+        report_md: mpath,
+    })
+}
+
+/// What a rehearsal leaves besides its files.
+#[derive(Debug)]
+pub struct Outcome {
+    /// The report (also in `report.json` and `report.md`).
+    pub report: Report,
+    /// `report.md`.
+    pub report_md: PathBuf,
+}
+
+impl Outcome {
+    /// A run that did not complete, or a telemetry row lost, fails the rehearsal.
+    pub fn result(&self) -> Result<()> {
+        let r = &self.report;
+        if r.crashed > 0 || r.rows_lost > 0 {
+            return Err(Error::Run(format!(
+                "rehearsal: {} of {} runs did not complete, {} telemetry rows lost (see {})",
+                r.crashed,
+                r.runs,
+                r.rows_lost,
+                self.report_md.display()
+            )));
+        }
+        Ok(())
+    }
+}
+
+/// Runs one scenario and analyses it; a failure is recorded in the report, not returned.
+fn rehearse_one(
+    setup: &Setup,
+    file: &Path,
+    sc: &Scenario,
+    dir: &Path,
+    stop: &Arc<AtomicBool>,
+    round: u64,
+) -> ScenarioReport {
+    let t0 = Instant::now();
+    let rate = setup.rate.map_or(0.0, |r| r.0);
+    let mut rep = ScenarioReport {
+        round,
+        scenario: sc.name.clone(),
+        description: sc.description.clone(),
+        file: file.display().to_string(),
+        dir: dir.display().to_string(),
+        completed: false,
+        error: None,
+        steps: 0,
+        steps_expected: 0,
+        telemetry_rows: 0,
+        rows_lost: 0,
+        wall_s: 0.0,
+        trips: 0,
+        touchdown_contacts: 0,
+        controller_answered: 0,
+        controller_rearms: 0,
+        controller_rejected: 0,
+        foreign_frames: None,
+        readings: vec![],
+        faults: vec![],
+        events: BTreeMap::new(),
+        summary: None,
+    };
+    let _ = std::fs::remove_dir_all(dir);
+    let ran = match run_once(setup, sc, dir, stop) {
+        Ok(r) => r,
+        Err(e) => {
+            rep.error = Some(e.to_string());
+            rep.wall_s = t0.elapsed().as_secs_f64();
+            return rep;
+        }
+    };
+    let s = &ran.summary;
+    let rate = if rate > 0.0 { rate } else { s.rate_hz };
+    rep.steps_expected = (sc.duration_s * rate).round() as u64;
+    rep.steps = s.steps;
+    rep.telemetry_rows = ran.written.telemetry_rows;
+    rep.rows_lost = s.steps.saturating_sub(ran.written.telemetry_rows)
+        + s.telemetry_dropped
+        + ran.written.telemetry_lost;
+    rep.trips = s.watchdog_trips;
+    rep.touchdown_contacts = s.touchdown_contacts;
+    rep.controller_answered = ran.peer.answered;
+    rep.controller_rearms = ran.peer.rearms;
+    rep.controller_rejected = ran.peer.rejected;
+    rep.foreign_frames = ran.foreign;
+    rep.events = events_of(s, &ran.peer);
+    rep.error = match (&s.fault, s.ended_by.as_str(), &ran.written.error) {
+        (Some(f), _, _) => Some(format!("plant fault: {f}")),
+        (_, "duration", None) => None,
+        (_, "duration", Some(e)) => Some(format!("telemetry: {e}")),
+        (_, other, _) => Some(format!("ended by {other} after {} steps", s.steps)),
+    };
+    rep.completed = rep.error.is_none() && s.steps == rep.steps_expected;
+    match read_columns(&dir.join("telemetry.csv")) {
+        Ok((names, cols)) => {
+            rep.faults = analyse(s, &names, &cols);
+            rep.readings = names
+                .iter()
+                .filter_map(|n| n.strip_prefix("sensor_").map(str::to_owned))
+                .collect();
+        }
+        Err(e) => rep.error = Some(e.to_string()),
+    }
+    rep.wall_s = t0.elapsed().as_secs_f64();
+    rep.summary = Some(ran.summary);
+    rep
+}
+
+fn um(v: &[f64]) -> String {
+    v.iter()
+        .map(|x| format!("{:.1}", x * 1e6))
+        .collect::<Vec<_>>()
+        .join(" / ")
+}
+
+/// `report.md`.
+pub fn markdown(r: &Report) -> String {
+    let mut m = String::new();
+    let _ = writeln!(m, "# Commissioning rehearsal\n");
+    let _ = writeln!(
+        m,
+        "Rig `{}` over `{}`, {} at {} Hz, against the simulated controller. {} run(s) in {} \
+         round(s), {:.1} s wall: **{} did not complete, {} telemetry rows lost**.\n",
+        r.rig, r.iface, r.pacing, r.rate_hz, r.runs, r.rounds, r.wall_s, r.crashed, r.rows_lost
+    );
+    let _ = writeln!(m, "Criteria. {}\n", r.criteria);
+    let _ = writeln!(
+        m,
+        "| scenario | steps | rows lost | lock-step timeouts | overruns | trips | contacts | controller re-arms | result |"
+    );
+    let _ = writeln!(m, "| --- | --- | --- | --- | --- | --- | --- | --- | --- |");
+    for x in &r.last_round {
+        let _ = writeln!(
+            m,
+            "| {} | {}/{} | {} | {} | {} | {} | {} | {} | {} |",
+            x.scenario,
+            x.steps,
+            x.steps_expected,
+            x.rows_lost,
+            x.events.get("loop.lockstep_timeouts").copied().unwrap_or(0),
+            x.events.get("loop.overruns").copied().unwrap_or(0),
+            x.trips,
+            x.touchdown_contacts,
+            x.controller_rearms,
+            x.error.as_deref().unwrap_or("completed")
+        );
+    }
+    for x in &r.last_round {
+        let _ = writeln!(m, "\n## {} — {}\n", x.scenario, x.description);
+        let _ = writeln!(
+            m,
+            "`{}`; files in `{}`. {} steps in {:.1} s wall; controller answered {} frames, \
+             re-armed {} times, rejected {}.\n",
+            x.file,
+            x.dir,
+            x.steps,
+            x.wall_s,
+            x.controller_answered,
+            x.controller_rearms,
+            x.controller_rejected
+        );
+        if let Some(s) = &x.summary {
+            let _ = writeln!(
+                m,
+                "Supervision: state at the end {}, {} trip(s), {:.3} s in the safe state; \
+                 E2E statuses ok {} / some lost {} / repeated {} / wrong sequence {} / \
+                 wrong CRC {} / no new data {}. Received: {} accepted, {} bad CRC, {} wrong \
+                 kind, {} wrong length, {} unknown, {} ignored, {} kernel drops.\n",
+                s.supervision
+                    .state_end
+                    .and_then(|v| serde_json::to_value(v).ok())
+                    .and_then(|v| v.as_str().map(str::to_owned))
+                    .unwrap_or_else(|| "-".into()),
+                s.supervision.trips.len(),
+                s.supervision.safe_s,
+                s.supervision.statuses.ok,
+                s.supervision.statuses.ok_some_lost,
+                s.supervision.statuses.repeated,
+                s.supervision.statuses.wrong_sequence,
+                s.supervision.statuses.wrong_crc,
+                s.supervision.statuses.no_new_data,
+                s.rx.accepted,
+                s.rx.bad_crc,
+                s.rx.wrong_kind,
+                s.rx.wrong_length,
+                s.rx.unknown_ids,
+                s.rx.ignored,
+                s.rx.kernel_drops
+            );
+        }
+        if x.faults.is_empty() {
+            let _ = writeln!(m, "No fault was injected.");
+            continue;
+        }
+        let _ = writeln!(
+            m,
+            "Peaks and bands in µm, readings {}.\n\n| fault | kind → target | from … to, s | frames | \
+             baseline | band | peak during | peak after | command peak, A (before → during) \
+             | contact onsets | outcome |",
+            x.readings.join(" / ")
+        );
+        let _ = writeln!(
+            m,
+            "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |"
+        );
+        for f in &x.faults {
+            let _ =
+                writeln!(
+                m,
+                "| {} | {} → {} | {:.3} … {} | {} | {} | {} | {} | {} | {:.2} → {:.2} | {} | {} |",
+                f.name,
+                f.kind,
+                if f.target.is_empty() { "—" } else { &f.target },
+                f.start_s,
+                f.end_s.map_or("end".to_string(), |e| format!("{e:.3}")),
+                f.frames_affected + f.frames_ignored,
+                um(&f.baseline_peak_m),
+                um(&f.band_m),
+                um(&f.peak_during_m),
+                um(&f.peak_after_m),
+                f.peak_command_baseline_a,
+                f.peak_command_during_a,
+                f.contacts,
+                f.outcome
+            );
+        }
+    }
+    let _ = writeln!(m, "\n## Totals over all runs\n");
+    for (k, v) in &r.totals {
+        let _ = writeln!(m, "* {k}: {v}");
+    }
+    let _ = writeln!(m, "\nWorst per run:\n");
+    for (k, v) in &r.worst {
+        let _ = writeln!(m, "* {k}: {v:.1}");
+    }
+    m
+}
+
+/// The lines printed at the end: runs, crashes, lost rows, every count.
+pub fn soak_lines(r: &Report) -> String {
+    let mut s = format!(
+        "runs: {} in {} round(s), {:.1} s wall, {} at {} Hz over {}\ncrashes: {}\nlost \
+         telemetry rows: {}\n",
+        r.runs, r.rounds, r.wall_s, r.pacing, r.rate_hz, r.iface, r.crashed, r.rows_lost
+    );
+    for (k, v) in &r.totals {
+        let _ = writeln!(s, "{k}: {v}");
+    }
+    for (k, v) in &r.worst {
+        let _ = writeln!(s, "worst {k}: {v:.1}");
+    }
+    s.pop();
+    s
+}
