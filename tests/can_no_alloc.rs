@@ -6,8 +6,8 @@
 #[path = "support/counting_alloc.rs"]
 mod counting_alloc;
 
-use amb_can::candump::Frame;
 use amb_can::mapping::{EmulatorEndpoint, EmulatorValues};
+use amb_can::Frame;
 use amb_core::plant::sensor::Reading;
 use amb_rig::config::Rig;
 

@@ -5,7 +5,8 @@ mod common;
 
 use std::path::Path;
 
-use amb_can::candump::{write_line_io, Frame};
+use amb_can::candump::write_line_io;
+use amb_can::Frame;
 use amb_can::{crc, Database, MessagePlan};
 
 #[test]

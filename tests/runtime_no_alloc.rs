@@ -181,7 +181,7 @@ struct Duplex<'a> {
 }
 
 impl amb_can::transport::Transport for Duplex<'_> {
-    fn send(&mut self, frame: &amb_can::candump::Frame) -> amb_can::transport::SendOutcome {
+    fn send(&mut self, frame: &amb_can::Frame) -> amb_can::transport::SendOutcome {
         self.tx.send(frame)
     }
     fn try_recv(&mut self) -> Option<amb_can::transport::RxEvent> {

@@ -9,9 +9,9 @@
 use std::path::Path;
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 
-use amb_can::candump::Frame;
 use amb_can::mapping::{ControllerCommands, PeerEndpoint, RxOutcome};
 use amb_can::transport::{loopback_pair, Loopback, RxEvent, Transport};
+use amb_can::Frame;
 use amb_emu::runtime::clock::{Clock, OverrunPolicy};
 use amb_emu::runtime::writer::Sinks;
 use amb_emu::runtime::{Emulator, Io, Live, LoopConfig, Pacing, Stop};

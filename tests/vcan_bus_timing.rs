@@ -9,8 +9,8 @@ use std::time::{Duration, Instant};
 
 use amb_can::bus_timing::PacedBus;
 use amb_can::busload::Bitrates;
-use amb_can::candump::Frame;
 use amb_can::transport::{RxEvent, SendOutcome, SocketCan, Transport};
+use amb_can::Frame;
 
 /// Four 64-byte FD frames handed over together on a slow modelled bus (50 kbit/s in both
 /// phases: 14 ms a frame, far longer than handing the other three over takes even inside

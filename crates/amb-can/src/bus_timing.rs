@@ -15,8 +15,8 @@ use std::time::{Duration, Instant};
 use rtrb::{Consumer, Producer, RingBuffer};
 
 use super::busload::{frame_time_s, Bitrates, FrameSpec};
-use super::candump::Frame;
 use super::transport::{RxEvent, SendOutcome, Transport, TransportStats};
+use crate::Frame;
 
 /// Figures of the model.
 #[derive(Debug, Clone, Copy, Default, PartialEq)]

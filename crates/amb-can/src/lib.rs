@@ -14,11 +14,11 @@ pub mod codec;
 pub mod crc;
 pub mod dbc;
 pub mod error;
+pub mod frame;
 pub mod mapping;
 pub mod traffic_log;
 pub mod transport;
 
-pub use candump::Frame;
 pub use codec::{
     decode, decode_raw, decode_raw_signed, dlc_valid_len, encode, encode_raw, MessagePlan,
     SignalPlan,
@@ -26,3 +26,4 @@ pub use codec::{
 pub use crc::crc8_j1850;
 pub use dbc::{ByteOrder, Database, Message, MuxRole, Signal, ValueType};
 pub use error::{DbcError, DbcProblem};
+pub use frame::Frame;

@@ -6,7 +6,8 @@
 
 use std::io::{self, Write};
 
-use super::candump::{self, Frame};
+use crate::candump;
+use crate::Frame;
 
 /// Which way a logged frame went.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]

@@ -16,10 +16,10 @@ use rand_xoshiro::Xoshiro256PlusPlus;
 
 use crate::runtime::Live;
 use crate::Result;
-use amb_can::candump::Frame;
 use amb_can::codec::{decode_raw, encode_raw};
 use amb_can::crc;
 use amb_can::mapping::{EmulatorEndpoint, EmulatorValues};
+use amb_can::Frame;
 use amb_core::plant::faults::AxisFault;
 use amb_core::plant::{AxisCommand, Plant};
 use amb_rig::config::Rig;

@@ -17,9 +17,9 @@
 
 use super::values::{ControllerCommands, EmulatorValues, Side};
 use super::{MappedMessage, Mapping, SlotKind};
-use crate::candump::Frame;
 use crate::codec::{decode_raw, encode_raw, MessagePlan, SignalPlan};
 use crate::crc;
+use crate::Frame;
 
 /// The emulator's end: sends [`EmulatorValues`], receives [`ControllerCommands`].
 pub type EmulatorEndpoint = Endpoint<EmulatorValues, ControllerCommands>;

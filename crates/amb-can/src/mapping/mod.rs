@@ -450,8 +450,8 @@ impl Mapping {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::candump::Frame;
     use crate::crc;
+    use crate::Frame;
     use amb_core::plant::sensor::Reading;
     use std::f64::consts::TAU;
 

@@ -40,12 +40,12 @@ use crate::supervision::{
 };
 use crate::telemetry::{emulator_columns, Layout, Names, Sample};
 use crate::{Error, Result};
-use amb_can::candump::Frame;
 use amb_can::mapping::{
     ControllerCommands, CtrlQuantity, EmulatorEndpoint, EmulatorValues, RxOutcome, RxStats,
 };
 use amb_can::traffic_log::{Direction as LogDir, LogRecord};
 use amb_can::transport::{BusEvent, RxEvent, SendOutcome, Transport};
+use amb_can::Frame;
 use amb_core::plant::{AxisCommand, Plant, PlantFault, PlantInput};
 use amb_core::rotor::Orientation;
 use amb_rig::config::Rig;

@@ -26,9 +26,9 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
 
 use crate::{Error, Result};
-use amb_can::candump::Frame;
 use amb_can::mapping::{ControllerCommands, PeerEndpoint, RxOutcome};
 use amb_can::transport::{RxEvent, Transport};
+use amb_can::Frame;
 use amb_core::control::{Controller, LiftOff, LiftOffPhase};
 use amb_core::plant::AxisCommand;
 use amb_rig::config::Rig;

@@ -310,8 +310,8 @@ fn write_all(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use amb_can::candump::Frame;
     use amb_can::traffic_log::Direction;
+    use amb_can::Frame;
 
     fn row(k: u64) -> TelemetryRow {
         let mut r = TelemetryRow {
