@@ -137,7 +137,7 @@ fn horizontal_drop_lands_stops_and_dissipates_the_spin_energy() {
         "{stop} vs {t_expected} s"
     );
     assert!(c.speed_at_end_hz >= 0.0 && c.speed_at_end_hz < STOP_FRACTION * plan.speed_hz);
-    // OrbitWhirl: two windows per sensor, the flag their summary.
+    // Whirl: two windows per sensor, the flag their summary.
     assert_eq!(o.whirl.len(), 2 * rig.sensors.len());
     assert_eq!(
         o.backward_whirl,

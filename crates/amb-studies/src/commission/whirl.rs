@@ -1,4 +1,4 @@
-//! OrbitWhirl direction of a rotor orbit relative to its spin, for the drop onto the touchdown
+//! Whirl direction of a rotor orbit relative to its spin, for the drop onto the touchdown
 //! bearings (backward whirl — the rotor rolling round its catcher against the spin — is the
 //! dangerous one).
 //!
@@ -11,7 +11,7 @@
 //! turns: exactly N for N turns of a circle, N·2ab/(a² + b²) for an ellipse of half-axes a, b
 //! (< N when it is flat: a line has none).
 
-/// OrbitWhirl direction relative to the spin.
+/// Whirl direction of an orbit relative to the spin.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
 #[serde(rename_all = "lowercase")]
 pub enum OrbitWhirl {
