@@ -46,6 +46,7 @@
 
 pub mod design;
 pub mod map;
+mod siso;
 
 use std::f64::consts::PI;
 
@@ -53,11 +54,11 @@ use nalgebra::{Complex, DMatrix, DVector};
 use serde::Serialize;
 
 use crate::{Error, Result};
-use amb_core::control::{Law, Notch, VelocityFilter};
 use amb_core::plant::amplifier::AmplifierKind;
 use amb_core::plant::bearing::BearingKind;
 use amb_core::rotor::{ModalModel, StationKind};
 use amb_rig::config::Rig;
+use siso::{axis_controller, Siso};
 
 type C64 = Complex<f64>;
 
@@ -112,77 +113,6 @@ pub struct Crossing {
     pub speed_hz: f64,
     /// True when the mode becomes unstable with rising speed.
     pub destabilizes: bool,
-}
-
-/// A decentralized axis controller as a real discrete SISO system from the measured
-/// displacement to the control current: w' = A w + B y, i_c = C w + D y.
-#[derive(Debug, Clone)]
-struct Siso {
-    a: DMatrix<f64>,
-    b: DVector<f64>,
-    c: DVector<f64>,
-    d: f64,
-}
-
-impl Siso {
-    fn gain(d: f64) -> Siso {
-        Siso {
-            a: DMatrix::zeros(0, 0),
-            b: DVector::zeros(0),
-            c: DVector::zeros(0),
-            d,
-        }
-    }
-
-    fn states(&self) -> usize {
-        self.b.len()
-    }
-
-    /// `self` followed by `next`.
-    fn then(&self, next: &Siso) -> Siso {
-        let (n1, n2) = (self.states(), next.states());
-        let mut a = DMatrix::zeros(n1 + n2, n1 + n2);
-        a.view_mut((0, 0), (n1, n1)).copy_from(&self.a);
-        a.view_mut((n1, n1), (n2, n2)).copy_from(&next.a);
-        a.view_mut((n1, 0), (n2, n1))
-            .copy_from(&(&next.b * self.c.transpose()));
-        let mut b = DVector::zeros(n1 + n2);
-        b.rows_mut(0, n1).copy_from(&self.b);
-        b.rows_mut(n1, n2).copy_from(&(&next.b * self.d));
-        let mut c = DVector::zeros(n1 + n2);
-        c.rows_mut(0, n1).copy_from(&(&self.c * next.d));
-        c.rows_mut(n1, n2).copy_from(&next.c);
-        Siso {
-            a,
-            b,
-            c,
-            d: next.d * self.d,
-        }
-    }
-
-    /// Frequency response at `f_hz` for sample period `t_s`.
-    fn response(&self, f_hz: f64, t_s: f64) -> C64 {
-        let n = self.states();
-        let z = C64::from_polar(1.0, 2.0 * PI * f_hz * t_s);
-        let mut m = DMatrix::<C64>::identity(n, n) * z - self.a.map(|v| C64::new(v, 0.0));
-        let b = self.b.map(|v| C64::new(v, 0.0));
-        if n == 0 || !m.try_inverse_mut() {
-            return C64::new(self.d, 0.0);
-        }
-        let x = m * b;
-        self.c.map(|v| C64::new(v, 0.0)).dot(&x) + self.d
-    }
-}
-
-/// The notch as a SISO block (y = b₀u + s₁, s₁' = b₁u − a₁y + s₂, s₂' = b₂u − a₂y).
-fn notch_siso(n: &Notch) -> Siso {
-    let (b, a) = n.coefficients();
-    Siso {
-        a: DMatrix::from_row_slice(2, 2, &[-a[0], 1.0, -a[1], 0.0]),
-        b: DVector::from_column_slice(&[b[1] - a[0] * b[0], b[2] - a[1] * b[0]]),
-        c: DVector::from_column_slice(&[1.0, 0.0]),
-        d: b[0],
-    }
 }
 
 /// One AMB bearing in the loop.
@@ -307,66 +237,20 @@ impl LoopModel {
                     let config = ctrl.ok_or_else(|| {
                         Error::Check("the rig has AMBs but no [controller] section".into())
                     })?;
-                    let mut chain = Siso::gain(1.0);
-                    for nc in &config.notches {
-                        if nc.bearing.as_ref().is_none_or(|x| *x == b.name) {
-                            chain = chain.then(&notch_siso(&Notch::new(&nc.spec, step_s)));
-                        }
-                    }
-                    let alpha = VelocityFilter::new(step_s, config.velocity_cutoff_hz).alpha();
-                    let beta = (1.0 - alpha) / step_s;
-                    // Output i_c = lx·x + lv·v' + li·I' with v' = αv + β(x − prev),
-                    // I' = I + g·T·x; states (prev, v[, I]).
-                    let (lx, lv, li, g) = match config.law {
-                        Law::Linear {
-                            stiffness_n_per_m,
-                            damping_n_s_per_m,
-                            integral_n_per_m_s,
-                        } => {
-                            let k = stiffness_n_per_m.unwrap_or(b.assigned_stiffness_n_per_m);
-                            (
-                                -(k + ks) / ki,
-                                -damping_n_s_per_m / ki,
-                                -1.0 / ki,
-                                integral_n_per_m_s,
-                            )
-                        }
-                        Law::Pid {
-                            proportional_a_per_m,
-                            integral_a_per_m_s,
-                            derivative_a_s_per_m,
-                        } => (
-                            -proportional_a_per_m,
-                            -derivative_a_s_per_m,
-                            -1.0,
-                            integral_a_per_m_s,
-                        ),
-                    };
-                    let with_i = g != 0.0;
-                    let ns = if with_i { 3 } else { 2 };
-                    let mut a = DMatrix::zeros(ns, ns);
-                    a[(1, 0)] = -beta;
-                    a[(1, 1)] = alpha;
-                    let mut bb = DVector::zeros(ns);
-                    bb[0] = 1.0;
-                    bb[1] = beta;
-                    let mut c = DVector::zeros(ns);
-                    c[0] = -lv * beta;
-                    c[1] = lv * alpha;
-                    let mut d = lx + lv * beta;
-                    if with_i {
-                        a[(2, 2)] = 1.0;
-                        bb[2] = g * step_s;
-                        c[2] = li;
-                        d += li * g * step_s;
-                    }
-                    let law = Siso { a, b: bb, c, d };
+                    let controller = axis_controller(
+                        config,
+                        &b.name,
+                        b.assigned_stiffness_n_per_m,
+                        ki,
+                        ks,
+                        step_s,
+                    );
                     ambs.push(AmbLoop {
                         name: b.name.clone(),
                         bearing_shape: phi.clone(),
                         sensor_shape,
                         current_gain: ki,
-                        controller: chain.then(&law),
+                        controller,
                     });
                 }
             }
@@ -862,52 +746,6 @@ mod tests {
             );
         }
     }
-    use amb_core::control::NotchSpec;
-
-    /// The notch as a state-space block has the biquad's own frequency response
-    /// (`Notch::gain_at`) to round-off, at the centre, off it and near Nyquist.
-    #[test]
-    fn notch_block_has_the_biquads_response() {
-        let t = 1.0 / 5000.0;
-        let spec = NotchSpec {
-            frequency_hz: 77.5,
-            width_hz: 10.0,
-            depth_db: 30.0,
-        };
-        let n = Notch::new(&spec, t);
-        let block = notch_siso(&n);
-        for f in [1.0, 60.0, 77.5, 90.0, 2400.0] {
-            let a = block.response(f, t).norm();
-            let b = n.gain_at(f, t);
-            assert!((a - b).abs() < 1e-9, "{f} Hz: {a} vs {b}");
-        }
-    }
-
-    /// Blocks in series multiply their responses: notch, gain 3, notch = 3 × notch² (to
-    /// 1e-6 relative: the lightly damped poles near the unit circle cost digits in the
-    /// (zI − A)⁻¹ of the check).
-    #[test]
-    fn series_blocks_multiply() {
-        let t = 1e-4;
-        let n = notch_siso(&Notch::new(
-            &NotchSpec {
-                frequency_hz: 40.0,
-                width_hz: 5.0,
-                depth_db: f64::INFINITY,
-            },
-            t,
-        ));
-        let both = n.then(&Siso::gain(3.0)).then(&n);
-        for f in [10.0, 39.0, 40.0, 200.0] {
-            let want = n.response(f, t) * n.response(f, t) * 3.0;
-            let got = both.response(f, t);
-            assert!(
-                (got - want).norm() < 1e-6 * want.norm().max(0.1),
-                "{f} Hz: {got} vs {want}"
-            );
-        }
-    }
-
     /// `parse_speeds`: FROM:TO:STEP inclusive of TO, errors for the rest.
     #[test]
     fn speeds_parse() {
