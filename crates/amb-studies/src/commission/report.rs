@@ -422,6 +422,14 @@ pub fn markdown(m: &Measurement) -> String {
         target.letter(),
         if met { "met" } else { "not met" }
     );
+    validity(m, &mut r);
+    delay_and_model(m, &mut r);
+    r
+}
+
+/// The report's validity section: the excitation stayed in zone A and in the linear range,
+/// the supervision did not trip, the sources of the zone limits.
+fn validity(m: &Measurement, r: &mut String) {
     let _ = writeln!(r, "\n## Validity of the measurement\n");
     let _ = writeln!(
         r,
@@ -475,7 +483,11 @@ pub fn markdown(m: &Measurement) -> String {
         "- Supervision: {} trips, {} touchdown contacts, {} lock-step timeouts.",
         s.watchdog_trips, s.touchdown_contacts, s.lockstep_timeouts
     );
-    let d = &s.loop_delay;
+}
+
+/// The report's loop-delay and analytic-model sections and how to read the files.
+fn delay_and_model(m: &Measurement, r: &mut String) {
+    let d = &m.summary.loop_delay;
     let _ = writeln!(
         r,
         "\n## Loop delay\n\nτ end to end (loop frame sent → the command echoing its counter \
@@ -526,7 +538,6 @@ pub fn markdown(m: &Measurement) -> String {
          is the excitation's (noise, drift or a non-linearity lower it). `sensitivity.csv`: \
          every line, measured and analytic."
     );
-    r
 }
 
 /// Logs each axis's peak |G_s| and zone and the files; fails when the rotor left zone A while
