@@ -24,6 +24,8 @@ use amb_core::plant::faults::AxisFault;
 use amb_core::plant::{AxisCommand, Plant};
 use amb_rig::config::Rig;
 use amb_rig::fault_spec::spec_error;
+
+mod targets;
 pub use amb_rig::fault_spec::{FaultKind, FaultSpec, Trigger, MAX_FAULTS};
 
 /// Most events recorded one by one (the rest are counted).
@@ -154,6 +156,36 @@ pub struct FaultSet {
     touchdowns: usize,
 }
 
+impl Fault {
+    /// A fault of `s` acting on `act`, its times in steps at `rate_hz`, its buffers sized for
+    /// `channels` sensor readings and its delay ring.
+    fn new(s: &FaultSpec, act: Act, rate_hz: f64, channels: usize) -> Fault {
+        let periods = match s.kind {
+            FaultKind::BusDelay { periods } => periods,
+            _ => 0,
+        };
+        Fault {
+            start_step: match s.trigger {
+                Trigger::AtTime(t) => Some((t * rate_hz).round() as u64),
+                Trigger::AtSpeed(_) | Trigger::Manual => None,
+            },
+            duration_steps: s.duration_s.map(|d| ((d * rate_hz).round() as u64).max(1)),
+            active_since: None,
+            fired: false,
+            rng: Xoshiro256PlusPlus::seed_from_u64(s.seed),
+            held: vec![f64::NAN; channels].into(),
+            ring: vec![None; periods].into(),
+            ring_at: 0,
+            activations: 0,
+            active_steps: 0,
+            frames_affected: 0,
+            frames_ignored: 0,
+            act,
+            spec: s.clone(),
+        }
+    }
+}
+
 impl FaultSet {
     /// Resolves the faults' targets against the rig, its plant (built with [`register`]) and
     /// the emulator's messages.
@@ -171,7 +203,6 @@ impl FaultSet {
         let axes = plant.axes();
         let touchdowns = plant.outputs().contact.len();
         let bearings: Vec<&str> = rig.bearings.iter().map(|b| b.name.as_str()).collect();
-        let loop_out = (0..endpoint.outputs()).find(|&i| endpoint.output_is_loop(i));
         for s in specs {
             let act = match &s.kind {
                 FaultKind::SensorStuck { .. }
@@ -180,31 +211,7 @@ impl FaultSet {
                 | FaultKind::SensorNoise { .. }
                 | FaultKind::SensorDropout
                 | FaultKind::SensorSaturation { .. }
-                | FaultKind::SensorSignFlip => {
-                    let parts: Vec<&str> = s.target.split('.').collect();
-                    let sensor = |n: &str| {
-                        rig.sensors
-                            .iter()
-                            .position(|x| x.name == n)
-                            .ok_or_else(|| spec_error(s, format!("no [[sensor]] named `{n}`")))
-                    };
-                    let mask = match parts.as_slice() {
-                        ["sensor", n] => 0b11 << (2 * sensor(n)?),
-                        ["sensor", n, "x"] => 1 << (2 * sensor(n)?),
-                        ["sensor", n, "y"] => 1 << (2 * sensor(n)? + 1),
-                        _ => {
-                            return Err(spec_error(
-                                s,
-                                format!(
-                                    "`{}`: a sensor fault targets sensor.<name> or \
-                                     sensor.<name>.x|y",
-                                    s.target
-                                ),
-                            ))
-                        }
-                    };
-                    Act::Sensor { mask }
-                }
+                | FaultKind::SensorSignFlip => targets::sensor(s, rig)?,
                 FaultKind::BusBabble {
                     id,
                     frames_per_period,
@@ -222,41 +229,10 @@ impl FaultSet {
                 | FaultKind::BusCounter { .. }
                 | FaultKind::BusCrc
                 | FaultKind::BusStop => {
-                    let name = s.target.strip_prefix("message.").unwrap_or(&s.target);
-                    let (out, all) = match name {
-                        "" => (
-                            loop_out.ok_or_else(|| {
-                                spec_error(s, "the mapping sends no loop message".into())
-                            })?,
-                            false,
-                        ),
-                        "all" if matches!(s.kind, FaultKind::BusStop) => (usize::MAX, true),
-                        n => (
-                            (0..endpoint.outputs())
-                                .find(|&i| endpoint.output_name(i) == n)
-                                .ok_or_else(|| {
-                                    spec_error(s, format!("the emulator sends no message `{n}`"))
-                                })?,
-                            false,
-                        ),
-                    };
                     if matches!(s.kind, FaultKind::BusDuplicate) {
                         extra_frames += endpoint.max_frames();
                     }
-                    if matches!(s.kind, FaultKind::BusCounter { .. })
-                        && !all
-                        && endpoint.output_counter(out).is_none()
-                    {
-                        return Err(spec_error(
-                            s,
-                            format!(
-                                "message {} has no rolling counter",
-                                endpoint.output_name(out)
-                            ),
-                        ));
-                    }
-                    let id = if all { 0 } else { endpoint.output_id(out) };
-                    Act::Bus { id, all, out }
+                    targets::message(s, endpoint)?
                 }
                 FaultKind::ControllerLoss => Act::None,
                 FaultKind::DriveTrip => {
@@ -271,46 +247,7 @@ impl FaultSet {
                 FaultKind::CoilOpen
                 | FaultKind::AmplifierDead
                 | FaultKind::CurrentLimit { .. }
-                | FaultKind::SupplySag { .. } => {
-                    let parts: Vec<&str> = s.target.split('.').collect();
-                    let bearing = |n: &str| {
-                        bearings
-                            .iter()
-                            .position(|b| *b == n)
-                            .filter(|b| 2 * b + 1 < axes)
-                            .ok_or_else(|| spec_error(s, format!("no AMB [[bearing]] named `{n}`")))
-                    };
-                    let axis = |b: usize, xy: &str| match xy {
-                        "x" => Ok(2 * b),
-                        "y" => Ok(2 * b + 1),
-                        _ => Err(spec_error(s, format!("axis `{xy}` is not x or y"))),
-                    };
-                    let coil = matches!(s.kind, FaultKind::CoilOpen);
-                    let (mask, side) = match (parts.as_slice(), coil) {
-                        (["all"], false) => ((1u64 << axes) - 1, 0),
-                        (["coil", b], false) => (0b11 << (2 * bearing(b)?), 0),
-                        (["coil", b, xy], false) => (1 << axis(bearing(b)?, xy)?, 0),
-                        (["coil", b, xy, pm @ ("plus" | "minus")], true) => {
-                            (1 << axis(bearing(b)?, xy)?, usize::from(*pm == "minus"))
-                        }
-                        _ => {
-                            return Err(spec_error(
-                                s,
-                                format!(
-                                    "`{}`: {} targets {}",
-                                    s.target,
-                                    s.kind.name(),
-                                    if coil {
-                                        "coil.<bearing>.<x|y>.plus|minus"
-                                    } else {
-                                        "coil.<bearing>, coil.<bearing>.<x|y> or all"
-                                    }
-                                ),
-                            ))
-                        }
-                    };
-                    Act::Axis { mask, side }
-                }
+                | FaultKind::SupplySag { .. } => targets::coils(s, &bearings, axes)?,
                 FaultKind::Unbalance { .. } => {
                     unbalances += 1;
                     Act::Station { j: unbalances - 1 }
@@ -320,49 +257,9 @@ impl FaultSet {
                     Act::Station { j: loads - 1 }
                 }
                 FaultKind::BaseExcitation { .. } => Act::Base,
-                FaultKind::Rub { .. } => {
-                    let j = s
-                        .target
-                        .strip_prefix("touchdown.")
-                        .and_then(|k| k.parse::<usize>().ok())
-                        .filter(|j| *j < touchdowns)
-                        .ok_or_else(|| {
-                            spec_error(
-                                s,
-                                format!(
-                                    "`{}`: a rub targets touchdown.<k>, k = 0 … {} in \
-                                     [[touchdown]] order",
-                                    s.target,
-                                    touchdowns.saturating_sub(1)
-                                ),
-                            )
-                        })?;
-                    Act::Touchdown { j }
-                }
+                FaultKind::Rub { .. } => targets::touchdown(s, touchdowns)?,
             };
-            let periods = match s.kind {
-                FaultKind::BusDelay { periods } => periods,
-                _ => 0,
-            };
-            faults.push(Fault {
-                start_step: match s.trigger {
-                    Trigger::AtTime(t) => Some((t * rate_hz).round() as u64),
-                    Trigger::AtSpeed(_) | Trigger::Manual => None,
-                },
-                duration_steps: s.duration_s.map(|d| ((d * rate_hz).round() as u64).max(1)),
-                active_since: None,
-                fired: false,
-                rng: Xoshiro256PlusPlus::seed_from_u64(s.seed),
-                held: vec![f64::NAN; channels].into(),
-                ring: vec![None; periods].into(),
-                ring_at: 0,
-                activations: 0,
-                active_steps: 0,
-                frames_affected: 0,
-                frames_ignored: 0,
-                act,
-                spec: s.clone(),
-            });
+            faults.push(Fault::new(s, act, rate_hz, channels));
         }
         let counter_plans = (0..endpoint.outputs())
             .map(|i| endpoint.output_counter(i))
