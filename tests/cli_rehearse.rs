@@ -251,3 +251,77 @@ fn a_run_that_does_not_complete_is_exit_1() {
         "{j}"
     );
 }
+
+/// The shipped controller scenario with one limit changed: the trip must come within 19 ms
+/// of the silence, but the 20 ms watchdog trips at 20.2 ms. The rehearsal runs, writes its
+/// report with the failed expectation, and exits 1 naming it, measured beside its limit; the
+/// shipped limit (21 ms) passes.
+#[test]
+fn a_failed_expectation_fails_the_rehearsal_and_names_itself() {
+    let dir = tmp("expect-fail");
+    let shipped = std::fs::read_to_string(
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("hil/scenarios/faults/controller.toml"),
+    )
+    .unwrap();
+    assert!(shipped.contains("within_s = 0.021\n"));
+    let sc = dir.join("controller.toml");
+    std::fs::write(
+        &sc,
+        shipped.replace("within_s = 0.021\n", "within_s = 0.019\n"),
+    )
+    .unwrap();
+    let rig = Path::new(env!("CARGO_MANIFEST_DIR")).join("hil/rsm.toml");
+    let out = dir.join("out");
+    let (code, _, err) = amb(&[
+        "rehearse",
+        "--rig",
+        rig.to_str().unwrap(),
+        "--iface",
+        "loopback",
+        "--scenarios",
+        sc.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert_eq!(code, 1, "{err}");
+    let line = err.lines().last().unwrap();
+    assert!(
+        line.contains("1 of 4 expectation(s) failed")
+            && line.contains("command_timeout trip within 0.019 s")
+            && line.contains("measured command_timeout trip 0.0202 s after")
+            && line.contains("controller.toml:"),
+        "{line}"
+    );
+    let md = std::fs::read_to_string(out.join("report.md")).unwrap();
+    assert!(md.contains("| **FAIL** |"), "{md}");
+    assert_eq!(md.matches("| pass |").count(), 3, "{md}");
+}
+
+/// A misspelled expectation is a configuration error before anything runs: exit 2, one line
+/// naming the scenario file, the line and the key.
+#[test]
+fn a_misspelled_expectation_is_exit_2_with_file_line_and_key() {
+    let dir = tmp("expect-typo");
+    let sc = dir.join("typo.toml");
+    std::fs::write(
+        &sc,
+        "[scenario]\nname = \"typo\"\nduration_s = 0.1\n[[expect]]\nkind = \"no_trip\"\n\
+         to = 0.05\n",
+    )
+    .unwrap();
+    let (code, _, err) = amb(&[
+        "rehearse",
+        "--iface",
+        "loopback",
+        "--scenarios",
+        sc.to_str().unwrap(),
+        "--out",
+        dir.join("out").to_str().unwrap(),
+    ]);
+    assert_eq!(code, 2, "{err}");
+    assert!(
+        err.contains("typo.toml:6: expect[0].to: unknown field `to`"),
+        "{err}"
+    );
+    assert!(!dir.join("out").join("typo").exists(), "nothing ran");
+}

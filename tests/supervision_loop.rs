@@ -13,8 +13,6 @@
 #[path = "support/loop_run.rs"]
 mod loop_run;
 
-use std::time::{Duration, Instant};
-
 use amb_emu::runtime::sim_controller::{Misbehaviour, PeerConfig};
 use amb_emu::supervision::{flags, ReleasePolicy};
 use loop_run::{lift_off, run, Run, RATE_HZ};
@@ -43,13 +41,9 @@ fn a_healthy_run_is_armed_and_never_trips() {
     assert_eq!(j["supervision"]["link_end"], "valid");
     assert_eq!(j["supervision"]["flags_end"], 0);
     let st = &j["supervision"]["statuses"];
-    // One answer per frame 0 … steps − 1 (the last frame is not waited for); on a loaded
-    // machine a wait may time out (2 ms) and its answer come after the run's end.
-    let ok = st["ok"].as_u64().unwrap();
-    assert!(
-        ok <= r.s.steps && ok + r.s.lockstep_timeouts >= r.s.steps,
-        "{st}"
-    );
+    // One answer per frame 0 … steps − 1 (the last frame is not waited for), each waited for.
+    assert_eq!(st["ok"].as_u64().unwrap(), r.s.steps, "{st}");
+    assert_eq!(r.s.lockstep_timeouts, 0, "{j}");
     assert_eq!(st["repeated"], 0);
     // EMU_LOOP every period and EMU_STATUS every 10 ms (50 periods), from step 0 — plus a
     // resend of frame 0 when the controller's thread was not listening yet.
@@ -267,15 +261,15 @@ fn an_auto_trip_is_released_by_fresh_commands_alone() {
 
 /// Vertical rotor, `land`: control currents zero at the trip; the bias of the last command
 /// held until every touchdown bearing touches (the negative stiffness pulls the rotor over),
-/// then ramped to zero over 0.5 s. And the lock-step loop stays paced in the safe state: with
-/// the controller gone, each step waits up to one period for it, never runs free.
+/// then ramped to zero over 0.5 s. And lock-step keeps pace with the controller throughout:
+/// under `controller.loss` it still answers and the loop, which ignores the answers, waits
+/// for each one — before the trip and in the safe state — so no wait times out.
 #[test]
 fn vertical_land_holds_the_bias_until_landed_then_ramps_and_stays_paced() {
     let sc = lift_off(
         2.2,
         "[[fault]]\nkind = \"controller.loss\"\nstart_s = 0.6\n",
     );
-    let t0 = Instant::now();
     let r = run(
         "land",
         sc,
@@ -285,7 +279,6 @@ fn vertical_land_holds_the_bias_until_landed_then_ramps_and_stays_paced() {
         },
         PeerConfig::default(),
     );
-    let wall = t0.elapsed();
     let j = r.json();
     let trip = step_of_trip(&r);
     assert!((3100..=3106).contains(&trip), "{j}");
@@ -308,14 +301,14 @@ fn vertical_land_holds_the_bias_until_landed_then_ramps_and_stays_paced() {
     let half = at(landed_step + 1250);
     assert!((bias[half] / b0 - 0.5).abs() < 0.01, "{}", bias[half] / b0);
     assert_eq!(bias[at(landed_step + 2505)], 0.0);
-    // Paced: the 5500 steps after the trip took at least 0.9 × 1.1 s of wall time.
-    let after = (r.s.steps - trip) as f64 / RATE_HZ;
+    // Paced by the answers: every step from the loss (step 3000) on waited for one, ignored.
+    assert_eq!(r.s.lockstep_timeouts, 0, "{j}");
+    assert_eq!(r.s.lockstep_silent_steps, 0, "{j}");
     assert!(
-        wall >= Duration::from_secs_f64(0.9 * after),
-        "{after} s of loop time after the trip in {wall:?} of wall time"
+        r.s.ignored_answers >= r.s.steps - 3001,
+        "{} ignored answers over {} steps after the loss",
+        r.s.ignored_answers,
+        r.s.steps - 3000
     );
-    // The waits between the loss (step 3000) and the trip time out; those in the safe state
-    // are not counted as timeouts (a loaded machine may add a few 2 ms timeouts before).
-    let n = r.s.lockstep_timeouts;
-    assert!((trip - 3001..trip - 3000 + 50).contains(&n), "{n} timeouts");
+    assert!(r.peer.answered >= r.s.steps, "{} answers", r.peer.answered);
 }

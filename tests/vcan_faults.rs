@@ -145,8 +145,11 @@ fn sensor_faults_change_the_reading_sent_over_vcan() {
 /// trips 100 … 110 steps into the stop. The emulator's frames out: one EMU_LOOP per step and
 /// frame 0 (with its re-sends, counted in traffic.log), one EMU_STATUS per 50 steps and at 0,
 /// plus duplicates and babble, minus dropped and stopped frames and the 2 still in the delay
-/// line at its end — exactly. Each frame a fault keeps from the controller costs a 5 ms
-/// lock-step timeout: at least the dropped, delayed, corrupted and stopped ones.
+/// line at its end — exactly. Lock-step knows which periods' EMU_LOOP left intact: those
+/// dropped, corrupted or stopped, and the 2 periods at the delay's start with nothing leaving
+/// the delay line, have no answer to wait for (`lockstep_unawaited`); every other period
+/// waits for the answer echoing the counter its frame carried (delayed or jumped), and no
+/// wait times out.
 #[test]
 fn bus_faults_count_every_frame_over_vcan() {
     let Some(iface) = common::vcan::vcan_iface_or_skip("bus") else {
@@ -174,11 +177,8 @@ fn bus_faults_count_every_frame_over_vcan() {
     let expected = steps + sends_of_frame0 + (steps / 50 + 1) + f(2) + f(5) - f(0) - f(6) - 2;
     assert_eq!(u(&s["frames_out"]), expected, "{s}");
     assert_eq!(s["send_failures"], 0);
-    assert!(
-        o.timeouts() >= f(0) + f(1) + f(3) + f(4) + 100,
-        "{} timeouts",
-        o.timeouts()
-    );
+    assert_eq!(o.timeouts(), 0, "{s}");
+    assert_eq!(u(&s["lockstep_unawaited"]), f(0) + f(4) + f(6) + 2, "{s}");
 }
 
 /// Coil and amplifier faults (`amplifiers.toml`, 3.5 s) act on the coil currents the

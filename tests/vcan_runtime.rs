@@ -336,7 +336,10 @@ fn peer_killed_mid_run_trips_the_watchdog_and_the_rotor_lands() {
     assert_eq!(s["watchdog_trips"], 1, "{s}");
     assert_eq!(s["safe_state"], "hold-bias");
     assert!(s["touchdown_contacts"].as_u64().unwrap() >= 1, "{s}");
-    assert!(s["lockstep_timeouts"].as_u64().unwrap() >= 100);
+    // The first wait after the kill times out; the loop takes the controller for gone and
+    // steps on without waiting (a silent controller costs one timeout, not one per step).
+    assert_eq!(s["lockstep_timeouts"], 1, "{s}");
+    assert!(s["lockstep_silent_steps"].as_u64().unwrap() >= 100, "{s}");
     let trip = s["watchdog_first_trip_step"].as_u64().unwrap();
     assert!((2000..3000).contains(&trip), "tripped at step {trip}");
     let log = std::fs::read_to_string(dir.join("emulator.stderr")).unwrap();

@@ -197,9 +197,9 @@ fn bad_crc_slow_frames_set_the_crc_bit_over_vcan() {
         .any(|f| (*f as u32) & flags::CRC_ERROR != 0));
     let st = &s["supervision"]["statuses"];
     assert_eq!(st["wrong_crc"], 0, "{st}");
-    // (A late answer still counts, unless it is the last one and the run ended before it.)
-    let ok = u(&st["ok"]);
-    assert!((1000 - o.timeouts().min(1)..=1000).contains(&ok), "{st}");
+    // Every answer waited for, none late.
+    assert_eq!(u(&st["ok"]), 1000, "{st}");
+    assert_eq!(o.timeouts(), 0);
     assert_eq!(s["watchdog_trips"], 0);
 }
 
@@ -232,7 +232,9 @@ fn a_latched_trip_is_released_by_the_controller_process_rearming() {
     let t = o.trip(0);
     assert_eq!(s["watchdog_trips"], 1, "{s}");
     assert_eq!(t["cause"], "command_timeout");
-    // The ~100 waits from the loss to the trip time out by design.
+    // Under the loss the controller still answers and lock-step keeps pace with it: the trip
+    // comes at its step exactly, with no wait timed out.
+    assert_eq!(o.timeouts(), 0, "{s}");
     at_step(
         "trip",
         u(&t["step"]),
@@ -340,9 +342,9 @@ fn an_auto_trip_is_released_by_fresh_commands_over_vcan() {
 /// because each safe-state step costs about 1 ms inside UML): half after 500 steps, zero after
 /// 1005 (the supervisor sees the contact of the frame before). With the controller deaf from
 /// 3000 on, everything after is the plant's own: the landing (step 3828 here) is deterministic,
-/// well inside the 1.0 s run. And paced: the 1899 steps after the trip each waited a full
-/// period for an answer that never matches, so they took at least 1899 × 0.2 ms of wall time
-/// (a lower bound only: UML may be slower, never faster).
+/// well inside the 1.0 s run. And in lock-step throughout: the deaf emulator still waits for
+/// each of the controller's answers (it ignores what they say), before the trip and in the
+/// safe state, and no wait times out.
 #[test]
 fn vertical_land_holds_the_bias_until_landed_then_ramps_over_vcan() {
     let Some(iface) = common::vcan::vcan_iface_or_skip("land") else {
@@ -397,26 +399,18 @@ fn vertical_land_holds_the_bias_until_landed_then_ramps_over_vcan() {
     assert!((half - 0.5).abs() < 0.01, "{half}");
     assert!(bias[o.row(landed_step + 400)] > 0.0, "still ramping");
     assert_eq!(bias[o.row(landed_step + 1005)], 0.0);
-    let after = Duration::from_secs_f64((5000 - trip) as f64 / RATE_HZ);
-    assert!(
-        o.wall >= after,
-        "{after:?} of loop time after the trip in {:?}",
-        o.wall
-    );
+    assert_eq!(o.timeouts(), 0, "{}", o.s);
+    assert!(u(&o.s["ignored_answers"]) >= 5000 - 3001, "{}", o.s);
 }
 
 /// The controller is killed (SIGKILL) after its 2000th answer: the watchdog trips within
 /// 20 ms of loop time (100 steps, plus the few the killed process had answered before it
-/// died), the safe state applies, and the loop keeps stepping to the end — paced: from the
-/// kill on, every step waits for an answer that cannot come, a 5 ms timeout each while armed,
-/// one 0.2 ms period each after the trip, so the wall time from the kill to the exit is at
-/// least (steps − trip) × 0.2 ms. Only that lower bound is asserted (an unpaced loop would
-/// run these 2900 steps far faster; a slow machine is slower, never faster — inside UML a
-/// 0.2 ms wait takes about 1 ms). The timeouts counted are the 101 armed waits from the last
-/// answer to the trip (watchdog 100 steps + the trip's), none in the safe state; a loaded
-/// machine may add a few before the kill.
+/// died), the safe state applies, and the loop keeps stepping to the end. Lock-step takes
+/// the controller for gone at the first answer that does not come within the timeout (one
+/// timeout, 1 s by default) and then steps on without waiting for it: the rest of the run
+/// costs no wait per step.
 #[test]
-fn the_loop_stays_paced_after_the_controller_is_killed() {
+fn a_killed_controller_costs_one_timeout_and_the_loop_steps_on() {
     let Some(iface) = common::vcan::vcan_iface_or_skip("paced") else {
         return;
     };
@@ -432,10 +426,8 @@ fn the_loop_stays_paced_after_the_controller_is_killed() {
         Some(&mut e.proc),
     );
     c.proc.signal(libc::SIGKILL);
-    let killed = Instant::now();
     let _ = c.proc.wait_exit("the killed controller");
     let o = e.finish();
-    let since_kill = killed.elapsed();
     o.check_bookkeeping(5000);
     o.check_events_logged();
     let t = o.trip(0);
@@ -443,16 +435,13 @@ fn the_loop_stays_paced_after_the_controller_is_killed() {
     let trip = u(&t["step"]);
     assert!((2100..2200).contains(&trip), "tripped at {trip}");
     assert!(t["released_step"].is_null());
-    let timeouts = o.timeouts();
+    assert_eq!(o.timeouts(), 1, "{}", o.s);
+    // From the killed controller's last answer (2000 … 2100, 100 steps before the trip) on,
+    // every step but the one that timed out went without a wait.
+    let silent = u(&o.s["lockstep_silent_steps"]);
     assert!(
-        (101..151).contains(&timeouts),
-        "{timeouts} timeouts counted, trip at {trip}"
-    );
-    let paced = Duration::from_secs_f64((5000 - trip) as f64 / RATE_HZ);
-    assert!(
-        since_kill >= paced,
-        "{} steps after the trip in {since_kill:?}: faster than {paced:?}",
-        5000 - trip
+        (4899 - trip..=4999 - trip + 100).contains(&silent),
+        "{silent} steps without waiting, trip at {trip}"
     );
 }
 

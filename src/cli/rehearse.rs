@@ -28,8 +28,9 @@ pub struct RehearseArgs {
     /// step stays no longer than the rig's.
     #[arg(long)]
     pub rate_hz: Option<f64>,
-    /// Lock-step: step anyway after this long without an answer (counted), ms.
-    #[arg(long, default_value_t = 5.0)]
+    /// Lock-step: a controller that has not answered for this long is taken for gone
+    /// (counted), ms.
+    #[arg(long, default_value_t = 1000.0)]
     pub lockstep_timeout_ms: f64,
     /// Soak: repeat the scenario list until this much wall time has passed (0: once), min.
     /// Each round overwrites the per-scenario files; the report sums every round.

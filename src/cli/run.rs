@@ -9,7 +9,7 @@ use clap::Args;
 use amb_emu::runtime::clock::OverrunPolicy;
 use amb_emu::runtime::operator::{self, OperatorSource};
 use amb_emu::runtime::rt::RtSetup;
-use amb_emu::runtime::{LoopConfig, Pacing, Summary, SupervisionSettings};
+use amb_emu::runtime::{LoopConfig, Pacing, Summary, SupervisionSettings, LOCKSTEP_TIMEOUT_NS};
 use amb_emu::session::{Bus, Host, ServiceHost, Session};
 use amb_emu::supervision::safe_state::SafeState;
 use amb_emu::supervision::ReleasePolicy;
@@ -41,11 +41,13 @@ pub struct RunArgs {
     /// bearings; the controller lifts off).
     #[arg(long)]
     pub levitated: bool,
-    /// Lock-step (virtual time): one step per matching controller answer.
+    /// Lock-step (virtual time): each step waits for the controller's answer to its own frame
+    /// (matched by the echoed counter), so the run repeats whatever the machine's load.
     #[arg(long)]
     pub lockstep: bool,
-    /// Lock-step: wait this long for an answer before stepping anyway (counted), ms
-    /// [default: 100].
+    /// Lock-step: a controller that has not answered for this long is taken for gone (counted
+    /// in `lockstep_timeouts`; the loop then stops waiting until it answers again), ms
+    /// [default: 1000].
     #[arg(long, requires = "lockstep")]
     pub lockstep_timeout_ms: Option<f64>,
     /// Lock-step: wait this long for the controller's first answer, s [default: 10].
@@ -199,7 +201,8 @@ pub fn run(args: &RunArgs) -> Result<()> {
     cfg.pacing = if args.lockstep {
         let timeout_ms = flag(
             "--lockstep-timeout-ms",
-            args.lockstep_timeout_ms.unwrap_or(100.0),
+            args.lockstep_timeout_ms
+                .unwrap_or(LOCKSTEP_TIMEOUT_NS as f64 / 1e6),
             "ms",
             0.01,
             600_000.0,

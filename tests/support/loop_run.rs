@@ -59,8 +59,8 @@ pub fn lift_off(duration_s: f64, extra: &str) -> Scenario {
     ))
 }
 
-/// Runs the loop in lock-step (2 ms timeout) against the simulated controller until the
-/// scenario ends.
+/// Runs the loop in lock-step (the default pacing) against the simulated controller until
+/// the scenario ends.
 pub fn run(
     name: &str,
     sc: Scenario,
@@ -69,10 +69,7 @@ pub fn run(
 ) -> Run {
     let rig = load_rig(&rig_path(), &sc.overrides).unwrap();
     let mut cfg = LoopConfig::new(RATE_HZ);
-    cfg.pacing = Pacing::LockStep {
-        timeout_ns: 2_000_000,
-        peer_wait_ns: 20_000_000_000,
-    };
+    cfg.pacing = Pacing::LOCKSTEP;
     cfg.steps = (sc.duration_s * RATE_HZ).round() as u64;
     // As `amb-hil run --scenario`: the drive follows the scenario's speed profile.
     cfg.speed_profile = Some(sc.clone());

@@ -206,9 +206,6 @@ pub fn emulator_on(
         .arg("--summary")
         .arg(dir.join("summary.json"))
         .args(extra);
-    if !extra.contains(&"--lockstep-timeout-ms") {
-        c.args(["--lockstep-timeout-ms", "5"]);
-    }
     c.stdout(Stdio::null()).stderr(Stdio::piped());
     let started = Instant::now();
     let mut child = c.spawn().expect("spawn amb-hil run");

@@ -10,6 +10,7 @@ pub mod assembly;
 pub mod builtin;
 pub mod config;
 pub mod error;
+pub mod expect;
 pub mod fault_spec;
 pub mod scenario;
 pub mod zones;

@@ -46,6 +46,8 @@ struct RawScenario {
     output: Option<RawOutput>,
     #[serde(default)]
     fault: Vec<crate::fault_spec::RawFault>,
+    #[serde(default)]
+    expect: Vec<crate::expect::RawExpect>,
 }
 
 #[derive(Debug, Deserialize)]
@@ -146,6 +148,8 @@ pub struct Scenario {
     pub modal_telemetry: bool,
     /// What goes wrong (`[[fault]]`; the emulator plays them, offline runs refuse them).
     pub faults: Vec<crate::fault_spec::FaultSpec>,
+    /// What the run must show (`[[expect]]`), checked after it.
+    pub expectations: Vec<crate::expect::Expectation>,
     /// The scenario file and the line of `duration_s`, for errors found when the scenario
     /// meets a rig (`None` for built-in scenarios).
     pub duration_at: Option<(PathBuf, usize)>,
@@ -171,6 +175,7 @@ impl Scenario {
             decimation: 10,
             modal_telemetry: false,
             faults: vec![],
+            expectations: vec![],
             duration_at: None,
         }
     }
@@ -273,6 +278,7 @@ impl Scenario {
                 (dec, o.modal.unwrap_or(false))
             }
         };
+        let faults = crate::fault_spec::parse(src, &raw.fault)?;
         let name = raw.scenario.name.clone().unwrap_or_else(|| {
             src.path
                 .file_stem()
@@ -290,7 +296,12 @@ impl Scenario {
             overrides,
             decimation,
             modal_telemetry,
-            faults: crate::fault_spec::parse(src, &raw.fault)?,
+            expectations: crate::expect::parse(
+                src,
+                &raw.expect,
+                &faults.iter().map(|f| f.name.clone()).collect::<Vec<_>>(),
+            )?,
+            faults,
             duration_at: Some((src.path.clone(), src.line_of(d.span().start))),
         })
     }

@@ -9,6 +9,7 @@ pub mod case_study;
 pub mod check;
 pub mod commission;
 pub mod demo;
+pub mod expect;
 pub mod plot;
 pub mod progress;
 pub mod rehearse;

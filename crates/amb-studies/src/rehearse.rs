@@ -22,6 +22,7 @@ use amb_emu::telemetry::read_columns;
 use amb_rig::config::{load_rig, Override, Rig};
 use amb_rig::scenario::Scenario;
 
+use crate::expect::{self, Check, Evidence, Telemetry};
 use crate::{Error, Result};
 
 /// Recovery band: a sensor is back when within this many times its pre-fault peak …
@@ -163,6 +164,8 @@ pub struct ScenarioReport {
     pub faults: Vec<FaultOutcome>,
     /// Counts of what the run handled (rx.*, supervision.*, faults.*, loop.*).
     pub events: BTreeMap<String, u64>,
+    /// The scenario's expectations, checked.
+    pub expectations: Vec<Check>,
     /// The loop's figures (None when it did not return a summary).
     #[serde(skip)]
     pub summary: Option<Summary>,
@@ -737,9 +740,15 @@ pub struct Outcome {
 }
 
 impl Outcome {
-    /// A run that did not complete, or a telemetry row lost, fails the rehearsal.
+    /// A run that did not complete, a telemetry row lost, or an expectation not met fails the
+    /// rehearsal.
     pub fn result(&self) -> Result<()> {
         let r = &self.report;
+        let checks: Vec<Check> = r
+            .last_round
+            .iter()
+            .flat_map(|x| x.expectations.iter().cloned())
+            .collect();
         if r.crashed > 0 || r.rows_lost > 0 {
             return Err(Error::Run(format!(
                 "rehearsal: {} of {} runs did not complete, {} telemetry rows lost (see {})",
@@ -749,7 +758,10 @@ impl Outcome {
                 self.report_md.display()
             )));
         }
-        Ok(())
+        match expect::failure("rehearsal", &checks) {
+            Some(e) => Err(e),
+            None => Ok(()),
+        }
     }
 }
 
@@ -786,6 +798,7 @@ fn rehearse_one(
         readings: vec![],
         faults: vec![],
         events: BTreeMap::new(),
+        expectations: Vec::new(),
         summary: None,
     };
     let _ = std::fs::remove_dir_all(dir);
@@ -826,6 +839,18 @@ fn rehearse_one(
                 .iter()
                 .filter_map(|n| n.strip_prefix("sensor_").map(str::to_owned))
                 .collect();
+            let ev = Evidence {
+                summary: s,
+                telemetry: Some(Telemetry {
+                    names: &names,
+                    cols: &cols,
+                }),
+                faults: &rep.faults,
+            };
+            match expect::check(&sc.expectations, &ev) {
+                Ok(c) => rep.expectations = c,
+                Err(e) => rep.error = Some(e.to_string()),
+            }
         }
         Err(e) => rep.error = Some(e.to_string()),
     }
@@ -872,6 +897,27 @@ pub fn markdown(r: &Report) -> String {
             x.controller_rearms,
             x.error.as_deref().unwrap_or("completed")
         );
+    }
+    if r.last_round.iter().any(|x| !x.expectations.is_empty()) {
+        let _ = writeln!(
+            m,
+            "\n## Expectations\n\nWhat each scenario states the controller must achieve \
+             (`[[expect]]`), measured against its limit.\n\n\
+             | scenario | expectation | measured | limit | result |\n| --- | --- | --- | --- | --- |"
+        );
+        for x in &r.last_round {
+            for c in &x.expectations {
+                let _ = writeln!(
+                    m,
+                    "| {} | {} | {} | {} | {} |",
+                    x.scenario,
+                    c.name,
+                    c.measured,
+                    c.limit,
+                    if c.passed { "pass" } else { "**FAIL**" }
+                );
+            }
+        }
     }
     for x in &r.last_round {
         let _ = writeln!(m, "\n## {} — {}\n", x.scenario, x.description);

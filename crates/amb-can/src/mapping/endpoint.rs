@@ -321,6 +321,12 @@ impl<O: Side, I: Side> Endpoint<O, I> {
         self.out[i].plan.id
     }
 
+    /// Whether `f` is a frame of sent message `i` (id and format).
+    pub fn is_output(&self, i: usize, f: &Frame) -> bool {
+        let p = &self.out[i].plan;
+        f.id == p.id && f.extended == p.extended
+    }
+
     /// The rolling-counter signal of sent message `i` and whether the message has a CRC.
     pub fn output_counter(&self, i: usize) -> Option<(SignalPlan, bool)> {
         let m = &self.out[i];
@@ -466,6 +472,24 @@ impl<O: Side, I: Side> Endpoint<O, I> {
     /// must echo.
     pub fn loop_counter(&self) -> Option<u32> {
         self.loop_counter
+    }
+
+    /// The echo a received loop command frame carries, if it is one that [`Endpoint::accept`]
+    /// would take (known id, kind, length and CRC), without storing anything: how a deaf
+    /// emulator (an injected controller loss) still keeps pace with the answers it ignores.
+    pub fn peek_loop_echo(&self, f: &Frame) -> Option<u32> {
+        let key = id_key(f.id, f.extended);
+        let r = self.inp.iter().find(|m| m.key == key)?;
+        let data = f.payload();
+        if !r.is_loop || f.rtr || f.fd != r.plan.fd || data.len() != r.plan.len {
+            return None;
+        }
+        if r.crc && !crc::verify(data) {
+            return None;
+        }
+        decode_raw(r.plan.signal(r.echo?), data)
+            .ok()
+            .map(|v| v as u32)
     }
 
     /// Checks one received frame — kind (classic/FD, no remote frames), length, CRC, decoding,

@@ -88,6 +88,10 @@ impl Emulator {
         let loop_frames = (0..endpoint.outputs())
             .filter(|&i| endpoint.output_is_loop(i))
             .count();
+        let answered_output = (0..endpoint.outputs())
+            .rev()
+            .find(|&i| endpoint.output_is_loop(i))
+            .and_then(|i| endpoint.output_counter(i).map(|(plan, _)| (i, plan)));
         let loop_inputs = (0..endpoint.inputs())
             .filter(|&i| endpoint.input_is_loop(i))
             .count() as u32;
@@ -131,6 +135,12 @@ impl Emulator {
             rate_mismatches: 0,
             lockstep_timeouts: 0,
             startup_resends: 0,
+            ignored_answers: 0,
+            answered_output,
+            answered_frame: None,
+            controller_silent: false,
+            lockstep_unawaited: 0,
+            lockstep_silent_steps: 0,
             telemetry_rows: 0,
             telemetry_dropped: 0,
             traffic_dropped: 0,

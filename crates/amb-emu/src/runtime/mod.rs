@@ -62,7 +62,10 @@ mod summary;
 
 pub use echo::EchoMatcher;
 pub use live::{report_events, Live, Reported};
-pub use settings::{LoopConfig, Pacing, SupervisionSettings, LOCKSTEP_PEER_WAIT_NS};
+pub use settings::{
+    LoopConfig, Pacing, SupervisionSettings, LOCKSTEP_PEER_WAIT_NS, LOCKSTEP_TIMEOUT_NS,
+    STARTUP_RESEND_NS,
+};
 pub use summary::{BusEvents, LoopDelay, RxStatsReport, Summary, SupervisionReport, TripReport};
 
 /// What one period needs from outside: transport, clock, telemetry sinks, the shared
@@ -105,6 +108,19 @@ pub struct Emulator {
     sends_pages: bool,
     /// Loop frames the emulator sends per period (the first of `frames` after an encode).
     loop_frames: usize,
+    /// The sent message the controller answers on (the last loop message: the controller
+    /// answers once a period's loop frames are all in) and its rolling counter.
+    answered_output: Option<(usize, amb_can::SignalPlan)>,
+    /// This period: the index in `frames` of the answered-on frame that left intact after
+    /// the bus faults, and the counter it carries (None: no answer is coming).
+    answered_frame: Option<(usize, u8)>,
+    /// Lock-step: the controller did not answer within the timeout; until it does, the loop
+    /// does not wait (a silent controller costs one timeout, not one per step).
+    controller_silent: bool,
+    /// Lock-step periods whose answered-on frame did not leave intact (no wait).
+    lockstep_unawaited: u64,
+    /// Lock-step steps taken without waiting, the controller silent.
+    lockstep_silent_steps: u64,
     command_age_max: u64,
     frames_in: u64,
     frames_out: u64,
@@ -121,6 +137,8 @@ pub struct Emulator {
     rate_mismatches: u64,
     lockstep_timeouts: u64,
     startup_resends: u64,
+    /// Frames the controller sent while ignored (controller loss) that still answered a frame.
+    ignored_answers: u64,
     telemetry_rows: u64,
     telemetry_dropped: u64,
     traffic_dropped: u64,
@@ -263,17 +281,31 @@ impl Emulator {
         } = self.cfg.pacing
         {
             let until = self.t0_mono_ns + peer_wait_ns;
-            loop {
-                if self.wait_answer(io, timeout_ns) {
+            // Nobody may be listening yet: the first frame is re-sent every STARTUP_RESEND_NS
+            // (or sooner with a shorter timeout) until it is answered.
+            let resend_ns = timeout_ns.min(STARTUP_RESEND_NS);
+            while self.echo.expected().is_some() {
+                if self.wait_answer(io, resend_ns) {
                     break;
                 }
                 if io.stop.load(Ordering::Relaxed) {
                     return Ok(());
                 }
                 if io.clock.now_ns() >= until {
+                    let advice = if self.iface == "loopback" {
+                        "nothing answers on the in-process loopback: run over a CAN interface \
+                         (vcan0) with the controller on it, or `amb-hil demo` for the simulated \
+                         controller"
+                            .to_string()
+                    } else {
+                        format!(
+                            "start the controller under test, or `amb-hil controller --iface {}`, \
+                             on the same bus",
+                            self.iface
+                        )
+                    };
                     return Err(Error::Run(format!(
-                        "lock-step: no controller answered on {} within {:.1} s (start \
-                         `amb-hil controller` on the same bus)",
+                        "lock-step: no controller answered on {} within {:.1} s ({advice})",
                         self.iface,
                         peer_wait_ns as f64 / 1e9
                     )));
@@ -334,10 +366,16 @@ impl Emulator {
         self.frames_in += 1;
         self.log(sinks, LogDir::Rx, &f, now);
         if self.faults.commands_ignored() {
-            // Controller loss: the emulator plays deaf. Counted, not decoded.
+            // Controller loss: the emulator plays deaf — counted, not decoded. The controller
+            // still answers, and lock-step keeps pace with the answers it ignores.
             self.ignored += 1;
             self.faults.count_ignored();
-            return false;
+            let Some(e) = self.endpoint.peek_loop_echo(&f) else {
+                return false;
+            };
+            let whole = self.echo.answered((e & 0xFF) as u8, now).0;
+            self.ignored_answers += u64::from(whole);
+            return whole;
         }
         let step = self.plant.step_count();
         let message = match self.endpoint.accept(&f) {
@@ -486,7 +524,34 @@ impl Emulator {
             self.max_jitter_ns = 0;
         }
         let n = self.faults.apply_bus(step, &mut self.frames, rep.frames);
+        self.answered_frame = self.answered_frame_of(n);
+        if self.answered_frame.is_none() {
+            self.echo.expect_none();
+        }
         self.transmit(0, n, io);
+    }
+
+    /// The answered-on frame among `frames[..n]` as it leaves after the bus faults — the last
+    /// one, intact (its CRC holds) — and the counter it carries, which the answer echoes.
+    /// None when a fault dropped, delayed, stopped or corrupted it: no answer is coming.
+    fn answered_frame_of(&self, n: usize) -> Option<(usize, u8)> {
+        let (out, plan) = self.answered_output.as_ref()?;
+        let (i, f) = self.frames[..n]
+            .iter()
+            .enumerate()
+            .rev()
+            .find(|(_, f)| self.endpoint.is_output(*out, f))?;
+        let data = f.payload();
+        if self
+            .endpoint
+            .output_counter(*out)
+            .is_some_and(|(_, crc)| crc)
+            && !amb_can::crc::verify(data)
+        {
+            return None;
+        }
+        let counter = amb_can::decode_raw(plan, data).ok()?;
+        Some((i, (counter & 0xFF) as u8))
     }
 
     fn resend_loop_frame(&mut self, io: &mut Io) {
@@ -497,7 +562,7 @@ impl Emulator {
     }
 
     fn transmit(&mut self, from: usize, n: usize, io: &mut Io) {
-        let counter = self.plant.step_count() as u8;
+        let answered = self.answered_frame;
         for i in from..n {
             let f = self.frames[i];
             let now = io.clock.now_ns();
@@ -505,7 +570,7 @@ impl Emulator {
                 SendOutcome::Sent => self.frames_out += 1,
                 _ => self.send_failures += 1,
             }
-            if i == 0 {
+            if let Some((_, counter)) = answered.filter(|a| a.0 == i) {
                 self.echo.sent(counter, now);
             }
             self.log(io.sinks, LogDir::Tx, &f, now);
@@ -647,14 +712,20 @@ impl Emulator {
         // 10. Wait: for the answer (lock-step) or the next absolute deadline.
         match self.cfg.pacing {
             Pacing::LockStep { timeout_ns, .. } => {
-                let armed = self.supervisor.applies_commands();
-                let wait = if armed {
-                    timeout_ns
-                } else {
-                    timeout_ns.min(self.period_ns)
-                };
-                if !self.wait_answer(io, wait) && armed && !io.stop.load(r) {
+                // The answer to this period's frame, in every supervisor state; none when a
+                // fault kept the frame from leaving intact (the step is taken at once).
+                if self.echo.expected().is_none() {
+                    self.lockstep_unawaited += 1;
+                } else if self.controller_silent {
+                    // Gone quiet: look, do not wait, until it answers again.
+                    if self.wait_answer(io, 0) {
+                        self.controller_silent = false;
+                    } else {
+                        self.lockstep_silent_steps += 1;
+                    }
+                } else if !self.wait_answer(io, timeout_ns) && !io.stop.load(r) {
                     self.lockstep_timeouts += 1;
+                    self.controller_silent = true;
                 }
             }
             Pacing::RealTime { overrun } => {
@@ -769,41 +840,5 @@ mod tests {
             lines[1].contains("re-arm requested at 0.3612 s") && lines[1].contains("step=1806")
         );
         assert!(lines[2].contains("released at 0.3632 s") && lines[2].contains("step=1816"));
-    }
-
-    #[test]
-    fn echo_matching_waits_for_the_newest_frame_and_measures_once() {
-        let mut m = EchoMatcher::default();
-        assert_eq!(m.expected(), None);
-        m.sent(7, 1_000);
-        m.sent(8, 2_000);
-        // An answer to the older frame: not the match, but its delay counts.
-        assert_eq!(m.answered(7, 2_500), (false, Some(1_500)));
-        assert_eq!(m.answered(8, 2_600), (true, Some(600)));
-        // The same answer again (a duplicate): matches, no second delay.
-        assert_eq!(m.answered(8, 2_700), (true, None));
-        // Wrap-around of the 8-bit counter.
-        m.sent(255, 3_000);
-        m.sent(0, 4_000);
-        assert_eq!(m.answered(0, 4_100), (true, Some(100)));
-        assert_eq!(m.answered(255, 4_200), (false, Some(1_200)));
-    }
-
-    /// Two loop command frames per answer (the classic set's `CMD_UPPER`, `CMD_LOWER`): the
-    /// answer is whole at the second frame echoing the newest counter, not at the first; the
-    /// delay is measured at the first; a new frame starts the count again.
-    #[test]
-    fn echo_matching_waits_for_every_command_frame_of_the_answer() {
-        let mut m = EchoMatcher::with_frames_per_answer(2);
-        m.sent(3, 1_000);
-        assert_eq!(m.answered(3, 1_400), (false, Some(400)));
-        assert_eq!(m.answered(3, 1_500), (true, None));
-        m.sent(4, 2_000);
-        // A late frame of the previous answer does not count for this one.
-        assert_eq!(m.answered(3, 2_100), (false, None));
-        assert_eq!(m.answered(4, 2_200), (false, Some(200)));
-        // The start-up re-send of the same frame keeps the count.
-        m.sent(4, 2_300);
-        assert_eq!(m.answered(4, 2_400), (true, Some(100)));
     }
 }

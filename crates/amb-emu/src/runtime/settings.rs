@@ -25,11 +25,19 @@ pub enum Pacing {
 /// Lock-step: how long the loop waits for the controller's first answer by default, ns.
 pub const LOCKSTEP_PEER_WAIT_NS: u64 = 10_000_000_000;
 
+/// Lock-step: how long the loop waits for an answer before it takes the controller for gone,
+/// by default, ns. Only a controller that stopped answering reaches it — never a busy machine
+/// — so a run's telemetry depends on the controller's answers alone.
+pub const LOCKSTEP_TIMEOUT_NS: u64 = 1_000_000_000;
+
+/// Lock-step start-up: the first frame is sent again this often until it is answered, ns.
+pub const STARTUP_RESEND_NS: u64 = 100_000_000;
+
 impl Pacing {
-    /// Lock-step with the default 100 ms timeout and 10 s first wait: the one lock-step
-    /// default of every front end.
+    /// Lock-step with the default 1 s timeout and 10 s first wait: the one lock-step default
+    /// of every front end.
     pub const LOCKSTEP: Pacing = Pacing::LockStep {
-        timeout_ns: 100_000_000,
+        timeout_ns: LOCKSTEP_TIMEOUT_NS,
         peer_wait_ns: LOCKSTEP_PEER_WAIT_NS,
     };
 

@@ -192,10 +192,23 @@ pub struct Summary {
     pub traffic_dropped: u64,
     /// Loop delay.
     pub loop_delay: LoopDelay,
-    /// Lock-step waits that timed out.
+    /// Lock-step waits that timed out: the controller stopped answering (each one starts a
+    /// stretch of `lockstep_silent_steps`).
     pub lockstep_timeouts: u64,
+    /// Lock-step steps taken without waiting because the controller had stopped answering.
+    pub lockstep_silent_steps: u64,
+    /// Lock-step periods with no answer to wait for: an injected bus fault dropped, delayed,
+    /// stopped or corrupted the frame the controller answers on.
+    pub lockstep_unawaited: u64,
+    /// Lock-step answers that repeated an answered frame's echo (a frozen controller re-sending
+    /// its last command): they pace the loop; the supervision judges them.
+    pub lockstep_repeats: u64,
+    /// Answers that came while a controller-loss fault made the emulator ignore them: they
+    /// pace the loop, their commands are not applied.
+    pub ignored_answers: u64,
     /// Lock-step start-up: times the first loop frames were sent again because no controller
-    /// had answered them yet (one per `timeout_ns` of waiting).
+    /// had answered them yet (one per [`STARTUP_RESEND_NS`](super::STARTUP_RESEND_NS) of
+    /// waiting, or the timeout if shorter).
     pub startup_resends: u64,
     /// Receive counters.
     pub rx: RxStatsReport,
@@ -311,6 +324,10 @@ impl Emulator {
                 phase_cost_deg_p99: 360.0 * fc * tau.p99 * 1e-6,
             },
             lockstep_timeouts: self.lockstep_timeouts,
+            lockstep_silent_steps: self.lockstep_silent_steps,
+            lockstep_unawaited: self.lockstep_unawaited,
+            lockstep_repeats: self.echo.repeats(),
+            ignored_answers: self.ignored_answers,
             startup_resends: self.startup_resends,
             rx,
             peak_displacement_m: self

@@ -463,6 +463,39 @@ impl Supervisor {
 mod tests {
     use super::safe_state::SafeState;
     use super::*;
+
+    /// The trip causes a scenario's `[[expect]]` may name are the ones the summary writes,
+    /// all of them (the match is exhaustive: a new cause must be named there too).
+    #[test]
+    fn expectations_name_every_trip_cause() {
+        let all = [
+            TripCause::None,
+            TripCause::NoController,
+            TripCause::CommandTimeout,
+            TripCause::LinkInvalid,
+            TripCause::HeartbeatLost,
+            TripCause::Operator,
+        ];
+        let named: Vec<String> = all
+            .iter()
+            .filter(|c| match c {
+                TripCause::None => false,
+                TripCause::NoController
+                | TripCause::CommandTimeout
+                | TripCause::LinkInvalid
+                | TripCause::HeartbeatLost
+                | TripCause::Operator => true,
+            })
+            .map(|c| {
+                serde_json::to_value(c)
+                    .unwrap()
+                    .as_str()
+                    .unwrap()
+                    .to_string()
+            })
+            .collect();
+        assert_eq!(named, amb_rig::expect::TRIP_CAUSES);
+    }
     use amb_core::rotor::Orientation;
 
     fn cfg(release: ReleasePolicy) -> SupervisionConfig {

@@ -1,0 +1,638 @@
+//! Expectations of a scenario (`[[expect]]`): what a run must show, stated in the scenario and
+//! checked after `run`, `rehearse` and `simulate` (`amb_studies::expect`). Each names its
+//! measured quantity and its limit; a failed one fails the command (exit 1), a misspelled or
+//! ill-formed one is a configuration error naming the file, the line and the key (exit 2).
+//!
+//! ```toml
+//! [[expect]]
+//! kind = "trip"                        # a trip …
+//! fault = "controller silent 100 ms"   # … within `within_s` of this fault's start
+//! cause = "command_timeout"            # of this cause (optional)
+//! within_s = 0.03
+//! released_within_s = 0.3              # and released this soon after it (optional)
+//!
+//! [[expect]]
+//! kind = "no_trip"                     # no trip at all (or in from_s … to_s)
+//!
+//! [[expect]]
+//! kind = "peak_displacement"           # the largest radius at a sensor, in a window:
+//! sensor = "upper"
+//! max_m = 60e-6                        # at most this, or
+//! # zone = "B"                         # at worst this ISO 14839-2 zone
+//! from_s = 0.5                         # window (optional; default the whole run)
+//! to_s = 1.0
+//!
+//! [[expect]]
+//! kind = "contacts"                    # at most `max` touchdown contact onsets in a window
+//! max = 0
+//!
+//! [[expect]]
+//! kind = "recovery"                    # every sensor back within the rehearsal's band
+//! fault = "upper x stuck"              # (3 × its pre-fault peak, at least 20 µm)
+//! within_s = 0.5                       # this soon after the fault's end
+//!
+//! [[expect]]
+//! kind = "count"                       # at most `max` of a counter of the summary:
+//! counter = "overruns"                 # overruns, kernel_drops, lockstep_timeouts,
+//! max = 0                              # e2e.<ok|repeated|wrong_sequence|wrong_crc|…>
+//! ```
+
+use std::path::PathBuf;
+
+use serde::Deserialize;
+use toml::Spanned;
+
+use crate::config::Source;
+use crate::zones::Zone;
+use crate::Result;
+
+/// The `[[expect]]` table as read, every key it may hold.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RawExpect {
+    kind: Spanned<String>,
+    name: Option<String>,
+    fault: Option<Spanned<String>>,
+    cause: Option<Spanned<String>>,
+    within_s: Option<Spanned<f64>>,
+    released_within_s: Option<Spanned<f64>>,
+    sensor: Option<Spanned<String>>,
+    max_m: Option<Spanned<f64>>,
+    zone: Option<Spanned<String>>,
+    from_s: Option<Spanned<f64>>,
+    to_s: Option<Spanned<f64>>,
+    max: Option<Spanned<i64>>,
+    counter: Option<Spanned<String>>,
+}
+
+/// Trip causes an expectation may name, as the summary names them (`amb_emu`'s `TripCause`;
+/// a test there checks that the two lists agree).
+pub const TRIP_CAUSES: [&str; 5] = [
+    "no_controller",
+    "command_timeout",
+    "link_invalid",
+    "heartbeat_lost",
+    "operator",
+];
+
+/// The E2E statuses a `count` expectation may name (`e2e.<status>`).
+pub const E2E_STATUSES: [&str; 6] = [
+    "ok",
+    "ok_some_lost",
+    "repeated",
+    "wrong_sequence",
+    "wrong_crc",
+    "no_new_data",
+];
+
+/// A part of the run, s of loop time (`to_s` None: to the end).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Window {
+    /// Start, s.
+    pub from_s: f64,
+    /// End, s (None: the end of the run).
+    pub to_s: Option<f64>,
+}
+
+impl Window {
+    /// The whole run.
+    pub const ALL: Window = Window {
+        from_s: 0.0,
+        to_s: None,
+    };
+
+    /// Whether time `t_s` is inside.
+    pub fn contains(&self, t_s: f64) -> bool {
+        t_s >= self.from_s && self.to_s.is_none_or(|e| t_s <= e)
+    }
+
+    /// "0.5 … 1 s", "the whole run", "from 2 s".
+    pub fn text(&self) -> String {
+        match (self.from_s, self.to_s) {
+            (0.0, None) => "the whole run".into(),
+            (f, None) => format!("from {f} s"),
+            (f, Some(t)) => format!("{f} … {t} s"),
+        }
+    }
+}
+
+/// A limit on a displacement: a length or an ISO 14839-2 zone.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum DisplacementLimit {
+    /// At most this radius, m.
+    MaxM(f64),
+    /// At worst this zone.
+    Zone(Zone),
+}
+
+/// A counter of the run's summary.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum Counter {
+    /// Real-time overruns.
+    Overruns,
+    /// Frames the kernel dropped from the receive queue.
+    KernelDrops,
+    /// Lock-step answers that did not come within the timeout.
+    LockstepTimeouts,
+    /// Command frames of one E2E status (one of [`E2E_STATUSES`]).
+    E2e(String),
+}
+
+impl Counter {
+    /// Its name in a scenario.
+    pub fn name(&self) -> String {
+        match self {
+            Counter::Overruns => "overruns".into(),
+            Counter::KernelDrops => "kernel_drops".into(),
+            Counter::LockstepTimeouts => "lockstep_timeouts".into(),
+            Counter::E2e(s) => format!("e2e.{s}"),
+        }
+    }
+}
+
+/// What is expected.
+#[derive(Debug, Clone, PartialEq)]
+pub enum ExpectKind {
+    /// No trip in the window.
+    NoTrip {
+        /// Where.
+        window: Window,
+    },
+    /// A trip within `within_s` of the fault's start, of the cause if given, released within
+    /// `released_within_s` if given.
+    Trip {
+        /// The fault whose start the time counts from (None: the start of the run).
+        fault: Option<String>,
+        /// The cause (one of [`TRIP_CAUSES`]).
+        cause: Option<String>,
+        /// Latest time after the start, s.
+        within_s: f64,
+        /// Latest release after the trip, s.
+        released_within_s: Option<f64>,
+    },
+    /// The largest radius at a sensor in a window.
+    PeakDisplacement {
+        /// The sensor.
+        sensor: String,
+        /// Its limit.
+        limit: DisplacementLimit,
+        /// Where.
+        window: Window,
+    },
+    /// Touchdown contact onsets in a window.
+    Contacts {
+        /// At most this many.
+        max: u64,
+        /// Where.
+        window: Window,
+    },
+    /// Every sensor back within its band this soon after the fault's end.
+    Recovery {
+        /// The fault.
+        fault: String,
+        /// Latest time after its end, s.
+        within_s: f64,
+    },
+    /// At most `max` of a summary counter.
+    Count {
+        /// The counter.
+        counter: Counter,
+        /// At most this many.
+        max: u64,
+    },
+}
+
+impl ExpectKind {
+    /// Whether checking it needs the bus, the supervision or faults (not an offline run).
+    pub fn needs_the_emulator(&self) -> bool {
+        matches!(
+            self,
+            ExpectKind::NoTrip { .. }
+                | ExpectKind::Trip { .. }
+                | ExpectKind::Recovery { .. }
+                | ExpectKind::Count { .. }
+        )
+    }
+}
+
+/// One validated `[[expect]]`.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Expectation {
+    /// Its name (`name`, or made from what it says).
+    pub name: String,
+    /// What it expects.
+    pub kind: ExpectKind,
+    /// The scenario file and the line of its `kind`.
+    pub file: PathBuf,
+    /// 1-based line.
+    pub line: usize,
+}
+
+/// Expectations of one scenario at most.
+pub const MAX_EXPECTATIONS: usize = 256;
+
+/// Validates the `[[expect]]` tables of a scenario; `faults`: the names of its faults, which
+/// `fault` keys must name.
+pub fn parse(src: &Source, raw: &[RawExpect], faults: &[String]) -> Result<Vec<Expectation>> {
+    if raw.len() > MAX_EXPECTATIONS {
+        return Err(crate::Error::Config {
+            file: src.path.clone(),
+            line: 0,
+            key: "expect".into(),
+            message: format!(
+                "{} expectations; at most {MAX_EXPECTATIONS} per scenario",
+                raw.len()
+            ),
+        });
+    }
+    raw.iter()
+        .enumerate()
+        .map(|(i, e)| parse_one(src, i, e, faults))
+        .collect()
+}
+
+/// Keys each kind takes besides `kind` and `name`.
+fn allowed(kind: &str) -> Option<&'static [&'static str]> {
+    Some(match kind {
+        "no_trip" => &["from_s", "to_s"],
+        "trip" => &["fault", "cause", "within_s", "released_within_s"],
+        "peak_displacement" => &["sensor", "max_m", "zone", "from_s", "to_s"],
+        "contacts" => &["max", "from_s", "to_s"],
+        "recovery" => &["fault", "within_s"],
+        "count" => &["counter", "max"],
+        _ => return None,
+    })
+}
+
+fn parse_one(src: &Source, i: usize, e: &RawExpect, faults: &[String]) -> Result<Expectation> {
+    let key = |k: &str| format!("expect[{i}].{k}");
+    let kind = e.kind.get_ref().as_str();
+    let Some(keys) = allowed(kind) else {
+        return Err(src.error_at(
+            &e.kind,
+            &key("kind"),
+            format!(
+                "`{kind}` is not an expectation (no_trip, trip, peak_displacement, contacts, \
+                 recovery, count)"
+            ),
+        ));
+    };
+    // A key the kind does not take is a mistake, not something to ignore.
+    let given: [(&str, Option<usize>); 11] = [
+        ("fault", e.fault.as_ref().map(|v| v.span().start)),
+        ("cause", e.cause.as_ref().map(|v| v.span().start)),
+        ("within_s", e.within_s.as_ref().map(|v| v.span().start)),
+        (
+            "released_within_s",
+            e.released_within_s.as_ref().map(|v| v.span().start),
+        ),
+        ("sensor", e.sensor.as_ref().map(|v| v.span().start)),
+        ("max_m", e.max_m.as_ref().map(|v| v.span().start)),
+        ("zone", e.zone.as_ref().map(|v| v.span().start)),
+        ("from_s", e.from_s.as_ref().map(|v| v.span().start)),
+        ("to_s", e.to_s.as_ref().map(|v| v.span().start)),
+        ("max", e.max.as_ref().map(|v| v.span().start)),
+        ("counter", e.counter.as_ref().map(|v| v.span().start)),
+    ];
+    for (k, at) in given {
+        if let Some(at) = at.filter(|_| !keys.contains(&k)) {
+            return Err(src.error_at_offset(
+                at,
+                &key(k),
+                format!(
+                    "a `{kind}` expectation takes no `{k}` (it takes {})",
+                    keys.join(", ")
+                ),
+            ));
+        }
+    }
+    let need = |v: Option<&Spanned<f64>>, k: &str| -> Result<f64> {
+        let v = v.ok_or_else(|| {
+            src.error_at(
+                &e.kind,
+                &key(k),
+                format!("a `{kind}` expectation needs `{k}`"),
+            )
+        })?;
+        positive_time(src, v, &key(k))
+    };
+    let window = || -> Result<Window> {
+        let from_s = match &e.from_s {
+            Some(v) => time(src, v, &key("from_s"))?,
+            None => 0.0,
+        };
+        let to_s = match &e.to_s {
+            Some(v) => Some(time(src, v, &key("to_s"))?),
+            None => None,
+        };
+        if let (Some(t), Some(v)) = (to_s, &e.to_s) {
+            if t <= from_s {
+                return Err(src.error_at(v, &key("to_s"), "must be after `from_s`"));
+            }
+        }
+        Ok(Window { from_s, to_s })
+    };
+    let fault_name = |v: &Spanned<String>| -> Result<String> {
+        let n = v.get_ref();
+        if faults.iter().any(|f| f == n) {
+            Ok(n.clone())
+        } else {
+            Err(src.error_at(
+                v,
+                &key("fault"),
+                format!(
+                    "the scenario has no fault named `{n}` (its faults: {})",
+                    if faults.is_empty() {
+                        "none".to_string()
+                    } else {
+                        faults.join(", ")
+                    }
+                ),
+            ))
+        }
+    };
+    let max = || -> Result<u64> {
+        let v = e.max.as_ref().ok_or_else(|| {
+            src.error_at(
+                &e.kind,
+                &key("max"),
+                format!("a `{kind}` expectation needs `max`"),
+            )
+        })?;
+        u64::try_from(*v.get_ref()).map_err(|_| src.error_at(v, &key("max"), "must be a count ≥ 0"))
+    };
+    let kind_v = match kind {
+        "no_trip" => ExpectKind::NoTrip { window: window()? },
+        "trip" => ExpectKind::Trip {
+            fault: e.fault.as_ref().map(fault_name).transpose()?,
+            cause: match &e.cause {
+                None => None,
+                Some(c) if TRIP_CAUSES.contains(&c.get_ref().as_str()) => Some(c.get_ref().clone()),
+                Some(c) => {
+                    return Err(src.error_at(
+                        c,
+                        &key("cause"),
+                        format!(
+                            "`{}` is not a trip cause ({})",
+                            c.get_ref(),
+                            TRIP_CAUSES.join(", ")
+                        ),
+                    ))
+                }
+            },
+            within_s: need(e.within_s.as_ref(), "within_s")?,
+            released_within_s: match &e.released_within_s {
+                Some(v) => Some(positive_time(src, v, &key("released_within_s"))?),
+                None => None,
+            },
+        },
+        "peak_displacement" => {
+            let sensor = e.sensor.as_ref().ok_or_else(|| {
+                src.error_at(
+                    &e.kind,
+                    &key("sensor"),
+                    "a `peak_displacement` expectation needs `sensor`",
+                )
+            })?;
+            let limit = match (&e.max_m, &e.zone) {
+                (Some(m), None) => {
+                    let x = *m.get_ref();
+                    if !(x.is_finite() && x > 0.0 && x < 1.0) {
+                        return Err(src.error_at(m, &key("max_m"), "must be in (0, 1) m"));
+                    }
+                    DisplacementLimit::MaxM(x)
+                }
+                (None, Some(z)) => DisplacementLimit::Zone(
+                    z.get_ref()
+                        .parse::<Zone>()
+                        .map_err(|m| src.error_at(z, &key("zone"), m))?,
+                ),
+                _ => {
+                    return Err(src.error_at(
+                        &e.kind,
+                        &key("max_m"),
+                        "a `peak_displacement` expectation needs one of `max_m` and `zone`",
+                    ))
+                }
+            };
+            ExpectKind::PeakDisplacement {
+                sensor: sensor.get_ref().clone(),
+                limit,
+                window: window()?,
+            }
+        }
+        "contacts" => ExpectKind::Contacts {
+            max: max()?,
+            window: window()?,
+        },
+        "recovery" => ExpectKind::Recovery {
+            fault: fault_name(e.fault.as_ref().ok_or_else(|| {
+                src.error_at(
+                    &e.kind,
+                    &key("fault"),
+                    "a `recovery` expectation needs `fault`",
+                )
+            })?)?,
+            within_s: need(e.within_s.as_ref(), "within_s")?,
+        },
+        _ => {
+            let c = e.counter.as_ref().ok_or_else(|| {
+                src.error_at(
+                    &e.kind,
+                    &key("counter"),
+                    "a `count` expectation needs `counter`",
+                )
+            })?;
+            let counter = match c.get_ref().as_str() {
+                "overruns" => Counter::Overruns,
+                "kernel_drops" => Counter::KernelDrops,
+                "lockstep_timeouts" => Counter::LockstepTimeouts,
+                s => match s.strip_prefix("e2e.") {
+                    Some(st) if E2E_STATUSES.contains(&st) => Counter::E2e(st.to_string()),
+                    _ => {
+                        return Err(src.error_at(
+                            c,
+                            &key("counter"),
+                            format!(
+                                "`{s}` is not a counter (overruns, kernel_drops, \
+                                 lockstep_timeouts, e2e.{})",
+                                E2E_STATUSES.join("|")
+                            ),
+                        ))
+                    }
+                },
+            };
+            ExpectKind::Count {
+                counter,
+                max: max()?,
+            }
+        }
+    };
+    Ok(Expectation {
+        name: e.name.clone().unwrap_or_else(|| describe(&kind_v)),
+        kind: kind_v,
+        file: src.path.clone(),
+        line: src.line_of(e.kind.span().start),
+    })
+}
+
+/// A time ≥ 0 s, at most a day.
+fn time(src: &Source, v: &Spanned<f64>, key: &str) -> Result<f64> {
+    let x = *v.get_ref();
+    if x.is_finite() && (0.0..=86_400.0).contains(&x) {
+        Ok(x)
+    } else {
+        Err(src.error_at(v, key, format!("{x}: not in 0 … 86400 s")))
+    }
+}
+
+/// A time > 0 s, at most a day.
+fn positive_time(src: &Source, v: &Spanned<f64>, key: &str) -> Result<f64> {
+    let x = time(src, v, key)?;
+    if x > 0.0 {
+        Ok(x)
+    } else {
+        Err(src.error_at(v, key, "must be longer than 0 s"))
+    }
+}
+
+/// A name for an expectation that has none: what it says.
+pub fn describe(k: &ExpectKind) -> String {
+    match k {
+        ExpectKind::NoTrip { window } => format!("no trip ({})", window.text()),
+        ExpectKind::Trip {
+            fault,
+            cause,
+            within_s,
+            released_within_s,
+        } => format!(
+            "a {}trip within {within_s} s of {}{}",
+            cause.as_deref().map_or(String::new(), |c| format!("{c} ")),
+            fault
+                .as_deref()
+                .map_or("the start".to_string(), |f| format!("`{f}`'s start")),
+            released_within_s.map_or(String::new(), |r| format!(", released within {r} s"))
+        ),
+        ExpectKind::PeakDisplacement {
+            sensor,
+            limit,
+            window,
+        } => format!(
+            "{sensor} sensor's peak radius {} ({})",
+            match limit {
+                DisplacementLimit::MaxM(m) => format!("≤ {:.1} µm", m * 1e6),
+                DisplacementLimit::Zone(z) =>
+                    format!("in ISO 14839-2 zone {} or better", z.letter()),
+            },
+            window.text()
+        ),
+        ExpectKind::Contacts { max, window } => {
+            format!("at most {max} touchdown contact onsets ({})", window.text())
+        }
+        ExpectKind::Recovery { fault, within_s } => {
+            format!("back within the band {within_s} s after `{fault}` ends")
+        }
+        ExpectKind::Count { counter, max } => format!("{} ≤ {max}", counter.name()),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::scenario::Scenario;
+
+    const HEAD: &str = "[scenario]\nname = \"x\"\nduration_s = 1.0\n\
+                        [[fault]]\nname = \"loss\"\nkind = \"controller.loss\"\nstart_s = 0.5\n\
+                        duration_s = 0.1\n";
+
+    fn parse(expect: &str) -> crate::Result<Scenario> {
+        Scenario::from_source(&Source::inline("s.toml", &format!("{HEAD}{expect}")))
+    }
+
+    fn error(expect: &str) -> String {
+        parse(expect).unwrap_err().to_string()
+    }
+
+    /// Every kind reads, with its defaults; a missing name is made from what it says.
+    #[test]
+    fn every_kind_reads() {
+        let s = parse(
+            "[[expect]]\nkind = \"no_trip\"\nto_s = 0.4\n\
+             [[expect]]\nkind = \"trip\"\nfault = \"loss\"\ncause = \"command_timeout\"\n\
+             within_s = 0.021\nreleased_within_s = 0.5\n\
+             [[expect]]\nkind = \"peak_displacement\"\nsensor = \"upper\"\nzone = \"B\"\n\
+             [[expect]]\nname = \"quiet\"\nkind = \"contacts\"\nmax = 0\nfrom_s = 0.2\n\
+             [[expect]]\nkind = \"recovery\"\nfault = \"loss\"\nwithin_s = 0.5\n\
+             [[expect]]\nkind = \"count\"\ncounter = \"e2e.wrong_crc\"\nmax = 3\n",
+        )
+        .unwrap();
+        let e = &s.expectations;
+        assert_eq!(e.len(), 6);
+        assert_eq!(
+            e[0].kind,
+            ExpectKind::NoTrip {
+                window: Window {
+                    from_s: 0.0,
+                    to_s: Some(0.4)
+                }
+            }
+        );
+        assert_eq!(e[0].name, "no trip (0 … 0.4 s)");
+        assert_eq!(e[0].line, 10);
+        assert!(matches!(
+            &e[1].kind,
+            ExpectKind::Trip { fault: Some(f), cause: Some(c), within_s, released_within_s: Some(r) }
+                if f == "loss" && c == "command_timeout" && *within_s == 0.021 && *r == 0.5
+        ));
+        assert!(matches!(
+            &e[2].kind,
+            ExpectKind::PeakDisplacement { limit: DisplacementLimit::Zone(Zone::B), window, .. }
+                if *window == Window::ALL
+        ));
+        assert_eq!(e[3].name, "quiet");
+        assert_eq!(
+            e[5].kind,
+            ExpectKind::Count {
+                counter: Counter::E2e("wrong_crc".into()),
+                max: 3
+            }
+        );
+    }
+
+    /// A misspelled or ill-formed expectation names the file, the line and the key.
+    #[test]
+    fn mistakes_name_file_line_and_key() {
+        let cases: [(&str, &str); 9] = [
+            ("kind = \"notrip\"", "s.toml:10: expect[0].kind: `notrip` is not an expectation"),
+            ("kind = \"trip\"\nwithin = 0.1", "s.toml:11: expect[0].within: unknown field `within`"),
+            ("kind = \"trip\"", "s.toml:10: expect[0].within_s: a `trip` expectation needs `within_s`"),
+            ("kind = \"trip\"\nwithin_s = 0.1\nfault = \"los\"", "s.toml:12: expect[0].fault: the scenario has no fault named `los` (its faults: loss)"),
+            ("kind = \"trip\"\nwithin_s = 0.1\ncause = \"timeout\"", "s.toml:12: expect[0].cause: `timeout` is not a trip cause"),
+            ("kind = \"no_trip\"\nmax = 1", "s.toml:11: expect[0].max: a `no_trip` expectation takes no `max`"),
+            ("kind = \"peak_displacement\"\nsensor = \"upper\"\nzone = \"E\"", "s.toml:12: expect[0].zone: `E` is not an ISO 14839 zone"),
+            ("kind = \"contacts\"\nmax = -1", "s.toml:11: expect[0].max: must be a count ≥ 0"),
+            ("kind = \"count\"\ncounter = \"e2e.late\"\nmax = 0", "s.toml:11: expect[0].counter: `e2e.late` is not a counter"),
+        ];
+        for (body, want) in cases {
+            let e = error(&format!("[[expect]]\n{body}\n"));
+            assert!(e.starts_with(want), "{body:?}: {e}");
+        }
+    }
+
+    /// The windows and limits are checked: an end before its start, a negative time.
+    #[test]
+    fn windows_are_checked() {
+        let e = error("[[expect]]\nkind = \"contacts\"\nmax = 0\nfrom_s = 0.5\nto_s = 0.2\n");
+        assert!(e.contains("expect[0].to_s: must be after `from_s`"), "{e}");
+        let e = error("[[expect]]\nkind = \"no_trip\"\nfrom_s = -1.0\n");
+        assert!(
+            e.contains("expect[0].from_s: -1: not in 0 … 86400 s"),
+            "{e}"
+        );
+        let w = Window {
+            from_s: 0.5,
+            to_s: Some(1.0),
+        };
+        assert!(w.contains(0.5) && w.contains(1.0) && !w.contains(1.01) && !w.contains(0.4));
+    }
+}

@@ -1,0 +1,360 @@
+//! Checking a scenario's expectations ([`amb_rig::expect`]) against what a run left: its
+//! summary, its telemetry and, for the fault-related ones, the rehearsal's reading of each
+//! fault ([`crate::rehearse::analyse`]). Every check says what it measured beside its limit,
+//! in words a CI report can show ("measured 38.2 µm, limit 60.0 µm").
+
+use amb_emu::runtime::Summary;
+use amb_rig::expect::{Counter, DisplacementLimit, ExpectKind, Expectation, Window};
+use amb_rig::zones::vibration_zone;
+
+use crate::rehearse::FaultOutcome;
+use crate::{Error, Result};
+
+/// One expectation, checked.
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct Check {
+    /// The expectation's name.
+    pub name: String,
+    /// Where it is stated: `file:line`.
+    pub at: String,
+    /// What the run showed.
+    pub measured: String,
+    /// What it had to be.
+    pub limit: String,
+    /// Met.
+    pub passed: bool,
+}
+
+impl Check {
+    /// "measured X, limit Y".
+    pub fn message(&self) -> String {
+        format!("measured {}, limit {}", self.measured, self.limit)
+    }
+}
+
+/// A run's telemetry by column name (`time`, `sensor_<name>_x|y`, `touchdown<k>_normal`, …).
+pub struct Telemetry<'a> {
+    /// Column names.
+    pub names: &'a [String],
+    /// Columns, in the order of `names`.
+    pub cols: &'a [Vec<f64>],
+}
+
+impl Telemetry<'_> {
+    fn col(&self, name: &str) -> Option<&[f64]> {
+        self.names
+            .iter()
+            .position(|n| n == name)
+            .map(|i| &self.cols[i][..])
+    }
+
+    /// Rows whose time is in `w`.
+    fn rows(&self, w: &Window) -> Vec<usize> {
+        self.col("time").map_or_else(Vec::new, |t| {
+            (0..t.len()).filter(|&k| w.contains(t[k])).collect()
+        })
+    }
+
+    /// Largest √(x² + y²) of sensor `s` over `rows`, m (None: no such sensor).
+    fn peak_radius_m(&self, s: &str, rows: &[usize]) -> Option<f64> {
+        let x = self.col(&format!("sensor_{s}_x"))?;
+        let y = self.col(&format!("sensor_{s}_y"))?;
+        Some(rows.iter().fold(0.0f64, |m, &k| m.max(x[k].hypot(y[k]))))
+    }
+
+    /// Contact onsets over `rows`: per touchdown bearing, the rows at which its normal force
+    /// turns positive, summed.
+    fn contact_onsets(&self, rows: &[usize]) -> u64 {
+        let mut n = 0;
+        let mut k = 0;
+        while let Some(f) = self.col(&format!("touchdown{k}_normal")) {
+            n += rows
+                .iter()
+                .filter(|&&r| f[r] > 0.0 && (r == 0 || f[r - 1] <= 0.0))
+                .count() as u64;
+            k += 1;
+        }
+        n
+    }
+}
+
+/// What an emulator run left for its expectations.
+pub struct Evidence<'a> {
+    /// The loop's summary.
+    pub summary: &'a Summary,
+    /// Its telemetry (None: not written; expectations on it are then an error).
+    pub telemetry: Option<Telemetry<'a>>,
+    /// The rehearsal's reading of each fault (recovery), in scenario order.
+    pub faults: &'a [FaultOutcome],
+}
+
+/// Checks every expectation against an emulator run; an expectation the evidence cannot
+/// answer (no telemetry, no such sensor) is an error naming it.
+pub fn check(expectations: &[Expectation], ev: &Evidence) -> Result<Vec<Check>> {
+    expectations.iter().map(|e| check_one(e, ev)).collect()
+}
+
+fn check_one(e: &Expectation, ev: &Evidence) -> Result<Check> {
+    let s = ev.summary;
+    let at = format!("{}:{}", e.file.display(), e.line);
+    let unanswerable = |why: String| Error::Usage(format!("{at}: expectation `{}`: {why}", e.name));
+    let telemetry = || {
+        ev.telemetry
+            .as_ref()
+            .ok_or_else(|| unanswerable("needs the run's telemetry (`--log DIR`)".into()))
+    };
+    let fault_start_s = |name: &str| -> Option<(f64, Option<f64>)> {
+        ev.faults
+            .iter()
+            .find(|f| f.name == name)
+            .map(|f| (f.start_s, f.end_s))
+            .or_else(|| {
+                let i = s.faults.faults.iter().position(|f| f.name == name)?;
+                let first = s.faults.events.iter().find(|x| x.fault == i && x.active)?;
+                let end = s
+                    .faults
+                    .events
+                    .iter()
+                    .find(|x| x.fault == i && !x.active && x.step >= first.step)
+                    .map(|x| x.time_s);
+                Some((first.time_s, end))
+            })
+    };
+    let (measured, limit, passed) = match &e.kind {
+        ExpectKind::NoTrip { window } => {
+            let trips: Vec<_> = s
+                .supervision
+                .trips
+                .iter()
+                .filter(|t| window.contains(t.time_s))
+                .collect();
+            (
+                match trips.first() {
+                    None => "no trip".to_string(),
+                    Some(t) => format!(
+                        "{} trip(s), the first {} at {:.4} s",
+                        trips.len(),
+                        cause_name(t),
+                        t.time_s
+                    ),
+                },
+                format!("no trip ({})", window.text()),
+                trips.is_empty(),
+            )
+        }
+        ExpectKind::Trip {
+            fault,
+            cause,
+            within_s,
+            released_within_s,
+        } => {
+            let start = match fault {
+                None => 0.0,
+                Some(f) => match fault_start_s(f) {
+                    Some((t, _)) => t,
+                    None => {
+                        return Ok(Check {
+                            name: e.name.clone(),
+                            at,
+                            measured: format!("`{f}` never started"),
+                            limit: format!("a trip within {within_s} s of its start"),
+                            passed: false,
+                        })
+                    }
+                },
+            };
+            let trip = s.supervision.trips.iter().find(|t| {
+                t.time_s >= start - 1e-9 && cause.as_deref().is_none_or(|c| cause_name(t) == c)
+            });
+            let limit = format!(
+                "a {}trip ≤ {within_s} s after {start:.4} s{}",
+                cause.as_deref().map_or(String::new(), |c| format!("{c} ")),
+                released_within_s.map_or(String::new(), |r| format!(", released ≤ {r} s after it"))
+            );
+            match trip {
+                None => ("no such trip".to_string(), limit, false),
+                Some(t) => {
+                    let after = t.time_s - start;
+                    let released_after = t.released_step.map(|r| r as f64 / s.rate_hz - t.time_s);
+                    let ok_release = match (released_within_s, released_after) {
+                        (None, _) => true,
+                        (Some(lim), Some(r)) => r <= lim + 1e-9,
+                        (Some(_), None) => false,
+                    };
+                    (
+                        format!(
+                            "{} trip {:.4} s after{}",
+                            cause_name(t),
+                            after,
+                            match released_after {
+                                Some(r) => format!(", released {r:.4} s after it"),
+                                None => ", not released".to_string(),
+                            }
+                        ),
+                        limit,
+                        after <= within_s + 1e-9 && ok_release,
+                    )
+                }
+            }
+        }
+        ExpectKind::PeakDisplacement {
+            sensor,
+            limit,
+            window,
+        } => {
+            let t = telemetry()?;
+            let rows = t.rows(window);
+            let peak = t
+                .peak_radius_m(sensor, &rows)
+                .ok_or_else(|| unanswerable(format!("the telemetry has no sensor `{sensor}`")))?;
+            match limit {
+                DisplacementLimit::MaxM(m) => (
+                    format!("{:.1} µm", peak * 1e6),
+                    format!("{:.1} µm ({})", m * 1e6, window.text()),
+                    peak <= *m,
+                ),
+                DisplacementLimit::Zone(z) => {
+                    let c = s.clearance_m.ok_or_else(|| {
+                        unanswerable("the rig has no touchdown bearings: no zone".into())
+                    })?;
+                    let v = vibration_zone(peak, c);
+                    (
+                        format!(
+                            "{:.1} µm = {:.3}·C_min, zone {}",
+                            peak * 1e6,
+                            v.fraction_of_clearance,
+                            v.zone.letter()
+                        ),
+                        format!("zone {} or better ({})", z.letter(), window.text()),
+                        v.zone <= *z,
+                    )
+                }
+            }
+        }
+        ExpectKind::Contacts { max, window } => {
+            let t = telemetry()?;
+            let n = t.contact_onsets(&t.rows(window));
+            (
+                format!("{n} onsets"),
+                format!("≤ {max} ({})", window.text()),
+                n <= *max,
+            )
+        }
+        ExpectKind::Recovery { fault, within_s } => {
+            let f = ev.faults.iter().find(|f| &f.name == fault).ok_or_else(|| {
+                unanswerable(format!("no reading of fault `{fault}` (it never started?)"))
+            })?;
+            (
+                match (f.end_s, f.recovered_after_s) {
+                    (None, _) => "the fault did not end".to_string(),
+                    (_, None) => "not back within the band".to_string(),
+                    (_, Some(r)) => format!("back {r:.4} s after its end"),
+                },
+                format!("back ≤ {within_s} s after its end"),
+                f.recovered_after_s.is_some_and(|r| r <= within_s + 1e-9),
+            )
+        }
+        ExpectKind::Count { counter, max } => {
+            let st = &s.supervision.statuses;
+            let n = match counter {
+                Counter::Overruns => s.overruns,
+                Counter::KernelDrops => s.rx.kernel_drops,
+                Counter::LockstepTimeouts => s.lockstep_timeouts,
+                Counter::E2e(k) => match k.as_str() {
+                    "ok" => st.ok,
+                    "ok_some_lost" => st.ok_some_lost,
+                    "repeated" => st.repeated,
+                    "wrong_sequence" => st.wrong_sequence,
+                    "wrong_crc" => st.wrong_crc,
+                    _ => st.no_new_data,
+                },
+            };
+            (format!("{n}"), format!("≤ {max}"), n <= *max)
+        }
+    };
+    Ok(Check {
+        name: e.name.clone(),
+        at,
+        measured,
+        limit,
+        passed,
+    })
+}
+
+/// A trip's cause as the summary names it.
+fn cause_name(t: &amb_emu::runtime::TripReport) -> String {
+    serde_json::to_value(t.cause)
+        .ok()
+        .and_then(|v| v.as_str().map(str::to_owned))
+        .unwrap_or_default()
+}
+
+/// Checks the expectations an offline run can answer (peak displacement, contacts) against
+/// its telemetry; `clearance_m` for zones.
+pub fn check_offline(
+    expectations: &[Expectation],
+    telemetry: &Telemetry,
+    clearance_m: Option<f64>,
+) -> Result<Vec<Check>> {
+    let summary = Summary {
+        clearance_m,
+        ..Summary::default()
+    };
+    let ev = Evidence {
+        summary: &summary,
+        telemetry: Some(Telemetry {
+            names: telemetry.names,
+            cols: telemetry.cols,
+        }),
+        faults: &[],
+    };
+    expectations
+        .iter()
+        .map(|e| {
+            if e.kind.needs_the_emulator() {
+                Err(Error::Config {
+                    file: e.file.clone(),
+                    line: e.line,
+                    key: "expect".into(),
+                    message: format!(
+                        "`{}`: an offline run has no bus, supervision or faults; this \
+                         expectation needs `run` or `rehearse`",
+                        e.name
+                    ),
+                })
+            } else {
+                check_one(e, &ev)
+            }
+        })
+        .collect()
+}
+
+/// The lines of a list of checks for people: one per check, ✓ or ✗, measured and limit.
+pub fn lines(checks: &[Check]) -> Vec<String> {
+    checks
+        .iter()
+        .map(|c| {
+            format!(
+                "{} {}: {}",
+                if c.passed { "pass" } else { "FAIL" },
+                c.name,
+                c.message()
+            )
+        })
+        .collect()
+}
+
+/// The one-line error of failed checks (None: every one passed).
+pub fn failure(context: &str, checks: &[Check]) -> Option<Error> {
+    let failed: Vec<&Check> = checks.iter().filter(|c| !c.passed).collect();
+    let first = failed.first()?;
+    Some(Error::Run(format!(
+        "{context}: {} of {} expectation(s) failed: `{}` ({}) at {}{}",
+        failed.len(),
+        checks.len(),
+        first.name,
+        first.message(),
+        first.at,
+        if failed.len() > 1 { "; …" } else { "" }
+    )))
+}
