@@ -158,7 +158,6 @@ fn steps_of(s: f64, rate_hz: f64) -> u64 {
 }
 
 impl Emulator {
-
     /// Telemetry CSV header: `name [unit]` per column.
     pub fn telemetry_header(&self) -> String {
         self.layout.header()
