@@ -134,7 +134,7 @@ pub(super) struct RawDamping {
     pub external_ratio: Spanned<OneOrMany>,
 }
 
-#[derive(Debug, Deserialize)]
+#[derive(Debug, Deserialize, Default)]
 #[serde(deny_unknown_fields)]
 pub(super) struct RawAmplifier {
     #[serde(rename = "type")]
@@ -278,53 +278,81 @@ pub(super) fn build(
     modes: usize,
 ) -> Result<PlantConfig> {
     // Amplifier first: AMB current limits default to it.
-    let amp_key = |k: &str| format!("amplifier.{k}");
-    let none = RawAmplifier {
-        kind: None,
-        inductance: None,
-        resistance: None,
-        supply_voltage: None,
-        bandwidth_hz: None,
-        dead_zone: None,
-        hysteresis: None,
-        micro_steps: None,
-        lag_samples: None,
-        input_dead_zone: None,
-        max_current: None,
-    };
-    let a = raw.amplifier.unwrap_or(&none);
-    let num = |v: &Option<Spanned<f64>>, key: &str, default: f64, range: Range| {
-        src.number_or(v, key, default, range)
-    };
-    let max_current_a = num(
+    let amplifier = amplifier(src, raw.amplifier)?;
+    let max_current_a = amplifier.max_current_a;
+    let bearings = bearings(src, raw.bearings, supports, max_current_a)?;
+    let sensors = sensors(src, raw.sensors)?;
+    let current_sensor = current_sensor(src, raw.current_sensor, max_current_a)?;
+    let touchdowns = touchdowns(src, raw.touchdown, supports, segments, &bearings, length_m)?;
+    let unbalances = unbalances(src, raw.unbalance, length_m)?;
+    let cross_couplings = cross_couplings(src, raw.cross_coupling, length_m)?;
+    let inner_damping = inner_damping(src, raw.inner_damping, modes)?;
+    let external_damping_ratio = external_damping_ratio(src, raw.damping, modes)?;
+    let gravity = gravity_m_s2(src, raw.gravity)?;
+    let drive = drive(src, raw.drive)?;
+    let seed = seed(src, raw.seed)?;
+    Ok(PlantConfig {
+        rate_hz: loop_rate_hz,
+        substeps,
+        bearings,
+        amplifier,
+        sensors,
+        current_sensor,
+        unbalances,
+        touchdowns,
+        cross_couplings,
+        // Fault stations are the scenario's business (the fault layer adds them).
+        load_stations: vec![],
+        fault_unbalances: vec![],
+        inner_damping,
+        external_damping_ratio,
+        gravity_m_s2: if horizontal { gravity } else { 0.0 },
+        drive,
+        seed,
+    })
+}
+
+/// The key `amplifier.<k>` of the `[amplifier]` section.
+fn amp_key(k: &str) -> String {
+    format!("amplifier.{k}")
+}
+
+/// `[amplifier]`: the current limit (A, first: the AMBs' limits default to it), the model,
+/// the lag (samples) and the input dead zone (A); every key has a default.
+fn amplifier(src: &Source, raw: Option<&RawAmplifier>) -> Result<AmplifierConfig> {
+    let none = RawAmplifier::default();
+    let a = raw.unwrap_or(&none);
+    let max_current_a = src.number_or(
         &a.max_current,
         &amp_key("max_current"),
         10.0,
         ranges::CURRENT_A,
     )?;
-    let coil = || -> Result<Coil> {
-        Ok(Coil {
-            inductance_h: num(
-                &a.inductance,
-                &amp_key("inductance"),
-                0.01,
-                ranges::INDUCTANCE_H,
-            )?,
-            resistance_ohm: num(
-                &a.resistance,
-                &amp_key("resistance"),
-                0.5,
-                ranges::RESISTANCE_OHM,
-            )?,
-            supply_voltage_v: num(
-                &a.supply_voltage,
-                &amp_key("supply_voltage"),
-                150.0,
-                ranges::SUPPLY_VOLTAGE_V,
-            )?,
-        })
+    let kind = amplifier_kind(src, a)?;
+    let lag_samples = match &a.lag_samples {
+        None => 0,
+        Some(v) => src.count(v, &amp_key("lag_samples"), ranges::LAG_SAMPLES)?,
     };
-    let kind = match a.kind.as_ref().map(|k| k.get_ref().as_str()) {
+    Ok(AmplifierConfig {
+        kind,
+        lag_samples,
+        input_dead_zone_a: src.number_or(
+            &a.input_dead_zone,
+            &amp_key("input_dead_zone"),
+            0.0,
+            ranges::CURRENT_BAND_A,
+        )?,
+        max_current_a,
+    })
+}
+
+/// `amplifier.type`: "ideal" (default), "linear" (bandwidth, Hz, and the coil) or "relay"
+/// (dead zone and hysteresis, A, micro-steps per step, and the coil).
+fn amplifier_kind(src: &Source, a: &RawAmplifier) -> Result<AmplifierKind> {
+    let num = |v: &Option<Spanned<f64>>, key: &str, default: f64, range: Range| {
+        src.number_or(v, key, default, range)
+    };
+    Ok(match a.kind.as_ref().map(|k| k.get_ref().as_str()) {
         None | Some("ideal") => AmplifierKind::Ideal,
         Some("linear") => AmplifierKind::Linear {
             bandwidth_hz: num(
@@ -333,7 +361,7 @@ pub(super) fn build(
                 1000.0,
                 ranges::BANDWIDTH_HZ,
             )?,
-            coil: coil()?,
+            coil: coil(src, a)?,
         },
         Some("relay") => {
             let dead_zone_a = num(
@@ -353,7 +381,7 @@ pub(super) fn build(
                 Some(v) => src.count(v, &amp_key("micro_steps"), ranges::MICRO_STEPS)?,
             };
             AmplifierKind::Relay {
-                coil: coil()?,
+                coil: coil(src, a)?,
                 dead_zone_a,
                 hysteresis_a,
                 micro_steps,
@@ -367,165 +395,230 @@ pub(super) fn build(
                 format!("`{other}` is not one of \"ideal\", \"linear\", \"relay\""),
             ));
         }
-    };
-    let lag_samples = match &a.lag_samples {
-        None => 0,
-        Some(v) => src.count(v, &amp_key("lag_samples"), ranges::LAG_SAMPLES)?,
-    };
-    let amplifier = AmplifierConfig {
-        kind,
-        lag_samples,
-        input_dead_zone_a: num(
-            &a.input_dead_zone,
-            &amp_key("input_dead_zone"),
-            0.0,
-            ranges::CURRENT_BAND_A,
-        )?,
-        max_current_a,
-    };
+    })
+}
 
+/// The coil a linear or relay amplifier drives: inductance (H), resistance (Ω) and supply
+/// voltage (V).
+fn coil(src: &Source, a: &RawAmplifier) -> Result<Coil> {
+    Ok(Coil {
+        inductance_h: src.number_or(
+            &a.inductance,
+            &amp_key("inductance"),
+            0.01,
+            ranges::INDUCTANCE_H,
+        )?,
+        resistance_ohm: src.number_or(
+            &a.resistance,
+            &amp_key("resistance"),
+            0.5,
+            ranges::RESISTANCE_OHM,
+        )?,
+        supply_voltage_v: src.number_or(
+            &a.supply_voltage,
+            &amp_key("supply_voltage"),
+            150.0,
+            ranges::SUPPLY_VOLTAGE_V,
+        )?,
+    })
+}
+
+/// The `[[bearing]]` devices, one per support in file order; AMB current limits default to
+/// the amplifier's `max_current_a`, A.
+fn bearings(
+    src: &Source,
+    raw: &[RawBearing],
+    supports: &[Support],
+    max_current_a: f64,
+) -> Result<Vec<BearingConfig>> {
     let mut bearings = Vec::new();
-    for (i, (dev, support)) in raw.bearings.iter().zip(supports).enumerate() {
-        let name = &dev.name;
-        let key = |k: &str| format!("bearing[{i}].{k}");
-        let kind = match dev.kind.as_ref().map(|k| k.get_ref().as_str()) {
-            None | Some("amb") => {
-                let why =
-                    "an AMB needs gap, bias_current and force_constant (or turns and pole_area)";
-                let gap_m = required(src, &dev.gap, &key("gap"), ranges::GAP_M, name, why)?;
-                let bias_current_a = required(
-                    src,
-                    &dev.bias_current,
-                    &key("bias_current"),
-                    ranges::CURRENT_A,
-                    name,
-                    why,
-                )?;
-                let pole_angle = num(
-                    &dev.pole_angle_deg,
-                    &key("pole_angle_deg"),
-                    22.5,
-                    ranges::POLE_ANGLE_DEG,
-                )?;
-                let cos = pole_angle.to_radians().cos();
-                let k = match (&dev.force_constant, &dev.turns, &dev.pole_area) {
-                    (Some(f), None, None) => {
-                        src.number(
-                            f,
-                            &key("force_constant"),
-                            ranges::FORCE_CONSTANT_N_M2_PER_A2,
-                        )? * cos
-                    }
-                    (None, Some(turns), Some(area)) => {
-                        let k = Electromagnet::force_constant_from_winding(
-                            src.number(turns, &key("turns"), ranges::TURNS)?,
-                            src.number(area, &key("pole_area"), ranges::POLE_AREA_M2)?,
-                            pole_angle.to_radians(),
-                        );
-                        ranges::FORCE_CONSTANT_N_M2_PER_A2.check(k).map_err(|m| {
-                            src.error_at(turns, &key("turns"), format!("force constant {m}"))
-                        })?
-                    }
-                    (Some(f), _, _) => {
-                        return Err(src.error_at(
-                            f,
-                            &key("force_constant"),
-                            "give force_constant or turns and pole_area, not both",
-                        ))
-                    }
-                    _ => {
-                        return Err(src.error_at(
-                            name,
-                            &key("force_constant"),
-                            format!("missing: {why}"),
-                        ))
-                    }
-                };
-                let max = num(
-                    &dev.max_current,
-                    &key("max_current"),
-                    max_current_a,
-                    ranges::CURRENT_A,
-                )?;
-                if bias_current_a > max {
-                    return Err(src.error_at(
-                        dev.bias_current.as_ref().expect("required"),
-                        &key("bias_current"),
-                        format!("{bias_current_a} A is above max_current {max} A"),
-                    ));
-                }
-                BearingKind::Amb(Electromagnet {
-                    force_constant_n_m2_per_a2: k,
-                    gap_m,
-                    bias_current_a,
-                    max_current_a: max,
-                })
-            }
-            Some("linear") => BearingKind::Linear {
-                stiffness_n_per_m: num(
-                    &dev.stiffness,
-                    &key("stiffness"),
-                    support.assigned_stiffness_n_per_m,
-                    ranges::BEARING_STIFFNESS_N_PER_M,
-                )?,
-                damping_n_s_per_m: num(
-                    &dev.damping,
-                    &key("damping"),
-                    0.0,
-                    ranges::DAMPING_N_S_PER_M,
-                )?,
-            },
-            Some(other) => {
-                let k = dev.kind.as_ref().expect("matched Some");
-                return Err(src.error_at(
-                    k,
-                    &key("type"),
-                    format!("`{other}` is not one of \"amb\", \"linear\""),
-                ));
-            }
-        };
+    for (i, (dev, support)) in raw.iter().zip(supports).enumerate() {
+        let kind = bearing_kind(src, i, dev, support, max_current_a)?;
         bearings.push(BearingConfig {
             name: support.name.clone(),
             assigned_stiffness_n_per_m: support.assigned_stiffness_n_per_m,
             kind,
         });
     }
+    Ok(bearings)
+}
 
-    /// Ranges of a measurement channel: offset, noise, resolution, range.
-    struct ChannelRanges {
-        offset: Range,
-        noise: Range,
-        resolution: Range,
-        range: Range,
-    }
-    let channel = |c: &RawChannel,
-                   key: &dyn Fn(&str) -> String,
-                   resolution: f64,
-                   range: f64,
-                   r: &ChannelRanges|
-     -> Result<Channel> {
-        let ch = Channel {
-            gain: num(&c.gain, &key("gain"), 1.0, ranges::GAIN)?,
-            offset: num(&c.offset, &key("offset"), 0.0, r.offset)?,
-            noise_rms: num(&c.noise, &key("noise"), 0.0, r.noise)?,
-            resolution: num(&c.resolution, &key("resolution"), resolution, r.resolution)?,
-            range: num(&c.range, &key("range"), range, r.range)?,
-        };
-        // Readings are i32 ADC counts: range / resolution must fit.
-        if ch.range / ch.resolution > ranges::MAX_COUNTS {
-            let at = c.range.as_ref().or(c.resolution.as_ref());
-            let message = format!(
-                "range {} / resolution {} is more than 2³¹ − 1 ADC counts",
-                super::range::num(ch.range),
-                super::range::num(ch.resolution)
-            );
-            return Err(match at {
-                Some(v) => src.error_at(v, &key("range"), message),
-                None => src.error_at_offset(0, &key("range"), message),
-            });
+/// `bearing[i].type`: "amb" (default, an electromagnet) or "linear" (stiffness, N/m, default
+/// the assigned stiffness, and damping, N·s/m).
+fn bearing_kind(
+    src: &Source,
+    i: usize,
+    dev: &RawBearing,
+    support: &Support,
+    max_current_a: f64,
+) -> Result<BearingKind> {
+    let key = |k: &str| format!("bearing[{i}].{k}");
+    Ok(match dev.kind.as_ref().map(|k| k.get_ref().as_str()) {
+        None | Some("amb") => BearingKind::Amb(electromagnet(src, i, dev, max_current_a)?),
+        Some("linear") => BearingKind::Linear {
+            stiffness_n_per_m: src.number_or(
+                &dev.stiffness,
+                &key("stiffness"),
+                support.assigned_stiffness_n_per_m,
+                ranges::BEARING_STIFFNESS_N_PER_M,
+            )?,
+            damping_n_s_per_m: src.number_or(
+                &dev.damping,
+                &key("damping"),
+                0.0,
+                ranges::DAMPING_N_S_PER_M,
+            )?,
+        },
+        Some(other) => {
+            let k = dev.kind.as_ref().expect("matched Some");
+            return Err(src.error_at(
+                k,
+                &key("type"),
+                format!("`{other}` is not one of \"amb\", \"linear\""),
+            ));
         }
-        Ok(ch)
+    })
+}
+
+/// What an AMB needs, in the "missing" errors of its keys.
+const AMB_NEEDS: &str =
+    "an AMB needs gap, bias_current and force_constant (or turns and pole_area)";
+
+/// The electromagnet of AMB `bearing[i]`: gap (m), bias current (A, at most its current
+/// limit, which defaults to `max_current_a`) and force constant (N·m²/A²).
+fn electromagnet(
+    src: &Source,
+    i: usize,
+    dev: &RawBearing,
+    max_current_a: f64,
+) -> Result<Electromagnet> {
+    let name = &dev.name;
+    let key = |k: &str| format!("bearing[{i}].{k}");
+    let why = AMB_NEEDS;
+    let gap_m = required(src, &dev.gap, &key("gap"), ranges::GAP_M, name, why)?;
+    let bias_current_a = required(
+        src,
+        &dev.bias_current,
+        &key("bias_current"),
+        ranges::CURRENT_A,
+        name,
+        why,
+    )?;
+    let pole_angle = src.number_or(
+        &dev.pole_angle_deg,
+        &key("pole_angle_deg"),
+        22.5,
+        ranges::POLE_ANGLE_DEG,
+    )?;
+    let k = force_constant(src, i, dev, pole_angle)?;
+    let max = src.number_or(
+        &dev.max_current,
+        &key("max_current"),
+        max_current_a,
+        ranges::CURRENT_A,
+    )?;
+    if bias_current_a > max {
+        return Err(src.error_at(
+            dev.bias_current.as_ref().expect("required"),
+            &key("bias_current"),
+            format!("{bias_current_a} A is above max_current {max} A"),
+        ));
+    }
+    Ok(Electromagnet {
+        force_constant_n_m2_per_a2: k,
+        gap_m,
+        bias_current_a,
+        max_current_a: max,
+    })
+}
+
+/// The force constant of AMB `bearing[i]` along its axis, N·m²/A²: `force_constant` times the
+/// cosine of the pole angle (°), or computed from `turns` and `pole_area` (m²).
+fn force_constant(src: &Source, i: usize, dev: &RawBearing, pole_angle_deg: f64) -> Result<f64> {
+    let key = |k: &str| format!("bearing[{i}].{k}");
+    let cos = pole_angle_deg.to_radians().cos();
+    Ok(match (&dev.force_constant, &dev.turns, &dev.pole_area) {
+        (Some(f), None, None) => {
+            src.number(
+                f,
+                &key("force_constant"),
+                ranges::FORCE_CONSTANT_N_M2_PER_A2,
+            )? * cos
+        }
+        (None, Some(turns), Some(area)) => {
+            let k = Electromagnet::force_constant_from_winding(
+                src.number(turns, &key("turns"), ranges::TURNS)?,
+                src.number(area, &key("pole_area"), ranges::POLE_AREA_M2)?,
+                pole_angle_deg.to_radians(),
+            );
+            ranges::FORCE_CONSTANT_N_M2_PER_A2
+                .check(k)
+                .map_err(|m| src.error_at(turns, &key("turns"), format!("force constant {m}")))?
+        }
+        (Some(f), _, _) => {
+            return Err(src.error_at(
+                f,
+                &key("force_constant"),
+                "give force_constant or turns and pole_area, not both",
+            ))
+        }
+        _ => {
+            return Err(src.error_at(
+                &dev.name,
+                &key("force_constant"),
+                format!("missing: {AMB_NEEDS}"),
+            ))
+        }
+    })
+}
+
+/// Ranges of a measurement channel: offset, noise, resolution, range.
+struct ChannelRanges {
+    offset: Range,
+    noise: Range,
+    resolution: Range,
+    range: Range,
+}
+
+/// A measurement channel under `key` (gain; offset, noise, resolution and range in the
+/// channel's unit, `resolution` and `range` the defaults of the last two); range /
+/// resolution must fit the i32 ADC counts.
+fn channel(
+    src: &Source,
+    c: &RawChannel,
+    key: &dyn Fn(&str) -> String,
+    resolution: f64,
+    range: f64,
+    r: &ChannelRanges,
+) -> Result<Channel> {
+    let num = |v: &Option<Spanned<f64>>, key: &str, default: f64, range: Range| {
+        src.number_or(v, key, default, range)
     };
+    let ch = Channel {
+        gain: num(&c.gain, &key("gain"), 1.0, ranges::GAIN)?,
+        offset: num(&c.offset, &key("offset"), 0.0, r.offset)?,
+        noise_rms: num(&c.noise, &key("noise"), 0.0, r.noise)?,
+        resolution: num(&c.resolution, &key("resolution"), resolution, r.resolution)?,
+        range: num(&c.range, &key("range"), range, r.range)?,
+    };
+    // Readings are i32 ADC counts: range / resolution must fit.
+    if ch.range / ch.resolution > ranges::MAX_COUNTS {
+        let at = c.range.as_ref().or(c.resolution.as_ref());
+        let message = format!(
+            "range {} / resolution {} is more than 2³¹ − 1 ADC counts",
+            super::range::num(ch.range),
+            super::range::num(ch.resolution)
+        );
+        return Err(match at {
+            Some(v) => src.error_at(v, &key("range"), message),
+            None => src.error_at_offset(0, &key("range"), message),
+        });
+    }
+    Ok(ch)
+}
+
+/// The `[[sensor]]` displacement channels, in file order (m).
+fn sensors(src: &Source, raw: &[RawSensor]) -> Result<Vec<SensorConfig>> {
     let displacement = ChannelRanges {
         offset: ranges::SENSOR_OFFSET_M,
         noise: ranges::SENSOR_NOISE_M,
@@ -533,7 +626,7 @@ pub(super) fn build(
         range: ranges::SENSOR_RANGE_M,
     };
     let mut sensors = Vec::new();
-    for (i, s) in raw.sensors.iter().enumerate() {
+    for (i, s) in raw.iter().enumerate() {
         let key = |k: &str| format!("sensor[{i}].{k}");
         let c = RawChannel {
             gain: s.gain.clone(),
@@ -545,6 +638,7 @@ pub(super) fn build(
         sensors.push(SensorConfig {
             name: s.name.get_ref().clone(),
             channel: channel(
+                src,
                 &c,
                 &key,
                 DEFAULT_SENSOR_RESOLUTION_M,
@@ -553,9 +647,15 @@ pub(super) fn build(
             )?,
         });
     }
+    Ok(sensors)
+}
+
+/// `[current_sensor]`: the coil-current channel (A; default range twice `max_current_a`).
+fn current_sensor(src: &Source, raw: Option<&RawChannel>, max_current_a: f64) -> Result<Channel> {
     let empty = RawChannel::default();
-    let current_sensor = channel(
-        raw.current_sensor.unwrap_or(&empty),
+    channel(
+        src,
+        raw.unwrap_or(&empty),
         &|k| format!("current_sensor.{k}"),
         1e-3,
         2.0 * max_current_a,
@@ -565,42 +665,24 @@ pub(super) fn build(
             resolution: ranges::CURRENT_RESOLUTION_A,
             range: ranges::CURRENT_RANGE_A,
         },
-    )?;
+    )
+}
 
-    let on_rotor = |v: &Spanned<f64>, key: &str| src.position_on_rotor(v, key, length_m);
+/// The `[[touchdown]]` bearings: clearance (m, below the AMB gap at a bearing), contact
+/// stiffness (N/m) and damping (N·s/m), friction coefficient and journal radius (m, default
+/// the rotor's radius there).
+fn touchdowns(
+    src: &Source,
+    raw: &[RawTouchdown],
+    supports: &[Support],
+    segments: &[Segment],
+    bearings: &[BearingConfig],
+    length_m: f64,
+) -> Result<Vec<AtStation<TouchdownParams>>> {
     let mut touchdowns = Vec::new();
-    for (i, t) in raw.touchdown.iter().enumerate() {
+    for (i, t) in raw.iter().enumerate() {
         let key = |k: &str| format!("touchdown[{i}].{k}");
-        let (kind, station, z) = match (&t.bearing, &t.position) {
-            (Some(b), None) => {
-                let s = supports
-                    .iter()
-                    .find(|s| s.name == *b.get_ref())
-                    .ok_or_else(|| {
-                        src.error_at(
-                            b,
-                            &key("bearing"),
-                            format!("no [[bearing]] named `{}`", b.get_ref()),
-                        )
-                    })?;
-                (StationKind::Bearing, s.name.clone(), s.position_m)
-            }
-            (None, Some(p)) => (
-                StationKind::Force,
-                format!("touchdown{i}"),
-                on_rotor(p, &key("position"))?,
-            ),
-            (Some(b), Some(_)) => {
-                return Err(src.error_at(b, &key("bearing"), "give bearing or position, not both"))
-            }
-            (None, None) => {
-                return Err(src.error_at(
-                    &t.clearance,
-                    &key("bearing"),
-                    "missing: give bearing (name) or position (m)",
-                ))
-            }
-        };
+        let (kind, station, z) = touchdown_station(src, i, t, supports, length_m)?;
         let clearance_m = src.number(&t.clearance, &key("clearance"), ranges::CLEARANCE_M)?;
         if let Some(BearingKind::Amb(m)) = bearings
             .iter()
@@ -630,14 +712,19 @@ pub(super) fn build(
                     &key("contact_stiffness"),
                     ranges::CONTACT_STIFFNESS_N_PER_M,
                 )?,
-                contact_damping_n_s_per_m: num(
+                contact_damping_n_s_per_m: src.number_or(
                     &t.contact_damping,
                     &key("contact_damping"),
                     0.0,
                     ranges::DAMPING_N_S_PER_M,
                 )?,
-                friction_coefficient: num(&t.friction, &key("friction"), 0.1, ranges::FRICTION)?,
-                journal_radius_m: num(
+                friction_coefficient: src.number_or(
+                    &t.friction,
+                    &key("friction"),
+                    0.1,
+                    ranges::FRICTION,
+                )?,
+                journal_radius_m: src.number_or(
                     &t.journal_radius,
                     &key("journal_radius"),
                     journal_default,
@@ -646,10 +733,62 @@ pub(super) fn build(
             },
         });
     }
+    Ok(touchdowns)
+}
+
+/// Where `touchdown[i]` sits: at a named bearing or at its own force station
+/// (`touchdown<i>`, `position` on the rotor); its station kind, name and axial position, m.
+fn touchdown_station(
+    src: &Source,
+    i: usize,
+    t: &RawTouchdown,
+    supports: &[Support],
+    length_m: f64,
+) -> Result<(StationKind, String, f64)> {
+    let key = |k: &str| format!("touchdown[{i}].{k}");
+    Ok(match (&t.bearing, &t.position) {
+        (Some(b), None) => {
+            let s = supports
+                .iter()
+                .find(|s| s.name == *b.get_ref())
+                .ok_or_else(|| {
+                    src.error_at(
+                        b,
+                        &key("bearing"),
+                        format!("no [[bearing]] named `{}`", b.get_ref()),
+                    )
+                })?;
+            (StationKind::Bearing, s.name.clone(), s.position_m)
+        }
+        (None, Some(p)) => (
+            StationKind::Force,
+            format!("touchdown{i}"),
+            src.position_on_rotor(p, &key("position"), length_m)?,
+        ),
+        (Some(b), Some(_)) => {
+            return Err(src.error_at(b, &key("bearing"), "give bearing or position, not both"))
+        }
+        (None, None) => {
+            return Err(src.error_at(
+                &t.clearance,
+                &key("bearing"),
+                "missing: give bearing (name) or position (m)",
+            ))
+        }
+    })
+}
+
+/// The `[[unbalance]]`s at their force stations (`unbalance<i>`): magnitude, kg·m, and phase
+/// (`phase_deg`, kept in rad).
+fn unbalances(
+    src: &Source,
+    raw: &[RawUnbalance],
+    length_m: f64,
+) -> Result<Vec<AtStation<Unbalance>>> {
     let mut unbalances = Vec::new();
-    for (i, u) in raw.unbalance.iter().enumerate() {
+    for (i, u) in raw.iter().enumerate() {
         let key = |k: &str| format!("unbalance[{i}].{k}");
-        on_rotor(&u.position, &key("position"))?;
+        src.position_on_rotor(&u.position, &key("position"), length_m)?;
         unbalances.push(AtStation {
             kind: StationKind::Force,
             station: format!("unbalance{i}"),
@@ -659,15 +798,26 @@ pub(super) fn build(
                     &key("magnitude"),
                     ranges::UNBALANCE_KG_M,
                 )?,
-                phase_rad: num(&u.phase_deg, &key("phase_deg"), 0.0, ranges::PHASE_DEG)?
+                phase_rad: src
+                    .number_or(&u.phase_deg, &key("phase_deg"), 0.0, ranges::PHASE_DEG)?
                     .to_radians(),
             },
         });
     }
+    Ok(unbalances)
+}
+
+/// The `[[cross_coupling]]`s at their force stations (`cross_coupling<i>`): cross-coupled
+/// stiffness, N/m.
+fn cross_couplings(
+    src: &Source,
+    raw: &[RawCrossCoupling],
+    length_m: f64,
+) -> Result<Vec<AtStation<CrossCoupling>>> {
     let mut cross_couplings = Vec::new();
-    for (i, c) in raw.cross_coupling.iter().enumerate() {
+    for (i, c) in raw.iter().enumerate() {
         let key = |k: &str| format!("cross_coupling[{i}].{k}");
-        on_rotor(&c.position, &key("position"))?;
+        src.position_on_rotor(&c.position, &key("position"), length_m)?;
         cross_couplings.push(AtStation {
             kind: StationKind::Force,
             station: format!("cross_coupling{i}"),
@@ -680,59 +830,83 @@ pub(super) fn build(
             },
         });
     }
-    let inner_damping = match raw.inner_damping {
-        None => None,
-        Some(d) => {
-            let law = match (&d.log_decrement, &d.chi, &d.alpha) {
-                (Some(ld), None, None) => InnerDampingLaw::LogDecrement(per_mode(
-                    src,
-                    ld,
-                    "inner_damping.log_decrement",
-                    ranges::LOG_DECREMENT,
-                    modes,
-                )?),
-                (None, Some(chi), Some(alpha)) => InnerDampingLaw::Friction {
-                    chi: src.number(chi, "inner_damping.chi", ranges::CHI)?,
-                    alpha: src.number(alpha, "inner_damping.alpha", ranges::ALPHA)?,
-                },
-                (Some(ld), chi, alpha) => {
-                    // At the friction-law key: of two ways to give the law, it is the one
-                    // that switches (e.g. an override of a rig that has log_decrement).
-                    let (at, key) = match (chi, alpha) {
-                        (Some(c), _) => (c.span().start, "inner_damping.chi"),
-                        (None, Some(a)) => (a.span().start, "inner_damping.alpha"),
-                        (None, None) => (ld.span().start, "inner_damping.log_decrement"),
-                    };
-                    return Err(src.error_at_offset(
-                        at,
-                        key,
-                        "give log_decrement, or chi and alpha, not both (an override that \
-                         switches the law sets the table: inner_damping = { chi = …, alpha = … })",
-                    ));
-                }
-                (None, Some(v), None) | (None, None, Some(v)) => {
-                    return Err(src.error_at(v, "inner_damping", "chi and alpha go together"))
-                }
-                (None, None, None) => InnerDampingLaw::LogDecrement(vec![0.0]),
+    Ok(cross_couplings)
+}
+
+/// `[inner_damping]`: the law (log decrements per mode, or the friction law's chi and
+/// alpha); `None` without the section or with `enabled = false`.
+fn inner_damping(
+    src: &Source,
+    raw: Option<&RawInnerDamping>,
+    modes: usize,
+) -> Result<Option<InnerDampingLaw>> {
+    let Some(d) = raw else { return Ok(None) };
+    let law = match (&d.log_decrement, &d.chi, &d.alpha) {
+        (Some(ld), None, None) => InnerDampingLaw::LogDecrement(per_mode(
+            src,
+            ld,
+            "inner_damping.log_decrement",
+            ranges::LOG_DECREMENT,
+            modes,
+        )?),
+        (None, Some(chi), Some(alpha)) => InnerDampingLaw::Friction {
+            chi: src.number(chi, "inner_damping.chi", ranges::CHI)?,
+            alpha: src.number(alpha, "inner_damping.alpha", ranges::ALPHA)?,
+        },
+        (Some(ld), chi, alpha) => {
+            // At the friction-law key: of two ways to give the law, it is the one
+            // that switches (e.g. an override of a rig that has log_decrement).
+            let (at, key) = match (chi, alpha) {
+                (Some(c), _) => (c.span().start, "inner_damping.chi"),
+                (None, Some(a)) => (a.span().start, "inner_damping.alpha"),
+                (None, None) => (ld.span().start, "inner_damping.log_decrement"),
             };
-            d.enabled.unwrap_or(true).then_some(law)
+            return Err(src.error_at_offset(
+                at,
+                key,
+                "give log_decrement, or chi and alpha, not both (an override that \
+                 switches the law sets the table: inner_damping = { chi = …, alpha = … })",
+            ));
         }
+        (None, Some(v), None) | (None, None, Some(v)) => {
+            return Err(src.error_at(v, "inner_damping", "chi and alpha go together"))
+        }
+        (None, None, None) => InnerDampingLaw::LogDecrement(vec![0.0]),
     };
-    let external_damping_ratio = match raw.damping {
-        None => vec![],
+    Ok(d.enabled.unwrap_or(true).then_some(law))
+}
+
+/// `[damping] external_ratio`: the external (modal) damping ratio per mode; empty without
+/// the section.
+fn external_damping_ratio(
+    src: &Source,
+    raw: Option<&RawDamping>,
+    modes: usize,
+) -> Result<Vec<f64>> {
+    match raw {
+        None => Ok(vec![]),
         Some(d) => per_mode(
             src,
             &d.external_ratio,
             "damping.external_ratio",
             ranges::DAMPING_RATIO,
             modes,
-        )?,
-    };
-    let gravity = match raw.gravity {
-        None => STANDARD_GRAVITY_M_S2,
-        Some(g) => src.number(g, "model.gravity", ranges::GRAVITY_M_S2)?,
-    };
-    let drive_hz_per_s = match raw.drive {
+        ),
+    }
+}
+
+/// `[model] gravity`, m/s² (standard gravity by default).
+fn gravity_m_s2(src: &Source, raw: Option<&Spanned<f64>>) -> Result<f64> {
+    match raw {
+        None => Ok(STANDARD_GRAVITY_M_S2),
+        Some(g) => src.number(g, "model.gravity", ranges::GRAVITY_M_S2),
+    }
+}
+
+/// `[drive]`: the drive's largest speed change, `max_acceleration_hz_per_s` (default 1 Hz/s),
+/// kept in rad/s².
+fn drive(src: &Source, raw: Option<&RawDrive>) -> Result<DriveConfig> {
+    let drive_hz_per_s = match raw {
         None => 1.0,
         Some(d) => src.number(
             &d.max_acceleration_hz_per_s,
@@ -740,29 +914,15 @@ pub(super) fn build(
             ranges::DRIVE_HZ_PER_S,
         )?,
     };
-    let seed = match raw.seed {
-        None => 1,
-        Some(s) => src.integer(s, "model.seed", ranges::SEED)? as u64,
-    };
-    Ok(PlantConfig {
-        rate_hz: loop_rate_hz,
-        substeps,
-        bearings,
-        amplifier,
-        sensors,
-        current_sensor,
-        unbalances,
-        touchdowns,
-        cross_couplings,
-        // Fault stations are the scenario's business (the fault layer adds them).
-        load_stations: vec![],
-        fault_unbalances: vec![],
-        inner_damping,
-        external_damping_ratio,
-        gravity_m_s2: if horizontal { gravity } else { 0.0 },
-        drive: DriveConfig {
-            max_acceleration_rad_s2: 2.0 * std::f64::consts::PI * drive_hz_per_s,
-        },
-        seed,
+    Ok(DriveConfig {
+        max_acceleration_rad_s2: 2.0 * std::f64::consts::PI * drive_hz_per_s,
     })
+}
+
+/// `[model] seed`: the seed of the sensor-noise generator (default 1).
+fn seed(src: &Source, raw: Option<&Spanned<i64>>) -> Result<u64> {
+    match raw {
+        None => Ok(1),
+        Some(s) => Ok(src.integer(s, "model.seed", ranges::SEED)? as u64),
+    }
 }
