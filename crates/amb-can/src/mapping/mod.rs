@@ -183,6 +183,17 @@ fn role_fits(m: &Message, s: &Signal, kind: SlotKind) -> Result<(), String> {
     }
 }
 
+impl MapError {
+    /// An error at `site`.
+    fn new(site: ErrorSite, message: String) -> MapError {
+        MapError { site, message }
+    }
+}
+
+/// Slots being assigned, `[message][signal]`: a role or a quantity with the SI value of one
+/// signal unit; `None` = not yet assigned.
+type Slots = Vec<Vec<Option<(SlotKind, f64)>>>;
+
 impl Mapping {
     /// Validates and compiles. `node` is the emulator's DBC node name (`EMU`).
     pub fn build(
@@ -194,161 +205,27 @@ impl Mapping {
         roles: &[RoleRequest],
     ) -> Result<Mapping, MapError> {
         let names = Names { sensors, bearings };
-        let err = |site: ErrorSite, message: String| MapError { site, message };
-        if !db.nodes.iter().any(|n| n == node) {
-            return Err(err(
-                ErrorSite::Database,
-                format!(
-                    "the DBC has no node `{node}` (nodes: {})",
-                    db.nodes.join(", ")
-                ),
-            ));
-        }
-        // slots[message][signal], None = not yet assigned.
-        let mut slots: Vec<Vec<Option<(SlotKind, f64)>>> = db
+        check_node(db, node)?;
+        let mut slots: Slots = db
             .messages
             .iter()
             .map(|m| vec![None; m.signals.len()])
             .collect();
-        let find = |target: &str| -> Result<(usize, usize), String> {
-            let (mn, sn) = split_target(target)
-                .ok_or_else(|| format!("`{target}` is not \"MESSAGE.SIGNAL\""))?;
-            let mi = db
-                .messages
-                .iter()
-                .position(|m| m.name == mn)
-                .ok_or_else(|| format!("the DBC has no message `{mn}`"))?;
-            let si = db.messages[mi]
-                .signals
-                .iter()
-                .position(|s| s.name == sn)
-                .ok_or_else(|| format!("message {mn} has no signal `{sn}`"))?;
-            Ok((mi, si))
-        };
         let mut used = vec![false; db.messages.len()];
         let mut mapped: Vec<Quantity> = Vec::new();
         for (i, r) in map.iter().enumerate() {
-            let site = || ErrorSite::Map(i);
-            let q = Quantity::parse(&r.key, names).map_err(|e| err(site(), e))?;
-            let (mi, si) = find(&r.target).map_err(|e| err(site(), e))?;
-            let (m, s) = (&db.messages[mi], &db.messages[mi].signals[si]);
-            let sent_by_us = m.senders.iter().any(|n| n == node);
-            match (q, sent_by_us) {
-                (Quantity::Emu(_), false) => {
-                    return Err(err(
-                        site(),
-                        format!(
-                            "{} goes to the controller, but the DBC says {} is sent by {}",
-                            r.key,
-                            m.name,
-                            m.senders.join(", ")
-                        ),
-                    ))
-                }
-                (Quantity::Ctrl(_), true) => {
-                    return Err(err(
-                        site(),
-                        format!(
-                            "{} comes from the controller, but the DBC says {} is sent by {node}",
-                            r.key, m.name
-                        ),
-                    ))
-                }
-                _ => {}
-            }
-            role_fits(m, s, SlotKind::Quantity(q)).map_err(|e| err(site(), e))?;
-            if q.dimension() == Dimension::Count && !is_identity_int(s) {
-                return Err(err(
-                    site(),
-                    format!(
-                        "{}.{} must be an integer signal with factor 1, offset 0 for {}",
-                        m.name, s.name, r.key
-                    ),
-                ));
-            }
-            let scale = unit_scale(&s.unit, q.dimension()).ok_or_else(|| {
-                err(
-                    site(),
-                    format!(
-                        "unit \"{}\" of {}.{} is not a {:?} unit this mapping knows \
-                         (m, mm, um, µm, A, mA, Hz, kHz, rpm, rad/s, rad, deg, s, ms, us)",
-                        s.unit,
-                        m.name,
-                        s.name,
-                        q.dimension()
-                    ),
-                )
-            })?;
-            if let Some((other, _)) = slots[mi][si] {
-                let other = match other {
-                    SlotKind::Quantity(o) => o.key(names),
-                    _ => "a special signal".into(),
-                };
-                return Err(err(
-                    site(),
-                    format!("{} is already mapped to {other}", r.target),
-                ));
-            }
+            let (mi, si, q, scale) = map_quantity(db, node, names, &slots, r)
+                .map_err(|e| MapError::new(ErrorSite::Map(i), e))?;
             slots[mi][si] = Some((SlotKind::Quantity(q), scale));
             used[mi] = true;
             mapped.push(q);
         }
         for (i, r) in roles.iter().enumerate() {
-            let site = || ErrorSite::Role(i);
-            let (mi, si) = find(&r.target).map_err(|e| err(site(), e))?;
-            let kind = match r.role.as_str() {
-                "counter" => SlotKind::Counter,
-                "crc" => SlotKind::Crc,
-                "echo_counter" => SlotKind::EchoCounter,
-                "none" => SlotKind::Unmapped,
-                other => {
-                    return Err(err(
-                        site(),
-                        format!("`{other}` is not a role (counter, crc, echo_counter, none)"),
-                    ))
-                }
-            };
-            let (m, s) = (&db.messages[mi], &db.messages[mi].signals[si]);
-            if slots[mi][si].is_some() {
-                return Err(err(
-                    site(),
-                    format!(
-                        "{} is mapped to a quantity and cannot have a role",
-                        r.target
-                    ),
-                ));
-            }
-            if kind != SlotKind::Unmapped {
-                role_fits(m, s, kind).map_err(|e| err(site(), e))?;
-            }
-            if kind == SlotKind::EchoCounter && m.senders.iter().any(|n| n == node) {
-                return Err(err(
-                    site(),
-                    format!(
-                        "{} is sent by {node}; an echo counter is received",
-                        r.target
-                    ),
-                ));
-            }
+            let (mi, si, kind) = assign_role(db, node, &slots, r)
+                .map_err(|e| MapError::new(ErrorSite::Role(i), e))?;
             slots[mi][si] = Some((kind, 1.0));
         }
-        // Completeness: every sensor's x and y, every axis's command.
-        let mut needed: Vec<Quantity> = Vec::new();
-        for s in 0..sensors.len() {
-            needed.extend([
-                Quantity::Emu(EmuQuantity::SensorX(s)),
-                Quantity::Emu(EmuQuantity::SensorY(s)),
-            ]);
-        }
-        needed
-            .extend((0..2 * bearings.len()).map(|a| Quantity::Ctrl(CtrlQuantity::CoilCommand(a))));
-        if let Some(q) = needed.iter().find(|q| !mapped.contains(q)) {
-            let key = q.key(names);
-            return Err(err(
-                ErrorSite::Missing(key.clone()),
-                format!("{key} is not mapped; the loop needs every sensor's x and y and every AMB axis's command"),
-            ));
-        }
+        check_complete(names, &mapped)?;
         let mut tx = Vec::new();
         let mut rx = Vec::new();
         for (mi, m) in db.messages.iter().enumerate() {
@@ -356,83 +233,7 @@ impl Mapping {
                 continue;
             }
             let ours = m.senders.iter().any(|n| n == node);
-            let mut out = Vec::with_capacity(m.signals.len());
-            for (si, s) in m.signals.iter().enumerate() {
-                let kind = match slots[mi][si] {
-                    Some((k, scale)) => {
-                        out.push(Slot {
-                            kind: k,
-                            si_per_unit: scale,
-                        });
-                        continue;
-                    }
-                    None if s.mux == MuxRole::Multiplexor => SlotKind::MuxSwitch,
-                    None => match s.name.as_str() {
-                        "Counter" => SlotKind::Counter,
-                        "Crc" => SlotKind::Crc,
-                        "EchoCounter" if !ours => SlotKind::EchoCounter,
-                        _ => SlotKind::Unmapped,
-                    },
-                };
-                if !matches!(kind, SlotKind::Unmapped | SlotKind::MuxSwitch) {
-                    role_fits(m, s, kind).map_err(|e| {
-                        err(
-                            ErrorSite::Database,
-                            format!(
-                                "{e} (found by its name; override in [can.roles], e.g. \
-                                 \"{}.{}\" = \"none\")",
-                                m.name, s.name
-                            ),
-                        )
-                    })?;
-                }
-                out.push(Slot {
-                    kind,
-                    si_per_unit: 1.0,
-                });
-            }
-            let mut pages: Vec<u64> = m
-                .signals
-                .iter()
-                .filter_map(|s| match s.mux {
-                    MuxRole::Multiplexed(v) => Some(v),
-                    MuxRole::Plain | MuxRole::Multiplexor => None,
-                })
-                .collect();
-            pages.sort_unstable();
-            pages.dedup();
-            let mm = MappedMessage {
-                plan: MessagePlan::compile(m)
-                    .map_err(|e| err(ErrorSite::Database, e.to_string()))?,
-                cycle_time_ms: m.cycle_time_ms,
-                slots: out,
-                pages,
-            };
-            let carries_commands = mm.slots.iter().any(|s| {
-                matches!(
-                    s.kind,
-                    SlotKind::Quantity(Quantity::Ctrl(CtrlQuantity::CoilCommand(_)))
-                )
-            });
-            if carries_commands && mm.index_of(SlotKind::EchoCounter).is_none() {
-                return Err(err(
-                    ErrorSite::Database,
-                    format!(
-                        "message {} carries the coil commands but has no EchoCounter signal: \
-                         the emulator needs the echo of its loop counter (lock-step, loop \
-                         delay); name one `EchoCounter` or give it the role in [can.roles]",
-                        m.name
-                    ),
-                ));
-            }
-            for k in [SlotKind::Counter, SlotKind::Crc, SlotKind::EchoCounter] {
-                if mm.slots.iter().filter(|s| s.kind == k).count() > 1 {
-                    return Err(err(
-                        ErrorSite::Database,
-                        format!("message {} has more than one {k:?} signal", m.name),
-                    ));
-                }
-            }
+            let mm = compile_message(m, &slots[mi], ours)?;
             if ours {
                 tx.push(mm);
             } else {
@@ -446,6 +247,287 @@ impl Mapping {
             bearings: bearings.len(),
         })
     }
+}
+
+/// The emulator's node `node` is one of the DBC's nodes.
+fn check_node(db: &Database, node: &str) -> Result<(), MapError> {
+    if !db.nodes.iter().any(|n| n == node) {
+        return Err(MapError::new(
+            ErrorSite::Database,
+            format!(
+                "the DBC has no node `{node}` (nodes: {})",
+                db.nodes.join(", ")
+            ),
+        ));
+    }
+    Ok(())
+}
+
+/// The message and signal indices of a `"MESSAGE.SIGNAL"` target in `db`.
+fn find(db: &Database, target: &str) -> Result<(usize, usize), String> {
+    let (mn, sn) =
+        split_target(target).ok_or_else(|| format!("`{target}` is not \"MESSAGE.SIGNAL\""))?;
+    let mi = db
+        .messages
+        .iter()
+        .position(|m| m.name == mn)
+        .ok_or_else(|| format!("the DBC has no message `{mn}`"))?;
+    let si = db.messages[mi]
+        .signals
+        .iter()
+        .position(|s| s.name == sn)
+        .ok_or_else(|| format!("message {mn} has no signal `{sn}`"))?;
+    Ok((mi, si))
+}
+
+/// One `quantity = "MESSAGE.SIGNAL"` request checked (the quantity, the signal, direction,
+/// role, unit, not yet mapped): the message and signal indices, the quantity and the SI value
+/// of one signal unit.
+fn map_quantity(
+    db: &Database,
+    node: &str,
+    names: Names,
+    slots: &Slots,
+    r: &MapRequest,
+) -> Result<(usize, usize, Quantity, f64), String> {
+    let q = Quantity::parse(&r.key, names)?;
+    let (mi, si) = find(db, &r.target)?;
+    let (m, s) = (&db.messages[mi], &db.messages[mi].signals[si]);
+    check_direction(q, m, node, &r.key)?;
+    role_fits(m, s, SlotKind::Quantity(q))?;
+    let scale = quantity_scale(q, m, s, &r.key)?;
+    if let Some((other, _)) = slots[mi][si] {
+        let other = match other {
+            SlotKind::Quantity(o) => o.key(names),
+            _ => "a special signal".into(),
+        };
+        return Err(format!("{} is already mapped to {other}", r.target));
+    }
+    Ok((mi, si, q, scale))
+}
+
+/// Quantity `q` (mapping key `key`) goes the way message `m` does: to the controller in a
+/// message `node` sends, from it in one the controller sends.
+fn check_direction(q: Quantity, m: &Message, node: &str, key: &str) -> Result<(), String> {
+    let sent_by_us = m.senders.iter().any(|n| n == node);
+    match (q, sent_by_us) {
+        (Quantity::Emu(_), false) => Err(format!(
+            "{key} goes to the controller, but the DBC says {} is sent by {}",
+            m.name,
+            m.senders.join(", ")
+        )),
+        (Quantity::Ctrl(_), true) => Err(format!(
+            "{key} comes from the controller, but the DBC says {} is sent by {node}",
+            m.name
+        )),
+        _ => Ok(()),
+    }
+}
+
+/// The SI value of one unit of signal `s` for quantity `q` (mapping key `key`); a count needs
+/// an integer signal with factor 1, offset 0.
+fn quantity_scale(q: Quantity, m: &Message, s: &Signal, key: &str) -> Result<f64, String> {
+    if q.dimension() == Dimension::Count && !is_identity_int(s) {
+        return Err(format!(
+            "{}.{} must be an integer signal with factor 1, offset 0 for {key}",
+            m.name, s.name
+        ));
+    }
+    unit_scale(&s.unit, q.dimension()).ok_or_else(|| {
+        format!(
+            "unit \"{}\" of {}.{} is not a {:?} unit this mapping knows \
+             (m, mm, um, µm, A, mA, Hz, kHz, rpm, rad/s, rad, deg, s, ms, us)",
+            s.unit,
+            m.name,
+            s.name,
+            q.dimension()
+        )
+    })
+}
+
+/// The slot kind a role name of `[can.roles]` stands for.
+fn role_kind(role: &str) -> Result<SlotKind, String> {
+    match role {
+        "counter" => Ok(SlotKind::Counter),
+        "crc" => Ok(SlotKind::Crc),
+        "echo_counter" => Ok(SlotKind::EchoCounter),
+        "none" => Ok(SlotKind::Unmapped),
+        other => Err(format!(
+            "`{other}` is not a role (counter, crc, echo_counter, none)"
+        )),
+    }
+}
+
+/// One `"MESSAGE.SIGNAL" = role` override checked (the signal, the role, not mapped to a
+/// quantity, the signal fits the role, an echo counter is received): the message and signal
+/// indices and the role.
+fn assign_role(
+    db: &Database,
+    node: &str,
+    slots: &Slots,
+    r: &RoleRequest,
+) -> Result<(usize, usize, SlotKind), String> {
+    let (mi, si) = find(db, &r.target)?;
+    let kind = role_kind(&r.role)?;
+    let (m, s) = (&db.messages[mi], &db.messages[mi].signals[si]);
+    if slots[mi][si].is_some() {
+        return Err(format!(
+            "{} is mapped to a quantity and cannot have a role",
+            r.target
+        ));
+    }
+    if kind != SlotKind::Unmapped {
+        role_fits(m, s, kind)?;
+    }
+    if kind == SlotKind::EchoCounter && m.senders.iter().any(|n| n == node) {
+        return Err(format!(
+            "{} is sent by {node}; an echo counter is received",
+            r.target
+        ));
+    }
+    Ok((mi, si, kind))
+}
+
+/// Completeness: every sensor's x and y and every AMB axis's command is among `mapped`.
+fn check_complete(names: Names, mapped: &[Quantity]) -> Result<(), MapError> {
+    let mut needed: Vec<Quantity> = Vec::new();
+    for s in 0..names.sensors.len() {
+        needed.extend([
+            Quantity::Emu(EmuQuantity::SensorX(s)),
+            Quantity::Emu(EmuQuantity::SensorY(s)),
+        ]);
+    }
+    needed.extend(
+        (0..2 * names.bearings.len()).map(|a| Quantity::Ctrl(CtrlQuantity::CoilCommand(a))),
+    );
+    if let Some(q) = needed.iter().find(|q| !mapped.contains(q)) {
+        let key = q.key(names);
+        return Err(MapError::new(
+            ErrorSite::Missing(key.clone()),
+            format!("{key} is not mapped; the loop needs every sensor's x and y and every AMB axis's command"),
+        ));
+    }
+    Ok(())
+}
+
+/// Message `m` compiled with its assigned `slots` (`ours`: the emulator sends it): slots,
+/// pages and plan; a message with coil commands has an echo counter, and none has two
+/// counters, CRCs or echoes.
+fn compile_message(
+    m: &Message,
+    slots: &[Option<(SlotKind, f64)>],
+    ours: bool,
+) -> Result<MappedMessage, MapError> {
+    let slots = message_slots(m, slots, ours)?;
+    let pages = pages(m);
+    let mm = MappedMessage {
+        plan: MessagePlan::compile(m)
+            .map_err(|e| MapError::new(ErrorSite::Database, e.to_string()))?,
+        cycle_time_ms: m.cycle_time_ms,
+        slots,
+        pages,
+    };
+    check_echo_counter(m, &mm)?;
+    check_one_of_each_role(m, &mm)?;
+    Ok(mm)
+}
+
+/// One slot per signal of `m`: the assigned ones, the multiplexor switch, and the special
+/// signals found by name (`Counter`, `Crc`, `EchoCounter` in a received message), each
+/// checked against its role.
+fn message_slots(
+    m: &Message,
+    slots: &[Option<(SlotKind, f64)>],
+    ours: bool,
+) -> Result<Vec<Slot>, MapError> {
+    let mut out = Vec::with_capacity(m.signals.len());
+    for (si, s) in m.signals.iter().enumerate() {
+        let kind = match slots[si] {
+            Some((k, scale)) => {
+                out.push(Slot {
+                    kind: k,
+                    si_per_unit: scale,
+                });
+                continue;
+            }
+            None if s.mux == MuxRole::Multiplexor => SlotKind::MuxSwitch,
+            None => match s.name.as_str() {
+                "Counter" => SlotKind::Counter,
+                "Crc" => SlotKind::Crc,
+                "EchoCounter" if !ours => SlotKind::EchoCounter,
+                _ => SlotKind::Unmapped,
+            },
+        };
+        if !matches!(kind, SlotKind::Unmapped | SlotKind::MuxSwitch) {
+            role_fits(m, s, kind).map_err(|e| {
+                MapError::new(
+                    ErrorSite::Database,
+                    format!(
+                        "{e} (found by its name; override in [can.roles], e.g. \
+                         \"{}.{}\" = \"none\")",
+                        m.name, s.name
+                    ),
+                )
+            })?;
+        }
+        out.push(Slot {
+            kind,
+            si_per_unit: 1.0,
+        });
+    }
+    Ok(out)
+}
+
+/// The multiplexor values of `m`'s multiplexed signals, ascending, each once (empty: not
+/// multiplexed).
+fn pages(m: &Message) -> Vec<u64> {
+    let mut pages: Vec<u64> = m
+        .signals
+        .iter()
+        .filter_map(|s| match s.mux {
+            MuxRole::Multiplexed(v) => Some(v),
+            MuxRole::Plain | MuxRole::Multiplexor => None,
+        })
+        .collect();
+    pages.sort_unstable();
+    pages.dedup();
+    pages
+}
+
+/// A message that carries coil commands has an `EchoCounter`: the emulator needs the echo
+/// of its loop counter.
+fn check_echo_counter(m: &Message, mm: &MappedMessage) -> Result<(), MapError> {
+    let carries_commands = mm.slots.iter().any(|s| {
+        matches!(
+            s.kind,
+            SlotKind::Quantity(Quantity::Ctrl(CtrlQuantity::CoilCommand(_)))
+        )
+    });
+    if carries_commands && mm.index_of(SlotKind::EchoCounter).is_none() {
+        return Err(MapError::new(
+            ErrorSite::Database,
+            format!(
+                "message {} carries the coil commands but has no EchoCounter signal: \
+                 the emulator needs the echo of its loop counter (lock-step, loop \
+                 delay); name one `EchoCounter` or give it the role in [can.roles]",
+                m.name
+            ),
+        ));
+    }
+    Ok(())
+}
+
+/// At most one counter, one CRC and one echo counter per message.
+fn check_one_of_each_role(m: &Message, mm: &MappedMessage) -> Result<(), MapError> {
+    for k in [SlotKind::Counter, SlotKind::Crc, SlotKind::EchoCounter] {
+        if mm.slots.iter().filter(|s| s.kind == k).count() > 1 {
+            return Err(MapError::new(
+                ErrorSite::Database,
+                format!("message {} has more than one {k:?} signal", m.name),
+            ));
+        }
+    }
+    Ok(())
 }
 
 #[cfg(test)]
