@@ -274,19 +274,36 @@ fn check_overlaps(m: &Message, masks: &[[u64; 8]]) -> Result<(), (usize, usize, 
     Ok(())
 }
 
-fn convert(dbc: &can_dbc::Dbc, text: &str, file: &Path) -> Result<Database, DbcError> {
-    let msg_err = |m: &str, problem| DbcError::Message {
+/// A message-level problem of message `m` in `file`.
+fn message_error(file: &Path, m: &str, problem: DbcProblem) -> DbcError {
+    DbcError::Message {
         file: file.to_path_buf(),
         message: m.to_owned(),
         problem,
-    };
-    let sig_err = |m: &str, s: &str, problem| DbcError::Signal {
+    }
+}
+
+/// A problem of signal `s` of message `m` in `file`.
+fn signal_error(file: &Path, m: &str, s: &str, problem: DbcProblem) -> DbcError {
+    DbcError::Signal {
         file: file.to_path_buf(),
         message: m.to_owned(),
         signal: s.to_owned(),
         problem,
-    };
+    }
+}
 
+/// A `can-dbc` identifier as the identifier and whether it is extended (29 bits).
+fn message_id(id: can_dbc::MessageId) -> (u32, bool) {
+    match id {
+        can_dbc::MessageId::Standard(id) => (u32::from(id), false),
+        can_dbc::MessageId::Extended(id) => (id, true),
+    }
+}
+
+/// The parsed database checked and turned into this crate's model: messages in file order
+/// (names and ids unique), then every `SIG_VALTYPE_` naming a signal that exists.
+fn convert(dbc: &can_dbc::Dbc, text: &str, file: &Path) -> Result<Database, DbcError> {
     let fd_default = dbc
         .attribute_defaults
         .iter()
@@ -302,203 +319,294 @@ fn convert(dbc: &can_dbc::Dbc, text: &str, file: &Path) -> Result<Database, DbcE
         if m.name == INDEPENDENT_SIGNALS {
             continue;
         }
-        // The identifier as written (the `BO_` lines in order; can-dbc keeps their order).
-        if let Some(k) = raw[next_raw.min(raw.len())..]
-            .iter()
-            .position(|(_, n)| *n == m.name)
-        {
-            let (raw_id, _) = raw[next_raw + k];
-            next_raw += k + 1;
-            let extended = raw_id & (1 << 31) != 0;
-            let id = raw_id & !(1 << 31);
-            if id > if extended { 0x1FFF_FFFF } else { 0x7FF } {
-                return Err(msg_err(
-                    &m.name,
-                    DbcProblem::IdOutOfRange {
-                        raw: raw_id,
-                        id,
-                        extended,
-                    },
-                ));
-            }
-        }
+        check_written_id(m, &raw, &mut next_raw, file)?;
         if names.insert(m.name.as_str(), ()).is_some() {
-            return Err(msg_err(&m.name, DbcProblem::DuplicateName));
+            return Err(message_error(file, &m.name, DbcProblem::DuplicateName));
         }
-        let (id, extended) = match m.id {
-            can_dbc::MessageId::Standard(id) => (u32::from(id), false),
-            can_dbc::MessageId::Extended(id) => (id, true),
-        };
+        let (id, extended) = message_id(m.id);
         if let Some(other) = seen.insert((id, extended), m.name.clone()) {
-            return Err(msg_err(&m.name, DbcProblem::DuplicateId { id, other }));
-        }
-        if m.size > 64 {
-            return Err(msg_err(&m.name, DbcProblem::FrameTooLong(m.size)));
-        }
-        if dbc.extended_multiplex.iter().any(|x| x.message_id == m.id) {
-            return Err(msg_err(
+            return Err(message_error(
+                file,
                 &m.name,
-                DbcProblem::Multiplexing("extended multiplexing (SG_MUL_VAL_)"),
+                DbcProblem::DuplicateId { id, other },
             ));
         }
-        let size_bytes = m.size as usize;
-        let mut signals = Vec::with_capacity(m.signals.len());
-        let mut masks: Vec<[u64; 8]> = Vec::with_capacity(m.signals.len());
-        for s in &m.signals {
-            let err = |p| sig_err(&m.name, &s.name, p);
-            if s.size == 0 {
-                return Err(err(DbcProblem::ZeroLength));
-            }
-            if s.size > 64 {
-                return Err(err(DbcProblem::TooLong(s.size)));
-            }
-            let byte_order = match s.byte_order {
-                can_dbc::ByteOrder::LittleEndian => ByteOrder::LittleEndian,
-                can_dbc::ByteOrder::BigEndian => ByteOrder::BigEndian,
-            };
-            // Every bit inside the payload (Motorola signals run down and on to the next
-            // byte, Intel ones up).
-            let bits = signal_bits(s.start_bit, s.size, byte_order, size_bytes);
-            if bits.is_err() || signal_end_bit(s.start_bit, s.size, byte_order) > 8 * m.size {
-                return Err(err(DbcProblem::SignalOutsideFrame {
-                    size_bytes,
-                    start_bit: s.start_bit,
-                    length: s.size,
-                }));
-            }
-            masks.push(bits.unwrap_or_default());
-            let ext = dbc.extended_value_type_for_signal(m.id, &s.name);
-            let value_type = match (ext, s.value_type) {
-                (Some(can_dbc::SignalExtendedValueType::IEEEfloat32Bit), _) => ValueType::Float32,
-                (Some(can_dbc::SignalExtendedValueType::IEEEdouble64bit), _) => ValueType::Float64,
-                (_, can_dbc::ValueType::Signed) => ValueType::Signed,
-                (_, can_dbc::ValueType::Unsigned) => ValueType::Unsigned,
-            };
-            let expected = match value_type {
-                ValueType::Float32 => 32,
-                ValueType::Float64 => 64,
-                _ => s.size,
-            };
-            if expected != s.size {
-                return Err(err(DbcProblem::FloatLength {
-                    expected,
-                    length: s.size,
-                }));
-            }
-            if s.factor == 0.0 || !s.factor.is_finite() || !s.offset.is_finite() {
-                return Err(err(DbcProblem::BadScaling {
-                    factor: s.factor,
-                    offset: s.offset,
-                }));
-            }
-            let mux = match s.multiplexer_indicator {
-                can_dbc::MultiplexIndicator::Plain => MuxRole::Plain,
-                can_dbc::MultiplexIndicator::Multiplexor => MuxRole::Multiplexor,
-                can_dbc::MultiplexIndicator::MultiplexedSignal(v) => MuxRole::Multiplexed(v),
-                can_dbc::MultiplexIndicator::MultiplexorAndMultiplexedSignal(_) => {
-                    return Err(err(DbcProblem::Multiplexing(
-                        "nested multiplexor (mNM) needs extended multiplexing",
-                    )))
-                }
-            };
-            if signals.iter().any(|x: &Signal| x.name == s.name) {
-                return Err(err(DbcProblem::DuplicateSignal));
-            }
-            signals.push(Signal {
-                name: s.name.clone(),
-                start_bit: s.start_bit as u16,
-                length: s.size as u16,
-                byte_order,
-                value_type,
-                factor: s.factor,
-                offset: s.offset,
-                min: numeric(&s.min),
-                max: numeric(&s.max),
-                unit: s.unit.clone(),
-                mux,
-                comment: dbc.signal_comment(m.id, &s.name).map(str::to_owned),
-            });
-        }
-        let n_mux = signals
-            .iter()
-            .filter(|s| s.mux == MuxRole::Multiplexor)
-            .count();
-        let has_muxed = signals
-            .iter()
-            .any(|s| matches!(s.mux, MuxRole::Multiplexed(_)));
-        if n_mux > 1 {
-            return Err(msg_err(
-                &m.name,
-                DbcProblem::Multiplexing("more than one multiplexor switch"),
-            ));
-        }
-        if has_muxed && n_mux == 0 {
-            return Err(msg_err(
-                &m.name,
-                DbcProblem::Multiplexing("multiplexed signals without a multiplexor switch"),
-            ));
-        }
-        let mut senders: Vec<String> = m.transmitter.iter().cloned().collect();
-        for t in dbc
-            .message_transmitters
-            .iter()
-            .filter(|t| t.message_id == m.id)
-        {
-            for n in &t.transmitter {
-                if !senders.contains(n) {
-                    senders.push(n.clone());
-                }
-            }
-        }
-        let cycle_time_ms = dbc
-            .resolved_message_attribute(m.id, "GenMsgCycleTime")
-            .and_then(attr_int)
-            .filter(|&t| t > 0)
-            .and_then(|t| u32::try_from(t).ok());
-        let fd = m.size > 8
-            || dbc
-                .message_attribute(m.id, "VFrameFormat")
-                .map_or(fd_default, is_fd_format);
-        let message = Message {
-            id,
-            extended,
-            fd,
-            name: m.name.clone(),
-            size_bytes,
-            senders,
-            signals,
-            cycle_time_ms,
-            comment: dbc.message_comment(m.id).map(str::to_owned),
-        };
-        if let Err((i, j, bit)) = check_overlaps(&message, &masks) {
-            return Err(sig_err(
-                &message.name,
-                &message.signals[i].name,
-                DbcProblem::Overlap {
-                    other: message.signals[j].name.clone(),
-                    bit,
-                },
-            ));
-        }
-        messages.push(message);
+        messages.push(message(dbc, m, (id, extended), fd_default, file)?);
     }
+    check_value_types(dbc, &messages, file)?;
+    Ok(Database {
+        nodes: dbc.nodes.iter().map(|n| n.0.clone()).collect(),
+        messages,
+    })
+}
+
+/// The identifier of `m` as written (the next of the `BO_` lines `raw` with its name, from
+/// `next_raw` on; can-dbc keeps their order) fits 11 bits, or 29 when bit 31 marks it
+/// extended.
+fn check_written_id(
+    m: &can_dbc::Message,
+    raw: &[(u64, &str)],
+    next_raw: &mut usize,
+    file: &Path,
+) -> Result<(), DbcError> {
+    let Some(k) = raw[(*next_raw).min(raw.len())..]
+        .iter()
+        .position(|(_, n)| *n == m.name)
+    else {
+        return Ok(());
+    };
+    let (raw_id, _) = raw[*next_raw + k];
+    *next_raw += k + 1;
+    let extended = raw_id & (1 << 31) != 0;
+    let id = raw_id & !(1 << 31);
+    if id > if extended { 0x1FFF_FFFF } else { 0x7FF } {
+        return Err(message_error(
+            file,
+            &m.name,
+            DbcProblem::IdOutOfRange {
+                raw: raw_id,
+                id,
+                extended,
+            },
+        ));
+    }
+    Ok(())
+}
+
+/// Message `m` (identifier `id`, extended or not) checked and converted: payload at most 64
+/// bytes, simple multiplexing only, its signals, senders, cycle time (ms), CAN FD or not
+/// (`fd_default` unless it says), no two signals sharing a bit.
+fn message(
+    dbc: &can_dbc::Dbc,
+    m: &can_dbc::Message,
+    (id, extended): (u32, bool),
+    fd_default: bool,
+    file: &Path,
+) -> Result<Message, DbcError> {
+    if m.size > 64 {
+        return Err(message_error(
+            file,
+            &m.name,
+            DbcProblem::FrameTooLong(m.size),
+        ));
+    }
+    if dbc.extended_multiplex.iter().any(|x| x.message_id == m.id) {
+        return Err(message_error(
+            file,
+            &m.name,
+            DbcProblem::Multiplexing("extended multiplexing (SG_MUL_VAL_)"),
+        ));
+    }
+    let size_bytes = m.size as usize;
+    let mut signals = Vec::with_capacity(m.signals.len());
+    let mut masks: Vec<[u64; 8]> = Vec::with_capacity(m.signals.len());
+    for s in &m.signals {
+        let (signal, bits) = signal(dbc, m, s, size_bytes, file)?;
+        if signals.iter().any(|x: &Signal| x.name == s.name) {
+            return Err(signal_error(
+                file,
+                &m.name,
+                &s.name,
+                DbcProblem::DuplicateSignal,
+            ));
+        }
+        masks.push(bits);
+        signals.push(signal);
+    }
+    check_multiplexor(&m.name, &signals, file)?;
+    let fd = m.size > 8
+        || dbc
+            .message_attribute(m.id, "VFrameFormat")
+            .map_or(fd_default, is_fd_format);
+    let message = Message {
+        id,
+        extended,
+        fd,
+        name: m.name.clone(),
+        size_bytes,
+        senders: senders(dbc, m),
+        signals,
+        cycle_time_ms: cycle_time_ms(dbc, m),
+        comment: dbc.message_comment(m.id).map(str::to_owned),
+    };
+    if let Err((i, j, bit)) = check_overlaps(&message, &masks) {
+        return Err(signal_error(
+            file,
+            &message.name,
+            &message.signals[i].name,
+            DbcProblem::Overlap {
+                other: message.signals[j].name.clone(),
+                bit,
+            },
+        ));
+    }
+    Ok(message)
+}
+
+/// Signal `s` of message `m` (`size_bytes` long) checked and converted, with its payload
+/// bits: 1 … 64 bits long, inside the payload, a float 32 or 64 bits long, finite non-zero
+/// factor and finite offset, simple multiplexing.
+fn signal(
+    dbc: &can_dbc::Dbc,
+    m: &can_dbc::Message,
+    s: &can_dbc::Signal,
+    size_bytes: usize,
+    file: &Path,
+) -> Result<(Signal, [u64; 8]), DbcError> {
+    let err = |p| signal_error(file, &m.name, &s.name, p);
+    if s.size == 0 {
+        return Err(err(DbcProblem::ZeroLength));
+    }
+    if s.size > 64 {
+        return Err(err(DbcProblem::TooLong(s.size)));
+    }
+    let byte_order = match s.byte_order {
+        can_dbc::ByteOrder::LittleEndian => ByteOrder::LittleEndian,
+        can_dbc::ByteOrder::BigEndian => ByteOrder::BigEndian,
+    };
+    // Every bit inside the payload (Motorola signals run down and on to the next
+    // byte, Intel ones up).
+    let bits = signal_bits(s.start_bit, s.size, byte_order, size_bytes);
+    if bits.is_err() || signal_end_bit(s.start_bit, s.size, byte_order) > 8 * m.size {
+        return Err(err(DbcProblem::SignalOutsideFrame {
+            size_bytes,
+            start_bit: s.start_bit,
+            length: s.size,
+        }));
+    }
+    let value_type = value_type(dbc, m, s);
+    let expected = match value_type {
+        ValueType::Float32 => 32,
+        ValueType::Float64 => 64,
+        _ => s.size,
+    };
+    if expected != s.size {
+        return Err(err(DbcProblem::FloatLength {
+            expected,
+            length: s.size,
+        }));
+    }
+    if s.factor == 0.0 || !s.factor.is_finite() || !s.offset.is_finite() {
+        return Err(err(DbcProblem::BadScaling {
+            factor: s.factor,
+            offset: s.offset,
+        }));
+    }
+    let mux = mux_role(s).map_err(err)?;
+    let signal = Signal {
+        name: s.name.clone(),
+        start_bit: s.start_bit as u16,
+        length: s.size as u16,
+        byte_order,
+        value_type,
+        factor: s.factor,
+        offset: s.offset,
+        min: numeric(&s.min),
+        max: numeric(&s.max),
+        unit: s.unit.clone(),
+        mux,
+        comment: dbc.signal_comment(m.id, &s.name).map(str::to_owned),
+    };
+    Ok((signal, bits.unwrap_or_default()))
+}
+
+/// How the raw bits of signal `s` of `m` read: a float when `SIG_VALTYPE_` says so, else
+/// signed or unsigned as the `SG_` line says.
+fn value_type(dbc: &can_dbc::Dbc, m: &can_dbc::Message, s: &can_dbc::Signal) -> ValueType {
+    let ext = dbc.extended_value_type_for_signal(m.id, &s.name);
+    match (ext, s.value_type) {
+        (Some(can_dbc::SignalExtendedValueType::IEEEfloat32Bit), _) => ValueType::Float32,
+        (Some(can_dbc::SignalExtendedValueType::IEEEdouble64bit), _) => ValueType::Float64,
+        (_, can_dbc::ValueType::Signed) => ValueType::Signed,
+        (_, can_dbc::ValueType::Unsigned) => ValueType::Unsigned,
+    }
+}
+
+/// The multiplexing role of signal `s`; a nested multiplexor (`mNM`) is refused.
+fn mux_role(s: &can_dbc::Signal) -> Result<MuxRole, DbcProblem> {
+    match s.multiplexer_indicator {
+        can_dbc::MultiplexIndicator::Plain => Ok(MuxRole::Plain),
+        can_dbc::MultiplexIndicator::Multiplexor => Ok(MuxRole::Multiplexor),
+        can_dbc::MultiplexIndicator::MultiplexedSignal(v) => Ok(MuxRole::Multiplexed(v)),
+        can_dbc::MultiplexIndicator::MultiplexorAndMultiplexedSignal(_) => Err(
+            DbcProblem::Multiplexing("nested multiplexor (mNM) needs extended multiplexing"),
+        ),
+    }
+}
+
+/// Message `name` has at most one multiplexor switch, and one if it has multiplexed signals.
+fn check_multiplexor(name: &str, signals: &[Signal], file: &Path) -> Result<(), DbcError> {
+    let n_mux = signals
+        .iter()
+        .filter(|s| s.mux == MuxRole::Multiplexor)
+        .count();
+    let has_muxed = signals
+        .iter()
+        .any(|s| matches!(s.mux, MuxRole::Multiplexed(_)));
+    if n_mux > 1 {
+        return Err(message_error(
+            file,
+            name,
+            DbcProblem::Multiplexing("more than one multiplexor switch"),
+        ));
+    }
+    if has_muxed && n_mux == 0 {
+        return Err(message_error(
+            file,
+            name,
+            DbcProblem::Multiplexing("multiplexed signals without a multiplexor switch"),
+        ));
+    }
+    Ok(())
+}
+
+/// The nodes that send `m`: its `BO_` transmitter, then those of `BO_TX_BU_`, each once.
+fn senders(dbc: &can_dbc::Dbc, m: &can_dbc::Message) -> Vec<String> {
+    let mut senders: Vec<String> = m.transmitter.iter().cloned().collect();
+    for t in dbc
+        .message_transmitters
+        .iter()
+        .filter(|t| t.message_id == m.id)
+    {
+        for n in &t.transmitter {
+            if !senders.contains(n) {
+                senders.push(n.clone());
+            }
+        }
+    }
+    senders
+}
+
+/// The `GenMsgCycleTime` of `m`, ms, when present and non-zero.
+fn cycle_time_ms(dbc: &can_dbc::Dbc, m: &can_dbc::Message) -> Option<u32> {
+    dbc.resolved_message_attribute(m.id, "GenMsgCycleTime")
+        .and_then(attr_int)
+        .filter(|&t| t > 0)
+        .and_then(|t| u32::try_from(t).ok())
+}
+
+/// Every `SIG_VALTYPE_` names a signal of one of `messages`.
+fn check_value_types(
+    dbc: &can_dbc::Dbc,
+    messages: &[Message],
+    file: &Path,
+) -> Result<(), DbcError> {
     for v in &dbc.signal_extended_value_type_list {
-        let (id, extended) = match v.message_id {
-            can_dbc::MessageId::Standard(i) => (u32::from(i), false),
-            can_dbc::MessageId::Extended(i) => (i, true),
-        };
+        let (id, extended) = message_id(v.message_id);
         let found = messages
             .iter()
             .any(|m| m.id == id && m.extended == extended && m.signal(&v.signal_name).is_some());
         if !found {
             let name = format!("with id {id}");
-            return Err(sig_err(&name, &v.signal_name, DbcProblem::UnknownValType));
+            return Err(signal_error(
+                file,
+                &name,
+                &v.signal_name,
+                DbcProblem::UnknownValType,
+            ));
         }
     }
-    Ok(Database {
-        nodes: dbc.nodes.iter().map(|n| n.0.clone()).collect(),
-        messages,
-    })
+    Ok(())
 }
 
 #[cfg(test)]
