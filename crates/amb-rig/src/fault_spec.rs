@@ -256,171 +256,12 @@ pub fn parse(src: &Source, raw: &[RawFault]) -> Result<Vec<FaultSpec>> {
         .collect()
 }
 
+/// `[[fault]]` number `i`: its kind and parameters, trigger, duration, target and name.
 fn parse_one(src: &Source, i: usize, f: &RawFault) -> Result<FaultSpec> {
-    let key = |k: &str| format!("fault[{i}].{k}");
-    let need = |v: &Option<Spanned<f64>>, k: &str, unit: &str, lo: f64, hi: f64| -> Result<f64> {
-        match v {
-            None => Err(src.error_at(
-                &f.kind,
-                &key(k),
-                format!("{} needs `{k}` ({unit})", f.kind.get_ref()),
-            )),
-            Some(x) if x.get_ref().is_finite() && (lo..=hi).contains(x.get_ref()) => {
-                Ok(*x.get_ref())
-            }
-            Some(x) => Err(src.error_at(
-                x,
-                &key(k),
-                format!("{} {unit} is not in {lo} … {hi} {unit}", x.get_ref()),
-            )),
-        }
-    };
-    let need_int =
-        |v: &Option<Spanned<i64>>, k: &str, lo: i64, hi: i64, default: Option<i64>| match v {
-            None => default.ok_or_else(|| {
-                src.error_at(
-                    &f.kind,
-                    &key(k),
-                    format!("{} needs `{k}`", f.kind.get_ref()),
-                )
-            }),
-            Some(x) if (lo..=hi).contains(x.get_ref()) => Ok(*x.get_ref()),
-            Some(x) => {
-                Err(src.error_at(x, &key(k), format!("{} is not in {lo} … {hi}", x.get_ref())))
-            }
-        };
-    let opt_deg = |v: &Option<Spanned<f64>>, k: &str| -> Result<f64> {
-        match v {
-            None => Ok(0.0),
-            Some(x) if x.get_ref().is_finite() && x.get_ref().abs() <= 360.0 => {
-                Ok(x.get_ref().to_radians())
-            }
-            Some(x) => Err(src.error_at(x, &key(k), "must be in −360 … 360°")),
-        }
-    };
-    let kind = match f.kind.get_ref().as_str() {
-        "sensor.stuck" => FaultKind::SensorStuck {
-            value_m: need(&f.value_m, "value_m", "m", -1.0, 1.0)?,
-        },
-        "sensor.offset" => FaultKind::SensorOffset {
-            offset_m: need(&f.offset_m, "offset_m", "m", -1.0, 1.0)?,
-        },
-        "sensor.gain" => FaultKind::SensorGain {
-            gain: need(&f.gain, "gain", "", -100.0, 100.0)?,
-        },
-        "sensor.noise" => FaultKind::SensorNoise {
-            noise_m: need(&f.noise_m, "noise_m", "m", 0.0, 1.0)?,
-        },
-        "sensor.dropout" => FaultKind::SensorDropout,
-        "sensor.saturation" => FaultKind::SensorSaturation {
-            limit_m: need(&f.limit_m, "limit_m", "m", 0.0, 1.0)?,
-        },
-        "sensor.sign" => FaultKind::SensorSignFlip,
-        "bus.drop" => FaultKind::BusDrop {
-            share: need(&f.share, "share", "", 0.0, 1.0)?,
-        },
-        "bus.delay" => FaultKind::BusDelay {
-            periods: need_int(&f.periods, "periods", 1, 64, None)? as usize,
-        },
-        "bus.duplicate" => FaultKind::BusDuplicate,
-        "bus.counter" => FaultKind::BusCounter {
-            jump: need_int(&f.jump, "jump", 1, 1 << 16, Some(5))? as u64,
-        },
-        "bus.crc" => FaultKind::BusCrc,
-        "bus.stop" => FaultKind::BusStop,
-        "bus.babble" => FaultKind::BusBabble {
-            id: need_int(&f.id, "id", 0, 0x7FF, Some(0))? as u32,
-            frames_per_period: need_int(&f.frames_per_period, "frames_per_period", 1, 64, Some(4))?
-                as usize,
-        },
-        "controller.loss" => FaultKind::ControllerLoss,
-        "coil.open" => FaultKind::CoilOpen,
-        "amplifier.dead" => FaultKind::AmplifierDead,
-        "amplifier.limit" => FaultKind::CurrentLimit {
-            limit_a: need(&f.limit_a, "limit_a", "A", 0.0, 1000.0)?,
-        },
-        "amplifier.sag" => FaultKind::SupplySag {
-            supply_scale: need(&f.supply_scale, "supply_scale", "", 0.0, 1.0)?,
-        },
-        "rotor.unbalance" => FaultKind::Unbalance {
-            magnitude_kg_m: need(&f.magnitude_kg_m, "magnitude_kg_m", "kg·m", 0.0, 10.0)?,
-            phase_rad: opt_deg(&f.phase_deg, "phase_deg")?,
-        },
-        "rotor.impulse" => FaultKind::Impulse {
-            force_n: need(&f.force_n, "force_n", "N", -1e7, 1e7)?,
-            direction_rad: opt_deg(&f.direction_deg, "direction_deg")?,
-        },
-        "base.excitation" => match (&f.csv, &f.amplitude_m_s2) {
-            (Some(c), None) => FaultKind::BaseExcitation {
-                sine: None,
-                series: read_series(src, c, &key("csv"))?,
-            },
-            (None, Some(_)) => FaultKind::BaseExcitation {
-                sine: Some((
-                    need(&f.amplitude_m_s2, "amplitude_m_s2", "m/s²", 0.0, 1000.0)?,
-                    need(&f.frequency_hz, "frequency_hz", "Hz", 0.0, 10_000.0)?,
-                    opt_deg(&f.direction_deg, "direction_deg")?,
-                )),
-                series: Vec::new(),
-            },
-            _ => {
-                return Err(src.error_at(
-                    &f.kind,
-                    &key("kind"),
-                    "base.excitation needs `csv` (a series) or `amplitude_m_s2` and \
-                     `frequency_hz` (a sine), not both",
-                ))
-            }
-        },
-        "drive.trip" => FaultKind::DriveTrip,
-        "touchdown.rub" => FaultKind::Rub {
-            offset_m: need(&f.offset_m, "offset_m", "m", -0.1, 0.1)?,
-            direction_rad: opt_deg(&f.direction_deg, "direction_deg")?,
-        },
-        other => {
-            return Err(src.error_at(
-                &f.kind,
-                &key("kind"),
-                format!(
-                    "`{other}` is not a fault kind (sensor.stuck|offset|gain|noise|dropout|\
-                     saturation|sign, bus.drop|delay|duplicate|counter|crc|stop|babble, \
-                     controller.loss, coil.open, amplifier.dead|limit|sag, rotor.unbalance|\
-                     impulse, base.excitation, drive.trip, touchdown.rub)"
-                ),
-            ))
-        }
-    };
-    let trigger = match (&f.start_s, &f.at_speed_hz) {
-        (Some(_), Some(s)) => {
-            return Err(src.error_at(
-                s,
-                &key("at_speed_hz"),
-                "give start_s or at_speed_hz, not both",
-            ))
-        }
-        (Some(t), None) if t.get_ref().is_finite() && *t.get_ref() >= 0.0 => {
-            Trigger::AtTime(*t.get_ref())
-        }
-        (Some(t), None) => {
-            return Err(src.error_at(t, &key("start_s"), "must be a time ≥ 0 s"));
-        }
-        (None, Some(s)) if s.get_ref().is_finite() && *s.get_ref() > 0.0 => {
-            Trigger::AtSpeed(*s.get_ref())
-        }
-        (None, Some(s)) => {
-            return Err(src.error_at(s, &key("at_speed_hz"), "must be a speed > 0 Hz"));
-        }
-        (None, None) => Trigger::Manual,
-    };
-    let duration_s = match &f.duration_s {
-        None => None,
-        Some(d) if d.get_ref().is_finite() && *d.get_ref() > 0.0 && *d.get_ref() <= 1e6 => {
-            Some(*d.get_ref())
-        }
-        Some(d) => {
-            return Err(src.error_at(d, &key("duration_s"), "must be in 0 … 1e6 s (> 0)"));
-        }
-    };
+    let entry = Entry { src, i, f };
+    let kind = fault_kind(&entry)?;
+    let trigger = trigger(&entry)?;
+    let duration_s = duration_s(&entry)?;
     let target = f
         .target
         .as_ref()
@@ -440,6 +281,222 @@ fn parse_one(src: &Source, i: usize, f: &RawFault) -> Result<FaultSpec> {
         file: src.path.clone(),
         line: src.line_of(f.kind.span().start),
     })
+}
+
+/// `[[fault]]` number `i` of a scenario file, as read: its keys are `fault[i].<key>`.
+struct Entry<'a> {
+    src: &'a Source,
+    i: usize,
+    f: &'a RawFault,
+}
+
+impl Entry<'_> {
+    /// The key `fault[i].<k>`.
+    fn key(&self, k: &str) -> String {
+        format!("fault[{}].{k}", self.i)
+    }
+
+    /// A parameter the kind needs, finite and in `lo … hi` `unit`.
+    fn need(&self, v: &Option<Spanned<f64>>, k: &str, unit: &str, lo: f64, hi: f64) -> Result<f64> {
+        let (src, f) = (self.src, self.f);
+        match v {
+            None => Err(src.error_at(
+                &f.kind,
+                &self.key(k),
+                format!("{} needs `{k}` ({unit})", f.kind.get_ref()),
+            )),
+            Some(x) if x.get_ref().is_finite() && (lo..=hi).contains(x.get_ref()) => {
+                Ok(*x.get_ref())
+            }
+            Some(x) => Err(src.error_at(
+                x,
+                &self.key(k),
+                format!("{} {unit} is not in {lo} … {hi} {unit}", x.get_ref()),
+            )),
+        }
+    }
+
+    /// An integer parameter in `lo … hi`; `default` when absent (`None`: the kind needs it).
+    fn need_int(
+        &self,
+        v: &Option<Spanned<i64>>,
+        k: &str,
+        lo: i64,
+        hi: i64,
+        default: Option<i64>,
+    ) -> Result<i64> {
+        let (src, f) = (self.src, self.f);
+        match v {
+            None => default.ok_or_else(|| {
+                src.error_at(
+                    &f.kind,
+                    &self.key(k),
+                    format!("{} needs `{k}`", f.kind.get_ref()),
+                )
+            }),
+            Some(x) if (lo..=hi).contains(x.get_ref()) => Ok(*x.get_ref()),
+            Some(x) => Err(src.error_at(
+                x,
+                &self.key(k),
+                format!("{} is not in {lo} … {hi}", x.get_ref()),
+            )),
+        }
+    }
+
+    /// An optional angle in −360 … 360°, in rad (0 when absent).
+    fn opt_deg(&self, v: &Option<Spanned<f64>>, k: &str) -> Result<f64> {
+        match v {
+            None => Ok(0.0),
+            Some(x) if x.get_ref().is_finite() && x.get_ref().abs() <= 360.0 => {
+                Ok(x.get_ref().to_radians())
+            }
+            Some(x) => Err(self.src.error_at(x, &self.key(k), "must be in −360 … 360°")),
+        }
+    }
+}
+
+/// `fault[i].kind` and the parameters that kind needs (SI; angles given in degrees kept in
+/// rad).
+fn fault_kind(e: &Entry) -> Result<FaultKind> {
+    let f = e.f;
+    Ok(match f.kind.get_ref().as_str() {
+        "sensor.stuck" => FaultKind::SensorStuck {
+            value_m: e.need(&f.value_m, "value_m", "m", -1.0, 1.0)?,
+        },
+        "sensor.offset" => FaultKind::SensorOffset {
+            offset_m: e.need(&f.offset_m, "offset_m", "m", -1.0, 1.0)?,
+        },
+        "sensor.gain" => FaultKind::SensorGain {
+            gain: e.need(&f.gain, "gain", "", -100.0, 100.0)?,
+        },
+        "sensor.noise" => FaultKind::SensorNoise {
+            noise_m: e.need(&f.noise_m, "noise_m", "m", 0.0, 1.0)?,
+        },
+        "sensor.dropout" => FaultKind::SensorDropout,
+        "sensor.saturation" => FaultKind::SensorSaturation {
+            limit_m: e.need(&f.limit_m, "limit_m", "m", 0.0, 1.0)?,
+        },
+        "sensor.sign" => FaultKind::SensorSignFlip,
+        "bus.drop" => FaultKind::BusDrop {
+            share: e.need(&f.share, "share", "", 0.0, 1.0)?,
+        },
+        "bus.delay" => FaultKind::BusDelay {
+            periods: e.need_int(&f.periods, "periods", 1, 64, None)? as usize,
+        },
+        "bus.duplicate" => FaultKind::BusDuplicate,
+        "bus.counter" => FaultKind::BusCounter {
+            jump: e.need_int(&f.jump, "jump", 1, 1 << 16, Some(5))? as u64,
+        },
+        "bus.crc" => FaultKind::BusCrc,
+        "bus.stop" => FaultKind::BusStop,
+        "bus.babble" => FaultKind::BusBabble {
+            id: e.need_int(&f.id, "id", 0, 0x7FF, Some(0))? as u32,
+            frames_per_period: e.need_int(
+                &f.frames_per_period,
+                "frames_per_period",
+                1,
+                64,
+                Some(4),
+            )? as usize,
+        },
+        "controller.loss" => FaultKind::ControllerLoss,
+        "coil.open" => FaultKind::CoilOpen,
+        "amplifier.dead" => FaultKind::AmplifierDead,
+        "amplifier.limit" => FaultKind::CurrentLimit {
+            limit_a: e.need(&f.limit_a, "limit_a", "A", 0.0, 1000.0)?,
+        },
+        "amplifier.sag" => FaultKind::SupplySag {
+            supply_scale: e.need(&f.supply_scale, "supply_scale", "", 0.0, 1.0)?,
+        },
+        "rotor.unbalance" => FaultKind::Unbalance {
+            magnitude_kg_m: e.need(&f.magnitude_kg_m, "magnitude_kg_m", "kg·m", 0.0, 10.0)?,
+            phase_rad: e.opt_deg(&f.phase_deg, "phase_deg")?,
+        },
+        "rotor.impulse" => FaultKind::Impulse {
+            force_n: e.need(&f.force_n, "force_n", "N", -1e7, 1e7)?,
+            direction_rad: e.opt_deg(&f.direction_deg, "direction_deg")?,
+        },
+        "base.excitation" => base_excitation(e)?,
+        "drive.trip" => FaultKind::DriveTrip,
+        "touchdown.rub" => FaultKind::Rub {
+            offset_m: e.need(&f.offset_m, "offset_m", "m", -0.1, 0.1)?,
+            direction_rad: e.opt_deg(&f.direction_deg, "direction_deg")?,
+        },
+        other => {
+            return Err(e.src.error_at(
+                &f.kind,
+                &e.key("kind"),
+                format!(
+                    "`{other}` is not a fault kind (sensor.stuck|offset|gain|noise|dropout|\
+                     saturation|sign, bus.drop|delay|duplicate|counter|crc|stop|babble, \
+                     controller.loss, coil.open, amplifier.dead|limit|sag, rotor.unbalance|\
+                     impulse, base.excitation, drive.trip, touchdown.rub)"
+                ),
+            ))
+        }
+    })
+}
+
+/// `base.excitation`: a series from `csv` (t s, ax and ay m/s²) or a sine (amplitude m/s²,
+/// frequency Hz, direction rad), one of the two.
+fn base_excitation(e: &Entry) -> Result<FaultKind> {
+    let f = e.f;
+    match (&f.csv, &f.amplitude_m_s2) {
+        (Some(c), None) => Ok(FaultKind::BaseExcitation {
+            sine: None,
+            series: read_series(e.src, c, &e.key("csv"))?,
+        }),
+        (None, Some(_)) => Ok(FaultKind::BaseExcitation {
+            sine: Some((
+                e.need(&f.amplitude_m_s2, "amplitude_m_s2", "m/s²", 0.0, 1000.0)?,
+                e.need(&f.frequency_hz, "frequency_hz", "Hz", 0.0, 10_000.0)?,
+                e.opt_deg(&f.direction_deg, "direction_deg")?,
+            )),
+            series: Vec::new(),
+        }),
+        _ => Err(e.src.error_at(
+            &f.kind,
+            &e.key("kind"),
+            "base.excitation needs `csv` (a series) or `amplitude_m_s2` and \
+             `frequency_hz` (a sine), not both",
+        )),
+    }
+}
+
+/// When the fault starts: at `start_s` (s, ≥ 0), at `at_speed_hz` (Hz, > 0) or, with
+/// neither, when started at run time.
+fn trigger(e: &Entry) -> Result<Trigger> {
+    let (src, f) = (e.src, e.f);
+    match (&f.start_s, &f.at_speed_hz) {
+        (Some(_), Some(s)) => Err(src.error_at(
+            s,
+            &e.key("at_speed_hz"),
+            "give start_s or at_speed_hz, not both",
+        )),
+        (Some(t), None) if t.get_ref().is_finite() && *t.get_ref() >= 0.0 => {
+            Ok(Trigger::AtTime(*t.get_ref()))
+        }
+        (Some(t), None) => Err(src.error_at(t, &e.key("start_s"), "must be a time ≥ 0 s")),
+        (None, Some(s)) if s.get_ref().is_finite() && *s.get_ref() > 0.0 => {
+            Ok(Trigger::AtSpeed(*s.get_ref()))
+        }
+        (None, Some(s)) => Err(src.error_at(s, &e.key("at_speed_hz"), "must be a speed > 0 Hz")),
+        (None, None) => Ok(Trigger::Manual),
+    }
+}
+
+/// `duration_s`: how long the fault lasts, in 0 … 1e6 s (> 0); `None` when absent (until
+/// cleared, or the end).
+fn duration_s(e: &Entry) -> Result<Option<f64>> {
+    match &e.f.duration_s {
+        None => Ok(None),
+        Some(d) if d.get_ref().is_finite() && *d.get_ref() > 0.0 && *d.get_ref() <= 1e6 => {
+            Ok(Some(*d.get_ref()))
+        }
+        Some(d) => Err(e
+            .src
+            .error_at(d, &e.key("duration_s"), "must be in 0 … 1e6 s (> 0)")),
+    }
 }
 
 /// Most rows of a base-excitation series.
