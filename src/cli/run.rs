@@ -198,48 +198,8 @@ pub fn run(args: &RunArgs) -> Result<()> {
     }
     let mut cfg = LoopConfig::new(rate);
     cfg.steps = duration.map_or(0, |d| (d * rate).round() as u64);
-    cfg.pacing = if args.lockstep {
-        let timeout_ms = flag(
-            "--lockstep-timeout-ms",
-            args.lockstep_timeout_ms
-                .unwrap_or(LOCKSTEP_TIMEOUT_NS as f64 / 1e6),
-            "ms",
-            0.01,
-            600_000.0,
-        )?;
-        let wait_s = flag(
-            "--peer-wait-s",
-            args.peer_wait_s.unwrap_or(10.0),
-            "s",
-            0.001,
-            86_400.0,
-        )?;
-        Pacing::LockStep {
-            timeout_ns: (timeout_ms * 1e6) as u64,
-            peer_wait_ns: (wait_s * 1e9) as u64,
-        }
-    } else {
-        Pacing::RealTime {
-            overrun: args.overrun.unwrap_or(OverrunPolicy::Count),
-        }
-    };
-    cfg.supervision = SupervisionSettings {
-        watchdog_s: flag("--watchdog-ms", args.watchdog_ms, "ms", 0.0, 60_000.0)? * 1e-3,
-        startup_grace_s: flag(
-            "--startup-grace-s",
-            args.startup_grace_s,
-            "s",
-            0.0,
-            86_400.0,
-        )?,
-        heartbeat_missing_frames: args.heartbeat_missing,
-        max_counter_delta: args.max_counter_delta.max(1),
-        safe_state: args.safe_state,
-        land_hold_s: flag("--land-hold-s", args.land_hold_s, "s", 0.0, 3_600.0)?,
-        bias_ramp_s: flag("--bias-ramp-s", args.bias_ramp_s, "s", 0.0, 3_600.0)?,
-        release: args.release,
-        rearm_frames: args.rearm_frames,
-    };
+    cfg.pacing = pacing(args)?;
+    cfg.supervision = supervision(args)?;
     cfg.crossover_hz = flag("--crossover-hz", args.crossover_hz, "Hz", 0.001, 1e6)?;
     cfg.speed_profile = scenario;
     cfg.telemetry_every = args.telemetry_every.max(1);
@@ -328,6 +288,57 @@ pub fn run(args: &RunArgs) -> Result<()> {
         }
     }
     Ok(())
+}
+
+/// The pacing the flags ask for: lock-step with its timeout and first wait, or real time
+/// with its overrun policy.
+fn pacing(args: &RunArgs) -> Result<Pacing> {
+    Ok(if args.lockstep {
+        let timeout_ms = flag(
+            "--lockstep-timeout-ms",
+            args.lockstep_timeout_ms
+                .unwrap_or(LOCKSTEP_TIMEOUT_NS as f64 / 1e6),
+            "ms",
+            0.01,
+            600_000.0,
+        )?;
+        let wait_s = flag(
+            "--peer-wait-s",
+            args.peer_wait_s.unwrap_or(10.0),
+            "s",
+            0.001,
+            86_400.0,
+        )?;
+        Pacing::LockStep {
+            timeout_ns: (timeout_ms * 1e6) as u64,
+            peer_wait_ns: (wait_s * 1e9) as u64,
+        }
+    } else {
+        Pacing::RealTime {
+            overrun: args.overrun.unwrap_or(OverrunPolicy::Count),
+        }
+    })
+}
+
+/// The supervision rules the flags set, in SI units.
+fn supervision(args: &RunArgs) -> Result<SupervisionSettings> {
+    Ok(SupervisionSettings {
+        watchdog_s: flag("--watchdog-ms", args.watchdog_ms, "ms", 0.0, 60_000.0)? * 1e-3,
+        startup_grace_s: flag(
+            "--startup-grace-s",
+            args.startup_grace_s,
+            "s",
+            0.0,
+            86_400.0,
+        )?,
+        heartbeat_missing_frames: args.heartbeat_missing,
+        max_counter_delta: args.max_counter_delta.max(1),
+        safe_state: args.safe_state,
+        land_hold_s: flag("--land-hold-s", args.land_hold_s, "s", 0.0, 3_600.0)?,
+        bias_ramp_s: flag("--bias-ramp-s", args.bias_ramp_s, "s", 0.0, 3_600.0)?,
+        release: args.release,
+        rearm_frames: args.rearm_frames,
+    })
 }
 
 /// A flag's number: finite and in `lo … hi` `unit`, else a usage error that says so.

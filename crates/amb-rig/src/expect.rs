@@ -264,213 +264,268 @@ fn allowed(kind: &str) -> Option<&'static [&'static str]> {
     })
 }
 
+/// One `[[expect]]` table being read: its source, its index and the scenario's faults.
+struct Entry<'a> {
+    src: &'a Source,
+    i: usize,
+    e: &'a RawExpect,
+    faults: &'a [String],
+}
+
+impl Entry<'_> {
+    /// `expect[i].k`.
+    fn key(&self, k: &str) -> String {
+        format!("expect[{}].{k}", self.i)
+    }
+
+    fn kind(&self) -> &str {
+        self.e.kind.get_ref()
+    }
+
+    /// An error at the `kind` key's line (for a key that is missing).
+    fn missing(&self, k: &str, what: &str) -> crate::Error {
+        self.src
+            .error_at(&self.e.kind, &self.key(k), what.to_string())
+    }
+
+    /// A required time > 0 s.
+    fn need_time(&self, v: Option<&Spanned<f64>>, k: &str) -> Result<f64> {
+        let v = v.ok_or_else(|| {
+            self.missing(k, &format!("a `{}` expectation needs `{k}`", self.kind()))
+        })?;
+        positive_time(self.src, v, &self.key(k))
+    }
+
+    /// `from_s` … `to_s` (defaults: the start, the end).
+    fn window(&self) -> Result<Window> {
+        let e = self.e;
+        let from_s = match &e.from_s {
+            Some(v) => time(self.src, v, &self.key("from_s"))?,
+            None => 0.0,
+        };
+        let to_s = match &e.to_s {
+            Some(v) => Some(time(self.src, v, &self.key("to_s"))?),
+            None => None,
+        };
+        if let (Some(t), Some(v)) = (to_s, &e.to_s) {
+            if t <= from_s {
+                return Err(self
+                    .src
+                    .error_at(v, &self.key("to_s"), "must be after `from_s`"));
+            }
+        }
+        Ok(Window { from_s, to_s })
+    }
+
+    /// A fault of the scenario, by name.
+    fn fault(&self, v: &Spanned<String>) -> Result<String> {
+        let n = v.get_ref();
+        if self.faults.iter().any(|f| f == n) {
+            return Ok(n.clone());
+        }
+        Err(self.src.error_at(
+            v,
+            &self.key("fault"),
+            format!(
+                "the scenario has no fault named `{n}` (its faults: {})",
+                if self.faults.is_empty() {
+                    "none".to_string()
+                } else {
+                    self.faults.join(", ")
+                }
+            ),
+        ))
+    }
+
+    /// The required count `max`.
+    fn max(&self) -> Result<u64> {
+        let v = self.e.max.as_ref().ok_or_else(|| {
+            self.missing(
+                "max",
+                &format!("a `{}` expectation needs `max`", self.kind()),
+            )
+        })?;
+        u64::try_from(*v.get_ref()).map_err(|_| {
+            self.src
+                .error_at(v, &self.key("max"), "must be a count ≥ 0")
+        })
+    }
+
+    /// A key the kind does not take is a mistake, not something to ignore.
+    fn refuse_foreign_keys(&self, keys: &[&str]) -> Result<()> {
+        let e = self.e;
+        let given: [(&str, Option<usize>); 11] = [
+            ("fault", e.fault.as_ref().map(|v| v.span().start)),
+            ("cause", e.cause.as_ref().map(|v| v.span().start)),
+            ("within_s", e.within_s.as_ref().map(|v| v.span().start)),
+            (
+                "released_within_s",
+                e.released_within_s.as_ref().map(|v| v.span().start),
+            ),
+            ("sensor", e.sensor.as_ref().map(|v| v.span().start)),
+            ("max_m", e.max_m.as_ref().map(|v| v.span().start)),
+            ("zone", e.zone.as_ref().map(|v| v.span().start)),
+            ("from_s", e.from_s.as_ref().map(|v| v.span().start)),
+            ("to_s", e.to_s.as_ref().map(|v| v.span().start)),
+            ("max", e.max.as_ref().map(|v| v.span().start)),
+            ("counter", e.counter.as_ref().map(|v| v.span().start)),
+        ];
+        for (k, at) in given {
+            if let Some(at) = at.filter(|_| !keys.contains(&k)) {
+                return Err(self.src.error_at_offset(
+                    at,
+                    &self.key(k),
+                    format!(
+                        "a `{}` expectation takes no `{k}` (it takes {})",
+                        self.kind(),
+                        keys.join(", ")
+                    ),
+                ));
+            }
+        }
+        Ok(())
+    }
+
+    /// `kind = "trip"`.
+    fn trip(&self) -> Result<ExpectKind> {
+        let e = self.e;
+        let cause = match &e.cause {
+            None => None,
+            Some(c) if TRIP_CAUSES.contains(&c.get_ref().as_str()) => Some(c.get_ref().clone()),
+            Some(c) => {
+                return Err(self.src.error_at(
+                    c,
+                    &self.key("cause"),
+                    format!(
+                        "`{}` is not a trip cause ({})",
+                        c.get_ref(),
+                        TRIP_CAUSES.join(", ")
+                    ),
+                ))
+            }
+        };
+        Ok(ExpectKind::Trip {
+            fault: e.fault.as_ref().map(|f| self.fault(f)).transpose()?,
+            cause,
+            within_s: self.need_time(e.within_s.as_ref(), "within_s")?,
+            released_within_s: match &e.released_within_s {
+                Some(v) => Some(positive_time(self.src, v, &self.key("released_within_s"))?),
+                None => None,
+            },
+        })
+    }
+
+    /// `kind = "peak_displacement"`.
+    fn peak_displacement(&self) -> Result<ExpectKind> {
+        let e = self.e;
+        let sensor = e.sensor.as_ref().ok_or_else(|| {
+            self.missing("sensor", "a `peak_displacement` expectation needs `sensor`")
+        })?;
+        let limit = match (&e.max_m, &e.zone) {
+            (Some(m), None) => {
+                let x = *m.get_ref();
+                if !(x.is_finite() && x > 0.0 && x < 1.0) {
+                    return Err(self
+                        .src
+                        .error_at(m, &self.key("max_m"), "must be in (0, 1) m"));
+                }
+                DisplacementLimit::MaxM(x)
+            }
+            (None, Some(z)) => DisplacementLimit::Zone(
+                z.get_ref()
+                    .parse::<Zone>()
+                    .map_err(|m| self.src.error_at(z, &self.key("zone"), m))?,
+            ),
+            _ => {
+                return Err(self.missing(
+                    "max_m",
+                    "a `peak_displacement` expectation needs one of `max_m` and `zone`",
+                ))
+            }
+        };
+        Ok(ExpectKind::PeakDisplacement {
+            sensor: sensor.get_ref().clone(),
+            limit,
+            window: self.window()?,
+        })
+    }
+
+    /// `kind = "recovery"`.
+    fn recovery(&self) -> Result<ExpectKind> {
+        let f = self
+            .e
+            .fault
+            .as_ref()
+            .ok_or_else(|| self.missing("fault", "a `recovery` expectation needs `fault`"))?;
+        Ok(ExpectKind::Recovery {
+            fault: self.fault(f)?,
+            within_s: self.need_time(self.e.within_s.as_ref(), "within_s")?,
+        })
+    }
+
+    /// `kind = "count"`.
+    fn count(&self) -> Result<ExpectKind> {
+        let c = self
+            .e
+            .counter
+            .as_ref()
+            .ok_or_else(|| self.missing("counter", "a `count` expectation needs `counter`"))?;
+        let counter = match c.get_ref().as_str() {
+            "overruns" => Counter::Overruns,
+            "kernel_drops" => Counter::KernelDrops,
+            "lockstep_timeouts" => Counter::LockstepTimeouts,
+            s => match s.strip_prefix("e2e.") {
+                Some(st) if E2E_STATUSES.contains(&st) => Counter::E2e(st.to_string()),
+                _ => {
+                    return Err(self.src.error_at(
+                        c,
+                        &self.key("counter"),
+                        format!(
+                            "`{s}` is not a counter (overruns, kernel_drops, lockstep_timeouts, \
+                             e2e.{})",
+                            E2E_STATUSES.join("|")
+                        ),
+                    ))
+                }
+            },
+        };
+        Ok(ExpectKind::Count {
+            counter,
+            max: self.max()?,
+        })
+    }
+}
+
 fn parse_one(src: &Source, i: usize, e: &RawExpect, faults: &[String]) -> Result<Expectation> {
-    let key = |k: &str| format!("expect[{i}].{k}");
-    let kind = e.kind.get_ref().as_str();
+    let entry = Entry { src, i, e, faults };
+    let kind = entry.kind();
     let Some(keys) = allowed(kind) else {
         return Err(src.error_at(
             &e.kind,
-            &key("kind"),
+            &entry.key("kind"),
             format!(
                 "`{kind}` is not an expectation (no_trip, trip, peak_displacement, contacts, \
                  recovery, count)"
             ),
         ));
     };
-    // A key the kind does not take is a mistake, not something to ignore.
-    let given: [(&str, Option<usize>); 11] = [
-        ("fault", e.fault.as_ref().map(|v| v.span().start)),
-        ("cause", e.cause.as_ref().map(|v| v.span().start)),
-        ("within_s", e.within_s.as_ref().map(|v| v.span().start)),
-        (
-            "released_within_s",
-            e.released_within_s.as_ref().map(|v| v.span().start),
-        ),
-        ("sensor", e.sensor.as_ref().map(|v| v.span().start)),
-        ("max_m", e.max_m.as_ref().map(|v| v.span().start)),
-        ("zone", e.zone.as_ref().map(|v| v.span().start)),
-        ("from_s", e.from_s.as_ref().map(|v| v.span().start)),
-        ("to_s", e.to_s.as_ref().map(|v| v.span().start)),
-        ("max", e.max.as_ref().map(|v| v.span().start)),
-        ("counter", e.counter.as_ref().map(|v| v.span().start)),
-    ];
-    for (k, at) in given {
-        if let Some(at) = at.filter(|_| !keys.contains(&k)) {
-            return Err(src.error_at_offset(
-                at,
-                &key(k),
-                format!(
-                    "a `{kind}` expectation takes no `{k}` (it takes {})",
-                    keys.join(", ")
-                ),
-            ));
-        }
-    }
-    let need = |v: Option<&Spanned<f64>>, k: &str| -> Result<f64> {
-        let v = v.ok_or_else(|| {
-            src.error_at(
-                &e.kind,
-                &key(k),
-                format!("a `{kind}` expectation needs `{k}`"),
-            )
-        })?;
-        positive_time(src, v, &key(k))
-    };
-    let window = || -> Result<Window> {
-        let from_s = match &e.from_s {
-            Some(v) => time(src, v, &key("from_s"))?,
-            None => 0.0,
-        };
-        let to_s = match &e.to_s {
-            Some(v) => Some(time(src, v, &key("to_s"))?),
-            None => None,
-        };
-        if let (Some(t), Some(v)) = (to_s, &e.to_s) {
-            if t <= from_s {
-                return Err(src.error_at(v, &key("to_s"), "must be after `from_s`"));
-            }
-        }
-        Ok(Window { from_s, to_s })
-    };
-    let fault_name = |v: &Spanned<String>| -> Result<String> {
-        let n = v.get_ref();
-        if faults.iter().any(|f| f == n) {
-            Ok(n.clone())
-        } else {
-            Err(src.error_at(
-                v,
-                &key("fault"),
-                format!(
-                    "the scenario has no fault named `{n}` (its faults: {})",
-                    if faults.is_empty() {
-                        "none".to_string()
-                    } else {
-                        faults.join(", ")
-                    }
-                ),
-            ))
-        }
-    };
-    let max = || -> Result<u64> {
-        let v = e.max.as_ref().ok_or_else(|| {
-            src.error_at(
-                &e.kind,
-                &key("max"),
-                format!("a `{kind}` expectation needs `max`"),
-            )
-        })?;
-        u64::try_from(*v.get_ref()).map_err(|_| src.error_at(v, &key("max"), "must be a count ≥ 0"))
-    };
-    let kind_v = match kind {
-        "no_trip" => ExpectKind::NoTrip { window: window()? },
-        "trip" => ExpectKind::Trip {
-            fault: e.fault.as_ref().map(fault_name).transpose()?,
-            cause: match &e.cause {
-                None => None,
-                Some(c) if TRIP_CAUSES.contains(&c.get_ref().as_str()) => Some(c.get_ref().clone()),
-                Some(c) => {
-                    return Err(src.error_at(
-                        c,
-                        &key("cause"),
-                        format!(
-                            "`{}` is not a trip cause ({})",
-                            c.get_ref(),
-                            TRIP_CAUSES.join(", ")
-                        ),
-                    ))
-                }
-            },
-            within_s: need(e.within_s.as_ref(), "within_s")?,
-            released_within_s: match &e.released_within_s {
-                Some(v) => Some(positive_time(src, v, &key("released_within_s"))?),
-                None => None,
-            },
+    entry.refuse_foreign_keys(keys)?;
+    let kind = match kind {
+        "no_trip" => ExpectKind::NoTrip {
+            window: entry.window()?,
         },
-        "peak_displacement" => {
-            let sensor = e.sensor.as_ref().ok_or_else(|| {
-                src.error_at(
-                    &e.kind,
-                    &key("sensor"),
-                    "a `peak_displacement` expectation needs `sensor`",
-                )
-            })?;
-            let limit = match (&e.max_m, &e.zone) {
-                (Some(m), None) => {
-                    let x = *m.get_ref();
-                    if !(x.is_finite() && x > 0.0 && x < 1.0) {
-                        return Err(src.error_at(m, &key("max_m"), "must be in (0, 1) m"));
-                    }
-                    DisplacementLimit::MaxM(x)
-                }
-                (None, Some(z)) => DisplacementLimit::Zone(
-                    z.get_ref()
-                        .parse::<Zone>()
-                        .map_err(|m| src.error_at(z, &key("zone"), m))?,
-                ),
-                _ => {
-                    return Err(src.error_at(
-                        &e.kind,
-                        &key("max_m"),
-                        "a `peak_displacement` expectation needs one of `max_m` and `zone`",
-                    ))
-                }
-            };
-            ExpectKind::PeakDisplacement {
-                sensor: sensor.get_ref().clone(),
-                limit,
-                window: window()?,
-            }
-        }
+        "trip" => entry.trip()?,
+        "peak_displacement" => entry.peak_displacement()?,
         "contacts" => ExpectKind::Contacts {
-            max: max()?,
-            window: window()?,
+            max: entry.max()?,
+            window: entry.window()?,
         },
-        "recovery" => ExpectKind::Recovery {
-            fault: fault_name(e.fault.as_ref().ok_or_else(|| {
-                src.error_at(
-                    &e.kind,
-                    &key("fault"),
-                    "a `recovery` expectation needs `fault`",
-                )
-            })?)?,
-            within_s: need(e.within_s.as_ref(), "within_s")?,
-        },
-        _ => {
-            let c = e.counter.as_ref().ok_or_else(|| {
-                src.error_at(
-                    &e.kind,
-                    &key("counter"),
-                    "a `count` expectation needs `counter`",
-                )
-            })?;
-            let counter = match c.get_ref().as_str() {
-                "overruns" => Counter::Overruns,
-                "kernel_drops" => Counter::KernelDrops,
-                "lockstep_timeouts" => Counter::LockstepTimeouts,
-                s => match s.strip_prefix("e2e.") {
-                    Some(st) if E2E_STATUSES.contains(&st) => Counter::E2e(st.to_string()),
-                    _ => {
-                        return Err(src.error_at(
-                            c,
-                            &key("counter"),
-                            format!(
-                                "`{s}` is not a counter (overruns, kernel_drops, \
-                                 lockstep_timeouts, e2e.{})",
-                                E2E_STATUSES.join("|")
-                            ),
-                        ))
-                    }
-                },
-            };
-            ExpectKind::Count {
-                counter,
-                max: max()?,
-            }
-        }
+        "recovery" => entry.recovery()?,
+        _ => entry.count()?,
     };
     Ok(Expectation {
-        name: e.name.clone().unwrap_or_else(|| describe(&kind_v)),
-        kind: kind_v,
+        name: e.name.clone().unwrap_or_else(|| describe(&kind)),
+        kind,
         file: src.path.clone(),
         line: src.line_of(e.kind.span().start),
     })

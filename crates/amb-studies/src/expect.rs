@@ -94,8 +94,10 @@ pub fn check(expectations: &[Expectation], ev: &Evidence) -> Result<Vec<Check>> 
     expectations.iter().map(|e| check_one(e, ev)).collect()
 }
 
+/// (measured, limit, passed) of one expectation.
+type Outcome = (String, String, bool);
+
 fn check_one(e: &Expectation, ev: &Evidence) -> Result<Check> {
-    let s = ev.summary;
     let at = format!("{}:{}", e.file.display(), e.line);
     let unanswerable = |why: String| Error::Usage(format!("{at}: expectation `{}`: {why}", e.name));
     let telemetry = || {
@@ -103,109 +105,28 @@ fn check_one(e: &Expectation, ev: &Evidence) -> Result<Check> {
             .as_ref()
             .ok_or_else(|| unanswerable("needs the run's telemetry (`--log DIR`)".into()))
     };
-    let fault_start_s = |name: &str| -> Option<(f64, Option<f64>)> {
-        ev.faults
-            .iter()
-            .find(|f| f.name == name)
-            .map(|f| (f.start_s, f.end_s))
-            .or_else(|| {
-                let i = s.faults.faults.iter().position(|f| f.name == name)?;
-                let first = s.faults.events.iter().find(|x| x.fault == i && x.active)?;
-                let end = s
-                    .faults
-                    .events
-                    .iter()
-                    .find(|x| x.fault == i && !x.active && x.step >= first.step)
-                    .map(|x| x.time_s);
-                Some((first.time_s, end))
-            })
-    };
     let (measured, limit, passed) = match &e.kind {
-        ExpectKind::NoTrip { window } => {
-            let trips: Vec<_> = s
-                .supervision
-                .trips
-                .iter()
-                .filter(|t| window.contains(t.time_s))
-                .collect();
-            (
-                match trips.first() {
-                    None => "no trip".to_string(),
-                    Some(t) => format!(
-                        "{} trip(s), the first {} at {:.4} s",
-                        trips.len(),
-                        cause_name(t),
-                        t.time_s
-                    ),
-                },
-                format!("no trip ({})", window.text()),
-                trips.is_empty(),
-            )
-        }
+        ExpectKind::NoTrip { window } => no_trip(ev.summary, window),
         ExpectKind::Trip {
             fault,
             cause,
             within_s,
             released_within_s,
-        } => {
-            let start = match fault {
-                None => 0.0,
-                Some(f) => match fault_start_s(f) {
-                    Some((t, _)) => t,
-                    None => {
-                        return Ok(Check {
-                            name: e.name.clone(),
-                            at,
-                            measured: format!("`{f}` never started"),
-                            limit: format!("a trip within {within_s} s of its start"),
-                            passed: false,
-                        })
-                    }
-                },
-            };
-            let trip = s.supervision.trips.iter().find(|t| {
-                t.time_s >= start - 1e-9 && cause.as_deref().is_none_or(|c| cause_name(t) == c)
-            });
-            let limit = format!(
-                "a {}trip ≤ {within_s} s after {start:.4} s{}",
-                cause.as_deref().map_or(String::new(), |c| format!("{c} ")),
-                released_within_s.map_or(String::new(), |r| format!(", released ≤ {r} s after it"))
-            );
-            match trip {
-                None => ("no such trip".to_string(), limit, false),
-                Some(t) => {
-                    let after = t.time_s - start;
-                    let released_after = t.released_step.map(|r| r as f64 / s.rate_hz - t.time_s);
-                    let ok_release = match (released_within_s, released_after) {
-                        (None, _) => true,
-                        (Some(lim), Some(r)) => r <= lim + 1e-9,
-                        (Some(_), None) => false,
-                    };
-                    (
-                        format!(
-                            "{} trip {:.4} s after{}",
-                            cause_name(t),
-                            after,
-                            match released_after {
-                                Some(r) => format!(", released {r:.4} s after it"),
-                                None => ", not released".to_string(),
-                            }
-                        ),
-                        limit,
-                        after <= within_s + 1e-9 && ok_release,
-                    )
-                }
-            }
-        }
+        } => trip(
+            ev,
+            fault.as_deref(),
+            cause.as_deref(),
+            *within_s,
+            *released_within_s,
+        ),
         ExpectKind::PeakDisplacement {
             sensor,
             limit,
             window,
         } => {
             let t = telemetry()?;
-            let rows = t.rows(window);
             let peak = t
-                .peak_radius_m(sensor, &rows)
+                .peak_radius_m(sensor, &t.rows(window))
                 .ok_or_else(|| unanswerable(format!("the telemetry has no sensor `{sensor}`")))?;
             match limit {
                 DisplacementLimit::MaxM(m) => (
@@ -214,7 +135,7 @@ fn check_one(e: &Expectation, ev: &Evidence) -> Result<Check> {
                     peak <= *m,
                 ),
                 DisplacementLimit::Zone(z) => {
-                    let c = s.clearance_m.ok_or_else(|| {
+                    let c = ev.summary.clearance_m.ok_or_else(|| {
                         unanswerable("the rig has no touchdown bearings: no zone".into())
                     })?;
                     let v = vibration_zone(peak, c);
@@ -244,31 +165,10 @@ fn check_one(e: &Expectation, ev: &Evidence) -> Result<Check> {
             let f = ev.faults.iter().find(|f| &f.name == fault).ok_or_else(|| {
                 unanswerable(format!("no reading of fault `{fault}` (it never started?)"))
             })?;
-            (
-                match (f.end_s, f.recovered_after_s) {
-                    (None, _) => "the fault did not end".to_string(),
-                    (_, None) => "not back within the band".to_string(),
-                    (_, Some(r)) => format!("back {r:.4} s after its end"),
-                },
-                format!("back ≤ {within_s} s after its end"),
-                f.recovered_after_s.is_some_and(|r| r <= within_s + 1e-9),
-            )
+            recovery(f, *within_s)
         }
         ExpectKind::Count { counter, max } => {
-            let st = &s.supervision.statuses;
-            let n = match counter {
-                Counter::Overruns => s.overruns,
-                Counter::KernelDrops => s.rx.kernel_drops,
-                Counter::LockstepTimeouts => s.lockstep_timeouts,
-                Counter::E2e(k) => match k.as_str() {
-                    "ok" => st.ok,
-                    "ok_some_lost" => st.ok_some_lost,
-                    "repeated" => st.repeated,
-                    "wrong_sequence" => st.wrong_sequence,
-                    "wrong_crc" => st.wrong_crc,
-                    _ => st.no_new_data,
-                },
-            };
+            let n = count(ev.summary, counter);
             (format!("{n}"), format!("≤ {max}"), n <= *max)
         }
     };
@@ -279,6 +179,135 @@ fn check_one(e: &Expectation, ev: &Evidence) -> Result<Check> {
         limit,
         passed,
     })
+}
+
+/// No trip in `window`.
+fn no_trip(s: &Summary, window: &Window) -> Outcome {
+    let trips: Vec<_> = s
+        .supervision
+        .trips
+        .iter()
+        .filter(|t| window.contains(t.time_s))
+        .collect();
+    (
+        match trips.first() {
+            None => "no trip".to_string(),
+            Some(t) => format!(
+                "{} trip(s), the first {} at {:.4} s",
+                trips.len(),
+                cause_name(t),
+                t.time_s
+            ),
+        },
+        format!("no trip ({})", window.text()),
+        trips.is_empty(),
+    )
+}
+
+/// When fault `name` first started and ended, s: the rehearsal's reading of it, else the
+/// summary's fault log.
+fn fault_times(ev: &Evidence, name: &str) -> Option<(f64, Option<f64>)> {
+    if let Some(f) = ev.faults.iter().find(|f| f.name == name) {
+        return Some((f.start_s, f.end_s));
+    }
+    let log = &ev.summary.faults;
+    let i = log.faults.iter().position(|f| f.name == name)?;
+    let first = log.events.iter().find(|x| x.fault == i && x.active)?;
+    let end = log
+        .events
+        .iter()
+        .find(|x| x.fault == i && !x.active && x.step >= first.step)
+        .map(|x| x.time_s);
+    Some((first.time_s, end))
+}
+
+/// The first trip (of `cause`) from the fault's start on, within `within_s`, released within
+/// `released_within_s` if given.
+fn trip(
+    ev: &Evidence,
+    fault: Option<&str>,
+    cause: Option<&str>,
+    within_s: f64,
+    released_within_s: Option<f64>,
+) -> Outcome {
+    let s = ev.summary;
+    let start = match fault {
+        None => 0.0,
+        Some(f) => match fault_times(ev, f) {
+            Some((t, _)) => t,
+            None => {
+                return (
+                    format!("`{f}` never started"),
+                    format!("a trip within {within_s} s of its start"),
+                    false,
+                )
+            }
+        },
+    };
+    let limit = format!(
+        "a {}trip ≤ {within_s} s after {start:.4} s{}",
+        cause.map_or(String::new(), |c| format!("{c} ")),
+        released_within_s.map_or(String::new(), |r| format!(", released ≤ {r} s after it"))
+    );
+    let found = s
+        .supervision
+        .trips
+        .iter()
+        .find(|t| t.time_s >= start - 1e-9 && cause.is_none_or(|c| cause_name(t) == c));
+    let Some(t) = found else {
+        return ("no such trip".to_string(), limit, false);
+    };
+    let after = t.time_s - start;
+    let released_after = t.released_step.map(|r| r as f64 / s.rate_hz - t.time_s);
+    let ok_release = match (released_within_s, released_after) {
+        (None, _) => true,
+        (Some(lim), Some(r)) => r <= lim + 1e-9,
+        (Some(_), None) => false,
+    };
+    (
+        format!(
+            "{} trip {:.4} s after{}",
+            cause_name(t),
+            after,
+            match released_after {
+                Some(r) => format!(", released {r:.4} s after it"),
+                None => ", not released".to_string(),
+            }
+        ),
+        limit,
+        after <= within_s + 1e-9 && ok_release,
+    )
+}
+
+/// Every reading back within its band `within_s` after the fault's end.
+fn recovery(f: &FaultOutcome, within_s: f64) -> Outcome {
+    (
+        match (f.end_s, f.recovered_after_s) {
+            (None, _) => "the fault did not end".to_string(),
+            (_, None) => "not back within the band".to_string(),
+            (_, Some(r)) => format!("back {r:.4} s after its end"),
+        },
+        format!("back ≤ {within_s} s after its end"),
+        f.recovered_after_s.is_some_and(|r| r <= within_s + 1e-9),
+    )
+}
+
+/// The summary's value of `counter`.
+fn count(s: &Summary, counter: &Counter) -> u64 {
+    let st = &s.supervision.statuses;
+    match counter {
+        Counter::Overruns => s.overruns,
+        Counter::KernelDrops => s.rx.kernel_drops,
+        Counter::LockstepTimeouts => s.lockstep_timeouts,
+        Counter::E2e(k) => match k.as_str() {
+            "ok" => st.ok,
+            "ok_some_lost" => st.ok_some_lost,
+            "repeated" => st.repeated,
+            "wrong_sequence" => st.wrong_sequence,
+            "wrong_crc" => st.wrong_crc,
+            _ => st.no_new_data,
+        },
+    }
 }
 
 /// A trip's cause as the summary names it.

@@ -1,0 +1,246 @@
+//! The rehearsal's reading of a run: per fault its baseline, band, peaks, contacts, trips and
+//! recovery (see the parent module's criteria), and the counts of what the run handled.
+
+use std::collections::BTreeMap;
+
+use amb_emu::runtime::sim_controller::PeerStats;
+use amb_emu::runtime::Summary;
+
+use super::*;
+
+/// Peak |x| of column `c` over the rows `rows`.
+fn peak(c: &[f64], rows: std::ops::Range<usize>) -> f64 {
+    c[rows].iter().fold(0.0f64, |m, v| m.max(v.abs()))
+}
+
+/// One activation: fault index, start step, start s, end (step, s) if it ended.
+type Activation = (usize, u64, f64, Option<(u64, f64)>);
+
+/// The per-fault analysis of one run from its summary and telemetry.
+pub fn analyse(s: &Summary, names: &[String], cols: &[Vec<f64>]) -> Vec<FaultOutcome> {
+    let col = |n: &str| names.iter().position(|h| h == n).map(|i| &cols[i][..]);
+    let (Some(time), Some(touch)) = (col("time"), col("touchdown")) else {
+        return vec![];
+    };
+    let sensors: Vec<&[f64]> = names
+        .iter()
+        .zip(cols)
+        .filter(|(n, _)| n.starts_with("sensor_"))
+        .map(|(_, c)| &c[..])
+        .collect();
+    let commands: Vec<&[f64]> = names
+        .iter()
+        .zip(cols)
+        .filter(|(n, _)| n.starts_with("command_"))
+        .map(|(_, c)| &c[..])
+        .collect();
+    let n = time.len();
+    // First row at or after time t.
+    let row = |t: f64| time.partition_point(|&x| x < t - 1e-12);
+    let end_t = time.last().copied().unwrap_or(0.0);
+    // Activations: each start event with the next end event of the same fault.
+    let ev = &s.faults.events;
+    let mut acts: Vec<Activation> = ev
+        .iter()
+        .enumerate()
+        .filter(|(_, e)| e.active)
+        .map(|(k, e)| {
+            let end = ev[k + 1..]
+                .iter()
+                .find(|x| x.fault == e.fault && !x.active)
+                .map(|x| (x.step, x.time_s));
+            (e.fault, e.step, e.time_s, end)
+        })
+        .collect();
+    acts.sort_by_key(|a| a.1);
+    let rate = s.rate_hz;
+    let mut out = Vec::new();
+    for (k, &(fi, start_step, start_s, end)) in acts.iter().enumerate() {
+        let spec = &s.faults.faults[fi];
+        let end_s = end.map(|e| e.1);
+        // The fault's effect window ends at the next activation after its end (or its start,
+        // for a fault without an end), else at the run's end.
+        let after_from = end_s.unwrap_or(start_s);
+        let next_s = acts[k + 1..]
+            .iter()
+            .map(|a| a.2)
+            .find(|&t| t >= after_from)
+            .unwrap_or(end_t + 1.0 / rate);
+        let (b0, r0) = (row(start_s - BASELINE_S), row(start_s));
+        let r_end = end_s.map_or(n, row);
+        let r_next = row(next_s);
+        let baseline: Vec<f64> = sensors.iter().map(|c| peak(c, b0..r0)).collect();
+        let band: Vec<f64> = baseline
+            .iter()
+            .map(|b| (BAND_FACTOR * b).max(BAND_FLOOR_M))
+            .collect();
+        let during: Vec<f64> = sensors
+            .iter()
+            .map(|c| peak(c, r0..r_end.max(r0 + 1).min(n)))
+            .collect();
+        let after: Vec<f64> = sensors
+            .iter()
+            .map(|c| peak(c, r_end.min(r_next)..r_next))
+            .collect();
+        let cmd = |rows: std::ops::Range<usize>| {
+            commands
+                .iter()
+                .map(|c| peak(c, rows.clone()))
+                .fold(0.0, f64::max)
+        };
+        let contacts = (r0..r_next)
+            .filter(|&i| {
+                let now = touch[i] as u32;
+                let before = if i == 0 { 0 } else { touch[i - 1] as u32 };
+                now & !before != 0
+            })
+            .count() as u64;
+        let next_step = (next_s * rate).round() as u64;
+        let trips: Vec<TripOutcome> = s
+            .supervision
+            .trips
+            .iter()
+            .filter(|t| t.step >= start_step && t.step < next_step)
+            .map(|t| TripOutcome {
+                cause: serde_json::to_value(t.cause)
+                    .ok()
+                    .and_then(|v| v.as_str().map(str::to_owned))
+                    .unwrap_or_default(),
+                time_s: t.time_s,
+                released_s: t.released_step.map(|r| r as f64 / rate),
+                safe_s: t.safe_s,
+            })
+            .collect();
+        // Recovered at the first row from which every reading stays in its band to r_next.
+        let recovered_row = end_s.and_then(|_| {
+            let in_band = |i: usize| sensors.iter().zip(&band).all(|(c, b)| c[i].abs() <= *b);
+            let mut first = r_next;
+            while first > r_end && in_band(first - 1) {
+                first -= 1;
+            }
+            (first < r_next).then_some(first)
+        });
+        let recovered_after_s = recovered_row
+            .zip(end_s)
+            .map(|(r, e)| (time[r] - e).max(0.0));
+        let trip_words = trips
+            .iter()
+            .map(|t| {
+                format!(
+                    "tripped ({}) at {:.3} s, {}",
+                    t.cause,
+                    t.time_s,
+                    t.released_s.map_or("not released".to_string(), |r| format!(
+                        "released at {r:.3} s ({:.3} s safe)",
+                        t.safe_s
+                    ))
+                )
+            })
+            .collect::<Vec<_>>()
+            .join("; ");
+        let recovery = match (end_s, recovered_after_s) {
+            (None, _) => "active to the end (no recovery to judge)".to_string(),
+            (Some(_), Some(t)) if t == 0.0 && during.iter().zip(&band).all(|(d, b)| d <= b) => {
+                "stayed within the band".to_string()
+            }
+            (Some(_), Some(t)) => format!("recovered {:.1} ms after the end", t * 1e3),
+            (Some(_), None) if r_next <= r_end => {
+                "not judged (the next fault starts at its end)".to_string()
+            }
+            (Some(_), None) => "not recovered".to_string(),
+        };
+        let outcome = if trip_words.is_empty() {
+            recovery
+        } else {
+            format!("{trip_words}; {recovery}")
+        };
+        out.push(FaultOutcome {
+            name: spec.name.clone(),
+            kind: spec.kind.clone(),
+            target: spec.target.clone(),
+            start_step,
+            start_s,
+            end_step: end.map(|e| e.0),
+            end_s,
+            frames_affected: spec.frames_affected,
+            frames_ignored: spec.frames_ignored,
+            peak_command_baseline_a: cmd(b0..r0),
+            peak_command_during_a: cmd(r0..r_end.max(r0 + 1).min(n)),
+            baseline_peak_m: baseline,
+            band_m: band,
+            peak_during_m: during,
+            peak_after_m: after,
+            contacts,
+            trips,
+            recovered_after_s,
+            outcome,
+        });
+    }
+    out
+}
+
+/// The event counts of one run, by name.
+pub fn events_of(s: &Summary, peer: &PeerStats) -> BTreeMap<String, u64> {
+    let rx = &s.rx;
+    let st = &s.supervision.statuses;
+    let mut m: BTreeMap<String, u64> = [
+        ("rx.accepted", rx.accepted),
+        ("rx.unknown_ids", rx.unknown_ids),
+        ("rx.wrong_kind", rx.wrong_kind),
+        ("rx.wrong_length", rx.wrong_length),
+        ("rx.bad_crc", rx.bad_crc),
+        ("rx.counter_gaps", rx.counter_gaps),
+        ("rx.frames_missed", rx.frames_missed),
+        ("rx.counter_duplicates", rx.counter_duplicates),
+        ("rx.kernel_drops", rx.kernel_drops),
+        ("rx.ignored", rx.ignored),
+        ("e2e.ok", st.ok),
+        ("e2e.ok_some_lost", st.ok_some_lost),
+        ("e2e.repeated", st.repeated),
+        ("e2e.wrong_sequence", st.wrong_sequence),
+        ("e2e.wrong_crc", st.wrong_crc),
+        ("e2e.no_new_data", st.no_new_data),
+        ("loop.steps", s.steps),
+        ("loop.frames_in", s.frames_in),
+        ("loop.frames_out", s.frames_out),
+        ("loop.send_failures", s.send_failures),
+        ("loop.bus_errors", s.bus_errors),
+        ("loop.overruns", s.overruns),
+        ("loop.lockstep_timeouts", s.lockstep_timeouts),
+        ("loop.telemetry_dropped", s.telemetry_dropped),
+        ("loop.traffic_dropped", s.traffic_dropped),
+        ("touchdown.contacts", s.touchdown_contacts),
+        ("supervision.trips", s.watchdog_trips),
+        (
+            "supervision.releases",
+            s.supervision
+                .trips
+                .iter()
+                .filter(|t| t.released_step.is_some())
+                .count() as u64,
+        ),
+        ("controller.answered", peer.answered),
+        ("controller.rearms", peer.rearms),
+        ("controller.rejected", peer.rejected),
+        ("controller.send_failures", peer.send_failures),
+        (
+            "faults.activations",
+            s.faults.faults.iter().map(|f| f.activations).sum(),
+        ),
+        (
+            "faults.frames_affected",
+            s.faults.faults.iter().map(|f| f.frames_affected).sum(),
+        ),
+    ]
+    .into_iter()
+    .map(|(k, v)| (k.to_string(), v))
+    .collect();
+    for t in &s.supervision.trips {
+        let cause = serde_json::to_value(t.cause)
+            .ok()
+            .and_then(|v| v.as_str().map(str::to_owned))
+            .unwrap_or_default();
+        *m.entry(format!("supervision.trips.{cause}")).or_default() += 1;
+    }
+    m
+}
