@@ -52,6 +52,7 @@ fn rehearse_into(out: &Path) -> rehearse::Outcome {
         lockstep_timeout_ms: 1000.0,
         minutes: 0.0,
         out: out.to_path_buf(),
+        junit: None,
     })
     .expect("the rehearsal runs");
     o.result().expect("every scenario completes");

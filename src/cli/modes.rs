@@ -114,8 +114,11 @@ pub fn run(args: &ModesArgs) -> Result<()> {
             campbell: diagram,
         };
         let doc = serde_json::to_value(&doc).map_err(|e| Error::io("<stdout>", e.into()))?;
-        serde_json::to_writer_pretty(&mut out, &super::round_json(doc, super::JSON_DIGITS))
-            .map_err(|e| Error::io("<stdout>", e.into()))?;
+        serde_json::to_writer_pretty(
+            &mut out,
+            &amb_studies::json::round_json(doc, amb_studies::json::JSON_DIGITS),
+        )
+        .map_err(|e| Error::io("<stdout>", e.into()))?;
         writeln!(out).map_err(io)?;
         return Ok(());
     }

@@ -40,6 +40,9 @@ pub struct RehearseArgs {
     /// report.json.
     #[arg(long, default_value = "amb-hil-rehearsal")]
     pub out: PathBuf,
+    /// Also write a JUnit XML report here (a suite per scenario, a case per expectation).
+    #[arg(long, value_name = "FILE")]
+    pub junit: Option<PathBuf>,
 }
 
 /// Runs the command.
@@ -53,6 +56,7 @@ pub fn run(args: &RehearseArgs) -> Result<()> {
         lockstep_timeout_ms: args.lockstep_timeout_ms,
         minutes: args.minutes,
         out: args.out.clone(),
+        junit: args.junit.clone(),
     })?;
     super::print_stdout(&soak_lines(&outcome.report));
     eprintln!("rehearsal report: {}", outcome.report_md.display());

@@ -16,6 +16,8 @@ use amb_emu::supervision::ReleasePolicy;
 use amb_rig::config::load_rig;
 use amb_rig::scenario::Scenario;
 use amb_rig::{Error, Result};
+use amb_studies::expect;
+use amb_studies::junit::RunSuite;
 
 /// Arguments of `amb-hil run`.
 #[derive(Debug, Args)]
@@ -113,6 +115,10 @@ pub struct RunArgs {
     /// ($XDG_RUNTIME_DIR/amb-hil/<rig>.sock, owner only) or a socket path.
     #[arg(long, value_name = "stdin|socket|PATH")]
     pub control: Option<String>,
+    /// Also write a JUnit XML report here (the run, and one case per `[[expect]]` of the
+    /// scenario).
+    #[arg(long, value_name = "FILE")]
+    pub junit: Option<PathBuf>,
 }
 
 /// What the writer thread wrote, in the summary of `amb-hil run --log DIR` (key `log`).
@@ -196,6 +202,7 @@ pub fn run(args: &RunArgs) -> Result<()> {
     if args.scenario.is_none() {
         init.levitated = args.levitated;
     }
+    expect::require_telemetry(&init.expectations, args.log.is_some())?;
     let mut cfg = LoopConfig::new(rate);
     cfg.steps = duration.map_or(0, |d| (d * rate).round() as u64);
     cfg.pacing = pacing(args)?;
@@ -272,9 +279,32 @@ pub fn run(args: &RunArgs) -> Result<()> {
         },
         args.summary.as_deref(),
     )?;
-    if let Some(f) = summary.fault {
-        return Err(Error::Run(format!("the run stopped on a plant fault: {f}")));
-    }
+    let checks = expect::check_run(&init.expectations, &summary, args.log.as_deref())?;
+    let summary_path = args
+        .summary
+        .as_ref()
+        .map_or("stdout".to_string(), |p| p.display().to_string());
+    expect::conclude(
+        &RunSuite {
+            scenario: &init.name,
+            scenario_file: &args
+                .scenario
+                .as_ref()
+                .map_or("--".to_string(), |p| p.display().to_string()),
+            rig: &args.rig.display().to_string(),
+            seed: rig.plant_config().map_or(0, |p| p.seed),
+            repeatable: args.lockstep
+                && summary.lockstep_timeouts == 0
+                && summary.lockstep_silent_steps == 0,
+            failure: summary
+                .fault
+                .map(|f| format!("the run stopped on a plant fault: {f}")),
+            checks: &checks,
+            summary: &summary_path,
+            time_s: summary.wall_s,
+        },
+        args.junit.as_deref(),
+    )?;
     // A log that could not be written is an I/O error naming the file, after the summary.
     if let Some(w) = written {
         if let (Some(p), Some(e)) = (w.error_path, w.error) {

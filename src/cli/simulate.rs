@@ -9,7 +9,11 @@ use clap::Args;
 use amb_rig::config::parse_sets;
 use amb_rig::scenario::Scenario;
 use amb_rig::{Error, Result};
-use amb_studies::sim::run::{run_scenario_to, summary_text, write_plots, write_summary};
+use amb_studies::expect;
+use amb_studies::junit::RunSuite;
+use amb_studies::sim::run::{
+    check_expectations, run_scenario_to, summary_text, write_plots, write_summary,
+};
 
 /// Arguments of `amb-hil simulate`.
 #[derive(Debug, Args)]
@@ -32,6 +36,9 @@ pub struct SimulateArgs {
     /// Print the summary (as in `summary.json`) on stdout instead of the lines for people.
     #[arg(long)]
     pub json: bool,
+    /// Also write a JUnit XML report here (the run, and one case per `[[expect]]`).
+    #[arg(long, value_name = "FILE")]
+    pub junit: Option<PathBuf>,
 }
 
 /// Runs the command.
@@ -54,23 +61,40 @@ pub fn run(args: &SimulateArgs) -> Result<()> {
     };
     let s = &run.summary;
     if args.json {
-        let text = serde_json::to_string_pretty(&super::round_json(
+        let text = serde_json::to_string_pretty(&amb_studies::json::round_json(
             serde_json::to_value(s).map_err(|e| Error::json("<stdout>", e))?,
-            super::JSON_DIGITS,
+            amb_studies::json::JSON_DIGITS,
         ))
         .map_err(|e| Error::json("<stdout>", e))?;
         super::print_stdout(&text);
     } else if !super::quiet() {
         super::print_stdout(&summary_text(s, &args.out, &plots));
     }
-    match &s.fault {
-        // A diverged plant is a failed run, as in `amb-hil run`; the outputs up to it stay.
-        Some(f) => Err(Error::Run(format!(
+    // A diverged plant is a failed run, as in `amb-hil run`; the outputs up to it stay.
+    let failure = s.fault.as_ref().map(|f| {
+        format!(
             "{} / {}: {f} (outputs up to it in {})",
             s.rig,
             s.scenario,
             args.out.display()
-        ))),
-        None => Ok(()),
-    }
+        )
+    });
+    let checks = check_expectations(&scenario, &run)?;
+    let seed = amb_rig::config::load_rig(&args.rig, &[&scenario.overrides[..], &extra].concat())
+        .and_then(|r| r.plant_config())
+        .map_or(0, |p| p.seed);
+    expect::conclude(
+        &RunSuite {
+            scenario: &s.scenario,
+            scenario_file: &args.scenario.display().to_string(),
+            rig: &args.rig.display().to_string(),
+            seed,
+            repeatable: true,
+            failure,
+            checks: &checks,
+            summary: &args.out.join("summary.json").display().to_string(),
+            time_s: s.wall_s,
+        },
+        args.junit.as_deref(),
+    )
 }

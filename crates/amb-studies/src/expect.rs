@@ -318,6 +318,76 @@ fn cause_name(t: &amb_emu::runtime::TripReport) -> String {
         .unwrap_or_default()
 }
 
+/// Refuses, before anything runs, the expectations an offline run cannot answer (trips,
+/// recovery, counters: no bus, supervision or faults there).
+pub fn refuse_emulator_only(expectations: &[Expectation]) -> Result<()> {
+    match expectations.iter().find(|e| e.kind.needs_the_emulator()) {
+        None => Ok(()),
+        Some(e) => Err(Error::Config {
+            file: e.file.clone(),
+            line: e.line,
+            key: "expect".into(),
+            message: format!(
+                "`{}`: an offline run has no bus, supervision or faults; this expectation \
+                 needs `run` or `rehearse`",
+                e.name
+            ),
+        }),
+    }
+}
+
+/// Refuses, before anything runs, expectations on the telemetry of a run that writes none.
+pub fn require_telemetry(expectations: &[Expectation], logged: bool) -> Result<()> {
+    let on_telemetry = |e: &&Expectation| {
+        matches!(
+            e.kind,
+            ExpectKind::PeakDisplacement { .. }
+                | ExpectKind::Contacts { .. }
+                | ExpectKind::Recovery { .. }
+        )
+    };
+    match expectations.iter().find(on_telemetry) {
+        Some(e) if !logged => Err(Error::Usage(format!(
+            "{}:{}: expectation `{}` reads the telemetry: give `--log DIR`",
+            e.file.display(),
+            e.line,
+            e.name
+        ))),
+        _ => Ok(()),
+    }
+}
+
+/// The scenario's expectations checked after an emulator run (`amb-hil run`): the summary,
+/// and with `log` its telemetry and the rehearsal's reading of each fault.
+pub fn check_run(
+    expectations: &[Expectation],
+    summary: &Summary,
+    log: Option<&std::path::Path>,
+) -> Result<Vec<Check>> {
+    if expectations.is_empty() {
+        return Ok(Vec::new());
+    }
+    let table = match log {
+        Some(dir) => Some(amb_emu::telemetry::read_columns(
+            &dir.join("telemetry.csv"),
+        )?),
+        None => None,
+    };
+    let faults = table
+        .as_ref()
+        .map_or_else(Vec::new, |(n, c)| crate::rehearse::analyse(summary, n, c));
+    check(
+        expectations,
+        &Evidence {
+            summary,
+            telemetry: table
+                .as_ref()
+                .map(|(names, cols)| Telemetry { names, cols }),
+            faults: &faults,
+        },
+    )
+}
+
 /// Checks the expectations an offline run can answer (peak displacement, contacts) against
 /// its telemetry; `clearance_m` for zones.
 pub fn check_offline(
@@ -386,4 +456,23 @@ pub fn failure(context: &str, checks: &[Check]) -> Option<Error> {
         first.at,
         if failed.len() > 1 { "; …" } else { "" }
     )))
+}
+
+/// After a run: logs each check (stderr), writes the JUnit report of `suite` to `junit` if
+/// asked, then gives the run's own failure (`suite.failure`) or else the first failed
+/// expectation as the command's error.
+pub fn conclude(suite: &crate::junit::RunSuite, junit: Option<&std::path::Path>) -> Result<()> {
+    for l in lines(suite.checks) {
+        tracing::info!("expectation: {l}");
+    }
+    if let Some(path) = junit {
+        crate::junit::write(path, &[suite.suite()])?;
+    }
+    if let Some(f) = &suite.failure {
+        return Err(Error::Run(f.clone()));
+    }
+    match failure(suite.scenario, suite.checks) {
+        Some(e) => Err(e),
+        None => Ok(()),
+    }
 }

@@ -10,6 +10,8 @@ pub mod check;
 pub mod commission;
 pub mod demo;
 pub mod expect;
+pub mod json;
+pub mod junit;
 pub mod plot;
 pub mod progress;
 pub mod rehearse;

@@ -22,7 +22,7 @@ use amb_rig::config::{load_rig, Override, Rig};
 use amb_rig::scenario::Scenario;
 
 use crate::expect::{self, Check, Evidence, Telemetry};
-use crate::{Error, Result};
+use crate::{junit, Error, Result};
 
 mod analysis;
 mod report;
@@ -60,6 +60,8 @@ pub struct Rehearsal {
     /// Output folder: <scenario>/{summary.json,telemetry.csv,traffic.log}, report.md,
     /// report.json.
     pub out: PathBuf,
+    /// Also write a JUnit XML report here: a suite per scenario, a case per expectation.
+    pub junit: Option<PathBuf>,
 }
 
 /// One activation of one fault, and what followed it.
@@ -492,10 +494,55 @@ pub fn run(args: &Rehearsal) -> Result<Outcome> {
     let md = markdown(&report);
     let mpath = args.out.join("report.md");
     std::fs::write(&mpath, &md).map_err(|e| Error::io(&mpath, e))?;
+    if let Some(path) = &args.junit {
+        junit::write(path, &junit_suites(&report, &mpath, &base))?;
+    }
     Ok(Outcome {
         report,
         report_md: mpath,
     })
+}
+
+/// The JUnit suites of a rehearsal: per scenario of the last round, a case for the run having
+/// completed and one per expectation; its properties say whether the run repeats bit for bit
+/// (lock-step with no wait timed out).
+fn junit_suites(r: &Report, report_md: &Path, rig: &Rig) -> Vec<junit::Suite> {
+    let seed = rig.plant_config().map_or(0, |p| p.seed);
+    r.last_round
+        .iter()
+        .map(|x| {
+            let repeatable = r.pacing == "lock-step"
+                && x.summary
+                    .as_ref()
+                    .is_some_and(|s| s.lockstep_timeouts == 0 && s.lockstep_silent_steps == 0);
+            let mut cases = vec![junit::Case {
+                name: "the run completes".into(),
+                classname: x.file.clone(),
+                failure: x.error.clone().or_else(|| {
+                    (!x.completed).then(|| format!("{} of {} steps", x.steps, x.steps_expected))
+                }),
+            }];
+            cases.extend(x.expectations.iter().map(junit::Case::from));
+            junit::Suite {
+                name: x.scenario.clone(),
+                time_s: x.wall_s,
+                properties: vec![
+                    ("rig".into(), r.rig.clone()),
+                    ("seed".into(), seed.to_string()),
+                    ("version".into(), junit::version()),
+                    ("iface".into(), r.iface.clone()),
+                    ("pacing".into(), r.pacing.clone()),
+                    ("repeatable".into(), repeatable.to_string()),
+                ],
+                cases,
+                system_out: format!(
+                    "summary: {}\nreport: {}",
+                    Path::new(&x.dir).join("summary.json").display(),
+                    report_md.display()
+                ),
+            }
+        })
+        .collect()
 }
 
 /// What a rehearsal leaves besides its files.

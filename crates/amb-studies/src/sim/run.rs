@@ -85,6 +85,7 @@ pub fn prepare(rig_path: &Path, scenario: &Scenario, extra: &[Override]) -> Resu
 /// within memory at the rig's rate.
 pub fn check_scenario(rig: &Rig, scenario: &Scenario) -> Result<()> {
     scenario.check_memory(rig.loop_rate_hz)?;
+    crate::expect::refuse_emulator_only(&scenario.expectations)?;
     if let Some(m) = scenario.initial_modes.iter().find(|m| m.mode >= rig.modes) {
         let at = scenario
             .duration_at
@@ -97,6 +98,22 @@ pub fn check_scenario(rig: &Rig, scenario: &Scenario) -> Result<()> {
         )));
     }
     Ok(())
+}
+
+/// The scenario's expectations checked against an offline run's telemetry.
+pub fn check_expectations(scenario: &Scenario, run: &Run) -> Result<Vec<crate::expect::Check>> {
+    let names: Vec<String> = run.layout.columns.iter().map(|(n, _)| n.clone()).collect();
+    let cols: Vec<Vec<f64>> = (0..names.len())
+        .map(|c| run.rows.iter().map(|r| r[c]).collect())
+        .collect();
+    crate::expect::check_offline(
+        &scenario.expectations,
+        &crate::expect::Telemetry {
+            names: &names,
+            cols: &cols,
+        },
+        run.summary.clearance_m,
+    )
 }
 
 /// A finished run: summary and the telemetry kept in memory (decimated).
