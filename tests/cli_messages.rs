@@ -211,7 +211,8 @@ fn scenario_names_are_looked_up() {
         "--scenario",
         "runup-0.2hz",
     ]);
-    assert_ne!(o.code, 0);
+    // Not there: a configuration error (exit 2), naming what there is.
+    assert_eq!(o.code, 2, "{}", o.stderr);
     let err = o.stderr.trim_end();
     assert_eq!(err.lines().count(), 1, "{err}");
     assert!(err.contains("runup-0.2hz: no such scenario file"), "{err}");
@@ -219,6 +220,16 @@ fn scenario_names_are_looked_up() {
         err.contains("constant-22hz") && err.contains("runup-0.1hz"),
         "{err}"
     );
+    // Regression: a name with a dot lost what followed it (`runup-0.1hz` looked for
+    // `runup-0.toml`), so the name the error offered was refused.
+    let o = amb(&[
+        "check",
+        "--rig",
+        "hil/rsm.toml",
+        "--scenario",
+        "runup-0.1hz",
+    ]);
+    assert_eq!(o.code, 0, "{}", o.stderr);
 }
 
 /// `simulate`: the lines for people on stdout by default, nothing there with `-q`, the

@@ -370,3 +370,45 @@ fn sweep_rows_say_touchdown() {
     assert!(csv.lines().nth(2).unwrap().contains(",touchdown,"), "{csv}");
     let _ = std::fs::remove_dir_all(&base);
 }
+
+/// Regressions: a scenario given by name (`constant-10hz`) ran its variants and then failed
+/// reading the name as a file; a fault scenario ran every variant and reported them
+/// `not-run` (exit 1). Now the name resolves once, before any work, and a scenario an
+/// offline run cannot play is refused before anything runs (exit 2, naming its file).
+#[test]
+fn sweep_resolves_names_and_refuses_fault_scenarios_before_running() {
+    let out = tmp("by-name");
+    let (code, _, err) = amb(&[
+        "sweep",
+        "--rig",
+        "hil/rsm.toml",
+        "--scenario",
+        "constant-10hz",
+        "--set",
+        "model.seed=1,2",
+        "--out",
+        out.to_str().unwrap(),
+        "--jobs",
+        "1",
+    ]);
+    assert_eq!(code, 0, "{err}");
+    assert_eq!(rows(&out).len(), 2);
+    let never = tmp("faults");
+    let (code, _, err) = amb(&[
+        "sweep",
+        "--rig",
+        "hil/rsm.toml",
+        "--scenario",
+        "hil/scenarios/faults/sensors.toml",
+        "--set",
+        "model.seed=1,2",
+        "--out",
+        never.to_str().unwrap(),
+    ]);
+    assert_eq!(code, 2, "{err}");
+    assert!(
+        err.contains("sensors.toml:") && err.contains("faults are played by the emulator"),
+        "{err}"
+    );
+    assert!(!never.join("sweep.csv").exists(), "nothing ran");
+}

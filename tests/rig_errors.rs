@@ -419,3 +419,25 @@ fn bad_scenario_files_name_line_and_key() {
         }
     }
 }
+
+/// Regression: `--set amplifier.max_current=1.0`, below the RSM's 3 A bias, was accepted and
+/// gave contacts (the amplifier saturated every coil below its bias). Now it is refused,
+/// naming the override.
+#[test]
+fn an_amplifier_limit_below_the_bias_is_refused() {
+    let rig = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("hil/rsm.toml");
+    let o = amb_rig::config::Override::flag("amplifier.max_current", "1.0").unwrap();
+    let e = amb_rig::config::load_rig(&rig, &[o])
+        .and_then(|r| r.plant_config())
+        .unwrap_err();
+    assert_eq!(e.exit_code(), 2);
+    assert_eq!(
+        e.to_string(),
+        "--set amplifier.max_current=1.0: 1 A is below bearing `lower`'s bias current 3 A: the \
+         amplifier could not reach the bias"
+    );
+    let o = amb_rig::config::Override::flag("amplifier.max_current", "3.0").unwrap();
+    assert!(amb_rig::config::load_rig(&rig, &[o])
+        .and_then(|r| r.plant_config())
+        .is_ok());
+}

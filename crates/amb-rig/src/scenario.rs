@@ -407,11 +407,14 @@ pub fn resolve(path: &Path) -> Result<std::path::PathBuf> {
         return Ok(path.to_path_buf());
     }
     let dir = Path::new(SCENARIO_DIR);
-    if let Some(name) = path.file_name() {
-        let mut file = dir.join(name);
-        if file.extension().is_none() {
-            file.set_extension("toml");
-        }
+    if let Some(name) = path.file_name().and_then(|n| n.to_str()) {
+        // A name may hold dots (`runup-0.1hz`): `.toml` is appended, never put in place of
+        // what follows the last dot.
+        let file = if name.ends_with(".toml") {
+            dir.join(name)
+        } else {
+            dir.join(format!("{name}.toml"))
+        };
         if file.is_file() {
             return Ok(file);
         }
@@ -434,10 +437,8 @@ pub fn resolve(path: &Path) -> Result<std::path::PathBuf> {
             names.join(", ")
         )
     };
-    Err(Error::io(
-        path,
-        std::io::Error::new(std::io::ErrorKind::NotFound, message),
-    ))
+    // A scenario that is not there is a configuration error (exit 2), like a wrong one.
+    Err(Error::Usage(format!("{}: {message}", path.display())))
 }
 
 #[cfg(test)]

@@ -67,11 +67,23 @@ fn message_of<S: serde::Serializer>(
     }
 }
 
-/// Loads the rig of a run (the scenario's overrides, then `extra`) and checks what the run
+/// Loads the rig of an offline run (the scenario's overrides, then `extra`) — refusing a
+/// scenario with faults or expectations only the emulator can answer — and checks what the run
 /// needs of it beyond the rig file: the plant sections, the built-in controller, the
 /// scenario's initial modes against the rig's modes and the telemetry memory. No model is
 /// built, so this is cheap.
 pub fn prepare(rig_path: &Path, scenario: &Scenario, extra: &[Override]) -> Result<Rig> {
+    if let Some(f) = scenario.faults.first() {
+        return Err(Error::Config {
+            file: f.file.clone(),
+            line: f.line,
+            key: "fault".into(),
+            message: "faults are played by the emulator (`amb-hil run`, `hil/rehearsal`): an \
+                      offline run has no bus or controller to fail"
+                .into(),
+        });
+    }
+    crate::expect::refuse_emulator_only(&scenario.expectations)?;
     let mut all = scenario.overrides.clone();
     all.extend_from_slice(extra);
     let rig = load_rig(rig_path, &all)?;
@@ -85,7 +97,6 @@ pub fn prepare(rig_path: &Path, scenario: &Scenario, extra: &[Override]) -> Resu
 /// within memory at the rig's rate.
 pub fn check_scenario(rig: &Rig, scenario: &Scenario) -> Result<()> {
     scenario.check_memory(rig.loop_rate_hz)?;
-    crate::expect::refuse_emulator_only(&scenario.expectations)?;
     if let Some(m) = scenario.initial_modes.iter().find(|m| m.mode >= rig.modes) {
         let at = scenario
             .duration_at
@@ -147,16 +158,6 @@ pub fn run_scenario_to(
     progress: bool,
     telemetry: Option<&Path>,
 ) -> Result<Run> {
-    if let Some(f) = scenario.faults.first() {
-        return Err(Error::Config {
-            file: f.file.clone(),
-            line: f.line,
-            key: "fault".into(),
-            message: "faults are played by the emulator (`amb-hil run`, `hil/rehearsal`): an \
-                      offline run has no bus or controller to fail"
-                .into(),
-        });
-    }
     let rig = prepare(rig_path, scenario, extra)?;
     let mut sim = Simulation::new(&rig, scenario)?;
     for w in sim.plant.warnings() {

@@ -252,6 +252,35 @@ pub(super) fn stations(raw: &RawPlant) -> Vec<StationSpec> {
 
 /// Validates the plant sections. `loop_rate_hz` and `substeps` come from `[loop]`, `modes`
 /// from `[model]` (per-mode lists have one value or one per mode).
+/// The amplifier saturates every coil at its `max_current`: one below an AMB's bias makes the
+/// bias unreachable, an error at the key that set it (an override names itself).
+fn bias_reachable(
+    src: &Source,
+    amplifier: Option<&RawAmplifier>,
+    bearings: &[BearingConfig],
+    max_current_a: f64,
+) -> Result<()> {
+    let Some(v) = amplifier.and_then(|a| a.max_current.as_ref()) else {
+        return Ok(());
+    };
+    for b in bearings {
+        if let BearingKind::Amb(m) = b.kind {
+            if m.bias_current_a > max_current_a {
+                return Err(src.error_at(
+                    v,
+                    "amplifier.max_current",
+                    format!(
+                        "{max_current_a} A is below bearing `{}`'s bias current {} A: the \
+                         amplifier could not reach the bias",
+                        b.name, m.bias_current_a
+                    ),
+                ));
+            }
+        }
+    }
+    Ok(())
+}
+
 #[allow(clippy::too_many_arguments)]
 pub(super) fn build(
     src: &Source,
@@ -268,6 +297,7 @@ pub(super) fn build(
     let amplifier = amplifier(src, raw.amplifier)?;
     let max_current_a = amplifier.max_current_a;
     let bearings = bearings(src, raw.bearings, supports, max_current_a)?;
+    bias_reachable(src, raw.amplifier, &bearings, max_current_a)?;
     let sensors = sensors(src, raw.sensors)?;
     let current_sensor = current_sensor(src, raw.current_sensor, max_current_a)?;
     let touchdowns = touchdowns(src, raw.touchdown, supports, segments, &bearings, length_m)?;

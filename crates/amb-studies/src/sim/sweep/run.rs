@@ -35,7 +35,10 @@ pub struct Sweep {
 
 /// Runs a sweep.
 pub fn run(args: &Sweep) -> Result<Swept> {
-    let (rig, scenario_path, out) = (&args.rig, &args.scenario, &args.out);
+    let (rig, out) = (&args.rig, &args.out);
+    // A name (`constant-10hz`) is resolved once, before any work: the sweep's id reads the
+    // same file the variants run.
+    let scenario_path = &amb_rig::scenario::resolve(&args.scenario)?;
     let scenario = Scenario::load(scenario_path)?;
     let axes = sweep::parse_axes(&args.set)?;
     let shard = match &args.shard {
