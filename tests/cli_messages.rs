@@ -331,3 +331,27 @@ fn demo_writes_outside_the_clone_and_prints_a_short_summary() {
     }
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// Regression: `case-study --sensor middle` ran all 12 runs, then failed on a missing
+/// telemetry column. The sensor is checked first: exit 2 at once, naming the rig's sensors.
+#[test]
+fn case_study_checks_its_sensor_before_running() {
+    let out = std::env::temp_dir().join(format!("amb-hil-cs-sensor-{}", std::process::id()));
+    let o = amb(&[
+        "case-study",
+        "--rig",
+        "hil/rsm.toml",
+        "--out",
+        out.to_str().unwrap(),
+        "--sensor",
+        "middle",
+    ]);
+    assert_eq!(o.code, 2, "{}", o.stderr);
+    assert!(
+        o.stderr
+            .contains("--sensor middle: the rig has no such sensor (lower, upper)"),
+        "{}",
+        o.stderr
+    );
+    assert!(!out.join("report.md").exists());
+}

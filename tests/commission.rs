@@ -80,6 +80,26 @@ fn loopback_sensitivity_matches_the_analytic_model() {
     }
     assert!(report.contains("lock-step"));
     let _ = std::fs::remove_dir_all(&dir);
+    // The validity sentences state the comparison that holds, whichever way the verdict goes
+    // (regression: "268.25 µm < 0.3·C_min = 75.00 µm: NO").
+    let valid = commission::report::markdown(&m);
+    assert!(
+        valid.contains(" µm < 0.3·C_min = ") && valid.contains(" A < bias "),
+        "{valid}"
+    );
+    let mut bad = m.clone();
+    bad.peak_displacement_m = 0.4 * bad.clearance_m;
+    bad.peak_control_a = bad.bias_a;
+    let invalid = commission::report::markdown(&bad);
+    assert!(
+        invalid.contains(" µm ≥ 0.3·C_min = ")
+            && invalid.contains("**NO — measurement not valid**"),
+        "{invalid}"
+    );
+    assert!(
+        invalid.contains(" A ≥ bias ") && invalid.contains("**NO — the coils saturated**"),
+        "{invalid}"
+    );
 }
 
 /// An excitation too large for zone A is refused before anything runs (the amplitude rule's

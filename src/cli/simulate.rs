@@ -33,7 +33,8 @@ pub struct SimulateArgs {
     /// Skip the pictures.
     #[arg(long)]
     pub no_plots: bool,
-    /// Print the summary (as in `summary.json`) on stdout instead of the lines for people.
+    /// Print the summary on stdout instead of the lines for people: the fields of
+    /// `summary.json`, numbers rounded to 6 significant digits (the file keeps every digit).
     #[arg(long)]
     pub json: bool,
     /// Also write a JUnit XML report here (the run, and one case per `[[expect]]`).

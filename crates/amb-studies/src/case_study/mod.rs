@@ -485,6 +485,18 @@ fn prepare_and_run(args: &CaseStudy) -> Result<Study<'_>> {
     )?;
     let extra = parse_sets(&args.set)?;
     let rig = load_rig(&args.rig, &extra)?;
+    // Before any of the runs: the figures' sensor must be one of the rig's.
+    if !rig.sensors.iter().any(|s| s.name == args.sensor) {
+        return Err(Error::Usage(format!(
+            "--sensor {}: the rig has no such sensor ({})",
+            args.sensor,
+            rig.sensors
+                .iter()
+                .map(|s| s.name.as_str())
+                .collect::<Vec<_>>()
+                .join(", ")
+        )));
+    }
     let model = ModalModel::build(&rig.rotor, rig.modes)?;
     let (mode, f_flex) = first_flexural(&model)
         .ok_or_else(|| Error::Check("the rig's modal basis has no flexural mode".into()))?;

@@ -431,14 +431,18 @@ pub fn markdown(m: &Measurement) -> String {
 /// the supervision did not trip, the sources of the zone limits.
 fn validity(m: &Measurement, r: &mut String) {
     let _ = writeln!(r, "\n## Validity of the measurement\n");
+    // The comparison printed is the one that holds, so the sentence never contradicts its
+    // verdict ("268 µm ≥ 75 µm: NO", not "268 µm < 75 µm: NO").
+    let (zone_a, linear) = (m.in_zone_a(), m.in_linear_range());
     let _ = writeln!(
         r,
         "- Rotor in ISO 14839-2 zone A while exciting (largest displacement at a sensor \
-         {:.2} µm < {}·C_min = {:.2} µm): **{}**.",
+         {:.2} µm {} {}·C_min = {:.2} µm): **{}**.",
         m.peak_displacement_m * 1e6,
+        if zone_a { "<" } else { "≥" },
         amb_rig::zones::VIBRATION_AB,
         amb_rig::zones::VIBRATION_AB * m.clearance_m * 1e6,
-        if m.in_zone_a() {
+        if zone_a {
             "yes"
         } else {
             "NO — measurement not valid"
@@ -446,11 +450,16 @@ fn validity(m: &Measurement, r: &mut String) {
     );
     let _ = writeln!(
         r,
-        "- Linear range (largest control current {:.3} A < bias {:.2} A, both coils \
-         conducting): **{}**.",
+        "- Linear range (largest control current {:.3} A {} bias {:.2} A, {}): **{}**.",
         m.peak_control_a,
+        if linear { "<" } else { "≥" },
         m.bias_a,
-        if m.in_linear_range() {
+        if linear {
+            "both coils conducting"
+        } else {
+            "a coil's current reached zero"
+        },
+        if linear {
             "yes"
         } else {
             "NO — the coils saturated"
