@@ -6,7 +6,7 @@
 
 mod common;
 
-use common::cli::amb;
+use common::cli::{amb, amb_lines};
 
 use std::path::{Path, PathBuf};
 
@@ -157,7 +157,7 @@ fn sweep_shards_and_merge() {
     let s5 = base.join("s5");
     let mut a: Vec<&str> = common.to_vec();
     a.extend(["--shard", "5/5", "--out", s5.to_str().unwrap()]);
-    let (code, stdout, stderr) = amb(&a);
+    let (code, stdout, stderr) = amb_lines(&a);
     assert_eq!(code, 0, "{stdout}{stderr}");
     assert!(
         stdout.contains("shard 5/5 has no variants (the sweep has 4;"),
@@ -340,7 +340,7 @@ fn sweep_rows_say_touchdown() {
     )
     .unwrap();
     let out = base.join("out");
-    let (code, stdout, stderr) = amb(&[
+    let (code, stdout, stderr) = amb_lines(&[
         "sweep",
         "--rig",
         "hil/rsm.toml",

@@ -91,11 +91,11 @@ pub fn run(args: &BenchArgs) -> Result<()> {
     let (on, off) = amb_studies::bench::inner_damping_ratio(&rig, relay, blocks, steps)?;
     let period_us = 1e6 / rig.loop_rate_hz;
     println!(
-        "rig {}: {} modes, {} Hz, {} substeps, all forces, {} amplifier",
+        "rig {}: {}, {} Hz, {}, all forces, {} amplifier",
         rig.name,
-        rig.modes,
+        amb_studies::words::count(rig.modes as u64, "mode"),
         rig.loop_rate_hz,
-        rig.substeps,
+        amb_studies::words::count(rig.substeps as u64, "substep"),
         if relay { "rig's" } else { "ideal" }
     );
     let line = |t: &Timing| match t.us() {

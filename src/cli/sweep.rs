@@ -83,6 +83,8 @@ pub fn run(args: &SweepArgs) -> Result<()> {
         out: args.out.clone().ok_or_else(missing)?,
         progress: Mode::detect(super::quiet()),
     })?;
-    println!("{}", swept.line);
+    if !super::quiet() {
+        println!("{}", swept.line);
+    }
     swept.result()
 }

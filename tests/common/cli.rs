@@ -3,6 +3,20 @@
 use std::path::PathBuf;
 use std::process::Command;
 
+/// `amb-hil ARGS…` without `-q`, as [`amb`]: the lines for people on stdout too.
+pub fn amb_lines(args: &[&str]) -> (i32, String, String) {
+    let out = Command::new(env!("CARGO_BIN_EXE_amb-hil"))
+        .args(args)
+        .current_dir(env!("CARGO_MANIFEST_DIR"))
+        .output()
+        .unwrap();
+    (
+        out.status.code().unwrap_or(-1),
+        String::from_utf8_lossy(&out.stdout).into_owned(),
+        String::from_utf8_lossy(&out.stderr).into_owned(),
+    )
+}
+
 /// `amb-hil -q ARGS` in the crate's folder: (exit code, stdout, stderr); -1 for a signal.
 pub fn amb(args: &[&str]) -> (i32, String, String) {
     let out = Command::new(env!("CARGO_BIN_EXE_amb-hil"))

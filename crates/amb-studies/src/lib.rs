@@ -17,5 +17,6 @@ pub mod progress;
 pub mod rehearse;
 pub mod sim;
 pub mod stability;
+pub mod words;
 
 pub use amb_rig::{Error, Result};

@@ -489,8 +489,10 @@ fn validity(m: &Measurement, r: &mut String) {
     let s = &m.summary;
     let _ = writeln!(
         r,
-        "- Supervision: {} trips, {} touchdown contacts, {} lock-step timeouts.",
-        s.watchdog_trips, s.touchdown_contacts, s.lockstep_timeouts
+        "- Supervision: {}, {}, {}.",
+        crate::words::count(s.watchdog_trips, "trip"),
+        crate::words::count(s.touchdown_contacts, "touchdown contact"),
+        crate::words::count(s.lockstep_timeouts, "lock-step timeout")
     );
 }
 

@@ -455,8 +455,11 @@ pub fn run(args: &Rehearsal) -> Result<Outcome> {
                 round + 1,
                 if r.completed {
                     format!(
-                        "{} steps, {} trips, {} contacts, {} rows lost",
-                        r.steps, r.trips, r.touchdown_contacts, r.rows_lost
+                        "{}, {}, {}, {} lost",
+                        crate::words::count(r.steps, "step"),
+                        crate::words::count(r.trips, "trip"),
+                        crate::words::count(r.touchdown_contacts, "contact"),
+                        crate::words::count(r.rows_lost, "row")
                     )
                 } else {
                     format!("did not complete: {}", r.error.as_deref().unwrap_or(""))

@@ -462,15 +462,18 @@ pub fn write_plots(dir: &Path, run: &Run) -> Result<Vec<&'static str>> {
 /// The lines for people: the run, the peaks, where the files went.
 pub fn summary_text(s: &SimulationSummary, out: &Path, plots: &[&str]) -> String {
     let mut text = format!(
-        "{} / {}: {} steps, {:.1} s simulated in {:.2} s ({:.0}× real time), {} touchdown contacts{}",
+        "{} / {}: {}, {:.1} s simulated in {:.2} s ({:.0}× real time), {}{}",
         s.rig,
         s.scenario,
-        s.steps,
+        crate::words::count(s.steps, "step"),
         s.simulated_s,
         s.wall_s,
         s.real_time_factor,
-        s.contact_events,
-        s.fault.as_ref().map(|f| format!(", stopped: {f}")).unwrap_or_default()
+        crate::words::count(s.contact_events, "touchdown contact"),
+        s.fault
+            .as_ref()
+            .map(|f| format!(", stopped: {f}"))
+            .unwrap_or_default()
     );
     for (name, peak) in &s.peak_displacement_m {
         let zone = s.vibration_zones.get(name).map_or(String::new(), |z| {
