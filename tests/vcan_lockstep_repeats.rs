@@ -41,6 +41,7 @@ fn rehearse_into(iface: &str, out: &Path) -> rehearse::Outcome {
         minutes: 0.0,
         out: out.to_path_buf(),
         junit: None,
+        expectations: true,
     })
     .expect("the rehearsal runs");
     o.result().expect("every scenario completes");

@@ -43,6 +43,10 @@ pub struct RehearseArgs {
     /// Also write a JUnit XML report here (a suite per scenario, a case per expectation).
     #[arg(long, value_name = "FILE")]
     pub junit: Option<PathBuf>,
+    /// Do not judge the scenarios' `[[expect]]`: a soak under a flood or at another rate,
+    /// where what they state is not asked of the controller (`hil/soak` passes it).
+    #[arg(long)]
+    pub skip_expectations: bool,
 }
 
 /// Runs the command.
@@ -57,6 +61,7 @@ pub fn run(args: &RehearseArgs) -> Result<()> {
         minutes: args.minutes,
         out: args.out.clone(),
         junit: args.junit.clone(),
+        expectations: !args.skip_expectations,
     })?;
     super::print_stdout(&soak_lines(&outcome.report));
     eprintln!("rehearsal report: {}", outcome.report_md.display());

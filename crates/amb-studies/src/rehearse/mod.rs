@@ -62,6 +62,9 @@ pub struct Rehearsal {
     pub out: PathBuf,
     /// Also write a JUnit XML report here: a suite per scenario, a case per expectation.
     pub junit: Option<PathBuf>,
+    /// Judge the scenarios' `[[expect]]` (false: a soak under a flood, or another rate, where
+    /// what they state was not asked of the controller).
+    pub expectations: bool,
 }
 
 /// One activation of one fault, and what followed it.
@@ -264,6 +267,7 @@ struct Setup<'a> {
     rate: Option<(f64, usize)>,
     realtime: bool,
     lockstep_timeout_ns: u64,
+    expectations: bool,
 }
 
 /// The rig with the scenario's overrides and, with `--rate-hz`, the rate and substeps.
@@ -387,6 +391,7 @@ pub fn run(args: &Rehearsal) -> Result<Outcome> {
         rate,
         realtime: args.realtime,
         lockstep_timeout_ns: (timeout_ms * 1e6) as u64,
+        expectations: args.expectations,
     };
     let pacing = if args.realtime {
         "real time"
@@ -665,7 +670,12 @@ fn rehearse_one(
                 }),
                 faults: &rep.faults,
             };
-            match expect::check(&sc.expectations, &ev) {
+            let stated: &[amb_rig::expect::Expectation] = if setup.expectations {
+                &sc.expectations
+            } else {
+                &[]
+            };
+            match expect::check(stated, &ev) {
                 Ok(c) => rep.expectations = c,
                 Err(e) => rep.error = Some(e.to_string()),
             }
