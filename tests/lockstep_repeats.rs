@@ -6,39 +6,15 @@
 //! without its answer (the commands differed from step 298 on, 103 vs 102 timeouts).
 
 use std::path::{Path, PathBuf};
-use std::process::{Child, Command};
 
 use amb_studies::rehearse::{self, Rehearsal};
 
+#[path = "support/cpu_load.rs"]
+mod cpu_load;
+use cpu_load::Load;
+
 fn root() -> &'static Path {
     Path::new(env!("CARGO_MANIFEST_DIR"))
-}
-
-/// Two processes spinning on the CPU until dropped.
-struct Load(Vec<Child>);
-
-impl Load {
-    fn start() -> Load {
-        Load(
-            (0..2)
-                .map(|_| {
-                    Command::new("sh")
-                        .args(["-c", "while :; do :; done"])
-                        .spawn()
-                        .expect("sh starts")
-                })
-                .collect(),
-        )
-    }
-}
-
-impl Drop for Load {
-    fn drop(&mut self) {
-        for c in &mut self.0 {
-            let _ = c.kill();
-            let _ = c.wait();
-        }
-    }
 }
 
 fn rehearse_into(out: &Path) -> rehearse::Outcome {
@@ -74,7 +50,7 @@ fn every_fault_scenario_repeats_bit_for_bit_under_cpu_load() {
     let base: PathBuf = std::env::temp_dir().join(format!("amb-hil-repeat-{}", std::process::id()));
     let quiet = rehearse_into(&base.join("quiet"));
     let loaded = {
-        let _load = Load::start();
+        let _load = Load::start(2);
         rehearse_into(&base.join("loaded"))
     };
     let runs = &quiet.report.last_round;

@@ -118,8 +118,9 @@ fn the_c_client_lifts_off_and_holds_the_rsm_rotor_over_vcan() {
     let dir = workdir("c-client");
     let sc = lift_off(&dir, 1.2, "");
     let client = start_client(&iface, &dir, &[]);
-    // Lock-step exact: the loop steps before an answer only after 100 ms.
-    let o = emulator(&iface, &dir, &sc, &["--lockstep-timeout-ms", "100"]).finish();
+    // Lock-step exact: every step waits for its answer (the timeout, 1 s, is for a gone
+    // controller).
+    let o = emulator(&iface, &dir, &sc, &[]).finish();
     let (out, err) = stop_client(client, &dir);
     let steps = (1.2 * RATE_HZ) as u64;
     o.check_bookkeeping(steps);

@@ -28,9 +28,9 @@ fn the_classic_rig_lifts_off_and_holds_over_vcan() {
     let dir = workdir("classic");
     let sc = lift_off(&dir, 1.5, "");
     let mut c = controller_on(RIG, &iface, &dir, &["--lift-off"]);
-    // Lock-step exact: a timeout (the loop stepping before the answer) only when an answer takes
-    // 100 ms, which the UML round trip of four frames in and five out never does.
-    let o = emulator_on(RIG, &iface, &dir, &sc, &["--lockstep-timeout-ms", "100"]).finish();
+    // Lock-step exact: every step waits for its answer (the timeout, 1 s, is for a gone
+    // controller).
+    let o = emulator_on(RIG, &iface, &dir, &sc, &[]).finish();
     c.proc.signal(libc::SIGTERM);
     assert!(c.proc.wait_exit("amb-hil controller").success());
     let steps = (1.5 * RATE_HZ) as u64;

@@ -9,23 +9,14 @@ mod vcan_procs;
 
 mod common;
 
+#[path = "support/cpu_load.rs"]
+mod cpu_load;
+
 use std::path::Path;
-use std::process::{Child, Command};
 
 use amb_studies::rehearse::{self, Rehearsal};
+use cpu_load::Load;
 use vcan_procs::{bus, repo, workdir};
-
-/// Two processes spinning on the CPU until dropped.
-struct Load(Vec<Child>);
-
-impl Drop for Load {
-    fn drop(&mut self) {
-        for c in &mut self.0 {
-            let _ = c.kill();
-            let _ = c.wait();
-        }
-    }
-}
 
 fn rehearse_into(iface: &str, out: &Path) -> rehearse::Outcome {
     let o = rehearse::run(&Rehearsal {
@@ -57,16 +48,7 @@ fn fault_scenarios_repeat_bit_for_bit_over_vcan_under_cpu_load() {
     let dir = workdir("repeat");
     let quiet = rehearse_into(&iface, &dir.join("quiet"));
     let loaded = {
-        let _load = Load(
-            (0..2)
-                .map(|_| {
-                    Command::new("sh")
-                        .args(["-c", "while :; do :; done"])
-                        .spawn()
-                        .expect("sh starts")
-                })
-                .collect(),
-        );
+        let _load = Load::start(2);
         rehearse_into(&iface, &dir.join("loaded"))
     };
     for (a, b) in quiet

@@ -318,7 +318,9 @@ fn peer_killed_mid_run_trips_the_watchdog_and_the_rotor_lands() {
         &iface,
         &dir,
         &sc,
-        &["--lockstep-timeout-ms", "5", "--safe-state", "hold-bias"],
+        // The default timeout (1 s): only the kill makes the controller gone. (A 5 ms one ran
+        // out inside user-mode Linux while the controller was alive but slow to be scheduled.)
+        &["--safe-state", "hold-bias"],
     );
     let out = p.0.stdout.take().unwrap();
     let mut lines = BufReader::new(out).lines();
