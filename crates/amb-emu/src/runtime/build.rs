@@ -91,7 +91,7 @@ impl Emulator {
         let answered_output = (0..endpoint.outputs())
             .rev()
             .find(|&i| endpoint.output_is_loop(i))
-            .and_then(|i| endpoint.output_counter(i).map(|(plan, _)| (i, plan)));
+            .and_then(|i| endpoint.output_counter(i).map(|(plan, crc)| (i, plan, crc)));
         let loop_inputs = (0..endpoint.inputs())
             .filter(|&i| endpoint.input_is_loop(i))
             .count() as u32;

@@ -109,8 +109,9 @@ pub struct Emulator {
     /// Loop frames the emulator sends per period (the first of `frames` after an encode).
     loop_frames: usize,
     /// The sent message the controller answers on (the last loop message: the controller
-    /// answers once a period's loop frames are all in) and its rolling counter.
-    answered_output: Option<(usize, amb_can::SignalPlan)>,
+    /// answers once a period's loop frames are all in), its rolling counter and whether it
+    /// carries a CRC — found once at start-up.
+    answered_output: Option<(usize, amb_can::SignalPlan, bool)>,
     /// This period: the index in `frames` of the answered-on frame that left intact after
     /// the bus faults, and the counter it carries (None: no answer is coming).
     answered_frame: Option<(usize, u8)>,
@@ -535,19 +536,14 @@ impl Emulator {
     /// one, intact (its CRC holds) — and the counter it carries, which the answer echoes.
     /// None when a fault dropped, delayed, stopped or corrupted it: no answer is coming.
     fn answered_frame_of(&self, n: usize) -> Option<(usize, u8)> {
-        let (out, plan) = self.answered_output.as_ref()?;
+        let (out, plan, sealed) = self.answered_output.as_ref()?;
         let (i, f) = self.frames[..n]
             .iter()
             .enumerate()
             .rev()
             .find(|(_, f)| self.endpoint.is_output(*out, f))?;
         let data = f.payload();
-        if self
-            .endpoint
-            .output_counter(*out)
-            .is_some_and(|(_, crc)| crc)
-            && !amb_can::crc::verify(data)
-        {
+        if *sealed && !amb_can::crc::verify(data) {
             return None;
         }
         let counter = amb_can::decode_raw(plan, data).ok()?;
