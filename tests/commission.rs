@@ -45,7 +45,7 @@ fn loopback_sensitivity_matches_the_analytic_model() {
         settle_periods: 3,
         periods: 4,
         settle_s: 0.5,
-        target: Zone::A,
+        target: Some(Zone::A),
     };
     let m = commission::measure(&rig, &plan).unwrap();
     assert_eq!(m.axes.len(), 4);
@@ -118,7 +118,7 @@ fn refuses_an_amplitude_beyond_zone_a() {
         settle_periods: 1,
         periods: 1,
         settle_s: 0.1,
-        target: Zone::A,
+        target: Some(Zone::A),
     };
     let e = commission::measure(&rig, &plan).unwrap_err().to_string();
     assert!(e.contains("--amplitude"), "{e}");
@@ -173,7 +173,7 @@ fn loopback_sine_sweep_matches_the_analytic_model_at_least_as_well_as_the_multis
         settle_periods,
         periods,
         settle_s: 0.5,
-        target: Zone::A,
+        target: Some(Zone::A),
     };
     let sine = commission::measure(&rig, &plan(ExcitationKind::SineSweep, 30, 2, 4)).unwrap();
     let multi = commission::measure(&rig, &plan(ExcitationKind::Multisine, 50, 3, 4)).unwrap();

@@ -16,19 +16,6 @@ fn root() -> &'static Path {
     Path::new(env!("CARGO_MANIFEST_DIR"))
 }
 
-/// `xmllint`, or None with a loud note (a failure under `CI=true`).
-fn xmllint_or_skip() -> Option<&'static str> {
-    if Command::new("xmllint").arg("--version").output().is_ok() {
-        return Some("xmllint");
-    }
-    assert!(
-        !std::env::var("CI").is_ok_and(|v| v == "true"),
-        "xmllint is missing: run hil/setup (Debian package libxml2-utils)"
-    );
-    eprintln!("SKIPPED: junit_report: xmllint is missing; run hil/setup");
-    None
-}
-
 #[test]
 fn the_junit_report_validates_and_reads_back() {
     let dir = fresh_dir("junit", "rehearse");
@@ -57,19 +44,7 @@ fn the_junit_report_validates_and_reads_back() {
     assert_eq!(code, 1, "{err}");
     let text = std::fs::read_to_string(&xml).unwrap();
     assert!(text.contains("failures=\"1\""), "{text}");
-    if let Some(xmllint) = xmllint_or_skip() {
-        let o = Command::new(xmllint)
-            .args(["--noout", "--schema"])
-            .arg(root().join("tests/data/junit.xsd"))
-            .arg(&xml)
-            .output()
-            .unwrap();
-        assert!(
-            o.status.success(),
-            "xmllint: {}",
-            String::from_utf8_lossy(&o.stderr)
-        );
-    }
+    common::tools::validate_junit(&xml);
     let Some(python) = common::tools::python_or_skip("junit_report") else {
         return;
     };

@@ -127,7 +127,7 @@ fn vcan_sensitivity_matches_the_analytic_model_and_the_loopback() {
         settle_periods: 3,
         periods: 4,
         settle_s: 0.5,
-        target: Zone::A,
+        target: Some(Zone::A),
     };
     let m = commission::measure(&rig, &plan).unwrap();
     let csv = std::fs::read_to_string(out.join("sensitivity.csv")).unwrap();
@@ -342,7 +342,7 @@ fn vcan_sine_sweep_matches_the_analytic_model_and_the_loopback() {
         settle_periods: 2,
         periods: 4,
         settle_s: 0.5,
-        target: Zone::A,
+        target: Some(Zone::A),
     };
     let m = commission::measure(&rig, &plan).unwrap();
     let csv = std::fs::read_to_string(out.join("sensitivity.csv")).unwrap();

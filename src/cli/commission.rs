@@ -1,18 +1,17 @@
-//! `amb-hil commission`: commissioning rehearsals against the controller under test.
-//! `sensitivity`: the ISO 14839-3 sensitivity function per axis (src/commission);
-//! `lift-off` and `land`: the transients with their peak displacement, settling and contacts
-//! (src/commission/transient.rs); `drop`: a drop onto the touchdown bearings at speed, with
-//! contact forces, whirl, energy and coast-down (src/commission/drop.rs).
+//! `amb-hil commission`: the commissioning measurements against the controller under test
+//! (`amb_studies::commission`: sensitivity, lift-off, land, drop), judged for CI by
+//! `commission::verdict` (`--target`, `--expect`, `--junit`).
 
 use std::path::PathBuf;
 
 use clap::{Args, Subcommand};
 
 use amb_rig::config::load_rig;
-use amb_rig::{Error, Result};
-use amb_studies::commission::drop::{self, BearingKill, DropPlan};
+use amb_rig::Result;
+use amb_studies::commission::drop::{BearingKill, DropPlan};
 use amb_studies::commission::signal::ExcitationKind;
 use amb_studies::commission::transient::{self, Manoeuvre, TransientPlan};
+use amb_studies::commission::verdict::{self, Judge};
 use amb_studies::commission::{self, Plan};
 
 /// `amb-hil commission …`.
@@ -39,6 +38,29 @@ pub enum What {
     /// and the drive tripped; contact forces, whirl direction, energy, time to stop;
     /// report.md, drop.json, drop.csv, pictures, telemetry.csv.
     Drop(DropArgs),
+}
+
+/// How a measurement is judged for CI (every subcommand).
+#[derive(Debug, Args)]
+pub struct JudgeArgs {
+    /// Expectations: a TOML file of `[[expect]]` tables, checked after the measurement (a
+    /// failed one is exit 1; the README's "Testing your controller in CI" lists the kinds).
+    #[arg(long, value_name = "FILE")]
+    pub expect: Option<PathBuf>,
+    /// Write a JUnit XML report: one suite, a case for the measurement, one per verdict and
+    /// expectation.
+    #[arg(long, value_name = "FILE")]
+    pub junit: Option<PathBuf>,
+}
+
+impl JudgeArgs {
+    fn judge<'a>(&'a self, rig_file: &'a std::path::Path) -> Judge<'a> {
+        Judge {
+            rig_file,
+            expect: self.expect.as_deref(),
+            junit: self.junit.as_deref(),
+        }
+    }
 }
 
 /// `amb-hil commission drop`.
@@ -74,6 +96,8 @@ pub struct DropArgs {
     /// Output directory.
     #[arg(long)]
     pub out: PathBuf,
+    #[command(flatten)]
+    pub judge: JudgeArgs,
 }
 
 /// `amb-hil commission lift-off|land`.
@@ -104,6 +128,8 @@ pub struct TransientArgs {
     /// Output directory.
     #[arg(long)]
     pub out: PathBuf,
+    #[command(flatten)]
+    pub judge: JudgeArgs,
 }
 
 /// `amb-hil commission sensitivity`.
@@ -151,13 +177,16 @@ pub struct SensitivityArgs {
     /// Override a rig value, e.g. `--set 'amplifier={ type = "ideal" }'` (repeatable).
     #[arg(long = "set", value_name = "KEY=VALUE")]
     pub set: Vec<String>,
-    /// Design target: the worst ISO 14839-3 zone accepted on any axis (the report says
-    /// whether the measurement meets it): A, B, C or D.
-    #[arg(long, default_value = "A")]
-    pub target: amb_rig::zones::Zone,
+    /// Design target: the worst ISO 14839-3 zone accepted on any axis, A, B, C or D (an axis
+    /// beyond it fails the command, exit 1, and its JUnit case; without it the report states
+    /// the zones and judges nothing).
+    #[arg(long)]
+    pub target: Option<amb_rig::zones::Zone>,
     /// Output directory.
     #[arg(long)]
     pub out: PathBuf,
+    #[command(flatten)]
+    pub judge: JudgeArgs,
 }
 
 /// Runs `amb-hil commission …`.
@@ -180,10 +209,7 @@ fn drop_at_speed(a: &DropArgs) -> Result<()> {
         fault: BearingKill::parse(&a.fault)?,
         duration_s: a.duration_s,
     };
-    let r = drop::run(&rig, &plan, &a.out)?;
-    let files = drop::write(&r, &a.out)?;
-    drop::announce(&r, &files, &a.out);
-    Ok(())
+    verdict::drop_at_speed(&rig, &plan, &a.out, &a.judge.judge(&a.rig))
 }
 
 fn transient(a: &TransientArgs, manoeuvre: Manoeuvre) -> Result<()> {
@@ -197,44 +223,26 @@ fn transient(a: &TransientArgs, manoeuvre: Manoeuvre) -> Result<()> {
             .duration_s
             .unwrap_or_else(|| transient::default_duration_s(&rig, manoeuvre)),
     };
-    let r = transient::run(&rig, &plan, &a.out)?;
-    let files = transient::write(&r, &a.out)?;
-    transient::announce(&r, &files, &a.out)
+    verdict::manoeuvre(&rig, &plan, &a.out, &a.judge.judge(&a.rig))
 }
 
 fn sensitivity(a: &SensitivityArgs) -> Result<()> {
     let rig = load_rig(&a.rig, &amb_rig::config::parse_sets(&a.set)?)?;
-    let clearance = amb_rig::assembly::min_clearance_m(&rig)?.ok_or_else(|| {
-        Error::Usage("the rig has no [[touchdown]] bearings: no clearance to judge by".into())
-    })?;
-    let lines = a.lines.unwrap_or(a.excitation.default_lines());
-    if !(1..=100).contains(&a.periods) || a.settle_periods > 100 || !(2..=1000).contains(&lines) {
-        return Err(Error::Usage(
-            "--periods 1…100, --settle-periods 0…100, --lines 2…1000".into(),
-        ));
-    }
-    if !(a.settle_s.is_finite() && (0.0..=600.0).contains(&a.settle_s)) {
-        return Err(Error::Usage(format!(
-            "--settle-s {}: not in 0 … 600 s",
-            a.settle_s
-        )));
-    }
     let plan = Plan {
         iface: a.iface.clone(),
         lockstep: a.lockstep,
         axes: commission::parse_axes(&rig, &a.axes)?,
         band_hz: commission::parse_band(&a.band)?,
         kind: a.excitation,
-        amplitude_m: a
-            .amplitude
-            .unwrap_or(commission::DEFAULT_AMPLITUDE_FRACTION * clearance),
-        lines,
+        amplitude_m: match a.amplitude {
+            Some(m) => m,
+            None => commission::default_amplitude_m(&rig)?,
+        },
+        lines: a.lines.unwrap_or(a.excitation.default_lines()),
         settle_periods: a.settle_periods,
         periods: a.periods,
         settle_s: a.settle_s,
         target: a.target,
     };
-    let m = commission::measure(&rig, &plan)?;
-    let files = commission::report::write(&m, &a.out)?;
-    commission::report::announce(&m, &files, &a.out)
+    verdict::sensitivity(&rig, &plan, &a.out, &a.judge.judge(&a.rig))
 }

@@ -293,14 +293,13 @@ pub fn run(args: &RunArgs) -> Result<()> {
                 .map_or("--".to_string(), |p| p.display().to_string()),
             rig: &args.rig.display().to_string(),
             seed: rig.plant_config().map_or(0, |p| p.seed),
-            repeatable: args.lockstep
-                && summary.lockstep_timeouts == 0
-                && summary.lockstep_silent_steps == 0,
+            repeatable: summary.repeatable(),
+            completes: "the run completes",
             failure: summary
                 .fault
                 .map(|f| format!("the run stopped on a plant fault: {f}")),
             checks: &checks,
-            summary: &summary_path,
+            system_out: format!("summary: {summary_path}"),
             time_s: summary.wall_s,
         },
         args.junit.as_deref(),

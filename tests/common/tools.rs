@@ -69,3 +69,31 @@ pub fn cantools_decode(python: &std::path::Path, dbc: &std::path::Path, log: &[u
     );
     String::from_utf8_lossy(&out.stdout).into_owned()
 }
+
+/// Validates a JUnit report against `tests/data/junit.xsd` with `xmllint --schema` (Debian's
+/// libxml2-utils, installed by `hil/setup`); a missing xmllint is a loud skip, a failure under
+/// `CI=true`.
+pub fn validate_junit(xml: &std::path::Path) {
+    use std::process::Command;
+    if Command::new("xmllint").arg("--version").output().is_err() {
+        assert!(
+            !std::env::var("CI").is_ok_and(|v| v == "true"),
+            "xmllint is missing: run hil/setup (Debian package libxml2-utils)"
+        );
+        eprintln!("SKIPPED: the JUnit schema check: xmllint is missing; run hil/setup");
+        return;
+    }
+    let xsd = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data/junit.xsd");
+    let o = Command::new("xmllint")
+        .args(["--noout", "--schema"])
+        .arg(xsd)
+        .arg(xml)
+        .output()
+        .unwrap();
+    assert!(
+        o.status.success(),
+        "xmllint {}: {}",
+        xml.display(),
+        String::from_utf8_lossy(&o.stderr)
+    );
+}

@@ -36,8 +36,20 @@
 //! counter = "overruns"                 # overruns, kernel_drops, lockstep_timeouts,
 //! max = 0                              # e2e.<ok|repeated|wrong_sequence|wrong_crc|…>
 //! ```
+//!
+//! `amb-hil commission` reads expectations from a file of `[[expect]]` tables alone
+//! (`--expect FILE`, [`load`]); what each measurement can answer is its [`Subject`]. The
+//! sensitivity measurement adds one kind:
+//!
+//! ```toml
+//! [[expect]]
+//! kind = "sensitivity"                 # peak |G_s| of an axis (default: each measured axis)
+//! axis = "lower.x"
+//! max_peak = 3.0                       # at most this, or
+//! # zone = "A"                         # at worst this ISO 14839-3 zone
+//! ```
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 use serde::Deserialize;
 use toml::Spanned;
@@ -63,6 +75,8 @@ pub struct RawExpect {
     to_s: Option<Spanned<f64>>,
     max: Option<Spanned<i64>>,
     counter: Option<Spanned<String>>,
+    axis: Option<Spanned<String>>,
+    max_peak: Option<Spanned<f64>>,
 }
 
 /// Trip causes an expectation may name, as the summary names them (`amb_emu`'s `TripCause`;
@@ -121,6 +135,15 @@ impl Window {
 pub enum DisplacementLimit {
     /// At most this radius, m.
     MaxM(f64),
+    /// At worst this zone.
+    Zone(Zone),
+}
+
+/// A limit on the peak of a sensitivity function: a value or an ISO 14839-3 zone.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum SensitivityLimit {
+    /// At most this peak |G_s| (a ratio, 1).
+    MaxPeak(f64),
     /// At worst this zone.
     Zone(Zone),
 }
@@ -200,6 +223,13 @@ pub enum ExpectKind {
         /// At most this many.
         max: u64,
     },
+    /// The peak |G_s| of a measured axis (`commission sensitivity`).
+    Sensitivity {
+        /// The axis, `lower.x` (None: each measured axis).
+        axis: Option<String>,
+        /// Its limit.
+        limit: SensitivityLimit,
+    },
 }
 
 impl ExpectKind {
@@ -211,8 +241,73 @@ impl ExpectKind {
                 | ExpectKind::Trip { .. }
                 | ExpectKind::Recovery { .. }
                 | ExpectKind::Count { .. }
+                | ExpectKind::Sensitivity { .. }
         )
     }
+}
+
+/// What a set of expectations is stated for, which decides the kinds they may be.
+#[derive(Debug, Clone, Copy)]
+pub enum Subject<'a> {
+    /// A scenario with these faults (`run`, `rehearse`, `simulate`).
+    Scenario {
+        /// The names of its faults, which `fault` keys must name.
+        faults: &'a [String],
+    },
+    /// `commission sensitivity --expect FILE`: the sensitivity per axis and the run's summary.
+    Sensitivity,
+    /// `commission lift-off|land|drop --expect FILE`: the manoeuvre's telemetry and summary
+    /// (no scheduled fault to name).
+    Manoeuvre,
+}
+
+impl Subject<'_> {
+    /// The kinds it takes.
+    fn kinds(&self) -> &'static [&'static str] {
+        match self {
+            Subject::Scenario { .. } => &[
+                "no_trip",
+                "trip",
+                "peak_displacement",
+                "contacts",
+                "recovery",
+                "count",
+            ],
+            Subject::Sensitivity => &["sensitivity", "no_trip", "count"],
+            Subject::Manoeuvre => &["no_trip", "trip", "peak_displacement", "contacts", "count"],
+        }
+    }
+
+    /// Its name in a message.
+    fn name(&self) -> &'static str {
+        match self {
+            Subject::Scenario { .. } => "a scenario",
+            Subject::Sensitivity => "`commission sensitivity`",
+            Subject::Manoeuvre => "`commission lift-off`, `land` and `drop`",
+        }
+    }
+
+    fn faults(&self) -> &[String] {
+        match self {
+            Subject::Scenario { faults } => faults,
+            _ => &[],
+        }
+    }
+}
+
+/// A file of `[[expect]]` tables alone (`commission … --expect FILE`).
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct ExpectFile {
+    #[serde(default)]
+    expect: Vec<RawExpect>,
+}
+
+/// Reads and validates the expectations of a file of `[[expect]]` tables for `subject`.
+pub fn load(path: &Path, subject: Subject) -> Result<Vec<Expectation>> {
+    let src = Source::read(path)?;
+    let raw: ExpectFile = src.parse()?;
+    parse(&src, &raw.expect, subject)
 }
 
 /// One validated `[[expect]]`.
@@ -231,23 +326,22 @@ pub struct Expectation {
 /// Expectations of one scenario at most.
 pub const MAX_EXPECTATIONS: usize = 256;
 
-/// Validates the `[[expect]]` tables of a scenario; `faults`: the names of its faults, which
-/// `fault` keys must name.
-pub fn parse(src: &Source, raw: &[RawExpect], faults: &[String]) -> Result<Vec<Expectation>> {
+/// Validates the `[[expect]]` tables of `src`, stated for `subject`.
+pub fn parse(src: &Source, raw: &[RawExpect], subject: Subject) -> Result<Vec<Expectation>> {
     if raw.len() > MAX_EXPECTATIONS {
         return Err(crate::Error::Config {
             file: src.path.clone(),
             line: 0,
             key: "expect".into(),
             message: format!(
-                "{} expectations; at most {MAX_EXPECTATIONS} per scenario",
+                "{} expectations; at most {MAX_EXPECTATIONS} in a file",
                 raw.len()
             ),
         });
     }
     raw.iter()
         .enumerate()
-        .map(|(i, e)| parse_one(src, i, e, faults))
+        .map(|(i, e)| parse_one(src, i, e, subject))
         .collect()
 }
 
@@ -260,6 +354,7 @@ fn allowed(kind: &str) -> Option<&'static [&'static str]> {
         "contacts" => &["max", "from_s", "to_s"],
         "recovery" => &["fault", "within_s"],
         "count" => &["counter", "max"],
+        "sensitivity" => &["axis", "max_peak", "zone"],
         _ => return None,
     })
 }
@@ -269,7 +364,7 @@ struct Entry<'a> {
     src: &'a Source,
     i: usize,
     e: &'a RawExpect,
-    faults: &'a [String],
+    subject: Subject<'a>,
 }
 
 impl Entry<'_> {
@@ -320,20 +415,27 @@ impl Entry<'_> {
     /// A fault of the scenario, by name.
     fn fault(&self, v: &Spanned<String>) -> Result<String> {
         let n = v.get_ref();
-        if self.faults.iter().any(|f| f == n) {
+        let faults = self.subject.faults();
+        if faults.iter().any(|f| f == n) {
             return Ok(n.clone());
         }
         Err(self.src.error_at(
             v,
             &self.key("fault"),
-            format!(
-                "the scenario has no fault named `{n}` (its faults: {})",
-                if self.faults.is_empty() {
-                    "none".to_string()
-                } else {
-                    self.faults.join(", ")
-                }
-            ),
+            match self.subject {
+                Subject::Scenario { .. } => format!(
+                    "the scenario has no fault named `{n}` (its faults: {})",
+                    if faults.is_empty() {
+                        "none".to_string()
+                    } else {
+                        faults.join(", ")
+                    }
+                ),
+                _ => format!(
+                    "no fault named `{n}`: a commissioning manoeuvre schedules no faults of a \
+                     scenario (without `fault`, a trip counts from the start)"
+                ),
+            },
         ))
     }
 
@@ -354,7 +456,7 @@ impl Entry<'_> {
     /// A key the kind does not take is a mistake, not something to ignore.
     fn refuse_foreign_keys(&self, keys: &[&str]) -> Result<()> {
         let e = self.e;
-        let given: [(&str, Option<usize>); 11] = [
+        let given: [(&str, Option<usize>); 13] = [
             ("fault", e.fault.as_ref().map(|v| v.span().start)),
             ("cause", e.cause.as_ref().map(|v| v.span().start)),
             ("within_s", e.within_s.as_ref().map(|v| v.span().start)),
@@ -369,6 +471,8 @@ impl Entry<'_> {
             ("to_s", e.to_s.as_ref().map(|v| v.span().start)),
             ("max", e.max.as_ref().map(|v| v.span().start)),
             ("counter", e.counter.as_ref().map(|v| v.span().start)),
+            ("axis", e.axis.as_ref().map(|v| v.span().start)),
+            ("max_peak", e.max_peak.as_ref().map(|v| v.span().start)),
         ];
         for (k, at) in given {
             if let Some(at) = at.filter(|_| !keys.contains(&k)) {
@@ -450,6 +554,41 @@ impl Entry<'_> {
         })
     }
 
+    /// `kind = "sensitivity"`.
+    fn sensitivity(&self) -> Result<ExpectKind> {
+        let e = self.e;
+        let limit = match (&e.max_peak, &e.zone) {
+            (Some(m), None) => {
+                let x = *m.get_ref();
+                // A stable loop's sensitivity peaks at 1 or more (Bode's integral); 100 is
+                // far beyond ISO 14839-3's zone D limit of 5.
+                if !(x.is_finite() && (1.0..=100.0).contains(&x)) {
+                    return Err(self.src.error_at(
+                        m,
+                        &self.key("max_peak"),
+                        format!("{x}: not in 1 … 100 (|G_s|, a ratio)"),
+                    ));
+                }
+                SensitivityLimit::MaxPeak(x)
+            }
+            (None, Some(z)) => SensitivityLimit::Zone(
+                z.get_ref()
+                    .parse::<Zone>()
+                    .map_err(|m| self.src.error_at(z, &self.key("zone"), m))?,
+            ),
+            _ => {
+                return Err(self.missing(
+                    "max_peak",
+                    "a `sensitivity` expectation needs one of `max_peak` and `zone`",
+                ))
+            }
+        };
+        Ok(ExpectKind::Sensitivity {
+            axis: e.axis.as_ref().map(|a| a.get_ref().clone()),
+            limit,
+        })
+    }
+
     /// `kind = "recovery"`.
     fn recovery(&self) -> Result<ExpectKind> {
         let f = self
@@ -496,18 +635,34 @@ impl Entry<'_> {
     }
 }
 
-fn parse_one(src: &Source, i: usize, e: &RawExpect, faults: &[String]) -> Result<Expectation> {
-    let entry = Entry { src, i, e, faults };
+fn parse_one(src: &Source, i: usize, e: &RawExpect, subject: Subject) -> Result<Expectation> {
+    let entry = Entry { src, i, e, subject };
     let kind = entry.kind();
-    let Some(keys) = allowed(kind) else {
-        return Err(src.error_at(
-            &e.kind,
-            &entry.key("kind"),
-            format!(
-                "`{kind}` is not an expectation (no_trip, trip, peak_displacement, contacts, \
-                 recovery, count)"
-            ),
-        ));
+    let kinds = subject.kinds();
+    let keys = match allowed(kind) {
+        Some(keys) if kinds.contains(&kind) => keys,
+        known => {
+            return Err(src.error_at(
+                &e.kind,
+                &entry.key("kind"),
+                format!(
+                    "`{kind}` is not an expectation {} ({}){}",
+                    if known.is_some() {
+                        format!("of {}", subject.name())
+                    } else {
+                        "at all".into()
+                    },
+                    kinds.join(", "),
+                    match (kind, subject) {
+                        ("sensitivity", _) => {
+                            "; `commission sensitivity --expect FILE` checks it"
+                        }
+                        (_, Subject::Scenario { .. }) => "",
+                        _ => "; a scenario's run or rehearsal checks it",
+                    }
+                ),
+            ));
+        }
     };
     entry.refuse_foreign_keys(keys)?;
     let kind = match kind {
@@ -521,6 +676,7 @@ fn parse_one(src: &Source, i: usize, e: &RawExpect, faults: &[String]) -> Result
             window: entry.window()?,
         },
         "recovery" => entry.recovery()?,
+        "sensitivity" => entry.sensitivity()?,
         _ => entry.count()?,
     };
     Ok(Expectation {
@@ -575,7 +731,7 @@ pub fn describe(k: &ExpectKind) -> String {
         } => format!(
             "{sensor} sensor's peak radius {} ({})",
             match limit {
-                DisplacementLimit::MaxM(m) => format!("≤ {:.1} µm", m * 1e6),
+                DisplacementLimit::MaxM(m) => format!("≤ {}", length_text(*m)),
                 DisplacementLimit::Zone(z) =>
                     format!("in ISO 14839-2 zone {} or better", z.letter()),
             },
@@ -588,6 +744,30 @@ pub fn describe(k: &ExpectKind) -> String {
             format!("back within the band {within_s} s after `{fault}` ends")
         }
         ExpectKind::Count { counter, max } => format!("{} ≤ {max}", counter.name()),
+        // Without an axis, it is checked on each measured one, its name after the axis's.
+        ExpectKind::Sensitivity { axis, limit } => format!(
+            "{}peak |G_s| {}",
+            axis.as_deref().map_or(String::new(), |a| format!("{a}: ")),
+            sensitivity_limit_text(limit)
+        ),
+    }
+}
+
+/// A displacement for a person: "38.2 µm", below 0.1 µm "1.0 nm" (a limit of 1e-9 m is not
+/// "0.0 µm").
+pub fn length_text(m: f64) -> String {
+    if m.abs() >= 1e-7 || m == 0.0 {
+        format!("{:.1} µm", m * 1e6)
+    } else {
+        format!("{:.1} nm", m * 1e9)
+    }
+}
+
+/// "≤ 3.00", "in ISO 14839-3 zone A or better".
+pub fn sensitivity_limit_text(limit: &SensitivityLimit) -> String {
+    match limit {
+        SensitivityLimit::MaxPeak(m) => format!("≤ {m:.2}"),
+        SensitivityLimit::Zone(z) => format!("in ISO 14839-3 zone {} or better", z.letter()),
     }
 }
 
@@ -689,5 +869,96 @@ mod tests {
             to_s: Some(1.0),
         };
         assert!(w.contains(0.5) && w.contains(1.0) && !w.contains(1.01) && !w.contains(0.4));
+    }
+
+    fn load_text(text: &str, subject: Subject) -> crate::Result<Vec<Expectation>> {
+        let dir = std::env::temp_dir().join(format!("amb-expect-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let path = dir.join(format!("e{}.toml", text.len()));
+        std::fs::write(&path, text).unwrap();
+        let r = load(&path, subject);
+        let _ = std::fs::remove_file(&path);
+        r.map_err(|e| {
+            // The file name is the temporary one; keep the line and the key.
+            crate::Error::Usage(e.to_string().replace(&path.display().to_string(), "e.toml"))
+        })
+    }
+
+    /// A `--expect` file reads the sensitivity kind with either limit, and each subject takes
+    /// only the kinds it can answer, saying which.
+    #[test]
+    fn each_subject_takes_its_kinds() {
+        let e = load_text(
+            "[[expect]]\nkind = \"sensitivity\"\naxis = \"lower.x\"\nmax_peak = 3.0\n\
+             [[expect]]\nkind = \"sensitivity\"\nzone = \"B\"\n\
+             [[expect]]\nkind = \"count\"\ncounter = \"lockstep_timeouts\"\nmax = 0\n",
+            Subject::Sensitivity,
+        )
+        .unwrap();
+        assert_eq!(
+            e[0].kind,
+            ExpectKind::Sensitivity {
+                axis: Some("lower.x".into()),
+                limit: SensitivityLimit::MaxPeak(3.0)
+            }
+        );
+        assert_eq!(e[0].name, "lower.x: peak |G_s| ≤ 3.00");
+        assert_eq!(e[1].name, "peak |G_s| in ISO 14839-3 zone B or better");
+        assert_eq!(e[2].line, 9);
+
+        let err = |text: &str, subject| load_text(text, subject).unwrap_err().to_string();
+        let m = err(
+            "[[expect]]\nkind = \"contacts\"\nmax = 0\n",
+            Subject::Sensitivity,
+        );
+        assert!(
+            m.contains(
+                "e.toml:2: expect[0].kind: `contacts` is not an expectation of \
+                        `commission sensitivity` (sensitivity, no_trip, count)"
+            ),
+            "{m}"
+        );
+        let m = err(
+            "[[expect]]\nkind = \"sensitivity\"\nzone = \"A\"\n",
+            Subject::Manoeuvre,
+        );
+        assert!(
+            m.contains("`commission sensitivity --expect FILE` checks it"),
+            "{m}"
+        );
+        let m = err(
+            "[[expect]]\nkind = \"recovery\"\nfault = \"x\"\nwithin_s = 1.0\n",
+            Subject::Manoeuvre,
+        );
+        assert!(m.contains("a scenario's run or rehearsal checks it"), "{m}");
+        let m = err(
+            "[[expect]]\nkind = \"trip\"\nfault = \"x\"\nwithin_s = 1.0\n",
+            Subject::Manoeuvre,
+        );
+        assert!(
+            m.contains("e.toml:3: expect[0].fault: no fault named `x`"),
+            "{m}"
+        );
+        let m = err(
+            "[[expect]]\nkind = \"sensitivity\"\nmax_peak = 0.5\n",
+            Subject::Sensitivity,
+        );
+        assert!(
+            m.contains("e.toml:3: expect[0].max_peak: 0.5: not in 1 … 100"),
+            "{m}"
+        );
+        let m = err("[[expect]]\nkind = \"sensitivity\"\n", Subject::Sensitivity);
+        assert!(m.contains("needs one of `max_peak` and `zone`"), "{m}");
+        let m = err("[scenario]\nname = \"x\"\n", Subject::Sensitivity);
+        assert!(
+            m.contains("e.toml:1: scenario: unknown field `scenario`"),
+            "{m}"
+        );
+        // In a scenario, the sensitivity is not a run's to answer.
+        let m = error("[[expect]]\nkind = \"sensitivity\"\nzone = \"A\"\n");
+        assert!(
+            m.contains("`sensitivity` is not an expectation of a scenario"),
+            "{m}"
+        );
     }
 }

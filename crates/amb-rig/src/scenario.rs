@@ -299,7 +299,9 @@ impl Scenario {
             expectations: crate::expect::parse(
                 src,
                 &raw.expect,
-                &faults.iter().map(|f| f.name.clone()).collect::<Vec<_>>(),
+                crate::expect::Subject::Scenario {
+                    faults: &faults.iter().map(|f| f.name.clone()).collect::<Vec<_>>(),
+                },
             )?,
             faults,
             duration_at: Some((src.path.clone(), src.line_of(d.span().start))),

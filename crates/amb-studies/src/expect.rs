@@ -4,7 +4,7 @@
 //! in words a CI report can show ("measured 38.2 µm, limit 60.0 µm").
 
 use amb_emu::runtime::Summary;
-use amb_rig::expect::{Counter, DisplacementLimit, ExpectKind, Expectation, Window};
+use amb_rig::expect::{length_text, Counter, DisplacementLimit, ExpectKind, Expectation, Window};
 use amb_rig::zones::vibration_zone;
 
 use crate::rehearse::FaultOutcome;
@@ -97,7 +97,7 @@ pub fn check(expectations: &[Expectation], ev: &Evidence) -> Result<Vec<Check>> 
 /// (measured, limit, passed) of one expectation.
 type Outcome = (String, String, bool);
 
-fn check_one(e: &Expectation, ev: &Evidence) -> Result<Check> {
+pub(crate) fn check_one(e: &Expectation, ev: &Evidence) -> Result<Check> {
     let at = format!("{}:{}", e.file.display(), e.line);
     let unanswerable = |why: String| Error::Usage(format!("{at}: expectation `{}`: {why}", e.name));
     let telemetry = || {
@@ -130,8 +130,8 @@ fn check_one(e: &Expectation, ev: &Evidence) -> Result<Check> {
                 .ok_or_else(|| unanswerable(format!("the telemetry has no sensor `{sensor}`")))?;
             match limit {
                 DisplacementLimit::MaxM(m) => (
-                    format!("{:.1} µm", peak * 1e6),
-                    format!("{:.1} µm ({})", m * 1e6, window.text()),
+                    length_text(peak),
+                    format!("{} ({})", length_text(*m), window.text()),
                     peak <= *m,
                 ),
                 DisplacementLimit::Zone(z) => {
@@ -170,6 +170,13 @@ fn check_one(e: &Expectation, ev: &Evidence) -> Result<Check> {
         ExpectKind::Count { counter, max } => {
             let n = count(ev.summary, counter);
             (format!("{n}"), format!("≤ {max}"), n <= *max)
+        }
+        ExpectKind::Sensitivity { .. } => {
+            // The parser keeps this kind out of scenarios; the sensitivity measurement checks
+            // it itself (`commission::verdict`).
+            return Err(unanswerable(
+                "only `commission sensitivity` measures the sensitivity".into(),
+            ));
         }
     };
     Ok(Check {

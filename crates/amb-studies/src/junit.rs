@@ -154,12 +154,14 @@ pub struct RunSuite<'a> {
     pub seed: u64,
     /// Whether the run repeats bit for bit (offline; lock-step with no wait timed out).
     pub repeatable: bool,
-    /// Why the run did not complete (None: it did).
+    /// The first case's name: what the run itself must do ("the run completes").
+    pub completes: &'a str,
+    /// Why the run did not do it (None: it did).
     pub failure: Option<String>,
-    /// The expectations, checked.
+    /// The expectations (and verdicts), checked.
     pub checks: &'a [Check],
-    /// Where the summary is.
-    pub summary: &'a str,
+    /// The suite's `system-out`: where the summary and the report are.
+    pub system_out: String,
     /// Wall time, s.
     pub time_s: f64,
 }
@@ -168,7 +170,7 @@ impl RunSuite<'_> {
     /// As a suite.
     pub fn suite(&self) -> Suite {
         let mut cases = vec![Case {
-            name: "the run completes".into(),
+            name: self.completes.into(),
             classname: self.scenario_file.into(),
             failure: self.failure.clone(),
         }];
@@ -183,7 +185,7 @@ impl RunSuite<'_> {
                 ("repeatable".into(), self.repeatable.to_string()),
             ],
             cases,
-            system_out: format!("summary: {}", self.summary),
+            system_out: self.system_out.clone(),
         }
     }
 }

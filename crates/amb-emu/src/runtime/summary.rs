@@ -227,6 +227,12 @@ pub struct Summary {
 }
 
 impl Summary {
+    /// Whether the run repeats bit for bit: lock-step, and no wait ran out on the wall-clock
+    /// timeout (a step taken without the controller's answer depends on the machine's load).
+    pub fn repeatable(&self) -> bool {
+        self.lockstep && self.lockstep_timeouts == 0 && self.lockstep_silent_steps == 0
+    }
+
     /// One line per duration histogram (wake-up latency, compute, loop delay τ) that had
     /// samples above its range: their percentiles beyond it read the maximum.
     pub fn range_notes(&self) -> Vec<String> {

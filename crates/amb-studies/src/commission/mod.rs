@@ -22,6 +22,7 @@ pub mod drop;
 pub mod report;
 pub mod signal;
 pub mod transient;
+pub mod verdict;
 pub mod whirl;
 
 use nalgebra::Complex;
@@ -63,8 +64,9 @@ pub struct Plan {
     pub periods: usize,
     /// Levitated time before the first axis, s.
     pub settle_s: f64,
-    /// The design target: the worst ISO 14839-3 zone accepted.
-    pub target: zones::Zone,
+    /// The design target: the worst ISO 14839-3 zone accepted on any axis (None: none given;
+    /// the report states each axis's zone and judges nothing).
+    pub target: Option<zones::Zone>,
 }
 
 /// The default peak excitation as a fraction of the smallest touchdown clearance: the amplitude
@@ -135,6 +137,13 @@ impl AxisResult {
                 Some(p) if p.0 >= x.0 => Some(p),
                 _ => Some(x),
             })
+    }
+
+    /// Its ISO 14839-3 zone: that of [`AxisResult::peak`] over the lines with coherence ≥
+    /// [`report::MIN_COHERENCE`] (None: no such line).
+    pub fn zone(&self) -> Option<zones::Zone> {
+        self.peak(report::MIN_COHERENCE)
+            .map(|p| zones::Zone::of(p.0, &zones::SENSITIVITY_LIMITS))
     }
 
     /// Peak of the analytic |G_s| at the measured lines: (value, frequency Hz) — what a
@@ -303,10 +312,40 @@ pub fn parse_axes(rig: &Rig, text: &str) -> Result<Vec<usize>> {
         .collect()
 }
 
+/// The default peak excitation of `rig`: [`DEFAULT_AMPLITUDE_FRACTION`] × C_min, m.
+pub fn default_amplitude_m(rig: &Rig) -> Result<f64> {
+    let c = min_clearance_m(rig)?.ok_or_else(|| {
+        Error::Usage("the rig has no [[touchdown]] bearings: no clearance to judge by".into())
+    })?;
+    Ok(DEFAULT_AMPLITUDE_FRACTION * c)
+}
+
+impl Plan {
+    /// Refuses counts and times outside what a measurement can use, naming the flag.
+    pub fn check(&self) -> Result<()> {
+        if !(1..=100).contains(&self.periods)
+            || self.settle_periods > 100
+            || !(2..=1000).contains(&self.lines)
+        {
+            return Err(Error::Usage(
+                "--periods 1…100, --settle-periods 0…100, --lines 2…1000".into(),
+            ));
+        }
+        if !(self.settle_s.is_finite() && (0.0..=600.0).contains(&self.settle_s)) {
+            return Err(Error::Usage(format!(
+                "--settle-s {}: not in 0 … 600 s",
+                self.settle_s
+            )));
+        }
+        Ok(())
+    }
+}
+
 /// Runs the measurement: the emulator levitated at standstill, the excitation scheduled axis
 /// after axis, the controller on `plan.iface` (for `loopback`: the built-in controller, the
 /// simulated peer, on a thread of this process).
 pub fn measure(rig: &Rig, plan: &Plan) -> Result<Measurement> {
+    plan.check()?;
     let rate = rig.loop_rate_hz;
     let (lo, hi) = plan.band_hz;
     if !(lo > 0.0 && hi > lo && hi < 0.5 * rate) {

@@ -251,7 +251,7 @@ pub fn json(m: &Measurement) -> serde_json::Value {
                 "peak": peak.map(|p| p.0),
                 "peak_hz": peak.map(|p| p.1),
                 "zone": peak.map(|p| Zone::of(p.0, &SENSITIVITY_LIMITS)),
-                "meets_target": peak.map(|p| Zone::of(p.0, &SENSITIVITY_LIMITS) <= m.plan.target),
+                "meets_target": m.plan.target.map(|t| a.zone().is_some_and(|z| z <= t)),
                 "model_peak": a.model_peak.map(|p| p.0),
                 "model_peak_hz": a.model_peak.map(|p| p.1),
                 "model_zone": a.model_peak.map(|p| Zone::of(p.0, &SENSITIVITY_LIMITS)),
@@ -411,17 +411,23 @@ pub fn markdown(m: &Measurement) -> String {
             a.name
         );
     }
-    let target = m.plan.target;
-    let met = m.axes.iter().all(|a| {
-        a.peak(MIN_COHERENCE)
-            .is_some_and(|p| Zone::of(p.0, &SENSITIVITY_LIMITS) <= target)
-    });
-    let _ = writeln!(
-        r,
-        "\nDesign target: zone {} on every axis — **{}**.",
-        target.letter(),
-        if met { "met" } else { "not met" }
-    );
+    match m.plan.target {
+        Some(target) => {
+            let met = m.axes.iter().all(|a| a.zone().is_some_and(|z| z <= target));
+            let _ = writeln!(
+                r,
+                "\nDesign target: zone {} on every axis — **{}**.",
+                target.letter(),
+                if met { "met" } else { "not met" }
+            );
+        }
+        None => {
+            let _ = writeln!(
+                r,
+                "\nNo design target was given (`--target`): the zones are stated, not judged."
+            );
+        }
+    }
     validity(m, &mut r);
     delay_and_model(m, &mut r);
     r
@@ -551,9 +557,9 @@ fn delay_and_model(m: &Measurement, r: &mut String) {
     );
 }
 
-/// Logs each axis's peak |G_s| and zone and the files; fails when the rotor left zone A while
-/// exciting (the measurement is not valid), warns when a coil current reached zero.
-pub fn announce(m: &Measurement, files: &[PathBuf], out: &Path) -> Result<()> {
+/// Logs each axis's peak |G_s| and zone and the files; warns when a coil current reached
+/// zero (the response is not linear).
+pub fn announce(m: &Measurement, files: &[PathBuf]) {
     for ax in &m.axes {
         if let Some((g, f)) = ax.peak(MIN_COHERENCE) {
             tracing::info!(
@@ -573,14 +579,6 @@ pub fn announce(m: &Measurement, files: &[PathBuf], out: &Path) -> Result<()> {
             .collect::<Vec<_>>()
             .join(", ")
     );
-    if !m.in_zone_a() {
-        return Err(Error::Run(format!(
-            "the rotor left zone A while exciting ({:.1} µm ≥ 0.3·C_min): lower --amplitude; \
-             the report in {} is not valid",
-            m.peak_displacement_m * 1e6,
-            out.display()
-        )));
-    }
     if !m.in_linear_range() {
         tracing::warn!(
             "the control current reached {:.2} A ≥ the bias {:.2} A (a coil went to zero): \
@@ -589,5 +587,16 @@ pub fn announce(m: &Measurement, files: &[PathBuf], out: &Path) -> Result<()> {
             m.bias_a
         );
     }
-    Ok(())
+}
+
+/// Why the measurement is not valid (None: it is): the rotor left zone A while exciting.
+pub fn invalid(m: &Measurement, out: &Path) -> Option<String> {
+    (!m.in_zone_a()).then(|| {
+        format!(
+            "the rotor left zone A while exciting ({:.1} µm ≥ 0.3·C_min): lower --amplitude; \
+             the report in {} is not valid",
+            m.peak_displacement_m * 1e6,
+            out.display()
+        )
+    })
 }

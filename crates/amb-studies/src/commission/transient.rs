@@ -524,9 +524,9 @@ pub fn write(r: &TransientRun, dir: &Path) -> Result<Vec<PathBuf>> {
     Ok(vec![jp, mp, r.telemetry.clone()])
 }
 
-/// Logs what a manoeuvre gave (each sensor's peak and zone, the settling, the contacts, the
-/// files) and fails when it did not succeed.
-pub fn announce(r: &TransientRun, files: &[PathBuf], out: &Path) -> Result<()> {
+/// Logs what a manoeuvre gave: each sensor's peak and zone, the settling, the contacts, the
+/// files.
+pub fn announce(r: &TransientRun, files: &[PathBuf]) {
     let o = &r.outcome;
     for s in &o.sensors {
         tracing::info!(
@@ -555,8 +555,12 @@ pub fn announce(r: &TransientRun, files: &[PathBuf], out: &Path) -> Result<()> {
             .collect::<Vec<_>>()
             .join(", ")
     );
-    if !o.succeeded {
-        return Err(Error::Run(format!(
+}
+
+/// Why the manoeuvre failed (None: it succeeded): the rotor's state at the end of the run.
+pub fn failure(r: &TransientRun, out: &Path) -> Option<String> {
+    (!r.outcome.succeeded).then(|| {
+        format!(
             "{}: {} at the end of the run (see {})",
             r.plan.manoeuvre.name(),
             match r.plan.manoeuvre {
@@ -564,9 +568,8 @@ pub fn announce(r: &TransientRun, files: &[PathBuf], out: &Path) -> Result<()> {
                 Manoeuvre::Land => "the rotor has not landed on every touchdown bearing",
             },
             out.join("report.md").display()
-        )));
-    }
-    Ok(())
+        )
+    })
 }
 
 #[cfg(test)]

@@ -519,10 +519,7 @@ fn junit_suites(r: &Report, report_md: &Path, rig: &Rig) -> Vec<junit::Suite> {
     r.last_round
         .iter()
         .map(|x| {
-            let repeatable = r.pacing == "lock-step"
-                && x.summary
-                    .as_ref()
-                    .is_some_and(|s| s.lockstep_timeouts == 0 && s.lockstep_silent_steps == 0);
+            let repeatable = x.summary.as_ref().is_some_and(Summary::repeatable);
             let mut cases = vec![junit::Case {
                 name: "the run completes".into(),
                 classname: x.file.clone(),
