@@ -194,6 +194,20 @@ fn vertical_drop_at_speed_rubs_and_slows_as_its_friction_torques_say() {
     let o = &r.outcome;
     eprintln!("{o:#?}");
     assert_eq!(r.summary.watchdog_trips, 0);
+    // The summary's contact onsets are the telemetry's (one row per step): per catcher, the
+    // rows whose normal force turns positive, summed.
+    let (names, cols) = amb_emu::telemetry::read_columns(&r.telemetry).unwrap();
+    let mut onsets = 0u64;
+    for (k, name) in names.iter().enumerate() {
+        if name.starts_with("touchdown") && name.ends_with("_normal") {
+            let f = &cols[k];
+            onsets += (1..f.len())
+                .filter(|&i| f[i] > 0.0 && f[i - 1] <= 0.0)
+                .count() as u64;
+        }
+    }
+    assert!(onsets >= 2, "both catchers touch: {onsets}");
+    assert_eq!(r.summary.touchdown_contacts, onsets);
     for c in &o.contacts {
         assert!(c.contacts.new_contacts > 0 && c.peak_n > 0.0, "{c:?}");
     }

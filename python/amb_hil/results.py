@@ -185,13 +185,14 @@ class Telemetry:
 
     def contact_onsets(self, from_s: float = 0.0, to_s: Optional[float] = None) -> int:
         """Touchdown contact onsets in the window: per touchdown bearing, the rows at which its
-        normal force turns positive, summed (the rule of the emulator's own expectations)."""
+        normal force turns positive (not the first row: a contact at the start is none),
+        summed — the summary's ``touchdown_contacts`` rule when every step is a row."""
         rows = self.window(from_s, to_s)
         n, k = 0, 0
         while f"touchdown{k}_normal" in self:
             f = self[f"touchdown{k}_normal"]
             on = f > 0.0
-            onset = on & ~np.concatenate(([False], on[:-1]))
+            onset = on & ~np.concatenate(([True], on[:-1]))
             n += int(np.count_nonzero(onset & rows))
             k += 1
         return n

@@ -63,14 +63,15 @@ impl Telemetry<'_> {
     }
 
     /// Contact onsets over `rows`: per touchdown bearing, the rows at which its normal force
-    /// turns positive, summed.
+    /// turns positive (not the first row: a contact at the start is none), summed — the
+    /// summary's `touchdown_contacts` rule, row by row.
     fn contact_onsets(&self, rows: &[usize]) -> u64 {
         let mut n = 0;
         let mut k = 0;
         while let Some(f) = self.col(&format!("touchdown{k}_normal")) {
             n += rows
                 .iter()
-                .filter(|&&r| f[r] > 0.0 && (r == 0 || f[r - 1] <= 0.0))
+                .filter(|&&r| r > 0 && f[r] > 0.0 && f[r - 1] <= 0.0)
                 .count() as u64;
             k += 1;
         }

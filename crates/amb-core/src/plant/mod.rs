@@ -285,7 +285,8 @@ pub struct Plant {
     c2_dot_0: Box<[f64]>,
     outputs: Outputs,
     contacts_started: u64,
-    in_contact: bool,
+    /// Bit j: touchdown bearing j was in contact at the end of the last step.
+    contact_mask: u32,
     warnings: Vec<String>,
 }
 
@@ -460,7 +461,7 @@ impl Plant {
             c2_dot_0: zeros(),
             outputs,
             contacts_started: 0,
-            in_contact: false,
+            contact_mask: 0,
             warnings: Vec::new(),
         };
         plant.warnings = integration_warnings(model, config, substep_s);
@@ -683,9 +684,26 @@ impl Plant {
         self.coils.iter().map(|c| c.current_a)
     }
 
-    /// Number of touchdown contacts begun since start.
+    /// Touchdown contact onsets since the start: per touchdown bearing, the steps at whose end
+    /// it is in contact (normal force > 0) and at the end of the step before was not, summed
+    /// over the bearings. A contact at the start (a rotor at rest) is no onset. The same rule
+    /// as the telemetry's `touchdown` bits read row by row.
     pub fn contacts_started(&self) -> u64 {
         self.contacts_started
+    }
+
+    /// Bit j: touchdown bearing j is in contact (normal force > 0) at the end of the step.
+    pub fn contact_mask(&self) -> u32 {
+        self.contact_mask
+    }
+
+    /// [`Plant::contact_mask`] of the outputs as they are now.
+    pub(crate) fn contact_mask_now(&self) -> u32 {
+        self.outputs
+            .contact
+            .iter()
+            .enumerate()
+            .fold(0, |m, (j, c)| if c.normal_n > 0.0 { m | 1 << j } else { m })
     }
 
     /// Mechanical energy of the modal oscillators, J: Σ (m/2)(C'² + ω²C²), both directions.
@@ -779,6 +797,10 @@ impl Plant {
         }
         self.angle_rad = self.angle_rad.rem_euclid(std::f64::consts::TAU);
         self.step_count += 1;
+        // Contact onsets from the last evaluation's contact forces, per bearing.
+        let mask = self.contact_mask_now();
+        self.contacts_started += u64::from((mask & !self.contact_mask).count_ones());
+        self.contact_mask = mask;
         if !self.state_is_finite() {
             return Err(PlantFault::NonFinite {
                 step: self.step_count,
@@ -898,7 +920,6 @@ impl Plant {
             let (fx, fy) = k.force(m.x, m.y);
             shape.add_force_xy(f1, f2, fx, fy);
         }
-        let mut touching = false;
         let mut torque_nm = 0.0;
         for (j, ((shape, td), &row)) in self
             .touchdowns
@@ -916,15 +937,10 @@ impl Plant {
             self.outputs.contact[j] = contact;
             // Without contact the force is zero: nothing to add (free flight is the rule).
             if contact.normal_n > 0.0 {
-                touching = true;
                 shape.add_force_xy(f1, f2, contact.fx, contact.fy);
             }
         }
         self.coast.torque_nm = torque_nm;
-        if touching && !self.in_contact {
-            self.contacts_started += 1;
-        }
-        self.in_contact = touching;
         if self.inner_damping_enabled {
             // The predictor only needs the force to first order: it reuses the inner-damping
             // force of the last midpoint, which halves the cost of the paper's algorithm.

@@ -108,6 +108,8 @@ impl Plant {
         let force_scale_n = self.force_scale_n();
         self.contacts_started = contacts_before;
         self.sample_outputs();
+        // The equilibrium's contacts are the state at the start, not onsets.
+        self.contact_mask = self.contact_mask_now();
         let contacts = self
             .outputs
             .contact

@@ -465,13 +465,7 @@ impl Emulator {
 
     fn send_outputs(&mut self, io: &mut Io) {
         let out = self.plant.outputs();
-        let mask = out.contact.iter().enumerate().fold(0u32, |m, (i, c)| {
-            if c.normal_n > 0.0 {
-                m | 1 << i
-            } else {
-                m
-            }
-        });
+        let mask = self.plant.contact_mask();
         let step = self.plant.step_count();
         for (peak, xy) in self
             .peak_radius_m

@@ -170,7 +170,10 @@ pub struct Summary {
     pub bus_errors: u64,
     /// What the error frames reported.
     pub bus_events: BusEvents,
-    /// Touchdown contacts begun.
+    /// Touchdown contact onsets: per touchdown bearing, the steps at whose end it is in contact
+    /// and at the end of the step before was not, summed over the bearings; a contact at the
+    /// start is none (`Plant::contacts_started`). The telemetry's per-bearing normal forces
+    /// give the same count when every step is a row (`--telemetry-every 1`).
     pub touchdown_contacts: u64,
     /// Touchdown contact bits at the end.
     pub touchdown_mask_end: u32,
