@@ -8,8 +8,9 @@
 #   kubectl wait --for=condition=complete --timeout=10m job/amb-sweep-merge
 #   kubectl logs job/amb-sweep-merge
 #
-# The image is yours to build: `amb-hil` on PATH and the repository's hil/ and dbc/ in
-# /opt/amb-hil (the working directory). The volume claim, mounted on /opt/amb-hil/sweeps,
+# The image is the repository's Containerfile (`podman build -t amb-hil:latest .`):
+# `amb-hil` on PATH and the repository's hil/ and dbc/ in /opt/amb-hil (the working
+# directory), run as an unprivileged user (uid 10001). The volume claim, mounted on /opt/amb-hil/sweeps,
 # wants ReadWriteMany storage (NFS, CephFS, …) so that every pod writes to one folder; its
 # storage class is the cluster's default. The sweep
 # is the Slurm script's, shard for shard (tests/sweep_cluster.rs checks that, the shard
