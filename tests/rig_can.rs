@@ -81,8 +81,8 @@ fn shipped_rsm_rig_maps_everything() {
         ctrl[2],
         SlotKind::Quantity(Quantity::Ctrl(CtrlQuantity::CoilCommand(2)))
     );
-    // EMU_STATUS is multiplexed: its switch selects pages 0–3.
-    assert_eq!(can.mapping.tx[1].pages, [0, 1, 2, 3]);
+    // EMU_STATUS is multiplexed: its switch selects pages 0–4 (4: the interface version).
+    assert_eq!(can.mapping.tx[1].pages, [0, 1, 2, 3, 4]);
     assert_eq!(kinds(&can.mapping.tx[1])[0], SlotKind::MuxSwitch);
     // um → m.
     assert_eq!(can.mapping.tx[0].slots[2].si_per_unit, 1e-6);

@@ -312,3 +312,107 @@ fn vertical_land_holds_the_bias_until_landed_then_ramps_and_stays_paced() {
     );
     assert!(r.peer.answered >= r.s.steps, "{} answers", r.peer.answered);
 }
+
+/// A client of interface 1 (its heartbeat says neither its loop rate nor its interface major:
+/// both 0) is served: it lifts off and levitates, no trip, no rate mismatch, and the summary
+/// says that it stated neither (`controller_rate_hz`, `controller_interface_major`: null).
+#[test]
+fn a_client_of_interface_1_is_served() {
+    let r = run(
+        "legacy",
+        lift_off(0.6, ""),
+        |_| {},
+        PeerConfig {
+            lift_off: true,
+            misbehave: Misbehaviour {
+                legacy_heartbeat: true,
+                ..Misbehaviour::default()
+            },
+            ..PeerConfig::default()
+        },
+    );
+    let j = r.json();
+    assert_eq!(r.s.watchdog_trips, 0, "{j}");
+    assert_eq!(j["supervision"]["state_end"], "armed");
+    assert_eq!(
+        j["supervision"]["controller_interface_major"],
+        serde_json::Value::Null
+    );
+    assert_eq!(
+        j["supervision"]["controller_rate_hz"],
+        serde_json::Value::Null
+    );
+    assert_eq!(j["supervision"]["rate_mismatches"], 0);
+    assert_eq!(j["supervision"]["interface_version"], "2.0");
+}
+
+/// A controller written for another interface major is refused: the supervision trips
+/// `interface_mismatch` at its first heartbeat (step 0, the start-up answer) and never
+/// releases it, though the controller re-arms and keeps sending fresh commands; the coils get
+/// no control current.
+#[test]
+fn a_controller_of_another_interface_major_is_refused() {
+    let other = amb_can::version::INTERFACE.major + 1;
+    let r = run(
+        "major",
+        lift_off(0.6, ""),
+        |_| {},
+        PeerConfig {
+            lift_off: true,
+            misbehave: Misbehaviour {
+                interface_major: Some(other),
+                ..Misbehaviour::default()
+            },
+            ..PeerConfig::default()
+        },
+    );
+    let j = r.json();
+    assert_eq!(r.s.watchdog_trips, 1, "{j}");
+    let trip = &j["supervision"]["trips"][0];
+    assert_eq!(trip["cause"], "interface_mismatch", "{j}");
+    assert_eq!(trip["step"], 0, "{j}");
+    assert_eq!(trip["released_step"], serde_json::Value::Null, "{j}");
+    assert_eq!(j["supervision"]["controller_interface_major"], other);
+    assert!(r.col("command_upper_x").iter().all(|a| *a == 0.0));
+}
+
+/// Contact onsets in `from_s … to_s` from the telemetry: per catcher, the rows whose normal
+/// force turns positive (the summary's `touchdown_contacts` rule).
+fn onsets(r: &Run, from_s: f64, to_s: f64) -> usize {
+    let t = r.col("time");
+    (0..2)
+        .map(|k| {
+            let f = r.col(&format!("touchdown{k}_normal"));
+            (1..t.len())
+                .filter(|&i| t[i] >= from_s && t[i] < to_s && f[i] > 0.0 && f[i - 1] <= 0.0)
+                .count()
+        })
+        .sum()
+}
+
+/// The re-arm of ICD §4.5 as the reference peer does it, through the shipped controller-loss
+/// scenario (silent 100 ms from 1.5 s, a lift-off from rest before it): the request at once,
+/// the release 10 frames after the silence, and the lift-off from contact (integrators reset,
+/// bias ramped from 0 with the law running) makes no more contact onsets after the release
+/// than the lift-off from rest made before the fault.
+#[test]
+fn a_lift_off_after_a_rearm_touches_no_more_than_one_from_rest() {
+    let r = run(
+        "rearm-contacts",
+        loop_run::scenario_file("hil/scenarios/faults/controller.toml"),
+        |_| {},
+        PeerConfig::default(),
+    );
+    let j = r.json();
+    let t = &j["supervision"]["trips"][0];
+    let released_s = t["released_step"].as_u64().expect("released") as f64 / RATE_HZ;
+    let from_rest = onsets(&r, 0.0, 1.5);
+    let after_rearm = onsets(&r, released_s, 4.0);
+    eprintln!(
+        "lift-off from rest: {from_rest} onsets; landing: {}; after the re-arm: {after_rearm}",
+        onsets(&r, 1.5, released_s)
+    );
+    assert!(after_rearm <= from_rest, "{after_rearm} > {from_rest}");
+    assert_eq!(r.peer.rearms, 1);
+    assert_eq!(j["supervision"]["state_end"], "armed");
+}

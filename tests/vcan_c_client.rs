@@ -162,6 +162,11 @@ fn the_c_client_lifts_off_and_holds_the_rsm_rotor_over_vcan() {
     assert_eq!(c["rejected"], 0, "{out}{err}");
     assert_eq!(c["rate_mismatch"], 0, "{out}{err}");
     assert_eq!(c["emulator_rate_hz"], RATE_HZ as i64, "{out}");
+    assert_eq!(
+        c["emulator_interface_major"],
+        i64::from(amb_can::version::INTERFACE.major),
+        "EMU_STATUS page 4: {out}"
+    );
     // Steps 0 … steps are sent (the last one after the last step); each answered once.
     let answered = c["answered"];
     assert!(

@@ -14,7 +14,7 @@
  * At the end (SIGINT, SIGTERM, or no frame for the idle time after the first) it prints one
  * line of counters on stdout:
  *   amb_client: answered=N repeats=N rejected=N status=N rate_mismatch=N rearms=N
- *               state=S emulator_rate_hz=R
+ *               state=S emulator_rate_hz=R emulator_interface_major=M
  */
 #define _POSIX_C_SOURCE 200809L
 
@@ -137,6 +137,10 @@ static uint32_t next_slow_step;
 static uint8_t ctrl_counter, drive_counter, heartbeat_counter;
 static unsigned emulator_state = EMU_WAITING;
 static unsigned emulator_rate_hz; /* 0 until the first EMU_STATUS page 1 */
+static unsigned emulator_major;   /* 0 until the first EMU_STATUS page 4 */
+
+/* The interface version this client is written for (ICD header, §10). */
+#define INTERFACE_MAJOR 2u
 static double bias_a[2];          /* upper, lower: the bias commanded now */
 
 static int sock = -1;
@@ -178,6 +182,7 @@ static void send_heartbeat(void)
     d[1] = heartbeat_counter++;
     put_u16(&d[2], n.rate_mismatch ? 1u : 0u); /* FaultFlags, ours: bit0 rate mismatch */
     put_u16(&d[4], (uint16_t)floor(rate_hz + 0.5)); /* LoopRate: the rate we are built for */
+    d[6] = (uint8_t)INTERFACE_MAJOR;                 /* InterfaceMajor: the ICD we follow */
     d[7] = crc8_j1850(d, 7);
     send_fd(ID_CTRL_HEARTBEAT, d, LEN_SLOW);
 }
@@ -202,13 +207,23 @@ static void reset_axes(void)
     }
 }
 
-/* EMU_STATUS (ICD §3.3): the supervisor's decision (page 0) and the loop rate (page 1). */
+/* EMU_STATUS (ICD §3.3): the loop rate (page 1) and the interface version (page 4); the
+ * supervisor's decision comes with every EMU_LOOP. */
 static void on_status(const uint8_t *d)
 {
     n.status++;
     unsigned page = d[0] & 0x0F;
-    if (page == 0) {
-        emulator_state = d[6] >> 4;
+    if (page == 4) {
+        emulator_major = d[1];
+        /* ICD §10: a client written for another major must not control this plant. */
+        if (emulator_major != INTERFACE_MAJOR) {
+            if (state != ST_FAULT)
+                fprintf(stderr,
+                        "amb_client: interface mismatch: the emulator speaks interface %u, "
+                        "this controller is written for %u; not controlling\n",
+                        emulator_major, INTERFACE_MAJOR);
+            state = ST_FAULT;
+        }
     } else if (page == 1) {
         emulator_rate_hz = get_u16(&d[1]);
         /* ICD §6.1: a controller designed for another rate must not control this plant. */
@@ -237,6 +252,8 @@ static void on_loop(const uint8_t *d)
     int first = !have_step;
     have_step = 1;
     last_step = step;
+    /* ICD §3.1: the supervisor's decision, every period (the short `rearming` too). */
+    emulator_state = d[28] & 0x0F;
 
     /* ICD §4.5 re-arm: the emulator's safe state sends us to init with no current; its
      * `armed` starts a new lift-off. */
@@ -429,9 +446,9 @@ int main(int argc, char **argv)
         }
     }
     printf("amb_client: answered=%lu repeats=%lu rejected=%lu status=%lu rate_mismatch=%lu "
-           "rearms=%lu state=%d emulator_rate_hz=%u\n",
+           "rearms=%lu state=%d emulator_rate_hz=%u emulator_interface_major=%u\n",
            n.answered, n.repeats, n.rejected, n.status, n.rate_mismatch, n.rearms, (int)state,
-           emulator_rate_hz);
+           emulator_rate_hz, emulator_major);
     fflush(stdout);
     close(sock);
     return 0;

@@ -29,8 +29,8 @@ class Trip:
     step: int
     time_s: float
     cause: str
-    """``no_controller``, ``command_timeout``, ``link_invalid``, ``heartbeat_lost`` or
-    ``operator``."""
+    """``no_controller``, ``command_timeout``, ``link_invalid``, ``heartbeat_lost``,
+    ``operator`` or ``interface_mismatch``."""
     released_step: Optional[int]
     """Step of the release (None: still tripped at the end)."""
     safe_s: float

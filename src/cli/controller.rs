@@ -1,7 +1,6 @@
-//! `amb-hil controller`: a separate process that behaves like AMB controller firmware on the
-//! rig's DBC (see `runtime::peer` for the per-frame sequence): receives `EMU_LOOP`, runs the
-//! built-in control law with lift-off, answers with `CTRL_LOOP` (echoing the sensor counter),
-//! `DRIVE_CMD` (speed command, bias per bearing) and `CTRL_HEARTBEAT`.
+//! `amb-hil controller`: a process that behaves like AMB controller firmware on the rig's DBC
+//! (`amb_emu::runtime::sim_controller::Peer`: the built-in law, lift-off, landing, re-arm;
+//! `CTRL_LOOP`, `DRIVE_CMD` and `CTRL_HEARTBEAT` answering `EMU_LOOP`).
 
 use std::io::Write;
 use std::path::PathBuf;
@@ -90,6 +89,7 @@ pub fn run(args: &ControllerArgs) -> Result<()> {
             heartbeat_stop_after: args.heartbeat_stop_after,
             classic_slow_frames: args.classic_slow_frames,
             bad_crc_slow_frames: args.bad_crc_slow_frames,
+            ..Misbehaviour::default()
         },
     };
     let mut peer = Peer::new(&rig, cfg)?;

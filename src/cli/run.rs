@@ -39,8 +39,8 @@ pub struct RunArgs {
     /// controller's DRIVE_CMD).
     #[arg(long)]
     pub scenario: Option<PathBuf>,
-    /// Without a scenario: start levitated and centred (default: at rest on the touchdown
-    /// bearings; the controller lifts off).
+    /// Without a scenario: start levitated and centred (default: at rest, coils off — a
+    /// horizontal rotor on its touchdown bearings, a vertical one standing centred).
     #[arg(long)]
     pub levitated: bool,
     /// Lock-step (virtual time): each step waits for the controller's answer to its own frame

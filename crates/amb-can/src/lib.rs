@@ -18,6 +18,7 @@ pub mod frame;
 pub mod mapping;
 pub mod traffic_log;
 pub mod transport;
+pub mod version;
 
 pub use codec::{
     decode, decode_raw, decode_raw_signed, dlc_valid_len, encode, encode_raw, MessagePlan,

@@ -81,12 +81,13 @@ pub struct RawExpect {
 
 /// Trip causes an expectation may name, as the summary names them (`amb_emu`'s `TripCause`;
 /// a test there checks that the two lists agree).
-pub const TRIP_CAUSES: [&str; 5] = [
+pub const TRIP_CAUSES: [&str; 6] = [
     "no_controller",
     "command_timeout",
     "link_invalid",
     "heartbeat_lost",
     "operator",
+    "interface_mismatch",
 ];
 
 /// The E2E statuses a `count` expectation may name (`e2e.<status>`).

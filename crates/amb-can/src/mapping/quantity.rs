@@ -142,6 +142,10 @@ pub enum EmuQuantity {
     /// `status.commands_out_of_range`: periods whose commands asked a coil for a current
     /// outside 0 … the amplifier's limit (saturating).
     CommandsOutOfRange,
+    /// `status.interface_major`: the interface version this emulator speaks, major.
+    InterfaceMajor,
+    /// `status.interface_minor`: the interface version this emulator speaks, minor.
+    InterfaceMinor,
 }
 
 /// What the controller sends to the emulator.
@@ -161,6 +165,8 @@ pub enum CtrlQuantity {
     CtrlFault,
     /// `ctrl.loop_rate_hz`: the loop rate the controller is designed for, Hz (0: not said).
     LoopRateHz,
+    /// `ctrl.interface_major`: the interface major the controller is written for (0: not said).
+    InterfaceMajor,
 }
 
 /// A quantity of either direction, as a mapping key names it.
@@ -176,7 +182,8 @@ pub enum Quantity {
 const KEY_FORMS: &str = "sensor.<s>.x|y, coil.<b>.x|y.current, coil.<b>.x|y.command, \
     coil.<b>.bias, rotor.speed_hz, rotor.angle, status.step|touchdown|fault|supervisor|\
     trip_cause|trips|loop_rate_hz|overruns|max_jitter|bad_frames|counter_errors|rx_dropped|\
-    faults_active|commands_out_of_range, drive.speed_command_hz|enable, ctrl.state|fault|loop_rate_hz";
+    faults_active|commands_out_of_range|interface_major|interface_minor, \
+    drive.speed_command_hz|enable, ctrl.state|fault|loop_rate_hz|interface_major";
 
 impl Quantity {
     /// Parses a mapping key against the rig's names.
@@ -207,6 +214,8 @@ impl Quantity {
                 "rx_dropped" => E::RxDropped,
                 "faults_active" => E::FaultsActive,
                 "commands_out_of_range" => E::CommandsOutOfRange,
+                "interface_major" => E::InterfaceMajor,
+                "interface_minor" => E::InterfaceMinor,
                 _ => return Err(format!("`{key}` is not a mappable quantity ({KEY_FORMS})")),
             }),
             ["drive", "speed_command_hz"] => Quantity::Ctrl(C::SpeedCommandHz),
@@ -214,6 +223,7 @@ impl Quantity {
             ["ctrl", "state"] => Quantity::Ctrl(C::CtrlState),
             ["ctrl", "fault"] => Quantity::Ctrl(C::CtrlFault),
             ["ctrl", "loop_rate_hz"] => Quantity::Ctrl(C::LoopRateHz),
+            ["ctrl", "interface_major"] => Quantity::Ctrl(C::InterfaceMajor),
             _ => return Err(format!("`{key}` is not a mappable quantity ({KEY_FORMS})")),
         })
     }
@@ -262,6 +272,8 @@ impl EmuQuantity {
             E::RxDropped => "status.rx_dropped".into(),
             E::FaultsActive => "status.faults_active".into(),
             E::CommandsOutOfRange => "status.commands_out_of_range".into(),
+            E::InterfaceMajor => "status.interface_major".into(),
+            E::InterfaceMinor => "status.interface_minor".into(),
         }
     }
 
@@ -285,7 +297,9 @@ impl EmuQuantity {
             | E::CounterErrors
             | E::RxDropped
             | E::FaultsActive
-            | E::CommandsOutOfRange => Dimension::Count,
+            | E::CommandsOutOfRange
+            | E::InterfaceMajor
+            | E::InterfaceMinor => Dimension::Count,
         }
     }
 
@@ -311,6 +325,8 @@ impl EmuQuantity {
             E::RxDropped,
             E::FaultsActive,
             E::CommandsOutOfRange,
+            E::InterfaceMajor,
+            E::InterfaceMinor,
         ];
         for q in singles
             .iter()
@@ -338,7 +354,9 @@ impl EmuQuantity {
                 | E::CounterErrors
                 | E::RxDropped
                 | E::FaultsActive
-                | E::CommandsOutOfRange => out.push(*q),
+                | E::CommandsOutOfRange
+                | E::InterfaceMajor
+                | E::InterfaceMinor => out.push(*q),
             }
         }
         out
@@ -360,6 +378,7 @@ impl CtrlQuantity {
             C::CtrlState => "ctrl.state".into(),
             C::CtrlFault => "ctrl.fault".into(),
             C::LoopRateHz => "ctrl.loop_rate_hz".into(),
+            C::InterfaceMajor => "ctrl.interface_major".into(),
         }
     }
 
@@ -369,7 +388,7 @@ impl CtrlQuantity {
         match self {
             C::CoilCommand(_) | C::Bias(_) => Dimension::Current,
             C::SpeedCommandHz | C::LoopRateHz => Dimension::Frequency,
-            C::DriveEnable | C::CtrlState | C::CtrlFault => Dimension::Count,
+            C::DriveEnable | C::CtrlState | C::CtrlFault | C::InterfaceMajor => Dimension::Count,
         }
     }
 
@@ -385,6 +404,7 @@ impl CtrlQuantity {
             C::CtrlState,
             C::CtrlFault,
             C::LoopRateHz,
+            C::InterfaceMajor,
         ] {
             match q {
                 C::CoilCommand(_) => out.extend((0..2 * bearings).map(C::CoilCommand)),
@@ -393,7 +413,8 @@ impl CtrlQuantity {
                 | C::DriveEnable
                 | C::CtrlState
                 | C::CtrlFault
-                | C::LoopRateHz => out.push(q),
+                | C::LoopRateHz
+                | C::InterfaceMajor => out.push(q),
             }
         }
         out
@@ -431,8 +452,8 @@ mod tests {
     fn every_key_round_trips() {
         let emu = EmuQuantity::all(2, 2);
         let ctrl = CtrlQuantity::all(2);
-        assert_eq!(emu.len(), 4 + 4 + 16);
-        assert_eq!(ctrl.len(), 4 + 2 + 5);
+        assert_eq!(emu.len(), 4 + 4 + 18);
+        assert_eq!(ctrl.len(), 4 + 2 + 6);
         let all = emu
             .into_iter()
             .map(Quantity::Emu)

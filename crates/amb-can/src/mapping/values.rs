@@ -70,6 +70,8 @@ pub struct EmulatorValues {
     pub faults_active: u32,
     /// Periods whose commands asked a coil for a current the amplifier cannot give.
     pub commands_out_of_range: u64,
+    /// The interface version spoken ([`crate::version::INTERFACE`] when the emulator sends).
+    pub interface: crate::version::InterfaceVersion,
 }
 
 impl EmulatorValues {
@@ -94,6 +96,7 @@ impl EmulatorValues {
             rx_dropped: 0,
             faults_active: 0,
             commands_out_of_range: 0,
+            interface: crate::version::INTERFACE,
         }
     }
 
@@ -165,6 +168,8 @@ impl Side for EmulatorValues {
             E::RxDropped => saturate(self.rx_dropped, bits),
             E::FaultsActive => (u64::from(self.faults_active) & low_mask(bits)) as f64,
             E::CommandsOutOfRange => saturate(self.commands_out_of_range, bits),
+            E::InterfaceMajor => f64::from(self.interface.major),
+            E::InterfaceMinor => f64::from(self.interface.minor),
         }
     }
 
@@ -190,6 +195,8 @@ impl Side for EmulatorValues {
             E::RxDropped => self.rx_dropped = x as u64,
             E::FaultsActive => self.faults_active = x as u32,
             E::CommandsOutOfRange => self.commands_out_of_range = x as u64,
+            E::InterfaceMajor => self.interface.major = x as u32,
+            E::InterfaceMinor => self.interface.minor = x as u32,
         }
     }
 }
@@ -211,6 +218,8 @@ pub struct ControllerCommands {
     pub ctrl_fault: u32,
     /// The loop rate the controller says it is designed for, Hz (0: not said).
     pub loop_rate_hz: f64,
+    /// The interface major the controller says it is written for (0: not said).
+    pub interface_major: u32,
 }
 
 impl ControllerCommands {
@@ -224,6 +233,7 @@ impl ControllerCommands {
             ctrl_state: 0,
             ctrl_fault: 0,
             loop_rate_hz: 0.0,
+            interface_major: 0,
         }
     }
 
@@ -269,6 +279,7 @@ impl Side for ControllerCommands {
             C::CtrlState => f64::from(self.ctrl_state),
             C::CtrlFault => f64::from(self.ctrl_fault),
             C::LoopRateHz => self.loop_rate_hz,
+            C::InterfaceMajor => f64::from(self.interface_major),
         }
     }
 
@@ -282,6 +293,7 @@ impl Side for ControllerCommands {
             C::CtrlState => self.ctrl_state = x as u32,
             C::CtrlFault => self.ctrl_fault = x as u32,
             C::LoopRateHz => self.loop_rate_hz = x,
+            C::InterfaceMajor => self.interface_major = x as u32,
         }
     }
 }

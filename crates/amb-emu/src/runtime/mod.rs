@@ -385,8 +385,9 @@ impl Emulator {
                 if self.endpoint.input_is_loop(message) {
                     self.supervisor.command_frame(step, status);
                 } else if Some(message) == self.heartbeat_msg {
-                    let state = self.endpoint.received().ctrl_state;
-                    self.supervisor.heartbeat_frame(step, status, state);
+                    let received = self.endpoint.received();
+                    let (state, major) = (received.ctrl_state, received.interface_major);
+                    self.supervisor.heartbeat_frame(step, status, state, major);
                     // The rate is part of the contract (0: the controller does not say).
                     let r = self.endpoint.received().loop_rate_hz;
                     if r > 0.0 {

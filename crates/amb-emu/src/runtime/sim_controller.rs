@@ -22,6 +22,7 @@
 //! currents — which requests the re-arm — and keeps answering; once the emulator reports
 //! `armed` (1) again, it starts a new lift-off.
 
+use amb_can::version::INTERFACE;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
 
@@ -94,6 +95,11 @@ pub struct Misbehaviour {
     pub classic_slow_frames: bool,
     /// Send the slow frames with a wrong CRC.
     pub bad_crc_slow_frames: bool,
+    /// A client of interface 1: its heartbeat says neither its loop rate nor its interface
+    /// major (both 0).
+    pub legacy_heartbeat: bool,
+    /// State this interface major in the heartbeat instead of this build's.
+    pub interface_major: Option<u32>,
 }
 
 /// What the peer did.
@@ -175,8 +181,15 @@ impl Peer {
             .collect();
         let last_loop_input = (0..set.inputs()).rev().find(|&i| set.input_is_loop(i));
         let mut commands = ControllerCommands::new(can.mapping.bearings);
-        // The rate is part of the contract: the heartbeat says the one the law is built for.
-        commands.loop_rate_hz = rig.loop_rate_hz;
+        // The rate and the interface version are part of the contract: the heartbeat says the
+        // rate the law is built for and the major the peer is written for.
+        let legacy = cfg.misbehave.legacy_heartbeat;
+        commands.loop_rate_hz = if legacy { 0.0 } else { rig.loop_rate_hz };
+        commands.interface_major = match (legacy, cfg.misbehave.interface_major) {
+            (true, _) => 0,
+            (false, Some(m)) => m,
+            (false, None) => INTERFACE.major,
+        };
         Ok(Peer {
             rate_hz: rig.loop_rate_hz,
             commands,
@@ -304,6 +317,9 @@ impl Peer {
         if wrong_rate {
             self.stats.rate_mismatch += 1;
         }
+        // The emulator's interface major (EMU_STATUS page 4; this build's until it came): a
+        // peer written for another major does not drive the coils.
+        let wrong_interface = self.set.received().interface.major != INTERFACE.major;
         let mask = self.set.received().touchdown_mask;
         let landing = self.landing_fraction(step, mask);
         if let Some(f) = landing {
@@ -314,7 +330,7 @@ impl Peer {
                 };
             }
         }
-        if self.waiting_rearm || wrong_rate {
+        if self.waiting_rearm || wrong_rate || wrong_interface {
             self.axes.fill(AxisCommand::default());
         }
         for (c, a) in self.commands.control_a.iter_mut().zip(self.axes.iter()) {

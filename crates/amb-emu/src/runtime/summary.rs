@@ -131,6 +131,12 @@ pub struct SupervisionReport {
     pub controller_rate_hz: Option<f64>,
     /// Heartbeats whose loop rate was not the emulator's.
     pub rate_mismatches: u64,
+    /// The interface major the controller's heartbeat said last (`ctrl.interface_major`);
+    /// None: not mapped or never said (a client of interface 1). Another major than the
+    /// emulator's (`interface_major`) trips `interface_mismatch`.
+    pub controller_interface_major: Option<u32>,
+    /// The interface version the emulator speaks, `major.minor`.
+    pub interface_version: String,
 }
 
 /// The figures of a run (`--summary FILE`).
@@ -320,6 +326,12 @@ impl Emulator {
                 controller_rate_hz: (self.controller_rate_hz > 0.0)
                     .then_some(self.controller_rate_hz),
                 rate_mismatches: self.rate_mismatches,
+                controller_interface_major: Some(sup.controller_major()).filter(|&m| m > 0),
+                interface_version: format!(
+                    "{}.{}",
+                    amb_can::version::INTERFACE.major,
+                    amb_can::version::INTERFACE.minor
+                ),
             },
             faults: self.faults.log(rate),
             telemetry_rows: self.telemetry_rows,

@@ -29,6 +29,7 @@ pub mod safe_state;
 pub mod watchdog;
 
 use amb_can::mapping::ControllerCommands;
+use amb_can::version::INTERFACE;
 use amb_core::plant::AxisCommand;
 use e2e::{E2eStatus, LinkState, LinkWindow, WindowConfig};
 use safe_state::SafeSequence;
@@ -88,6 +89,8 @@ pub enum TripCause {
     HeartbeatLost = 4,
     /// The operator asked for it.
     Operator = 5,
+    /// The controller's heartbeat says it is written for another interface major.
+    InterfaceMismatch = 6,
 }
 
 /// How a trip is released.
@@ -193,6 +196,8 @@ pub struct Supervisor {
     landed_at: Option<u64>,
     bias_at_trip: Box<[f64]>,
     rearm_requested: bool,
+    /// The interface major the controller's last fresh heartbeat stated (0: not said).
+    controller_major: u32,
     fresh_run: u32,
     latched: u32,
     trips: u64,
@@ -216,6 +221,7 @@ impl Supervisor {
             landed_at: None,
             bias_at_trip: vec![0.0; axes].into(),
             rearm_requested: false,
+            controller_major: 0,
             fresh_run: 0,
             latched: 0,
             trips: 0,
@@ -258,6 +264,11 @@ impl Supervisor {
     /// Frames (and silent periods) per status.
     pub fn counts(&self) -> StatusCounts {
         self.counts
+    }
+
+    /// The interface major the controller's last fresh heartbeat stated (0: not said).
+    pub fn controller_major(&self) -> u32 {
+        self.controller_major
     }
 
     /// The link state of E2E's window.
@@ -303,9 +314,17 @@ impl Supervisor {
         }
     }
 
-    /// A heartbeat frame arrived with status `s`, carrying the controller's `state`.
-    pub fn heartbeat_frame(&mut self, step: u64, s: E2eStatus, ctrl_state: u32) {
+    /// A heartbeat frame arrived with status `s`, carrying the controller's `state` and the
+    /// interface major it is written for (`interface_major`, 0: not said).
+    pub fn heartbeat_frame(
+        &mut self,
+        step: u64,
+        s: E2eStatus,
+        ctrl_state: u32,
+        interface_major: u32,
+    ) {
         if s.is_fresh() {
+            self.controller_major = interface_major;
             self.heartbeat.seen(step, ctrl_state);
             if self.state == SupervisorState::Tripped && ctrl_state == 0 {
                 self.rearm_requested = true;
@@ -398,7 +417,11 @@ impl Supervisor {
         }
         let link = self.window.push(period);
         let heartbeat_ok = !self.heartbeat.lost(step);
+        let compatible = INTERFACE.serves(self.controller_major);
         match self.state {
+            SupervisorState::Waiting | SupervisorState::Armed if !compatible => {
+                self.trip(step, TripCause::InterfaceMismatch, commands)
+            }
             SupervisorState::Waiting => match self.watchdog.check(step) {
                 _ if self.watchdog.last_fed().is_some() => {
                     self.state = SupervisorState::Armed;
@@ -425,6 +448,7 @@ impl Supervisor {
                 }
                 let fresh_enough = self.fresh_run >= self.cfg.rearm_frames.max(1)
                     && heartbeat_ok
+                    && compatible
                     && link != LinkState::Invalid
                     && self.watchdog.check(step).is_none();
                 match (self.cfg.release, self.state) {
@@ -475,6 +499,7 @@ mod tests {
             TripCause::LinkInvalid,
             TripCause::HeartbeatLost,
             TripCause::Operator,
+            TripCause::InterfaceMismatch,
         ];
         let named: Vec<String> = all
             .iter()
@@ -484,7 +509,8 @@ mod tests {
                 | TripCause::CommandTimeout
                 | TripCause::LinkInvalid
                 | TripCause::HeartbeatLost
-                | TripCause::Operator => true,
+                | TripCause::Operator
+                | TripCause::InterfaceMismatch => true,
             })
             .map(|c| {
                 serde_json::to_value(c)
@@ -530,7 +556,7 @@ mod tests {
         for step in from..from + n {
             if fresh {
                 s.command_frame(step, E2eStatus::Ok);
-                s.heartbeat_frame(step, E2eStatus::Ok, 2);
+                s.heartbeat_frame(step, E2eStatus::Ok, 2, INTERFACE.major);
             }
             let t = s.end_period(step, false, &c);
             if t != Transition::None {
@@ -567,7 +593,7 @@ mod tests {
         let mut tripped = None;
         for step in 5..40 {
             s.command_frame(step, E2eStatus::Repeated);
-            s.heartbeat_frame(step, E2eStatus::Ok, 2);
+            s.heartbeat_frame(step, E2eStatus::Ok, 2, INTERFACE.major);
             if let Transition::Tripped(cause) = s.end_period(step, false, &c) {
                 tripped = Some((step, cause));
                 break;
@@ -634,7 +660,7 @@ mod tests {
         assert_eq!(s.state(), SupervisorState::Tripped);
         // The controller reports `init` (0): re-arm requested, then 5 fresh commands.
         let c = cmds(2.0);
-        s.heartbeat_frame(65, E2eStatus::Ok, 0);
+        s.heartbeat_frame(65, E2eStatus::Ok, 0, INTERFACE.major);
         s.command_frame(65, E2eStatus::Ok);
         assert_eq!(s.end_period(65, false, &c), Transition::RearmRequested);
         assert_eq!(s.state(), SupervisorState::Rearming);
@@ -690,5 +716,54 @@ mod tests {
             Transition::Tripped(TripCause::Operator)
         );
         assert_eq!(s.operator_trip(6, &cmds(1.0)), Transition::None);
+    }
+
+    /// Periods from `from` with fresh commands and heartbeats stating `major`.
+    fn run_with_major(
+        s: &mut Supervisor,
+        from: u64,
+        n: u64,
+        major: u32,
+        state: u32,
+    ) -> Vec<(u64, Transition)> {
+        let c = cmds(2.0);
+        let mut out = Vec::new();
+        for step in from..from + n {
+            s.command_frame(step, E2eStatus::Ok);
+            s.heartbeat_frame(step, E2eStatus::Ok, state, major);
+            let t = s.end_period(step, false, &c);
+            if t != Transition::None {
+                out.push((step, t));
+            }
+        }
+        out
+    }
+
+    /// A controller of this major, or one that does not say (0: a client of interface 1), is
+    /// served; one of another major trips at once, armed or not, and is never released while
+    /// it says so — even when it asks for the re-arm and sends fresh commands.
+    #[test]
+    fn another_interface_major_trips_and_is_not_released() {
+        for major in [0, INTERFACE.major] {
+            let mut s = Supervisor::new(cfg(ReleasePolicy::Latched), 2);
+            assert_eq!(
+                run_with_major(&mut s, 0, 50, major, 2),
+                vec![(0, Transition::Armed)]
+            );
+            assert_eq!(s.controller_major(), major);
+        }
+        let mut s = Supervisor::new(cfg(ReleasePolicy::Latched), 2);
+        let t = run_with_major(&mut s, 0, 5, INTERFACE.major + 1, 2);
+        assert_eq!(
+            t,
+            vec![(0, Transition::Tripped(TripCause::InterfaceMismatch))]
+        );
+        // It asks for the re-arm (State 0) with fresh commands: rearming, never armed.
+        let t = run_with_major(&mut s, 5, 50, INTERFACE.major + 1, 0);
+        assert_eq!(t, vec![(5, Transition::RearmRequested)]);
+        assert_eq!(s.state(), SupervisorState::Rearming);
+        // The same controller, now stating this major: released after the re-arm frames.
+        let t = run_with_major(&mut s, 55, 10, INTERFACE.major, 0);
+        assert_eq!(t, vec![(55, Transition::Released)]);
     }
 }
