@@ -416,3 +416,37 @@ fn a_lift_off_after_a_rearm_touches_no_more_than_one_from_rest() {
     assert_eq!(r.peer.rearms, 1);
     assert_eq!(j["supervision"]["state_end"], "armed");
 }
+
+/// A trip ignores every command, `DRIVE_CMD` included (ICD §4.4): with the drive on the
+/// controller's `SpeedCmd` (2 Hz, no scenario profile), the speed command is 2 Hz until the
+/// trip, 0 Hz from it until the release, whatever `DRIVE_CMD` asks, and 2 Hz again after.
+#[test]
+fn a_trip_ignores_the_drive_command_too() {
+    let sc = lift_off(
+        1.2,
+        "[[fault]]\nkind = \"controller.loss\"\nstart_s = 0.3\nduration_s = 0.05\n",
+    );
+    let profile = loop_run::scenario(
+        "[scenario]\nname = \"speed\"\nduration_s = 1.2\n[speed]\nstart_hz = 2.0\n",
+    );
+    let r = run(
+        "drive",
+        sc,
+        |c| c.speed_profile = None,
+        PeerConfig {
+            speed_profile: Some(profile),
+            ..PeerConfig::default()
+        },
+    );
+    let j = r.json();
+    let t = &j["supervision"]["trips"][0];
+    let trip = t["step"].as_u64().unwrap();
+    let released = t["released_step"].as_u64().expect("released");
+    let (step, cmd) = (r.col("step"), r.col("speed_command"));
+    let at = |s: u64| cmd[step.iter().position(|x| *x as u64 == s).unwrap()];
+    assert_eq!(at(trip - 10), 2.0, "before the trip");
+    for s in trip + 2..released {
+        assert_eq!(at(s), 0.0, "step {s}, tripped");
+    }
+    assert_eq!(at(released + 10), 2.0, "after the release");
+}

@@ -605,6 +605,9 @@ mod tests {
         assert_eq!(s.counts().repeated, 5);
     }
 
+    /// Silence is the watchdog's: the periods without a frame are `NoNewData`, not bad
+    /// periods of the E2E window, so the trip is `CommandTimeout` at the watchdog time — were
+    /// they bad, the window (more than 4 in 16) would trip `LinkInvalid` at step 24 (ICD §4.4).
     #[test]
     fn silence_trips_the_watchdog_after_its_time() {
         let mut s = Supervisor::new(cfg(ReleasePolicy::Auto), 2);
@@ -676,6 +679,57 @@ mod tests {
         assert_eq!(
             t,
             vec![(35, Transition::RearmRequested), (40, Transition::Released)]
+        );
+    }
+
+    /// The re-arm counts fresh command *frames* in a row (ICD §4.5): a period without a frame
+    /// neither counts nor resets the run, a bad frame starts it again.
+    #[test]
+    fn the_rearm_counts_fresh_frames_not_periods() {
+        let c = cmds(2.0);
+        let rearming = || {
+            let mut s = Supervisor::new(cfg(ReleasePolicy::Auto), 2);
+            run(&mut s, 0, 20, true);
+            run(&mut s, 20, 15, false); // tripped at 30 (watchdog 10)
+            assert_eq!(s.state(), SupervisorState::Tripped);
+            s
+        };
+        // Fresh frames every other period (heartbeat alive): released at the 5th frame.
+        let mut s = rearming();
+        let mut released = None;
+        for (i, step) in (35..60).enumerate() {
+            s.heartbeat_frame(step, E2eStatus::Ok, 2, INTERFACE.major);
+            if i % 2 == 0 {
+                s.command_frame(step, E2eStatus::Ok);
+            }
+            if s.end_period(step, false, &c) == Transition::Released {
+                released = Some(step);
+                break;
+            }
+        }
+        assert_eq!(released, Some(43), "5 frames at 35, 37, 39, 41, 43");
+        // A repeated frame after 4 fresh ones starts the count again.
+        let mut s = rearming();
+        let mut released = None;
+        for (i, step) in (35..60).enumerate() {
+            s.heartbeat_frame(step, E2eStatus::Ok, 2, INTERFACE.major);
+            s.command_frame(
+                step,
+                if i == 4 {
+                    E2eStatus::Repeated
+                } else {
+                    E2eStatus::Ok
+                },
+            );
+            if s.end_period(step, false, &c) == Transition::Released {
+                released = Some(step);
+                break;
+            }
+        }
+        assert_eq!(
+            released,
+            Some(44),
+            "4 fresh, 1 repeated, then 5 fresh from 40"
         );
     }
 
