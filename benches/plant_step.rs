@@ -8,7 +8,7 @@
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion};
 
 use amb_rig::config::Rig;
-use amb_studies::bench::{inner_damping_ratio, ratio, targets, with_bounded_substeps, workload};
+use amb_studies::bench::{inner_damping_ratio, targets, with_bounded_substeps, workload};
 
 fn modes(c: &mut Criterion) {
     let rig = Rig::load("hil/rsm.toml".as_ref()).expect("hil/rsm.toml");
@@ -35,14 +35,14 @@ fn modes(c: &mut Criterion) {
         });
     }
     group.finish();
-    let (on, off) = inner_damping_ratio(&rig, true, 11, 50_000).expect("workload");
-    let r = ratio(&on, &off);
+    let p = inner_damping_ratio(&rig, true, 11, 50_000).expect("workload");
+    let (on, off) = (p.on, p.off);
     println!(
-        "plant_step/rsm inner damping on/off in alternating blocks of one run: {} / {}, ratio {} (target {}); step target at the rig's rate {}",
+        "plant_step/rsm inner damping on/off in alternating blocks of one run, both from one state each block: {} / {}, ratio {} (target {}); step target at the rig's rate {}",
         on.text(),
         off.text(),
-        r.map_or("none".into(), |r| format!("{r:.3}")),
-        targets::at_most(r, targets::INNER_DAMPING_RATIO, ""),
+        p.ratio_text(),
+        targets::at_most(p.ratio(), targets::INNER_DAMPING_RATIO, ""),
         targets::at_most(on.us(), targets::RIG_STEP_US, "µs"),
     );
 }

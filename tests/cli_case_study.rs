@@ -158,3 +158,46 @@ fn a_diverged_run_fails_the_case_study_after_writing_what_it_can() {
     }
     let _ = std::fs::remove_dir_all(&out);
 }
+
+/// The README's case-study verdicts are the snapshot's: a claim all of whose verdicts are
+/// reproduced is listed under "Reproduced" only, one none of whose are under "Not
+/// reproduced" only, and a mixed one under both.
+#[test]
+fn the_readme_states_the_snapshots_verdicts() {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let snap: serde_json::Value = serde_json::from_str(
+        &std::fs::read_to_string(root.join("tests/data/case_study_verdicts.json")).unwrap(),
+    )
+    .unwrap();
+    let readme = std::fs::read_to_string(root.join("README.md")).unwrap();
+    let para = |head: &str| -> String {
+        let from = readme
+            .find(head)
+            .unwrap_or_else(|| panic!("README: no `{head}`"));
+        let rest = &readme[from + head.len()..];
+        rest[..rest.find("\n* ").or(rest.find("\n\n")).unwrap()].to_string()
+    };
+    let (yes, no) = (para("* Reproduced:"), para("* Not reproduced:"));
+    let mut claims: std::collections::BTreeMap<String, (usize, usize)> = Default::default();
+    for v in snap["verdicts"].as_array().unwrap() {
+        let letter = v["statement"].as_str().unwrap()[..3].to_string();
+        let e = claims.entry(letter).or_default();
+        if v["reproduced"].as_bool().unwrap() {
+            e.0 += 1;
+        } else {
+            e.1 += 1;
+        }
+    }
+    for (letter, (reproduced, not)) in claims {
+        assert_eq!(
+            yes.contains(&letter),
+            reproduced > 0,
+            "{letter} under Reproduced"
+        );
+        assert_eq!(
+            no.contains(&letter),
+            not > 0,
+            "{letter} under Not reproduced"
+        );
+    }
+}

@@ -98,7 +98,12 @@ fn recovery_is_the_first_time_the_readings_stay_in_their_band() {
         (t - 0.02 * 5f64.ln()).abs() <= 1.5e-3,
         "recovered after {t} s"
     );
-    assert!(f.outcome.starts_with("recovered 3"), "{}", f.outcome);
+    assert!(
+        f.outcome
+            .starts_with("1 touchdown contact onset; recovered 3"),
+        "{}",
+        f.outcome
+    );
     let g = &out[1];
     assert_eq!(g.end_step, None);
     assert_eq!(g.recovered_after_s, None);

@@ -36,6 +36,29 @@ fn rehearse_into(out: &Path) -> rehearse::Outcome {
     o
 }
 
+/// The README quotes this rehearsal (`amb-hil rehearse --iface loopback`, lock-step: it
+/// repeats bit for bit) between its `rehearsal-excerpt` markers; a figure that no longer
+/// matches fails here. `AMB_HIL_BLESS=1` (`hil/readme-figures`) writes the new excerpt.
+fn readme_excerpt_is_this_rehearsal(report: &rehearse::Report) {
+    let path = root().join("README.md");
+    let readme = std::fs::read_to_string(&path).unwrap();
+    let (begin, end) = (
+        "<!-- rehearsal-excerpt:begin -->\n",
+        "<!-- rehearsal-excerpt:end -->",
+    );
+    let from = readme.find(begin).expect("the README's excerpt markers") + begin.len();
+    let to = readme[from..].find(end).unwrap() + from;
+    let want = rehearse::excerpt(report);
+    if std::env::var("AMB_HIL_BLESS").is_ok_and(|v| v == "1") {
+        std::fs::write(&path, format!("{}{want}{}", &readme[..from], &readme[to..])).unwrap();
+        return;
+    }
+    assert!(
+        readme[from..to] == want,
+        "README.md's rehearsal excerpt is stale; run hil/readme-figures. Now:\n{want}"
+    );
+}
+
 /// The traffic log without the first field, the wall-clock time of the line.
 fn traffic(dir: &Path) -> Vec<String> {
     std::fs::read_to_string(dir.join("traffic.log"))
@@ -53,6 +76,7 @@ fn every_fault_scenario_repeats_bit_for_bit_under_cpu_load() {
         let _load = Load::start(2);
         rehearse_into(&base.join("loaded"))
     };
+    readme_excerpt_is_this_rehearsal(&quiet.report);
     let runs = &quiet.report.last_round;
     assert!(runs.len() >= 5, "{} scenarios", runs.len());
     for (a, b) in runs.iter().zip(&loaded.report.last_round) {

@@ -292,6 +292,7 @@ fn recovery(f: &FaultOutcome, within_s: f64) -> Outcome {
     (
         match (f.end_s, f.recovered_after_s) {
             (None, _) => "the fault did not end".to_string(),
+            _ if !f.judged => "not judged: the rotor was beyond the band's cap before it".into(),
             (_, None) => "not back within the band".to_string(),
             (_, Some(r)) => format!("back {r:.4} s after its end"),
         },

@@ -196,6 +196,7 @@ pub struct Outputs {
     pub contact: Box<[ContactForce]>,
 }
 
+#[derive(Clone)]
 struct Bearing {
     shape: StationShape,
     /// Row of its station in [`Plant::stations`].
@@ -206,7 +207,9 @@ struct Bearing {
     first_axis: usize,
 }
 
-/// The rotor on its bearings.
+/// The rotor on its bearings. `Clone` copies the whole state (the benchmark starts two
+/// plants from one), never in the step.
+#[derive(Clone)]
 pub struct Plant {
     n: usize,
     /// The instance of the kernels this plant runs (chosen once, in [`Plant::new`]).

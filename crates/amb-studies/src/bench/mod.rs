@@ -7,6 +7,8 @@
 //! vertical RSM, added all the same —, unbalance, cross-coupling, touchdown check, inner
 //! damping) and the amplifiers run every step.
 
+pub mod report;
+
 use std::time::Instant;
 
 use amb_core::plant::amplifier::AmplifierKind;
@@ -105,6 +107,7 @@ const KP_A_PER_M: f64 = 12_000.0;
 const KD_A_S_PER_M: f64 = 15.0;
 
 /// The bench's PD loop: sensor j drives AMB axes 2j (x) and 2j+1 (y).
+#[derive(Clone)]
 pub struct PdLoop {
     previous_m: Vec<f64>,
     axes: Vec<AxisCommand>,
@@ -225,20 +228,102 @@ pub fn alternating(
         .collect()
 }
 
-/// Inner damping on and off on the same rig, measured in alternating blocks of one run so
-/// that machine noise falls on both alike: (on, off).
+/// Inner damping on against off: each variant's timing, and the on/off ratio per block.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Paired {
+    /// Inner damping on.
+    pub on: Timing,
+    /// Inner damping off.
+    pub off: Timing,
+    /// on / off of each block in which both ran, in block order.
+    pub block_ratios: Vec<f64>,
+}
+
+impl Paired {
+    /// The median of the blocks' ratios (None: no block had both).
+    pub fn ratio(&self) -> Option<f64> {
+        let mut r = self.block_ratios.clone();
+        r.sort_by(f64::total_cmp);
+        r.get(r.len() / 2).copied()
+    }
+
+    /// The smallest and largest block ratio.
+    pub fn ratio_range(&self) -> Option<(f64, f64)> {
+        let min = self.block_ratios.iter().copied().reduce(f64::min)?;
+        let max = self.block_ratios.iter().copied().reduce(f64::max)?;
+        Some((min, max))
+    }
+
+    /// `1.052 (blocks 1.031 … 1.078)`, or `none`.
+    pub fn ratio_text(&self) -> String {
+        match (self.ratio(), self.ratio_range()) {
+            (Some(r), Some((lo, hi))) => format!("{r:.3} (blocks {lo:.3} … {hi:.3})"),
+            _ => "none".into(),
+        }
+    }
+}
+
+/// Inner damping on against off on the same rig. Both variants run the same trajectory: each
+/// block starts both from one reference state (a clone of one plant, settled with inner
+/// damping on), so the only difference in work is the inner-damping force — two plants
+/// left to run apart drift into different motions (a weakly damped flexural mode, the relay
+/// switching more or less), and the "off" one could then do more work than the "on" one
+/// (a ratio below 1: the artefact this design removes). The order alternates per block (on
+/// first, then off first), so a first-run effect (cache, frequency scaling) falls on both;
+/// the reference goes on, untimed, between blocks.
 pub fn inner_damping_ratio(
     rig: &Rig,
     relay: bool,
     blocks: usize,
     steps_per_block: u64,
-) -> Result<(Timing, Timing)> {
-    let mut w = vec![
-        workload(rig, rig.modes, relay, true)?,
-        workload(rig, rig.modes, relay, false)?,
-    ];
-    let t = alternating(&mut w, blocks, steps_per_block);
-    Ok((t[0], t[1]))
+) -> Result<Paired> {
+    let (mut reference, mut reference_pd) = workload(rig, rig.modes, relay, true)?;
+    let mut ns: [Vec<f64>; 2] = [Vec::new(), Vec::new()];
+    let mut failed = [None, None];
+    let mut flew = [true, true];
+    let mut block_ratios = Vec::new();
+    for b in 0..blocks {
+        let order = if b % 2 == 0 { [0, 1] } else { [1, 0] };
+        let mut block = [f64::NAN; 2];
+        for v in order {
+            if failed[v].is_some() {
+                continue;
+            }
+            let (mut plant, mut pd) = (reference.clone(), reference_pd.clone());
+            plant.set_inner_damping(v == 0);
+            match run(&mut plant, &mut pd, steps_per_block) {
+                Some(t) => {
+                    ns[v].push(t);
+                    block[v] = t;
+                    flew[v] &= levitated(&plant);
+                }
+                None => failed[v] = Some(plant.step_count()),
+            }
+        }
+        if block.iter().all(|t| t.is_finite()) {
+            block_ratios.push(block[0] / block[1]);
+        }
+        if run(&mut reference, &mut reference_pd, steps_per_block).is_none() {
+            break;
+        }
+    }
+    let timing = |v: usize| {
+        let mut t = ns[v].clone();
+        t.sort_by(f64::total_cmp);
+        Timing {
+            ns_per_step: match failed[v] {
+                Some(_) => f64::NAN,
+                None => t.get(t.len() / 2).copied().unwrap_or(f64::NAN),
+            },
+            levitated: flew[v],
+            failed_at_step: failed[v],
+        }
+    };
+    Ok(Paired {
+        on: timing(0),
+        off: timing(1),
+        block_ratios,
+    })
 }
 
 /// The rig with `modes` modes (inner damping on) on every instance of the plant's kernels
@@ -351,6 +436,42 @@ mod tests {
             targets::at_most(t[1].us(), targets::RIG_STEP_US, "µs"),
             "≤ 0.5 µs: no figure"
         );
+    }
+
+    /// The ratio is the median of the blocks' ratios, said with their range; both variants of
+    /// a block start from one state, so on a plant without inner damping work the two would
+    /// do the same steps.
+    #[test]
+    fn the_ratio_is_the_blocks_median_with_its_range() {
+        let t = Timing {
+            ns_per_step: 1.0,
+            levitated: true,
+            failed_at_step: None,
+        };
+        let p = Paired {
+            on: t,
+            off: t,
+            block_ratios: vec![1.10, 0.95, 1.02, 1.30, 1.01],
+        };
+        assert_eq!(p.ratio(), Some(1.02));
+        assert_eq!(p.ratio_range(), Some((0.95, 1.30)));
+        assert_eq!(p.ratio_text(), "1.020 (blocks 0.950 … 1.300)");
+        let none = Paired {
+            block_ratios: vec![],
+            ..p
+        };
+        assert_eq!(none.ratio_text(), "none");
+        // Both variants of a block run the same trajectory: with the inner damping off in
+        // both, their states after a block are bit-identical.
+        let rig = rsm();
+        let (reference, pd) = workload(&rig, rig.modes, true, true).unwrap();
+        let run_off = || {
+            let (mut plant, mut pd) = (reference.clone(), pd.clone());
+            plant.set_inner_damping(false);
+            run(&mut plant, &mut pd, 200).unwrap();
+            plant.modal_rates().0.to_vec()
+        };
+        assert_eq!(run_off(), run_off());
     }
 
     #[test]

@@ -275,6 +275,31 @@ pub fn analyse(
     }
 }
 
+/// The report's verdict sentence, from the figures the report prints beside it: for a
+/// landing, which catchers are in contact at the end is said as the contact table has it.
+pub fn verdict(o: &Outcome) -> String {
+    match (o.manoeuvre, o.succeeded) {
+        (Manoeuvre::LiftOff, true) => {
+            "Levitated at the end (no contact, settled, every sensor in zone A).".into()
+        }
+        (Manoeuvre::LiftOff, false) => "NOT levitated at the end.".into(),
+        (Manoeuvre::Land, true) if o.contacts.iter().all(|c| c.at_end) => {
+            "Landed: every touchdown bearing touched, settled, and the rotor rests on every \
+             catcher at the end."
+                .into()
+        }
+        (Manoeuvre::Land, true) => format!(
+            "Landed: every touchdown bearing touched and the rotor settled within {:.0} % of \
+             C_min of its catchers at every sensor; in contact at the end: {} of {} catchers \
+             (the rotor stands off the others).",
+            100.0 * SETTLING_BAND_FRACTION,
+            o.contacts.iter().filter(|c| c.at_end).count(),
+            o.contacts.len()
+        ),
+        (Manoeuvre::Land, false) => "NOT landed on every touchdown bearing.".into(),
+    }
+}
+
 /// A finished transient.
 #[derive(Debug, Clone)]
 pub struct TransientRun {
@@ -446,19 +471,7 @@ pub fn write(r: &TransientRun, dir: &Path) -> Result<Vec<PathBuf>> {
         r.summary.steps,
         r.summary.watchdog_trips,
     );
-    md += &format!(
-        "**{}**\n\n",
-        match (o.manoeuvre, o.succeeded) {
-            (Manoeuvre::LiftOff, true) => {
-                "Levitated at the end (no contact, settled, every sensor in zone A)."
-            }
-            (Manoeuvre::LiftOff, false) => "NOT levitated at the end.",
-            (Manoeuvre::Land, true) => {
-                "Landed: every touchdown bearing touched, the rotor settled on its catchers."
-            }
-            (Manoeuvre::Land, false) => "NOT landed on every touchdown bearing.",
-        }
-    );
+    md += &format!("**{}**\n\n", verdict(o));
     md += &format!(
         "## Peak displacement (ISO 14839-2 zones: A/B 0.3, B/C 0.4, C/D 0.5 × C_min)\n\n\
          C_min = {:.1} µm. Radial r = √(x² + y²) at each sensor, {}.\n\n\
@@ -624,6 +637,24 @@ mod tests {
         assert!((o.sensors[0].peak_m - 1.01).abs() < 1e-12);
         assert_eq!(o.sensors[0].zone, Zone::D);
         assert!(o.succeeded);
+        assert_eq!(
+            verdict(&o),
+            "Landed: every touchdown bearing touched, settled, and the rotor rests on every \
+             catcher at the end."
+        );
+        // Landed and settled at 0.98·C_min, but off the catcher at the end: the verdict
+        // says so, as the contact table does.
+        let tr = trace(
+            &[0.0, 0.0, 0.6, 1.0, 0.98, 0.98, 0.98, 0.98],
+            &[0, 0, 0, 1, 0, 0, 0, 0],
+        );
+        let o = analyse(&tr, Manoeuvre::Land, 0.001, 1.0, 1);
+        assert!(o.succeeded && !o.contacts[0].at_end, "{o:?}");
+        assert!(
+            verdict(&o).contains("in contact at the end: 0 of 1 catchers"),
+            "{}",
+            verdict(&o)
+        );
         // Off the catcher at the end: not landed; in the band of the end only at the last row.
         let tr = trace(&[0.0, 0.5, 1.0, 0.5], &[0, 0, 1, 0]);
         let o = analyse(&tr, Manoeuvre::Land, 0.0, 1.0, 1);

@@ -70,18 +70,24 @@ pub fn analyse(s: &Summary, names: &[String], cols: &[Vec<f64>]) -> Vec<FaultOut
         let r_end = end_s.map_or(n, row);
         let r_next = row(next_s);
         let baseline: Vec<f64> = sensors.iter().map(|c| peak(c, b0..r0)).collect();
+        let cap = s
+            .clearance_m
+            .map_or(f64::INFINITY, |c| BAND_CAP_FRACTION * c);
         let band: Vec<f64> = baseline
             .iter()
-            .map(|b| (BAND_FACTOR * b).max(BAND_FLOOR_M))
+            .map(|b| (BAND_FACTOR * b).max(BAND_FLOOR_M).min(cap))
             .collect();
         let during: Vec<f64> = sensors
             .iter()
             .map(|c| peak(c, r0..r_end.max(r0 + 1).min(n)))
             .collect();
-        let after: Vec<f64> = sensors
-            .iter()
-            .map(|c| peak(c, r_end.min(r_next)..r_next))
-            .collect();
+        let after_rows = r_end.min(r_next)..r_next;
+        let after: Option<Vec<f64>> = (end_s.is_some() && !after_rows.is_empty()).then(|| {
+            sensors
+                .iter()
+                .map(|c| peak(c, after_rows.clone()))
+                .collect()
+        });
         let cmd = |rows: std::ops::Range<usize>| {
             commands
                 .iter()
@@ -111,8 +117,11 @@ pub fn analyse(s: &Summary, names: &[String], cols: &[Vec<f64>]) -> Vec<FaultOut
                 safe_s: t.safe_s,
             })
             .collect();
+        // A band below the state before the fault (a reading beyond the cap already) cannot
+        // be come back into: the recovery is not judged.
+        let judged = baseline.iter().zip(&band).all(|(b0, b)| b0 <= b);
         // Recovered at the first row from which every reading stays in its band to r_next.
-        let recovered_row = end_s.and_then(|_| {
+        let recovered_row = end_s.filter(|_| judged).and_then(|_| {
             let in_band = |i: usize| sensors.iter().zip(&band).all(|(c, b)| c[i].abs() <= *b);
             let mut first = r_next;
             while first > r_end && in_band(first - 1) {
@@ -140,6 +149,11 @@ pub fn analyse(s: &Summary, names: &[String], cols: &[Vec<f64>]) -> Vec<FaultOut
             .join("; ");
         let recovery = match (end_s, recovered_after_s) {
             (None, _) => "active to the end (no recovery to judge)".to_string(),
+            (Some(_), _) if !judged => format!(
+                "not judged: the rotor was beyond {BAND_CAP_FRACTION}·C_min before the fault \
+                 (peak {:.1} µm)",
+                baseline.iter().fold(0.0f64, |m, b| m.max(*b)) * 1e6
+            ),
             (Some(_), Some(t)) if t == 0.0 && during.iter().zip(&band).all(|(d, b)| d <= b) => {
                 "stayed within the band".to_string()
             }
@@ -149,10 +163,14 @@ pub fn analyse(s: &Summary, names: &[String], cols: &[Vec<f64>]) -> Vec<FaultOut
             }
             (Some(_), None) => "not recovered".to_string(),
         };
+        let contact_words = match contacts {
+            0 => String::new(),
+            n => format!("{}; ", crate::words::count(n, "touchdown contact onset")),
+        };
         let outcome = if trip_words.is_empty() {
-            recovery
+            format!("{contact_words}{recovery}")
         } else {
-            format!("{trip_words}; {recovery}")
+            format!("{trip_words}; {contact_words}{recovery}")
         };
         out.push(FaultOutcome {
             name: spec.name.clone(),
@@ -173,6 +191,7 @@ pub fn analyse(s: &Summary, names: &[String], cols: &[Vec<f64>]) -> Vec<FaultOut
             contacts,
             trips,
             recovered_after_s,
+            judged,
             outcome,
         });
     }
@@ -243,4 +262,107 @@ pub fn events_of(s: &Summary, peer: &PeerStats) -> BTreeMap<String, u64> {
         *m.entry(format!("supervision.trips.{cause}")).or_default() += 1;
     }
     m
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use amb_emu::faults::{FaultEvent, FaultLog, FaultReport};
+
+    /// A run of 1 s at 1 kHz with one fault from 0.4 to 0.5 s: the upper sensor reads
+    /// `before` until 0.4 s, `during` while the fault is on, `after` from 0.5 s, the
+    /// catchers touching while the reading is above 200 µm.
+    fn reading(before: f64, during: f64, after: f64, clearance_m: f64) -> FaultOutcome {
+        let n = 1000;
+        let time: Vec<f64> = (0..n).map(|i| i as f64 * 1e-3).collect();
+        let x: Vec<f64> = time
+            .iter()
+            .map(|&t| {
+                if t < 0.4 {
+                    before
+                } else if t < 0.5 {
+                    during
+                } else {
+                    after
+                }
+            })
+            .collect();
+        let touch: Vec<f64> = x.iter().map(|v| f64::from(u8::from(*v > 200e-6))).collect();
+        let names: Vec<String> = ["time", "touchdown", "sensor_upper_x"]
+            .map(String::from)
+            .into();
+        let mut s = Summary {
+            rate_hz: 1000.0,
+            clearance_m: Some(clearance_m),
+            ..Summary::default()
+        };
+        s.faults = FaultLog {
+            faults: vec![FaultReport {
+                name: "quake".into(),
+                kind: "mechanics.base".into(),
+                target: String::new(),
+                activations: 1,
+                active_steps: 100,
+                frames_affected: 0,
+                frames_ignored: 0,
+            }],
+            events: vec![
+                FaultEvent {
+                    step: 400,
+                    time_s: 0.4,
+                    fault: 0,
+                    active: true,
+                },
+                FaultEvent {
+                    step: 500,
+                    time_s: 0.5,
+                    fault: 0,
+                    active: false,
+                },
+            ],
+            events_not_listed: 0,
+        };
+        analyse(&s, &names, &[time, touch, x]).remove(0)
+    }
+
+    /// The band never exceeds 0.5·C_min: a rotor that sits on its catchers after the fault
+    /// (240 µm, C_min 250 µm) behind a baseline of 50 µm (3× would be 150 µm) is not
+    /// recovered, and the outcome says its contacts; back at 100 µm it is. A rotor already
+    /// beyond the cap before the fault (150 µm) is not judged.
+    #[test]
+    fn the_band_is_capped_below_the_clearance_and_contacts_are_said() {
+        let f = reading(50e-6, 260e-6, 240e-6, 250e-6);
+        assert_eq!(f.band_m, vec![0.5 * 250e-6]);
+        assert_eq!(f.recovered_after_s, None);
+        assert_eq!(f.contacts, 1);
+        assert!(
+            f.outcome
+                .starts_with("1 touchdown contact onset; not recovered"),
+            "{}",
+            f.outcome
+        );
+        assert_eq!(f.peak_after_m, Some(vec![240e-6]));
+        // The verdict flips with the reading: back to 100 µm, within 125 µm.
+        let f = reading(50e-6, 260e-6, 100e-6, 250e-6);
+        assert_eq!(f.recovered_after_s, Some(0.0));
+        assert!(
+            f.outcome
+                .starts_with("1 touchdown contact onset; recovered"),
+            "{}",
+            f.outcome
+        );
+        // Beyond the cap before the fault: not judged, whatever comes after.
+        let f = reading(150e-6, 260e-6, 100e-6, 250e-6);
+        assert!(!f.judged && f.recovered_after_s.is_none());
+        assert!(
+            f.outcome
+                .contains("not judged: the rotor was beyond 0.5·C_min"),
+            "{}",
+            f.outcome
+        );
+        // Without contacts and within the band throughout: "stayed within the band".
+        let f = reading(10e-6, 25e-6, 10e-6, 250e-6);
+        assert!((f.band_m[0] - 30e-6).abs() < 1e-12, "{:?}", f.band_m);
+        assert_eq!(f.outcome, "stayed within the band");
+    }
 }

@@ -28,12 +28,16 @@ mod analysis;
 mod report;
 
 pub use analysis::{analyse, events_of};
-pub use report::{markdown, soak_lines};
+pub use report::{excerpt, markdown, soak_lines};
 
 /// Recovery band: a sensor is back when within this many times its pre-fault peak …
 pub const BAND_FACTOR: f64 = 3.0;
-/// … and never tighter than this, m.
+/// … and never tighter than this, m …
 pub const BAND_FLOOR_M: f64 = 20e-6;
+/// … nor wider than this fraction of the smallest touchdown clearance C_min: ISO 14839-2's
+/// C/D limit (0.5·C_min, "damage possible" beyond it). A band as wide as the clearance would
+/// call a rotor on its catchers "within the band".
+pub const BAND_CAP_FRACTION: f64 = amb_rig::zones::VIBRATION_LIMITS[2];
 /// The pre-fault peak is taken over this long before the fault starts, s.
 pub const BASELINE_S: f64 = 0.2;
 
@@ -91,12 +95,14 @@ pub struct FaultOutcome {
     /// Per sensor reading (`sensor_*`, the plant's): peak |x| over [`BASELINE_S`] before the
     /// start, m.
     pub baseline_peak_m: Vec<f64>,
-    /// The recovery band per reading, m: max(BAND_FACTOR × baseline, BAND_FLOOR_M).
+    /// The recovery band per reading, m: max(BAND_FACTOR × baseline, BAND_FLOOR_M), at most
+    /// BAND_CAP_FRACTION × C_min.
     pub band_m: Vec<f64>,
     /// Peak |x| while active, m.
     pub peak_during_m: Vec<f64>,
-    /// Peak |x| from the end to the next fault's start (or the run's end), m.
-    pub peak_after_m: Vec<f64>,
+    /// Peak |x| from the end to the next fault's start (or the run's end), m; None: no such
+    /// window (the fault lasts to the end, or the next starts at its end).
+    pub peak_after_m: Option<Vec<f64>>,
     /// Peak |control-current command| over all axes while active, A.
     pub peak_command_during_a: f64,
     /// The same over the baseline window, A.
@@ -107,8 +113,12 @@ pub struct FaultOutcome {
     /// Trips from the start to the next fault's start (or the end): cause, s, release s.
     pub trips: Vec<TripOutcome>,
     /// Time from the end to the first moment from which every reading stays within its band
-    /// up to the next fault's start (or the run's end), s. None: not recovered, or no end.
+    /// up to the next fault's start (or the run's end), s. None: not recovered, no end, or
+    /// not judged.
     pub recovered_after_s: Option<f64>,
+    /// Whether the recovery can be judged: the band holds the state before the fault (a
+    /// reading already beyond the capped band before it cannot come back into it).
+    pub judged: bool,
     /// The verdict in words.
     pub outcome: String,
 }
@@ -217,7 +227,8 @@ pub fn criteria() -> String {
     format!(
         "Displacements are the plant's sensor readings (`sensor_*`: before any sensor fault). \
          Baseline: peak |x| per reading over the {BASELINE_S} s before the fault. Band: \
-         max({BAND_FACTOR} × baseline, {:.0} µm) per reading. Recovered: the first time after \
+         max({BAND_FACTOR} × baseline, {:.0} µm) per reading, at most {BAND_CAP_FRACTION}·C_min \
+         (ISO 14839-2's C/D limit: a rotor on its catchers is never within it). Recovered: the first time after \
          the fault's end from which every reading stays within its band up to the next \
          fault's start (or the run's end); the time to recover counts from the fault's end. \
          Contacts and trips count from the fault's start to the next fault's start. A trip \

@@ -11,22 +11,13 @@ fn um(v: &[f64]) -> String {
         .join(" / ")
 }
 
-/// `report.md`.
-pub fn markdown(r: &Report) -> String {
-    let mut m = String::new();
-    let _ = writeln!(m, "# Commissioning rehearsal\n");
-    let _ = writeln!(
-        m,
-        "Rig `{}` over `{}`, {} at {} Hz, against the simulated controller. {} run(s) in {} \
-         round(s), {:.1} s wall: **{} did not complete, {} telemetry rows lost**.\n",
-        r.rig, r.iface, r.pacing, r.rate_hz, r.runs, r.rounds, r.wall_s, r.crashed, r.rows_lost
+/// The table of the scenarios of the last round: steps, rows lost, timeouts, overruns, trips,
+/// contacts, re-arms, result.
+fn scenario_table(r: &Report) -> String {
+    let mut m = String::from(
+        "| scenario | steps | rows lost | lock-step timeouts | overruns | trips | contacts | \
+         controller re-arms | result |\n| --- | --- | --- | --- | --- | --- | --- | --- | --- |\n",
     );
-    let _ = writeln!(m, "Criteria. {}\n", r.criteria);
-    let _ = writeln!(
-        m,
-        "| scenario | steps | rows lost | lock-step timeouts | overruns | trips | contacts | controller re-arms | result |"
-    );
-    let _ = writeln!(m, "| --- | --- | --- | --- | --- | --- | --- | --- | --- |");
     for x in &r.last_round {
         let _ = writeln!(
             m,
@@ -43,6 +34,68 @@ pub fn markdown(r: &Report) -> String {
             x.error.as_deref().unwrap_or("completed")
         );
     }
+    m
+}
+
+/// The table of `faults`: per fault its window, frames, peaks and band (µm), command peaks,
+/// contacts and outcome.
+fn fault_table<'a>(faults: impl IntoIterator<Item = &'a FaultOutcome>) -> String {
+    let mut m = String::from(
+        "| fault | kind → target | from … to, s | frames | baseline | band | peak during | \
+         peak after | command peak, A (before → during) | contact onsets | outcome |\n\
+         | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |\n",
+    );
+    for f in faults {
+        let _ = writeln!(
+            m,
+            "| {} | {} → {} | {:.3} … {} | {} | {} | {} | {} | {} | {:.2} → {:.2} | {} | {} |",
+            f.name,
+            f.kind,
+            if f.target.is_empty() {
+                "—"
+            } else {
+                &f.target
+            },
+            f.start_s,
+            f.end_s.map_or("end".to_string(), |e| format!("{e:.3}")),
+            f.frames_affected + f.frames_ignored,
+            um(&f.baseline_peak_m),
+            um(&f.band_m),
+            um(&f.peak_during_m),
+            f.peak_after_m.as_deref().map_or("—".to_string(), um),
+            f.peak_command_baseline_a,
+            f.peak_command_during_a,
+            f.contacts,
+            f.outcome
+        );
+    }
+    m
+}
+
+/// The README's excerpt of a rehearsal (between its `rehearsal-excerpt` markers): the scenario
+/// table and every fault of the last round in one table. `tests/lockstep_repeats.rs` compares
+/// it with the README (the rehearsal over the loopback repeats bit for bit) and rewrites it
+/// with `AMB_HIL_BLESS=1` (`hil/readme-figures`).
+pub fn excerpt(r: &Report) -> String {
+    format!(
+        "{}\n{}",
+        scenario_table(r),
+        fault_table(r.last_round.iter().flat_map(|x| &x.faults))
+    )
+}
+
+/// `report.md`.
+pub fn markdown(r: &Report) -> String {
+    let mut m = String::new();
+    let _ = writeln!(m, "# Commissioning rehearsal\n");
+    let _ = writeln!(
+        m,
+        "Rig `{}` over `{}`, {} at {} Hz, against the simulated controller. {} run(s) in {} \
+         round(s), {:.1} s wall: **{} did not complete, {} telemetry rows lost**.\n",
+        r.rig, r.iface, r.pacing, r.rate_hz, r.runs, r.rounds, r.wall_s, r.crashed, r.rows_lost
+    );
+    let _ = writeln!(m, "Criteria. {}\n", r.criteria);
+    m += &scenario_table(r);
     if r.last_round.iter().any(|x| !x.expectations.is_empty()) {
         let _ = writeln!(
             m,
@@ -113,36 +166,10 @@ pub fn markdown(r: &Report) -> String {
         }
         let _ = writeln!(
             m,
-            "Peaks and bands in µm, readings {}.\n\n| fault | kind → target | from … to, s | frames | \
-             baseline | band | peak during | peak after | command peak, A (before → during) \
-             | contact onsets | outcome |",
+            "Peaks and bands in µm, readings {}.\n",
             x.readings.join(" / ")
         );
-        let _ = writeln!(
-            m,
-            "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |"
-        );
-        for f in &x.faults {
-            let _ =
-                writeln!(
-                m,
-                "| {} | {} → {} | {:.3} … {} | {} | {} | {} | {} | {} | {:.2} → {:.2} | {} | {} |",
-                f.name,
-                f.kind,
-                if f.target.is_empty() { "—" } else { &f.target },
-                f.start_s,
-                f.end_s.map_or("end".to_string(), |e| format!("{e:.3}")),
-                f.frames_affected + f.frames_ignored,
-                um(&f.baseline_peak_m),
-                um(&f.band_m),
-                um(&f.peak_during_m),
-                um(&f.peak_after_m),
-                f.peak_command_baseline_a,
-                f.peak_command_during_a,
-                f.contacts,
-                f.outcome
-            );
-        }
+        m += &fault_table(&x.faults);
     }
     let _ = writeln!(m, "\n## Totals over all runs\n");
     for (k, v) in &r.totals {
