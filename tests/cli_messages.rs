@@ -104,9 +104,10 @@ fn a_bad_override_is_one_line() {
     ]);
     assert_eq!(o.code, 2, "{}", o.stderr);
     assert_eq!(o.stderr.trim_end().lines().count(), 1, "{}", o.stderr);
+    // A bare word is a string (`--set amplifier.type=ideal`), here of the wrong type.
     assert!(
         o.stderr
-            .contains("--set loop.rate_hz: `fast` is not a TOML value"),
+            .contains("--set loop.rate_hz=\"fast\": invalid type: string \"fast\", expected f64"),
         "{}",
         o.stderr
     );

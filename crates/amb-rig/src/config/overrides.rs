@@ -45,15 +45,16 @@ pub struct Override {
 }
 
 impl Override {
-    /// An override from a `--set` flag; the value must be one TOML value.
+    /// An override from a `--set` flag; the value must be one TOML value, or a bare word
+    /// (`ideal`), taken as that string.
     pub fn flag(key: &str, text: &str) -> Result<Override, Error> {
         let key = key.trim();
-        let text = text.trim();
-        parse_value(text).map_err(|m| Error::Usage(format!("--set {key}: {m}")))?;
+        let text =
+            flag_value(text.trim()).map_err(|m| Error::Usage(format!("--set {key}: {m}")))?;
         check_key(key).map_err(|m| Error::Usage(format!("--set {key}={text}: {m}")))?;
         Ok(Override {
             key: key.to_string(),
-            text: text.to_string(),
+            text,
             origin: Origin::Flag,
         })
     }
@@ -124,6 +125,25 @@ impl Override {
             },
         }
     }
+}
+
+/// The TOML text of a `--set` value: as typed when it is a TOML value (`1.5`, `true`,
+/// `{ a = 1 }`, `"relay"`), quoted when it is a bare word that is not one (`ideal` →
+/// `"ideal"`), else the TOML error.
+fn flag_value(text: &str) -> Result<String, String> {
+    match parse_value(text) {
+        Ok(_) => Ok(text.to_string()),
+        Err(_) if is_bare_word(text) => Ok(format!("\"{text}\"")),
+        Err(m) => Err(m),
+    }
+}
+
+/// Letters, digits, `_`, `-` and `.` only (nothing a TOML string would need escaped).
+fn is_bare_word(text: &str) -> bool {
+    !text.is_empty()
+        && text
+            .chars()
+            .all(|c| c.is_ascii_alphanumeric() || matches!(c, '_' | '-' | '.'))
 }
 
 /// A `[set]` key as written in a scenario: bare when it is one TOML bare key, else quoted.
@@ -469,6 +489,39 @@ mod tests {
         assert!(check_key("bearing[1].gap").is_ok());
         assert!(Override::flag("a", "nan").is_ok());
         assert!(Override::flag("a", "1 2").is_err());
+    }
+
+    /// `--set amplifier.type=ideal` was refused as "not a TOML value": a bare word is taken
+    /// as a string, and TOML values keep their type.
+    #[test]
+    fn a_bare_word_flag_is_a_string_and_toml_values_keep_their_type() {
+        let sets: Vec<String> = [
+            "amplifier.type=ideal",
+            "x=1.5",
+            "x=true",
+            "x={a=1}",
+            "x=v1.2-rc_3",
+        ]
+        .iter()
+        .map(|s| s.to_string())
+        .collect();
+        let values: Vec<toml::Value> = parse_sets(&sets)
+            .unwrap()
+            .iter()
+            .map(|o| o.value().unwrap())
+            .collect();
+        assert_eq!(values[0].as_str(), Some("ideal"));
+        assert_eq!(values[1].as_float(), Some(1.5));
+        assert_eq!(values[2].as_bool(), Some(true));
+        assert_eq!(values[3].as_table().unwrap()["a"].as_integer(), Some(1));
+        assert_eq!(values[4].as_str(), Some("v1.2-rc_3"));
+        let mut d = doc("[amplifier]\ntype = \"relay\"\n");
+        apply(&mut d, &flag("amplifier.type", "ideal"), 40).unwrap();
+        assert_eq!(d["amplifier"]["type"].as_str(), Some("ideal"));
+        for junk in ["a b", "ideal!", "\"open", "[1,"] {
+            let e = Override::flag("x", junk).unwrap_err().to_string();
+            assert!(e.contains("is not a TOML value"), "{junk}: {e}");
+        }
     }
 
     #[test]
