@@ -306,3 +306,58 @@ fn run_reports_the_vibration_zone_of_each_sensor() {
     }
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// A log folder that fills up (a file size limit of 32–64 KiB, `ulimit -f 64` in the shell
+/// that starts the binary, SIGXFSZ ignored so a write past it fails with EFBIG as on a full
+/// disk): the summary counts what was not written, the counts add up to the rows the loop
+/// made, and the file holds exactly the rows counted written. It used to say 0 rows written
+/// while the file kept the rows of the block the failing write took part of.
+#[test]
+fn a_log_that_fills_up_is_counted_in_the_summary() {
+    let dir = workdir("log-full");
+    let out = Command::new("sh")
+        .args([
+            "-c",
+            "ulimit -f 64 && trap '' XFSZ && exec \"$0\" \"$@\"",
+            BIN,
+        ])
+        .args(["-q", "run", "--rig"])
+        .arg(root().join("hil/rsm.toml"))
+        .args(["--iface", "loopback", "--duration", "0.2", "--log"])
+        .arg(dir.join("log"))
+        .arg("--summary")
+        .arg(dir.join("s.json"))
+        .stdout(Stdio::null())
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(1), "{err}");
+    assert!(err.contains("not written"), "{err}");
+    let s = summary(&dir.join("s.json"));
+    let log = &s["log"];
+    let n = |k: &str| log[k].as_u64().unwrap_or_else(|| panic!("log.{k}: {log}"));
+    assert_eq!(n("telemetry_rows_produced"), s["steps"].as_u64().unwrap());
+    assert_eq!(
+        n("telemetry_rows_written") + n("telemetry_rows_not_written"),
+        n("telemetry_rows_produced"),
+        "{log}"
+    );
+    assert_eq!(
+        n("telemetry_rows_not_written"),
+        n("telemetry_lost") + n("telemetry_dropped")
+    );
+    assert!(
+        n("telemetry_rows_not_written") > 0,
+        "the limit was hit: {log}"
+    );
+    let csv = std::fs::read(dir.join("log").join("telemetry.csv")).unwrap();
+    let csv_lines = csv.iter().filter(|&&b| b == b'\n').count() as u64;
+    assert!(csv.is_empty() || csv.ends_with(b"\n"), "no partial row");
+    assert_eq!(csv_lines.saturating_sub(1), n("telemetry_rows_written"));
+    assert!(n("telemetry_rows_written") > 0, "the first rows fit: {log}");
+    let traffic = std::fs::read(dir.join("log").join("traffic.log")).unwrap();
+    let traffic_lines = traffic.iter().filter(|&&b| b == b'\n').count() as u64;
+    assert_eq!(traffic_lines, n("traffic_lines_written"));
+    assert!(n("traffic_records_not_written") > 0, "{log}");
+    let _ = std::fs::remove_dir_all(&dir);
+}

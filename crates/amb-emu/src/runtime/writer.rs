@@ -142,8 +142,7 @@ impl Writer {
         let log = Output::create(&lpath, "traffic records")?;
         // The header is the file's first line (not counted as a row); a file that cannot take
         // it fails with the first block.
-        tel.buf.extend_from_slice(header.as_bytes());
-        tel.buf.push(b'\n');
+        tel.header(header.as_bytes());
         let (tp, tc) = RingBuffer::<TelemetryRow>::new(capacity.max(1));
         let (lp, lc) = RingBuffer::<LogRecord>::new(capacity.max(1));
         let iface = iface.to_owned();
@@ -170,9 +169,11 @@ impl Writer {
 }
 
 /// One output file: lines are collected in a buffer and written a block at a time; counts
-/// the records that reached the file and those that did not. After the first error nothing
-/// more is written to it (the file keeps whole records up to the last good block, unless the
-/// failing write itself was partial), and every further record is counted lost.
+/// the records that reached the file and those that did not. A failing write that took part
+/// of a block counts the whole records it took as written and cuts the file after the last of
+/// them (a full disk or a file size limit takes part of a block first), so the file holds
+/// exactly the records counted written. After the first error nothing more is written to it,
+/// and every further record is counted lost.
 struct Output {
     path: PathBuf,
     what: &'static str,
@@ -180,6 +181,10 @@ struct Output {
     buf: Vec<u8>,
     /// Records in `buf`.
     pending: u64,
+    /// Lines at the start of `buf` that are not records (the header).
+    header_lines: u64,
+    /// Bytes in the file.
+    file_bytes: u64,
     written: u64,
     lost: u64,
     error: Option<String>,
@@ -193,6 +198,8 @@ impl Output {
             file: File::create(path).map_err(|e| Error::io(path, e))?,
             buf: Vec::with_capacity(BLOCK_BYTES + 4096),
             pending: 0,
+            header_lines: 0,
+            file_bytes: 0,
             written: 0,
             lost: 0,
             error: None,
@@ -216,16 +223,53 @@ impl Output {
         self.lost += 1;
     }
 
+    /// A line that is not a record (the header) was appended to `buf`.
+    fn header(&mut self, line: &[u8]) {
+        self.buf.extend_from_slice(line);
+        self.buf.push(b'\n');
+        self.header_lines += 1;
+    }
+
     fn write_block(&mut self) {
         if self.failed() {
             self.lost += self.pending;
-        } else if let Err(e) = self.file.write_all(&self.buf) {
-            self.fail(&e);
         } else {
-            self.written += self.pending;
+            let (taken_bytes, result) = write_prefix(&mut self.file, &self.buf);
+            match result {
+                Ok(()) => {
+                    self.written += self.pending;
+                    self.file_bytes += taken_bytes as u64;
+                }
+                Err(e) => {
+                    self.keep_whole_records(taken_bytes);
+                    self.fail(&e);
+                }
+            }
         }
         self.buf.clear();
         self.pending = 0;
+        self.header_lines = 0;
+    }
+
+    /// The file took `taken_bytes` of `buf` before a write failed: the whole records among
+    /// them are written, the file is cut after the last one (a partial line is no record).
+    fn keep_whole_records(&mut self, taken_bytes: usize) {
+        let taken = &self.buf[..taken_bytes];
+        let whole_bytes = taken.iter().rposition(|&b| b == b'\n').map_or(0, |i| i + 1);
+        let lines = taken[..whole_bytes].iter().filter(|&&b| b == b'\n').count() as u64;
+        let records = lines.saturating_sub(self.header_lines).min(self.pending);
+        self.written += records;
+        self.pending -= records;
+        self.file_bytes += whole_bytes as u64;
+        if whole_bytes < taken_bytes {
+            if let Err(e) = self.file.set_len(self.file_bytes) {
+                tracing::error!(
+                    file = %self.path.display(),
+                    "cannot cut the partial last line of {}: {e}",
+                    self.what
+                );
+            }
+        }
     }
 
     fn fail(&mut self, e: &std::io::Error) {
@@ -248,6 +292,21 @@ impl Output {
             }
         }
     }
+}
+
+/// Writes `buf` to `file` as far as it goes: the bytes the file took, and the error that
+/// stopped it (`write_all` would not say how much it wrote before failing).
+fn write_prefix(file: &mut File, buf: &[u8]) -> (usize, std::io::Result<()>) {
+    let mut taken = 0;
+    while taken < buf.len() {
+        match file.write(&buf[taken..]) {
+            Ok(0) => return (taken, Err(std::io::ErrorKind::WriteZero.into())),
+            Ok(n) => taken += n,
+            Err(e) if e.kind() == std::io::ErrorKind::Interrupted => {}
+            Err(e) => return (taken, Err(e)),
+        }
+    }
+    (taken, Ok(()))
 }
 
 fn write_all(
@@ -434,6 +493,32 @@ mod tests {
             "{e}"
         );
         assert_eq!(w.error_path.unwrap(), dir.join("telemetry.csv"));
+        let _ = std::fs::remove_dir_all(&dir);
+    }
+
+    /// A write that fails after the file took part of a block (a full disk, a size limit)
+    /// counts the whole records it took as written and cuts the partial line: the file holds
+    /// exactly the records counted written (it used to keep them uncounted).
+    #[test]
+    fn a_partly_taken_block_counts_and_keeps_whole_records_only() {
+        let dir = tmp("partial");
+        std::fs::create_dir_all(&dir).unwrap();
+        let path = dir.join("telemetry.csv");
+        let mut out = Output::create(&path, "telemetry rows").unwrap();
+        out.header(b"time [s]");
+        for k in 0..3 {
+            format_row(&row(k).values[..3], &mut out.buf);
+            out.done();
+        }
+        let text = String::from_utf8(out.buf.clone()).unwrap();
+        let second_row_end = text.match_indices('\n').nth(2).unwrap().0 + 1;
+        let taken_bytes = second_row_end + 4;
+        out.file.write_all(&out.buf[..taken_bytes]).unwrap();
+        out.keep_whole_records(taken_bytes);
+        out.fail(&std::io::Error::from_raw_os_error(libc::EFBIG));
+        assert_eq!((out.written, out.lost), (2, 1));
+        let on_disk = std::fs::read_to_string(&path).unwrap();
+        assert_eq!(on_disk, text[..second_row_end]);
         let _ = std::fs::remove_dir_all(&dir);
     }
 
