@@ -27,6 +27,7 @@ use std::time::Duration;
 
 use rtrb::{Consumer, Producer, RingBuffer};
 
+use super::Summary;
 use crate::telemetry::format_row;
 use crate::{Error, Result};
 use amb_can::candump;
@@ -116,6 +117,55 @@ pub struct Written {
     pub error_path: Option<PathBuf>,
     /// The files.
     pub files: Vec<PathBuf>,
+}
+
+/// What reached the log files and what did not, in the summary of `amb-hil run --log DIR`
+/// (key `log`): `telemetry_rows_written + telemetry_rows_not_written =
+/// telemetry_rows_produced`, and the file holds exactly `telemetry_rows_written` rows.
+#[derive(Debug, Clone, serde::Serialize)]
+pub struct LogFigures {
+    /// Telemetry rows the loop made (one every `--telemetry-every` steps).
+    pub telemetry_rows_produced: u64,
+    /// Telemetry rows written to `telemetry.csv`.
+    pub telemetry_rows_written: u64,
+    /// Telemetry rows not in `telemetry.csv`: `telemetry_lost + telemetry_dropped`.
+    pub telemetry_rows_not_written: u64,
+    /// Telemetry rows the writer could not write (I/O error).
+    pub telemetry_lost: u64,
+    /// Telemetry rows the loop dropped (the writer's ring was full).
+    pub telemetry_dropped: u64,
+    /// Traffic lines written to `traffic.log`.
+    pub traffic_lines_written: u64,
+    /// Traffic records not in `traffic.log`: `traffic_lost + traffic_dropped`.
+    pub traffic_records_not_written: u64,
+    /// Traffic records the writer could not write (I/O error).
+    pub traffic_lost: u64,
+    /// Traffic records the loop dropped (the writer's ring was full).
+    pub traffic_dropped: u64,
+    /// The first write error, naming the file.
+    pub error: Option<String>,
+}
+
+impl LogFigures {
+    /// The writer's figures beside the loop's drops (`summary`'s).
+    pub fn new(summary: &Summary, w: &Written) -> LogFigures {
+        LogFigures {
+            telemetry_rows_produced: summary.telemetry_rows + summary.telemetry_dropped,
+            telemetry_rows_written: w.telemetry_rows,
+            telemetry_rows_not_written: w.telemetry_lost + summary.telemetry_dropped,
+            telemetry_lost: w.telemetry_lost,
+            telemetry_dropped: summary.telemetry_dropped,
+            traffic_lines_written: w.traffic_lines,
+            traffic_records_not_written: w.traffic_lost + summary.traffic_dropped,
+            traffic_lost: w.traffic_lost,
+            traffic_dropped: summary.traffic_dropped,
+            error: w
+                .error_path
+                .as_ref()
+                .zip(w.error.as_ref())
+                .map(|(p, e)| format!("{}: {e}", p.display())),
+        }
+    }
 }
 
 /// The writer thread and its files.
