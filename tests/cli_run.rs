@@ -361,3 +361,81 @@ fn a_log_that_fills_up_is_counted_in_the_summary() {
     assert!(n("traffic_records_not_written") > 0, "{log}");
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// The connection, with failure guards on its reads and writes.
+fn control_client(sock: &Path) -> UnixStream {
+    let s = UnixStream::connect(sock).unwrap();
+    s.set_read_timeout(Some(Duration::from_secs(10))).unwrap();
+    s.set_write_timeout(Some(Duration::from_secs(10))).unwrap();
+    s
+}
+
+fn control_answer(s: &UnixStream) -> String {
+    let mut a = String::new();
+    BufReader::new(s).read_line(&mut a).unwrap();
+    a.trim_end().to_string()
+}
+
+/// Waits (a failure guard of 60 s) until the socket at `sock` answers `status`.
+fn status_answered(sock: &Path) -> String {
+    let t0 = Instant::now();
+    loop {
+        if let Ok(mut s) = UnixStream::connect(sock) {
+            s.set_read_timeout(Some(Duration::from_secs(10))).unwrap();
+            if writeln!(s, "status").is_ok() {
+                return control_answer(&s);
+            }
+        }
+        assert!(t0.elapsed() < Duration::from_secs(60), "no control socket");
+        std::thread::sleep(Duration::from_millis(20));
+    }
+}
+
+/// What was measured against the control socket while the loop ran: idle connections left
+/// `status` unanswered, one 4 MiB line without a newline closed the channel for the rest of
+/// the run, and nothing was said. Now idle clients leave room for a `status`, the long line
+/// is refused and the next client served, and a removed socket file is created again with
+/// an ERROR in the log.
+#[test]
+fn the_control_socket_survives_its_users_while_the_loop_runs() {
+    let dir = workdir("control-survives");
+    let sock = dir.join("ctl").join("rig.sock");
+    let child = Command::new(BIN)
+        .args(["run", "--rig"])
+        .arg(root().join("hil/rsm.toml"))
+        .args(["--iface", "loopback", "--duration", "6", "--control"])
+        .arg(&sock)
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    assert!(status_answered(&sock).starts_with("ok: steps"));
+    let idle: Vec<UnixStream> = (0..7).map(|_| control_client(&sock)).collect();
+    let mut s = control_client(&sock);
+    writeln!(s, "status").unwrap();
+    assert!(control_answer(&s).starts_with("ok: steps"));
+    drop((idle, s));
+    let long = control_client(&sock);
+    let mut w = long.try_clone().unwrap();
+    let writer = std::thread::spawn(move || w.write_all(&vec![b'a'; 4 << 20]).is_err());
+    assert_eq!(
+        control_answer(&long),
+        "error: a line longer than 4096 bytes; closing"
+    );
+    drop(long);
+    assert!(writer.join().unwrap(), "the server closed its end");
+    assert!(status_answered(&sock).starts_with("ok: steps"));
+    std::fs::remove_file(&sock).unwrap();
+    assert!(status_answered(&sock).starts_with("ok: steps"));
+    let out = child.wait_with_output().unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{err}");
+    assert!(
+        err.lines().any(
+            |l| l.contains("ERROR") && l.contains("its socket file is gone; creating it again")
+        ),
+        "{err}"
+    );
+    assert!(!sock.exists(), "the socket is removed at the end");
+    let _ = std::fs::remove_dir_all(&dir);
+}

@@ -9,7 +9,7 @@
 //! Threads of a session: the loop (the calling thread with [`Host::InProcess`], its own thread
 //! under the tokio supervisor with [`Host::Service`]), the writer (with a log), the simulated
 //! controller (with [`ControllerSide::Simulated`]), a drain of the loopback's other end (the
-//! loopback with nobody answering) and the operator's command thread (with an operator).
+//! loopback with nobody answering) and the operator's command threads (with an operator).
 
 use std::path::PathBuf;
 use std::sync::atomic::{AtomicBool, Ordering};

@@ -20,6 +20,7 @@
 //! Time is integer: the step count and ns.
 
 pub mod clock;
+pub mod control_socket;
 pub mod excitation;
 pub mod histogram;
 pub mod notify;

@@ -15,19 +15,17 @@
 //! Names are resolved here, off the loop thread; the loop receives [`LoopCommand`]s through a
 //! lock-free single-producer single-consumer ring (`rtrb`, as the writer's rings: a pop is a
 //! few atomics, no lock, no allocation) and applies at most [`MAX_PER_PERIOD`] of them per
-//! period.
+//! period. The socket, its limits and how it outlives its users: [`super::control_socket`].
 
-use std::io::{BufRead, BufReader, Write};
-use std::os::unix::fs::PermissionsExt;
-use std::os::unix::net::{UnixListener, UnixStream};
+use std::io::{BufRead, Write};
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
 use std::thread::JoinHandle;
-use std::time::Duration;
 
 use rtrb::{Consumer, Producer, RingBuffer};
 
+use super::control_socket::{self, SocketLimits};
 use super::Live;
 use crate::faults::Command as FaultCommand;
 use crate::{Error, Result};
@@ -116,7 +114,7 @@ impl OperatorTx {
         let l = &self.live;
         let r = Ordering::Relaxed;
         let answer = match verb {
-            "" => return String::new(),
+            "" => Err("an empty line (help lists the commands)".into()),
             "help" => Ok(
                 "commands: faults, start NAME|INDEX, clear NAME|INDEX, rearm, trip, status".into(),
             ),
@@ -210,12 +208,6 @@ pub struct OperatorServer {
     path: Option<PathBuf>,
 }
 
-fn private_dir(dir: &Path) -> Result<()> {
-    std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, e))?;
-    std::fs::set_permissions(dir, std::fs::Permissions::from_mode(0o700))
-        .map_err(|e| Error::io(dir, e))
-}
-
 impl OperatorServer {
     /// Starts serving commands from `source` into `tx`.
     pub fn start(source: OperatorSource, mut tx: OperatorTx) -> Result<OperatorServer> {
@@ -235,15 +227,13 @@ impl OperatorServer {
                                 break;
                             }
                             let a = tx.handle(&line);
-                            if !a.is_empty() {
-                                let written = answers
-                                    .write_all(a.as_bytes())
-                                    .and_then(|()| answers.write_all(b"\n"))
-                                    .and_then(|()| answers.flush());
-                                if let Err(e) = written {
-                                    tracing::warn!("operator answers: {e}; no more answers");
-                                    break;
-                                }
+                            let written = answers
+                                .write_all(a.as_bytes())
+                                .and_then(|()| answers.write_all(b"\n"))
+                                .and_then(|()| answers.flush());
+                            if let Err(e) = written {
+                                tracing::warn!("operator answers: {e}; no more answers");
+                                break;
                             }
                         }
                     })
@@ -251,26 +241,7 @@ impl OperatorServer {
                 (h, None)
             }
             OperatorSource::Socket(path) => {
-                if let Some(dir) = path.parent() {
-                    private_dir(dir)?;
-                }
-                if UnixStream::connect(&path).is_ok() {
-                    return Err(Error::Run(format!(
-                        "{}: another emulator serves this control socket",
-                        path.display()
-                    )));
-                }
-                let _ = std::fs::remove_file(&path);
-                let listener = UnixListener::bind(&path).map_err(|e| Error::io(&path, e))?;
-                std::fs::set_permissions(&path, std::fs::Permissions::from_mode(0o600))
-                    .map_err(|e| Error::io(&path, e))?;
-                listener
-                    .set_nonblocking(true)
-                    .map_err(|e| Error::io(&path, e))?;
-                let h = std::thread::Builder::new()
-                    .name("amb-hil-control".into())
-                    .spawn(move || serve_socket(&listener, &mut tx, &stop_t))
-                    .map_err(|e| Error::Run(format!("cannot start the control thread: {e}")))?;
+                let h = control_socket::start(&path, tx, SocketLimits::default(), stop_t)?;
                 tracing::info!("control socket: {}", path.display());
                 (h, Some(path))
             }
@@ -278,56 +249,28 @@ impl OperatorServer {
         Ok(OperatorServer { handle, stop, path })
     }
 
+    /// Starts serving commands from a socket at `path` into `tx`, within `limits`.
+    pub fn socket(path: PathBuf, tx: OperatorTx, limits: SocketLimits) -> Result<OperatorServer> {
+        let stop = Arc::new(AtomicBool::new(false));
+        let handle = control_socket::start(&path, tx, limits, stop.clone())?;
+        Ok(OperatorServer {
+            handle,
+            stop,
+            path: Some(path),
+        })
+    }
+
     /// The socket's path, if it serves one.
     pub fn path(&self) -> Option<&Path> {
         self.path.as_deref()
     }
 
-    /// Stops serving (a stdin reader ends at its next line or EOF) and removes the socket.
+    /// Stops serving (a stdin reader ends at its next line or EOF); a socket's thread ends
+    /// after its clients and removes its socket file.
     pub fn finish(self) {
         self.stop.store(true, Ordering::Relaxed);
-        if let Some(p) = &self.path {
+        if self.path.is_some() {
             let _ = self.handle.join();
-            let _ = std::fs::remove_file(p);
-        }
-    }
-}
-
-/// One connection at a time, one answer per line; polls `stop` every 50 ms.
-fn serve_socket(listener: &UnixListener, tx: &mut OperatorTx, stop: &AtomicBool) {
-    while !stop.load(Ordering::Relaxed) {
-        match listener.accept() {
-            Ok((stream, _)) => {
-                let _ = stream.set_nonblocking(false);
-                let _ = stream.set_read_timeout(Some(Duration::from_millis(50)));
-                let Ok(mut out) = stream.try_clone() else {
-                    continue;
-                };
-                let mut reader = BufReader::new(stream);
-                let mut line = String::new();
-                while !stop.load(Ordering::Relaxed) {
-                    line.clear();
-                    match reader.read_line(&mut line) {
-                        Ok(0) => break,
-                        Ok(_) => {
-                            let a = tx.handle(&line);
-                            if !a.is_empty() && writeln!(out, "{a}").is_err() {
-                                break;
-                            }
-                        }
-                        Err(e)
-                            if matches!(
-                                e.kind(),
-                                std::io::ErrorKind::WouldBlock | std::io::ErrorKind::TimedOut
-                            ) => {}
-                        Err(_) => break,
-                    }
-                }
-            }
-            Err(e) if e.kind() == std::io::ErrorKind::WouldBlock => {
-                std::thread::sleep(Duration::from_millis(50));
-            }
-            Err(_) => std::thread::sleep(Duration::from_millis(50)),
         }
     }
 }
@@ -335,6 +278,11 @@ fn serve_socket(listener: &UnixListener, tx: &mut OperatorTx, stop: &AtomicBool)
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::runtime::control_socket::{MAX_CLIENTS, MAX_LINE_BYTES};
+    use std::io::{BufReader, Read};
+    use std::os::unix::fs::PermissionsExt;
+    use std::os::unix::net::UnixStream;
+    use std::time::Duration;
 
     fn tx(faults: &[&str]) -> (OperatorRx, OperatorTx) {
         channel(
@@ -361,7 +309,7 @@ mod tests {
             .starts_with("error: no fault `nope`"));
         assert!(tx.handle("start 7").starts_with("error:"));
         assert!(tx.handle("explode").starts_with("error: unknown command"));
-        assert_eq!(tx.handle(""), "");
+        assert!(tx.handle(" \r").starts_with("error: an empty line"));
         assert_eq!(tx.handle("faults"), "ok: 0: stuck (idle); 1: loss (idle)");
         assert!(tx.handle("status").starts_with("ok: steps 0"));
     }
@@ -376,6 +324,169 @@ mod tests {
             .handle("rearm")
             .starts_with("error: the loop has not taken"));
         assert!(tx.handle("start x").contains("no [[fault]]s"));
+    }
+
+    /// Failure guard of every read of these tests (none waits for it when all is well).
+    const GUARD: Duration = Duration::from_secs(10);
+
+    /// A socket served within `limits` in a fresh directory `name`.
+    fn serve(name: &str, limits: SocketLimits) -> (PathBuf, OperatorServer, OperatorRx) {
+        let dir = std::env::temp_dir().join(format!("amb-hil-ctl-{name}-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        let (rx, tx) = tx(&["stuck"]);
+        let server = OperatorServer::socket(dir.join("rig.sock"), tx, limits).unwrap();
+        (dir.join("rig.sock"), server, rx)
+    }
+
+    fn connect(path: &Path) -> UnixStream {
+        let s = UnixStream::connect(path).unwrap();
+        s.set_read_timeout(Some(GUARD)).unwrap();
+        s
+    }
+
+    /// The next answer line (empty at the end of the stream).
+    fn answer(s: &UnixStream) -> String {
+        let mut line = String::new();
+        BufReader::new(s).read_line(&mut line).unwrap();
+        line.trim_end().to_string()
+    }
+
+    fn ask(s: &mut UnixStream, line: &[u8]) -> String {
+        s.write_all(line).unwrap();
+        answer(s)
+    }
+
+    /// Whether the server closed `s` (an end of stream, or a reset: it closed with bytes of
+    /// ours unread).
+    fn closed(mut s: &UnixStream) -> bool {
+        match s.read(&mut [0u8; 64]) {
+            Ok(n) => n == 0,
+            Err(e) => e.kind() == std::io::ErrorKind::ConnectionReset,
+        }
+    }
+
+    fn finish(path: &Path, server: OperatorServer) {
+        server.finish();
+        assert!(!path.exists(), "socket removed at the end");
+        let _ = std::fs::remove_dir_all(path.parent().unwrap());
+    }
+
+    /// 64 idle connections used to leave `status` unanswered: with all but one of the
+    /// clients' places held by idle ones, the last place still answers at once.
+    #[test]
+    fn idle_clients_do_not_hold_up_a_status() {
+        let (path, server, _rx) = serve("idle-many", SocketLimits::default());
+        let idle: Vec<UnixStream> = (1..MAX_CLIENTS).map(|_| connect(&path)).collect();
+        let mut s = connect(&path);
+        assert!(ask(&mut s, b"status\n").starts_with("ok: steps 0"));
+        drop((idle, s));
+        finish(&path, server);
+    }
+
+    /// One client more than the limit is answered `busy` and closed; a place that frees is
+    /// served again.
+    #[test]
+    fn a_client_over_the_limit_is_told_busy() {
+        let (path, server, _rx) = serve("busy", SocketLimits::default());
+        let mut held: Vec<UnixStream> = (0..MAX_CLIENTS).map(|_| connect(&path)).collect();
+        let over = connect(&path);
+        assert_eq!(
+            answer(&over),
+            format!("error: busy: {MAX_CLIENTS} clients at most")
+        );
+        assert!(closed(&over));
+        assert!(ask(&mut held[0], b"status\n").starts_with("ok: steps"));
+        drop(held.pop());
+        let t0 = std::time::Instant::now();
+        loop {
+            let mut s = connect(&path);
+            let a = ask(&mut s, b"status\n");
+            if a.starts_with("ok: steps") {
+                break;
+            }
+            assert!(a.starts_with("error: busy"), "{a}");
+            assert!(t0.elapsed() < GUARD, "the freed place is never served");
+            std::thread::sleep(Duration::from_millis(20));
+        }
+        drop(held);
+        finish(&path, server);
+    }
+
+    /// A 4 MiB line without a newline used to close the socket for the rest of the run: it
+    /// is answered with an error after 4 KiB, its connection closed, and the next client is
+    /// served.
+    #[test]
+    fn a_line_over_4_kib_is_refused_and_the_socket_serves_on() {
+        let (path, server, _rx) = serve("long", SocketLimits::default());
+        let s = connect(&path);
+        let mut w = s.try_clone().unwrap();
+        // The server stops reading after 4 KiB: the rest of the write fails, as it should.
+        let writer = std::thread::spawn(move || w.write_all(&vec![b'a'; 4 << 20]).is_err());
+        assert_eq!(answer(&s), "error: a line longer than 4096 bytes; closing");
+        assert!(closed(&s));
+        drop(s);
+        assert!(writer.join().unwrap(), "the server closed its end");
+        let mut whole = format!("start {}\n", "x".repeat(MAX_LINE_BYTES - 6)).into_bytes();
+        let mut next = connect(&path);
+        assert!(
+            ask(&mut next, &whole).starts_with("error: no fault"),
+            "4096 bytes is a line"
+        );
+        whole.insert(0, b' ');
+        assert!(ask(&mut next, &whole).starts_with("error: a line longer than 4096"));
+        finish(&path, server);
+    }
+
+    /// Bytes that are not UTF-8, an empty line and an unknown command each get an error line;
+    /// the connection stays open.
+    #[test]
+    fn junk_gets_an_error_line_each() {
+        let (path, server, mut rx) = serve("junk", SocketLimits::default());
+        let mut s = connect(&path);
+        assert!(ask(&mut s, b"\xff\xfe status\n").starts_with("error: not UTF-8"));
+        assert!(ask(&mut s, b"\n").starts_with("error: an empty line"));
+        assert!(ask(&mut s, b"\r\n").starts_with("error: an empty line"));
+        assert!(ask(&mut s, b"explode now\n").starts_with("error: unknown command `explode`"));
+        assert_eq!(ask(&mut s, b"start stuck\r\n"), "ok: start `stuck` queued");
+        assert_eq!(rx.pop(), Some(LoopCommand::Fault(FaultCommand::Start(0))));
+        finish(&path, server);
+    }
+
+    /// A client that sends no command within the idle timeout is told so and closed; one
+    /// that sends them in time is not.
+    #[test]
+    fn an_idle_client_is_closed_after_the_timeout() {
+        let limits = SocketLimits {
+            idle_timeout: Duration::from_millis(300),
+            ..SocketLimits::default()
+        };
+        let (path, server, _rx) = serve("idle", limits);
+        let idle = connect(&path);
+        let mut busy = connect(&path);
+        for _ in 0..5 {
+            assert!(ask(&mut busy, b"status\n").starts_with("ok"));
+            std::thread::sleep(Duration::from_millis(100));
+        }
+        assert_eq!(answer(&idle), "error: no command for 0.3 s; closing");
+        assert!(closed(&idle));
+        finish(&path, server);
+    }
+
+    /// The socket file removed (a tmp cleaner, a careless `rm`) left the listener unreachable
+    /// for the rest of the run: it is created again at the same path, owner only.
+    #[test]
+    fn a_removed_socket_file_is_created_again() {
+        let (path, server, _rx) = serve("removed", SocketLimits::default());
+        std::fs::remove_file(&path).unwrap();
+        let t0 = std::time::Instant::now();
+        while !path.exists() {
+            assert!(t0.elapsed() < GUARD, "the socket is not created again");
+            std::thread::sleep(Duration::from_millis(20));
+        }
+        let mode = std::fs::metadata(&path).unwrap().permissions().mode();
+        assert_eq!(mode & 0o777, 0o600);
+        assert!(ask(&mut connect(&path), b"status\n").starts_with("ok: steps"));
+        finish(&path, server);
     }
 
     #[test]
