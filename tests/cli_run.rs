@@ -2,8 +2,10 @@
 //! controller): the run-time control socket (start a fault, trip, status — owner-only, and
 //! what it did is in the summary), a rig without `[controller]` (the controller under test is
 //! on the bus), a stdout that cannot be written (`/dev/full`: the summary file is there, no
-//! panic), and flags that are refused with one line and exit 2 (non-finite numbers,
-//! lock-step settings without `--lockstep`, an overrun policy with it).
+//! panic), a log folder that fills up (the summary counts what was not written), the control
+//! socket under idle, overlong and vanished users and an accept error, and flags that are
+//! refused with one line and exit 2 (non-finite numbers, lock-step settings without
+//! `--lockstep`, an overrun policy with it).
 
 use std::io::{BufRead, BufReader, Write};
 use std::os::unix::net::UnixStream;
@@ -437,5 +439,75 @@ fn the_control_socket_survives_its_users_while_the_loop_runs() {
         "{err}"
     );
     assert!(!sock.exists(), "the socket is removed at the end");
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// Sets the soft limit of open files of process `pid` (`prlimit(2)`), returns the old one.
+fn set_open_files_limit(pid: u32, soft: u64) -> libc::rlimit {
+    let mut old = libc::rlimit {
+        rlim_cur: 0,
+        rlim_max: 0,
+    };
+    // SAFETY: `old` is a valid out-pointer; reading it first gives the hard limit to keep.
+    let got = unsafe { libc::prlimit(pid as i32, libc::RLIMIT_NOFILE, std::ptr::null(), &mut old) };
+    assert_eq!(got, 0, "prlimit: {}", std::io::Error::last_os_error());
+    let new = libc::rlimit {
+        rlim_cur: soft,
+        rlim_max: old.rlim_max,
+    };
+    // SAFETY: `new` is a valid limit of the process.
+    let set = unsafe { libc::prlimit(pid as i32, libc::RLIMIT_NOFILE, &new, std::ptr::null_mut()) };
+    assert_eq!(set, 0, "prlimit: {}", std::io::Error::last_os_error());
+    old
+}
+
+/// An accept that fails (the process ran out of file descriptors: its limit lowered while it
+/// runs, then clients connect until `accept` says EMFILE) is logged as an ERROR and the
+/// listener is created again; once descriptors are free the socket answers.
+#[test]
+fn an_accept_error_is_logged_and_the_socket_created_again() {
+    let dir = workdir("control-accept-error");
+    let sock = dir.join("ctl").join("rig.sock");
+    let mut child = Command::new(BIN)
+        .args(["run", "--rig"])
+        .arg(root().join("hil/rsm.toml"))
+        .args(["--iface", "loopback", "--duration", "8", "--control"])
+        .arg(&sock)
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    assert!(status_answered(&sock).starts_with("ok: steps"));
+    let fds = std::fs::read_dir(format!("/proc/{}/fd", child.id()))
+        .unwrap()
+        .count() as u64;
+    let old = set_open_files_limit(child.id(), fds + 2);
+    let mut clients = Vec::new();
+    let refused = (0..64).any(|_| match UnixStream::connect(&sock) {
+        Ok(s) => {
+            s.set_read_timeout(Some(Duration::from_secs(10))).unwrap();
+            let mut w = s.try_clone().unwrap();
+            // A connection left in the backlog of the failed listener is reset or ended.
+            let mut a = String::new();
+            let answered = writeln!(w, "status").is_ok()
+                && BufReader::new(&s).read_line(&mut a).is_ok_and(|n| n > 0);
+            clients.push(s);
+            !answered
+        }
+        Err(_) => true,
+    });
+    assert!(refused, "the descriptors never ran out");
+    drop(clients);
+    set_open_files_limit(child.id(), old.rlim_cur);
+    assert!(status_answered(&sock).starts_with("ok: steps"));
+    let _ = child.kill();
+    let out = child.wait_with_output().unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        err.lines().any(|l| l.contains("ERROR")
+            && l.contains("accept failed")
+            && l.contains("creating it again")),
+        "{err}"
+    );
     let _ = std::fs::remove_dir_all(&dir);
 }
