@@ -130,7 +130,7 @@ impl Override {
 /// The TOML text of a `--set` value: as typed when it is a TOML value (`1.5`, `true`,
 /// `{ a = 1 }`, `"relay"`), quoted when it is a bare word that is not one (`ideal` →
 /// `"ideal"`), else the TOML error.
-fn flag_value(text: &str) -> Result<String, String> {
+pub fn flag_value(text: &str) -> Result<String, String> {
     match parse_value(text) {
         Ok(_) => Ok(text.to_string()),
         Err(_) if is_bare_word(text) => Ok(format!("\"{text}\"")),

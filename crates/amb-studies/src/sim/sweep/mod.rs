@@ -44,10 +44,14 @@ pub fn parse_axis(text: &str) -> Result<Axis> {
         .ok_or_else(|| Error::Usage(format!("--set `{text}`: expected KEY=V1,V2,…")))?;
     let key = k.trim().to_string();
     overrides::check_key(&key).map_err(|m| Error::Usage(format!("--set `{text}`: {m}")))?;
-    let texts: Vec<String> = v.split(',').map(|s| s.trim().to_string()).collect();
+    let usage = |m: String| Error::Usage(format!("--set {key}: {m}"));
+    let texts = v
+        .split(',')
+        .map(|s| overrides::flag_value(s.trim()).map_err(usage))
+        .collect::<Result<Vec<_>>>()?;
     let values = texts
         .iter()
-        .map(|s| overrides::parse_value(s).map_err(|m| Error::Usage(format!("--set {key}: {m}"))))
+        .map(|s| overrides::parse_value(s).map_err(usage))
         .collect::<Result<Vec<_>>>()?;
     Ok(Axis { key, values, texts })
 }
@@ -459,6 +463,19 @@ mod tests {
         }
         assert!(parse_axis("novalue").is_err());
         assert!(parse_axis("=1,2").is_err());
+    }
+
+    /// Bare words are strings, as in `--set` of one value (`amplifier.type=ideal,linear`).
+    #[test]
+    fn bare_words_in_an_axis_are_strings() {
+        let a = parse_axis("amplifier.type=ideal,linear,\"relay\"").unwrap();
+        let s: Vec<&str> = a.values.iter().map(|v| v.as_str().unwrap()).collect();
+        assert_eq!(s, ["ideal", "linear", "relay"]);
+        assert_eq!(
+            parse_axis("x=1.5,2").unwrap().values[0].as_float(),
+            Some(1.5)
+        );
+        assert!(parse_axis("x=a b,c").is_err());
     }
 
     /// The same key twice is refused, not run with one value and labelled with the other.
