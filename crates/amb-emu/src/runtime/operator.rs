@@ -184,7 +184,8 @@ pub enum OperatorSource {
         /// Where each answer goes, one line each.
         answers: Box<dyn Write + Send>,
     },
-    /// A unix stream socket at this path (created with mode 0600 in a 0700 directory).
+    /// A unix stream socket at this path (created with mode 0600 in a 0700 directory),
+    /// within the default [`SocketLimits`].
     Socket(PathBuf),
 }
 
@@ -201,7 +202,7 @@ pub fn default_socket(rig: &str) -> PathBuf {
     dir.join(format!("{rig}.sock"))
 }
 
-/// The control thread: serves `source` until `stop` is set, then removes its socket.
+/// The control threads: serve `source` until `stop` is set, then remove its socket.
 pub struct OperatorServer {
     handle: JoinHandle<()>,
     stop: Arc<AtomicBool>,
@@ -241,9 +242,10 @@ impl OperatorServer {
                 (h, None)
             }
             OperatorSource::Socket(path) => {
-                let h = control_socket::start(&path, tx, SocketLimits::default(), stop_t)?;
-                tracing::info!("control socket: {}", path.display());
-                (h, Some(path))
+                let shown = path.display().to_string();
+                let server = OperatorServer::socket(path, tx, SocketLimits::default())?;
+                tracing::info!("control socket: {shown}");
+                return Ok(server);
             }
         };
         Ok(OperatorServer { handle, stop, path })
