@@ -2,8 +2,10 @@
 //! controller): the run-time control socket (start a fault, trip, status — owner-only, and
 //! what it did is in the summary), a rig without `[controller]` (the controller under test is
 //! on the bus), a stdout that cannot be written (`/dev/full`: the summary file is there, no
-//! panic), and flags that are refused with one line and exit 2 (non-finite numbers,
-//! lock-step settings without `--lockstep`, an overrun policy with it).
+//! panic), a log folder that fills up (the summary counts what was not written), the control
+//! socket under idle, overlong and vanished users and an accept error, and flags that are
+//! refused with one line and exit 2 (non-finite numbers, lock-step settings without
+//! `--lockstep`, an overrun policy with it).
 
 use std::io::{BufRead, BufReader, Write};
 use std::os::unix::net::UnixStream;
@@ -304,5 +306,208 @@ fn run_reports_the_vibration_zone_of_each_sensor() {
         assert_eq!(z["below_cd"], f < 0.5);
         assert!(peak < 1e-6 && zone == "A", "{name}: {z}");
     }
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// A log folder that fills up (a file size limit of 32–64 KiB, `ulimit -f 64` in the shell
+/// that starts the binary, SIGXFSZ ignored so a write past it fails with EFBIG as on a full
+/// disk): the summary counts what was not written, the counts add up to the rows the loop
+/// made, and the file holds exactly the rows counted written. It used to say 0 rows written
+/// while the file kept the rows of the block the failing write took part of.
+#[test]
+fn a_log_that_fills_up_is_counted_in_the_summary() {
+    let dir = workdir("log-full");
+    let out = Command::new("sh")
+        .args([
+            "-c",
+            "ulimit -f 64 && trap '' XFSZ && exec \"$0\" \"$@\"",
+            BIN,
+        ])
+        .args(["-q", "run", "--rig"])
+        .arg(root().join("hil/rsm.toml"))
+        .args(["--iface", "loopback", "--duration", "0.2", "--log"])
+        .arg(dir.join("log"))
+        .arg("--summary")
+        .arg(dir.join("s.json"))
+        .stdout(Stdio::null())
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(1), "{err}");
+    assert!(err.contains("not written"), "{err}");
+    let s = summary(&dir.join("s.json"));
+    let log = &s["log"];
+    let n = |k: &str| log[k].as_u64().unwrap_or_else(|| panic!("log.{k}: {log}"));
+    assert_eq!(n("telemetry_rows_produced"), s["steps"].as_u64().unwrap());
+    assert_eq!(
+        n("telemetry_rows_written") + n("telemetry_rows_not_written"),
+        n("telemetry_rows_produced"),
+        "{log}"
+    );
+    assert_eq!(
+        n("telemetry_rows_not_written"),
+        n("telemetry_lost") + n("telemetry_dropped")
+    );
+    assert!(
+        n("telemetry_rows_not_written") > 0,
+        "the limit was hit: {log}"
+    );
+    let csv = std::fs::read(dir.join("log").join("telemetry.csv")).unwrap();
+    let csv_lines = csv.iter().filter(|&&b| b == b'\n').count() as u64;
+    assert!(csv.is_empty() || csv.ends_with(b"\n"), "no partial row");
+    assert_eq!(csv_lines.saturating_sub(1), n("telemetry_rows_written"));
+    assert!(n("telemetry_rows_written") > 0, "the first rows fit: {log}");
+    let traffic = std::fs::read(dir.join("log").join("traffic.log")).unwrap();
+    let traffic_lines = traffic.iter().filter(|&&b| b == b'\n').count() as u64;
+    assert_eq!(traffic_lines, n("traffic_lines_written"));
+    assert!(n("traffic_records_not_written") > 0, "{log}");
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// The connection, with failure guards on its reads and writes.
+fn control_client(sock: &Path) -> UnixStream {
+    let s = UnixStream::connect(sock).unwrap();
+    s.set_read_timeout(Some(Duration::from_secs(10))).unwrap();
+    s.set_write_timeout(Some(Duration::from_secs(10))).unwrap();
+    s
+}
+
+fn control_answer(s: &UnixStream) -> String {
+    let mut a = String::new();
+    BufReader::new(s).read_line(&mut a).unwrap();
+    a.trim_end().to_string()
+}
+
+/// Waits (a failure guard of 60 s) until the socket at `sock` answers `status`.
+fn status_answered(sock: &Path) -> String {
+    let t0 = Instant::now();
+    loop {
+        if let Ok(mut s) = UnixStream::connect(sock) {
+            s.set_read_timeout(Some(Duration::from_secs(10))).unwrap();
+            if writeln!(s, "status").is_ok() {
+                return control_answer(&s);
+            }
+        }
+        assert!(t0.elapsed() < Duration::from_secs(60), "no control socket");
+        std::thread::sleep(Duration::from_millis(20));
+    }
+}
+
+/// What was measured against the control socket while the loop ran: idle connections left
+/// `status` unanswered, one 4 MiB line without a newline closed the channel for the rest of
+/// the run, and nothing was said. Now idle clients leave room for a `status`, the long line
+/// is refused and the next client served, and a removed socket file is created again with
+/// an ERROR in the log.
+#[test]
+fn the_control_socket_survives_its_users_while_the_loop_runs() {
+    let dir = workdir("control-survives");
+    let sock = dir.join("ctl").join("rig.sock");
+    let child = Command::new(BIN)
+        .args(["run", "--rig"])
+        .arg(root().join("hil/rsm.toml"))
+        .args(["--iface", "loopback", "--duration", "6", "--control"])
+        .arg(&sock)
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    assert!(status_answered(&sock).starts_with("ok: steps"));
+    let idle: Vec<UnixStream> = (0..7).map(|_| control_client(&sock)).collect();
+    let mut s = control_client(&sock);
+    writeln!(s, "status").unwrap();
+    assert!(control_answer(&s).starts_with("ok: steps"));
+    drop((idle, s));
+    let long = control_client(&sock);
+    let mut w = long.try_clone().unwrap();
+    let writer = std::thread::spawn(move || w.write_all(&vec![b'a'; 4 << 20]).is_err());
+    assert_eq!(
+        control_answer(&long),
+        "error: a line longer than 4096 bytes; closing"
+    );
+    drop(long);
+    assert!(writer.join().unwrap(), "the server closed its end");
+    assert!(status_answered(&sock).starts_with("ok: steps"));
+    std::fs::remove_file(&sock).unwrap();
+    assert!(status_answered(&sock).starts_with("ok: steps"));
+    let out = child.wait_with_output().unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{err}");
+    assert!(
+        err.lines().any(
+            |l| l.contains("ERROR") && l.contains("its socket file is gone; creating it again")
+        ),
+        "{err}"
+    );
+    assert!(!sock.exists(), "the socket is removed at the end");
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// Sets the soft limit of open files of process `pid` (`prlimit(2)`), returns the old one.
+fn set_open_files_limit(pid: u32, soft: u64) -> libc::rlimit {
+    let mut old = libc::rlimit {
+        rlim_cur: 0,
+        rlim_max: 0,
+    };
+    // SAFETY: `old` is a valid out-pointer; reading it first gives the hard limit to keep.
+    let got = unsafe { libc::prlimit(pid as i32, libc::RLIMIT_NOFILE, std::ptr::null(), &mut old) };
+    assert_eq!(got, 0, "prlimit: {}", std::io::Error::last_os_error());
+    let new = libc::rlimit {
+        rlim_cur: soft,
+        rlim_max: old.rlim_max,
+    };
+    // SAFETY: `new` is a valid limit of the process.
+    let set = unsafe { libc::prlimit(pid as i32, libc::RLIMIT_NOFILE, &new, std::ptr::null_mut()) };
+    assert_eq!(set, 0, "prlimit: {}", std::io::Error::last_os_error());
+    old
+}
+
+/// An accept that fails (the process ran out of file descriptors: its limit lowered while it
+/// runs, then clients connect until `accept` says EMFILE) is logged as an ERROR and the
+/// listener is created again; once descriptors are free the socket answers.
+#[test]
+fn an_accept_error_is_logged_and_the_socket_created_again() {
+    let dir = workdir("control-accept-error");
+    let sock = dir.join("ctl").join("rig.sock");
+    let mut child = Command::new(BIN)
+        .args(["run", "--rig"])
+        .arg(root().join("hil/rsm.toml"))
+        .args(["--iface", "loopback", "--duration", "8", "--control"])
+        .arg(&sock)
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    assert!(status_answered(&sock).starts_with("ok: steps"));
+    let fds = std::fs::read_dir(format!("/proc/{}/fd", child.id()))
+        .unwrap()
+        .count() as u64;
+    let old = set_open_files_limit(child.id(), fds + 2);
+    let mut clients = Vec::new();
+    let refused = (0..64).any(|_| match UnixStream::connect(&sock) {
+        Ok(s) => {
+            s.set_read_timeout(Some(Duration::from_secs(10))).unwrap();
+            let mut w = s.try_clone().unwrap();
+            // A connection left in the backlog of the failed listener is reset or ended.
+            let mut a = String::new();
+            let answered = writeln!(w, "status").is_ok()
+                && BufReader::new(&s).read_line(&mut a).is_ok_and(|n| n > 0);
+            clients.push(s);
+            !answered
+        }
+        Err(_) => true,
+    });
+    assert!(refused, "the descriptors never ran out");
+    drop(clients);
+    set_open_files_limit(child.id(), old.rlim_cur);
+    assert!(status_answered(&sock).starts_with("ok: steps"));
+    let _ = child.kill();
+    let out = child.wait_with_output().unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        err.lines().any(|l| l.contains("ERROR")
+            && l.contains("accept failed")
+            && l.contains("creating it again")),
+        "{err}"
+    );
     let _ = std::fs::remove_dir_all(&dir);
 }

@@ -9,6 +9,7 @@ use clap::Args;
 use amb_emu::runtime::clock::OverrunPolicy;
 use amb_emu::runtime::operator::{self, OperatorSource};
 use amb_emu::runtime::rt::RtSetup;
+use amb_emu::runtime::writer::LogFigures;
 use amb_emu::runtime::{LoopConfig, Pacing, Summary, SupervisionSettings, LOCKSTEP_TIMEOUT_NS};
 use amb_emu::session::{Bus, Host, ServiceHost, Session};
 use amb_emu::supervision::safe_state::SafeState;
@@ -119,22 +120,6 @@ pub struct RunArgs {
     /// scenario).
     #[arg(long, value_name = "FILE")]
     pub junit: Option<PathBuf>,
-}
-
-/// What the writer thread wrote, in the summary of `amb-hil run --log DIR` (key `log`).
-#[derive(Debug, Clone, serde::Serialize)]
-pub struct LogFigures {
-    /// Telemetry rows written to `telemetry.csv`.
-    pub telemetry_rows_written: u64,
-    /// Traffic lines written to `traffic.log`.
-    pub traffic_lines_written: u64,
-    /// Telemetry rows the writer could not write (I/O error), beside `telemetry_dropped`
-    /// (ring full, counted by the loop).
-    pub telemetry_lost: u64,
-    /// Traffic records the writer could not write (I/O error).
-    pub traffic_lost: u64,
-    /// The first write error, naming the file.
-    pub error: Option<String>,
 }
 
 /// The summary of `amb-hil run`: the loop's figures and, with `--log`, the writer's.
@@ -261,21 +246,11 @@ pub fn run(args: &RunArgs) -> Result<()> {
     for note in summary.range_notes() {
         tracing::warn!("{note}");
     }
-    let log = written.as_ref().map(|w| LogFigures {
-        telemetry_rows_written: w.telemetry_rows,
-        traffic_lines_written: w.traffic_lines,
-        telemetry_lost: w.telemetry_lost,
-        traffic_lost: w.traffic_lost,
-        error: w
-            .error_path
-            .as_ref()
-            .zip(w.error.as_ref())
-            .map(|(p, e)| format!("{}: {e}", p.display())),
-    });
+    let log = written.as_ref().map(|w| LogFigures::new(&summary, w));
     report(
         &RunOutput {
             summary: &summary,
-            log,
+            log: log.clone(),
         },
         args.summary.as_deref(),
     )?;
@@ -305,13 +280,13 @@ pub fn run(args: &RunArgs) -> Result<()> {
         args.junit.as_deref(),
     )?;
     // A log that could not be written is an I/O error naming the file, after the summary.
-    if let Some(w) = written {
+    if let (Some(w), Some(log)) = (written, log) {
         if let (Some(p), Some(e)) = (w.error_path, w.error) {
             return Err(Error::io(
                 p,
                 std::io::Error::other(format!(
                     "{e} ({} telemetry rows and {} traffic records not written)",
-                    w.telemetry_lost, w.traffic_lost
+                    log.telemetry_rows_not_written, log.traffic_records_not_written
                 )),
             ));
         }
