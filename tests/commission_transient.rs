@@ -180,3 +180,81 @@ fn horizontal_lift_off_is_reported_as_not_levitated() {
     assert!(!o.succeeded);
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// The README's lift-off and landing figures (between its `transient-figures` markers) are
+/// these runs' — lock-step over the loopback repeats bit for bit; `AMB_HIL_BLESS=1`
+/// (`hil/readme-figures`) writes them anew.
+#[test]
+fn the_readme_quotes_these_transients() {
+    let rig = rig();
+    let run = |manoeuvre, land_at_s| {
+        let plan = TransientPlan {
+            iface: "loopback".into(),
+            lockstep: true,
+            manoeuvre,
+            land_at_s,
+            duration_s: transient::default_duration_s(&rig, manoeuvre),
+        };
+        let dir = out(&format!("readme-{land_at_s}"));
+        let o = transient::run(&rig, &plan, &dir).unwrap().outcome;
+        let _ = std::fs::remove_dir_all(&dir);
+        o
+    };
+    let (lift, land) = (run(Manoeuvre::LiftOff, 0.0), run(Manoeuvre::Land, 0.5));
+    let peak = |o: &transient::Outcome| {
+        o.sensors
+            .iter()
+            .max_by(|a, b| a.peak_m.total_cmp(&b.peak_m))
+            .unwrap()
+            .clone()
+    };
+    let ms = |s: Option<f64>| s.map_or("never".to_string(), |s| format!("{s:.2} s"));
+    let (lp, dp) = (peak(&lift), peak(&land));
+    let onsets: Vec<String> = land
+        .contacts
+        .iter()
+        .map(|c| c.new_contacts.to_string())
+        .collect();
+    let want = format!(
+        "it lifts the vertical rotor with {} new contact onsets, a peak of {:.1} µm at the {} \
+         sensor ({:.2}·C_min, ISO 14839-2 zone {}), settled {} after the start; landing at \
+         0.5 s, the biased magnets slam it into both catchers (peak {:.2}·C_min at the {} \
+         sensor, {:.0} µm beyond where it comes to rest; {} contact onsets at the {} \
+         catchers; in contact in the last row: {} of {}) and it settles {} after the \
+         command.\n",
+        lift.contacts.iter().map(|c| c.new_contacts).sum::<u64>(),
+        lp.peak_m * 1e6,
+        lp.sensor,
+        lp.fraction_of_clearance,
+        lp.zone.letter(),
+        ms(lift.settling_s),
+        dp.fraction_of_clearance,
+        dp.sensor,
+        (dp.peak_m - dp.end_m) * 1e6,
+        onsets.join(" and "),
+        land.sensors
+            .iter()
+            .map(|s| s.sensor.as_str())
+            .collect::<Vec<_>>()
+            .join(" and "),
+        land.contacts.iter().filter(|c| c.at_end).count(),
+        land.contacts.len(),
+        ms(land.settling_s),
+    );
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("README.md");
+    let readme = std::fs::read_to_string(&path).unwrap();
+    let (begin, end) = (
+        "<!-- transient-figures:begin -->\n",
+        "<!-- transient-figures:end -->",
+    );
+    let from = readme.find(begin).expect("the README's markers") + begin.len();
+    let to = readme[from..].find(end).unwrap() + from;
+    if std::env::var("AMB_HIL_BLESS").is_ok_and(|v| v == "1") {
+        std::fs::write(&path, format!("{}{want}{}", &readme[..from], &readme[to..])).unwrap();
+        return;
+    }
+    assert!(
+        readme[from..to] == want,
+        "README.md's lift-off and landing figures are stale; run hil/readme-figures. Now:\n{want}"
+    );
+}

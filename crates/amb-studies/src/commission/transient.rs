@@ -291,7 +291,8 @@ pub fn verdict(o: &Outcome) -> String {
         (Manoeuvre::Land, true) => format!(
             "Landed: every touchdown bearing touched and the rotor settled within {:.0} % of \
              C_min of its catchers at every sensor; in contact at the end: {} of {} catchers \
-             (the rotor stands off the others).",
+             (with its coils off a vertical rotor has no radial load and may lie a little off \
+             them).",
             100.0 * SETTLING_BAND_FRACTION,
             o.contacts.iter().filter(|c| c.at_end).count(),
             o.contacts.len()
