@@ -364,3 +364,98 @@ fn simulate_charts_of_a_run_up() {
     );
     assert_eq!(limits.len(), 3, "the zone limits A/B, B/C, C/D are drawn");
 }
+
+/// Pixels of near-`c` colour within `r` px of (x, y).
+fn ink_near(img: &Rendered, (x, y): (i32, i32), c: (u8, u8, u8), r: i32) -> bool {
+    (-r..=r).any(|dy| {
+        (-r..=r).any(|dx| {
+            let (px, py) = (x + dx, y + dy);
+            px >= 0
+                && py >= 0
+                && (px as u32) < img.width
+                && (py as u32) < img.height
+                && near(img.pixel(px as u32, py as u32), c)
+        })
+    })
+}
+
+/// The pixel of data point (x, y) in a plot area spanning `xr` × `yr` in data units.
+fn to_px(
+    plot: &(std::ops::Range<i32>, std::ops::Range<i32>),
+    (xr, yr): ((f64, f64), (f64, f64)),
+    (x, y): (f64, f64),
+) -> (i32, i32) {
+    let (xs, ys) = plot;
+    let px = xs.start as f64 + (x - xr.0) / (xr.1 - xr.0) * (xs.len() as f64 - 1.0);
+    let py = (ys.end - 1) as f64 - (y - yr.0) / (yr.1 - yr.0) * (ys.len() as f64 - 1.0);
+    (px.round() as i32, py.round() as i32)
+}
+
+/// The damped Campbell chart of `amb-hil stability` (RSM rig, 0–30 Hz): both panels carry the
+/// 1× line from (0, 0) to (30, 30); the panel below shows the rigid-body modes and the first
+/// flexural one — every one of them below its axis top, and the next mode above it (else it
+/// would not be a low-frequency panel) — and there the 1× line is drawn where it belongs: of
+/// 15 points along f = ν inside the panel, at least 10 have black within 2 px (it is dashed).
+#[test]
+fn stability_map_has_the_1x_line_and_a_low_frequency_panel() {
+    use amb_core::rotor::ModeKind;
+    use amb_studies::stability::map::{frequency_chart, low_modes, stability_map, SYNCHRONOUS};
+    let (rig, _) = rsm();
+    let speeds: Vec<f64> = (0..=30).map(f64::from).collect();
+    let map = stability_map(&rig, &speeds).unwrap();
+    let chart = frequency_chart(&map);
+    assert_eq!(chart.below.len(), 1);
+    let low = &chart.below[0];
+    for panel in [&chart, low] {
+        let one_x = panel.curves.iter().find(|c| c.name == SYNCHRONOUS).unwrap();
+        assert_eq!(one_x.points, [(0.0, 0.0), (30.0, 30.0)]);
+    }
+    let (modes, top) = low_modes(&map);
+    assert_eq!(low.y_range, Some((0.0, top)));
+    let first_flexural = map
+        .basis
+        .iter()
+        .position(|b| b.1 == ModeKind::Flexural)
+        .unwrap();
+    assert_eq!(modes, 0..first_flexural + 1);
+    assert!(map.basis[..first_flexural]
+        .iter()
+        .all(|b| b.1 == ModeKind::RigidBody));
+    for p in &map.points {
+        for m in &p.modes {
+            if modes.contains(&m.mode) {
+                assert!(
+                    m.frequency_hz < top,
+                    "mode {} at {}",
+                    m.mode + 1,
+                    p.speed_hz
+                );
+            } else if m.mode == modes.end {
+                assert!(
+                    m.frequency_hz > top,
+                    "mode {} inside the low panel",
+                    m.mode + 1
+                );
+            }
+        }
+    }
+    assert_eq!(low.curves.len(), 2 * modes.len() + 1);
+    let r = chart.render((SIZE_PX.0, chart.height_px())).unwrap();
+    assert_eq!(r.layout.below.len(), 1);
+    assert_legend_apart(&r, "stability");
+    let lr = &r.layout.below[0];
+    assert!(lr.plot.1.start > r.layout.plot.1.end, "the panel is below");
+    assert_eq!(lr.plot.0, r.layout.plot.0, "the panels share the x pixels");
+    let hits = (1..=15)
+        .map(|i| i as f64 / 16.0 * top)
+        .filter(|&f| {
+            ink_near(
+                &r,
+                to_px(&lr.plot, ((0.0, 30.0), (0.0, top)), (f, f)),
+                (0, 0, 0),
+                2,
+            )
+        })
+        .count();
+    assert!(hits >= 10, "1× line found at {hits} of 15 points");
+}

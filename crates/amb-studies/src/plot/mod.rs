@@ -5,7 +5,9 @@
 //! it never covers data; curves with more points than the plot has pixel columns are reduced
 //! to the first, smallest, largest and last point of each column (min/max decimation: a noisy
 //! trace stays one continuous stroke and keeps its peaks); orbits can ask for equal axis
-//! scales. Shell side: writes files. The physics core never depends on it.
+//! scales; a chart may carry panels below it (one picture, the legends of equal width so
+//! the plots line up) and a fixed y range (the curves clipped to it). Shell side: writes
+//! files. The physics core never depends on it.
 
 pub mod bode;
 pub mod modes;
@@ -68,6 +70,8 @@ pub enum Stroke {
     Dashed,
     /// A dot per point, no line.
     Markers,
+    /// A dotted line (short dashes, close together).
+    Dotted,
 }
 
 /// One curve of a [`Chart`].
@@ -116,6 +120,21 @@ pub struct VLine {
     pub color: (u8, u8, u8),
 }
 
+/// A short tick hanging from the top edge of the plot at `x` (a frequency of note that is
+/// no spectral line); ticks with the same `group` share one legend entry.
+#[derive(Debug, Clone)]
+pub struct Tick {
+    /// Position in x units.
+    pub x: f64,
+    /// Legend text of its group.
+    pub group: String,
+    /// Colour (RGB).
+    pub color: (u8, u8, u8),
+}
+
+/// Length of a [`Tick`], px.
+pub const TICK_PX: i32 = 16;
+
 /// A marked point (e.g. a critical speed); points with the same `group` share a legend entry.
 #[derive(Debug, Clone)]
 pub struct Mark {
@@ -140,8 +159,14 @@ pub struct Chart {
     pub vlines: Vec<VLine>,
     /// Marked points, drawn over the curves.
     pub marks: Vec<Mark>,
+    /// Ticks at the top edge of the plot, drawn over the curves.
+    pub ticks: Vec<Tick>,
     /// One unit on x is as long as one unit on y (orbits: a circle is a circle).
     pub equal_aspect: bool,
+    /// Fixed y range (None: the data's, padded); curves are clipped to it.
+    pub y_range: Option<(f64, f64)>,
+    /// Further panels, stacked under this one in the same picture (equal heights).
+    pub below: Vec<Chart>,
 }
 
 /// Where a rendered chart put its parts, in pixels of the picture.
@@ -151,6 +176,8 @@ pub struct ChartLayout {
     pub plot: (Range<i32>, Range<i32>),
     /// The legend panel, if the chart has one.
     pub legend: Option<(Range<i32>, Range<i32>)>,
+    /// The layouts of the panels below, in order.
+    pub below: Vec<ChartLayout>,
 }
 
 /// A chart rendered into memory: RGB bytes, row-major, 3 per pixel.
@@ -273,6 +300,7 @@ pub fn decimate_min_max(
 enum Sample {
     Line((u8, u8, u8), Stroke),
     VLine((u8, u8, u8)),
+    Tick((u8, u8, u8)),
     Mark,
 }
 
@@ -287,6 +315,64 @@ fn rgb(c: (u8, u8, u8)) -> RGBColor {
     RGBColor(c.0, c.1, c.2)
 }
 
+/// A "nice" range around `lo … hi`: both ends on a multiple of a 1-2-5 step of about a
+/// sixth of the span, so the axis has a labelled tick at its top and bottom.
+pub fn nice_range(lo: f64, hi: f64) -> (f64, f64) {
+    let span = hi - lo;
+    if !(span.is_finite() && span > 0.0) {
+        return (lo - 0.5, hi + 0.5);
+    }
+    let raw = span / 6.0;
+    let mag = 10f64.powf(raw.log10().floor());
+    let step = [1.0, 2.0, 5.0, 10.0]
+        .into_iter()
+        .map(|m| m * mag)
+        .find(|s| *s >= raw)
+        .unwrap_or(10.0 * mag);
+    let (a, b) = ((lo / step).floor() * step, (hi / step).ceil() * step);
+    // A hair beyond the end ticks, so rounding cannot drop their labels.
+    (a - 1e-9 * step, b + 1e-9 * step)
+}
+
+/// The runs of the polyline `points` inside `lo ≤ y ≤ hi`, cut where it leaves the band
+/// (the crossing points interpolated), so nothing is drawn outside a fixed y range.
+pub fn clip_y(points: &[(f64, f64)], lo: f64, hi: f64) -> Vec<Vec<(f64, f64)>> {
+    let inside = |p: (f64, f64)| p.1 >= lo && p.1 <= hi;
+    let cross = |a: (f64, f64), b: (f64, f64), y: f64| {
+        let t = (y - a.1) / (b.1 - a.1);
+        (a.0 + t * (b.0 - a.0), y)
+    };
+    let mut runs: Vec<Vec<(f64, f64)>> = Vec::new();
+    let mut run: Vec<(f64, f64)> = Vec::new();
+    for (i, &p) in points.iter().enumerate() {
+        let prev = i.checked_sub(1).map(|j| points[j]);
+        match (prev, inside(p)) {
+            (Some(a), true) if !inside(a) => {
+                run.push(cross(a, p, if a.1 > hi { hi } else { lo }));
+                run.push(p);
+            }
+            (_, true) => run.push(p),
+            (Some(a), false) => {
+                if inside(a) {
+                    run.push(cross(a, p, if p.1 > hi { hi } else { lo }));
+                } else if (a.1 - hi) * (p.1 - hi) < 0.0 && (a.1 - lo) * (p.1 - lo) < 0.0 {
+                    // Straight through the band.
+                    let (e, f) = if a.1 > hi { (hi, lo) } else { (lo, hi) };
+                    runs.push(vec![cross(a, p, e), cross(a, p, f)]);
+                }
+                if !run.is_empty() {
+                    runs.push(std::mem::take(&mut run));
+                }
+            }
+            (None, false) => {}
+        }
+    }
+    if !run.is_empty() {
+        runs.push(run);
+    }
+    runs
+}
+
 impl Chart {
     fn finite(&self) -> impl Iterator<Item = (f64, f64)> + '_ {
         self.curves
@@ -296,7 +382,8 @@ impl Chart {
             .filter(|p| p.0.is_finite() && p.1.is_finite())
     }
 
-    /// The axis ranges: the data's, y padded by 5 %, x widened to the vertical marks.
+    /// The axis ranges: the data's, y padded by 5 % (or the fixed one), x widened to the
+    /// vertical marks and ticks.
     fn bounds(&self) -> ((f64, f64), (f64, f64)) {
         let mut x = (f64::INFINITY, f64::NEG_INFINITY);
         let mut y = (f64::INFINITY, f64::NEG_INFINITY);
@@ -304,8 +391,11 @@ impl Chart {
             x = (x.0.min(px), x.1.max(px));
             y = (y.0.min(py), y.1.max(py));
         }
-        for v in self.vlines.iter().filter(|v| v.x.is_finite()) {
-            x = (x.0.min(v.x), x.1.max(v.x));
+        let marks = self.vlines.iter().map(|v| v.x);
+        for vx in marks.chain(self.ticks.iter().map(|t| t.x)) {
+            if vx.is_finite() {
+                x = (x.0.min(vx), x.1.max(vx));
+            }
         }
         let widen = |(lo, hi): (f64, f64), pad: f64| {
             if !lo.is_finite() {
@@ -321,7 +411,11 @@ impl Chart {
             }
         };
         let pad_x = if self.equal_aspect { 0.05 } else { 0.0 };
-        (widen(x, pad_x), widen(y, 0.05))
+        let y = match self.y_range {
+            Some((lo, hi)) if lo < hi => (lo, hi),
+            _ => widen(y, 0.05),
+        };
+        (widen(x, pad_x), y)
     }
 
     fn legend(&self) -> Vec<(String, Sample)> {
@@ -338,6 +432,12 @@ impl Chart {
                 entries.push((v.group.clone(), Sample::VLine(v.color)));
             }
         }
+        for t in &self.ticks {
+            if !groups.contains(&t.group.as_str()) {
+                groups.push(&t.group);
+                entries.push((t.group.clone(), Sample::Tick(t.color)));
+            }
+        }
         for m in &self.marks {
             if !groups.contains(&m.group.as_str()) {
                 groups.push(&m.group);
@@ -351,7 +451,26 @@ impl Chart {
         entries
     }
 
-    /// Draws the chart on `root`; `raster`: a bitmap backend (see the solid strokes).
+    /// Width of this panel's legend in `area` (0: none).
+    fn legend_width<DB: DrawingBackend>(&self, area: &DrawingArea<DB, Shift>) -> u32 {
+        let entries = self.legend();
+        if entries.is_empty() {
+            return 0;
+        }
+        let font: TextStyle = ("sans-serif", LEGEND_FONT).into_font().into();
+        let text_w = entries
+            .iter()
+            .map(|(t, _)| {
+                area.estimate_text_size(t, &font)
+                    .map_or(8 * t.len() as u32, |s| s.0)
+            })
+            .max()
+            .unwrap_or(0);
+        (text_w + LEGEND_SAMPLE_PX as u32 + 3 * MARGIN_PX).min(area.dim_in_pixel().0 * 2 / 5)
+    }
+
+    /// Draws the chart and its panels below on `root`; `raster`: a bitmap backend (see the
+    /// solid strokes).
     fn draw<DB: DrawingBackend>(
         &self,
         root: &DrawingArea<DB, Shift>,
@@ -359,24 +478,41 @@ impl Chart {
     ) -> Result<ChartLayout, String> {
         let e = |e: DrawingAreaErrorKind<DB::ErrorType>| e.to_string();
         root.fill(&WHITE).map_err(e)?;
+        let panels: Vec<&Chart> = std::iter::once(self).chain(&self.below).collect();
+        let areas = root.split_evenly((panels.len(), 1));
+        // One legend width for all panels, so their plots share the x pixels.
+        let legend_w = panels
+            .iter()
+            .zip(&areas)
+            .map(|(p, a)| p.legend_width(a))
+            .max()
+            .unwrap_or(0);
+        let mut layouts = Vec::new();
+        for (p, a) in panels.iter().zip(&areas) {
+            layouts.push(p.draw_panel(a, raster, legend_w)?);
+        }
+        root.present().map_err(e)?;
+        let mut layout = layouts.remove(0);
+        layout.below = layouts;
+        Ok(layout)
+    }
+
+    /// Draws this chart alone (not its panels below) on `root`, the legend `legend_w` px wide.
+    fn draw_panel<DB: DrawingBackend>(
+        &self,
+        root: &DrawingArea<DB, Shift>,
+        raster: bool,
+        legend_w: u32,
+    ) -> Result<ChartLayout, String> {
+        let e = |e: DrawingAreaErrorKind<DB::ErrorType>| e.to_string();
         let area = root.titled(&self.title, ("sans-serif", 22)).map_err(e)?;
         let entries = self.legend();
         let (w, _) = area.dim_in_pixel();
-        let (plot_area, legend_area) = if entries.is_empty() {
+        let (plot_area, legend_area) = if legend_w == 0 {
             (area, None)
         } else {
-            let font: TextStyle = ("sans-serif", LEGEND_FONT).into_font().into();
-            let text_w = entries
-                .iter()
-                .map(|(t, _)| {
-                    area.estimate_text_size(t, &font)
-                        .map_or(8 * t.len() as u32, |s| s.0)
-                })
-                .max()
-                .unwrap_or(0);
-            let legend_w = (text_w + LEGEND_SAMPLE_PX as u32 + 3 * MARGIN_PX).min(w * 2 / 5);
             let (p, l) = area.split_horizontally(w - legend_w);
-            (p, Some(l))
+            (p, (!entries.is_empty()).then_some(l))
         };
         let ((mut x0, mut x1), (mut y0, mut y1)) = self.bounds();
         let build = |x: Range<f64>, y: Range<f64>| {
@@ -425,37 +561,53 @@ impl Chart {
                 .copied()
                 .filter(|p| p.0.is_finite() && p.1.is_finite())
                 .collect();
-            match c.stroke {
-                Stroke::Markers => chart
-                    .draw_series(pts.into_iter().map(|p| Circle::new(p, 2, color.filled())))
-                    .map(|_| ()),
-                // A raster backend strokes a wide polyline as one polygon, whose joins break
-                // apart at the sharp turns of a noisy trace (fragments and miter spikes): there
-                // each segment is its own stroke. Vector output keeps one path.
-                Stroke::Solid if raster && c.width > 1 => {
-                    let pts = decimate_min_max(&pts, (x0, x1), columns);
-                    chart
+            let pts = decimate_min_max(&pts, (x0, x1), columns);
+            let runs = if self.y_range.is_some() {
+                clip_y(&pts, y0, y1)
+            } else {
+                vec![pts]
+            };
+            for pts in runs {
+                let dashed = |on: u32, off: u32| {
+                    DashedLineSeries::new(pts.clone(), on, off, color.stroke_width(c.width))
+                };
+                match c.stroke {
+                    Stroke::Markers => chart
+                        .draw_series(pts.iter().map(|&p| Circle::new(p, 2, color.filled())))
+                        .map(|_| ()),
+                    // A raster backend strokes a wide polyline as one polygon, whose joins
+                    // break apart at the sharp turns of a noisy trace (fragments and miter
+                    // spikes): there each segment is its own stroke. Vector output keeps one
+                    // path.
+                    Stroke::Solid if raster && c.width > 1 => chart
                         .draw_series(pts.windows(2).map(|w| {
                             PathElement::new(vec![w[0], w[1]], color.stroke_width(c.width))
                         }))
-                        .map(|_| ())
+                        .map(|_| ()),
+                    Stroke::Solid => chart
+                        .draw_series(LineSeries::new(pts.clone(), color.stroke_width(c.width)))
+                        .map(|_| ()),
+                    Stroke::Dashed => chart.draw_series(dashed(9, 5)).map(|_| ()),
+                    Stroke::Dotted => chart.draw_series(dashed(2, 4)).map(|_| ()),
                 }
-                Stroke::Solid => chart
-                    .draw_series(LineSeries::new(
-                        decimate_min_max(&pts, (x0, x1), columns),
-                        color.stroke_width(c.width),
-                    ))
-                    .map(|_| ()),
-                Stroke::Dashed => chart
-                    .draw_series(DashedLineSeries::new(
-                        decimate_min_max(&pts, (x0, x1), columns),
-                        9,
-                        5,
-                        color.stroke_width(c.width),
-                    ))
-                    .map(|_| ()),
+                .map_err(e)?;
             }
-            .map_err(e)?;
+        }
+        let plot = chart.plotting_area().get_pixel_range();
+        for t in self
+            .ticks
+            .iter()
+            .filter(|t| t.x.is_finite() && t.x >= x0 && t.x <= x1)
+        {
+            let c = rgb(t.color);
+            chart
+                .plotting_area()
+                .draw(
+                    &(EmptyElement::at((t.x, y1))
+                        + PathElement::new(vec![(0, 0), (0, TICK_PX)], c.stroke_width(3))
+                        + Polygon::new(vec![(-6, 0), (6, 0), (0, 9)], c.filled())),
+                )
+                .map_err(e)?;
         }
         for m in self
             .marks
@@ -469,7 +621,6 @@ impl Chart {
                 ])
                 .map_err(e)?;
         }
-        let plot = chart.plotting_area().get_pixel_range();
         let legend = match legend_area {
             Some(l) => {
                 draw_legend(&l, &entries).map_err(e)?;
@@ -477,8 +628,17 @@ impl Chart {
             }
             None => None,
         };
-        root.present().map_err(e)?;
-        Ok(ChartLayout { plot, legend })
+        Ok(ChartLayout {
+            plot,
+            legend,
+            below: Vec::new(),
+        })
+    }
+
+    /// The picture's height for `width`: [`SIZE_PX`]'s for one panel, 380 px more for each
+    /// panel below.
+    pub fn height_px(&self) -> u32 {
+        SIZE_PX.1 + 380 * self.below.len() as u32
     }
 
     /// Renders into memory at `size` px (for tests and callers that want pixels).
@@ -498,16 +658,18 @@ impl Chart {
         })
     }
 
-    /// Writes `DIR/STEM.png` and `DIR/STEM.svg` ([`SIZE_PX`]); returns both paths.
+    /// Writes `DIR/STEM.png` and `DIR/STEM.svg` ([`SIZE_PX`] wide, [`Chart::height_px`]
+    /// high); returns both paths.
     pub fn write(&self, dir: &Path, stem: &str) -> Result<[PathBuf; 2]> {
         register_font();
         std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, e))?;
         let png = dir.join(format!("{stem}.png"));
         let svg = dir.join(format!("{stem}.svg"));
+        let size = (SIZE_PX.0, self.height_px());
         let fail = |path: &Path, e: String| Error::io(path, std::io::Error::other(e));
-        self.draw(&BitMapBackend::new(&png, SIZE_PX).into_drawing_area(), true)
+        self.draw(&BitMapBackend::new(&png, size).into_drawing_area(), true)
             .map_err(|e| fail(&png, e))?;
-        self.draw(&SVGBackend::new(&svg, SIZE_PX).into_drawing_area(), false)
+        self.draw(&SVGBackend::new(&svg, size).into_drawing_area(), false)
             .map_err(|e| fail(&svg, e))?;
         Ok([png, svg])
     }
@@ -522,6 +684,18 @@ fn draw_legend<DB: DrawingBackend>(
     let top = MARGIN_PX as i32 + 6;
     for (i, (text, sample)) in entries.iter().enumerate() {
         let y = top + i as i32 * LEGEND_ROW_PX;
+        let dashes = |on: i32, period: i32, c: (u8, u8, u8)| -> Result<(), _> {
+            let mut dx = 0;
+            while dx < LEGEND_SAMPLE_PX - 4 {
+                let end = (dx + on).min(LEGEND_SAMPLE_PX - 4);
+                area.draw(&PathElement::new(
+                    [(x + dx, y), (x + end, y)],
+                    rgb(c).stroke_width(2),
+                ))?;
+                dx += period;
+            }
+            Ok(())
+        };
         match sample {
             Sample::Line(c, Stroke::Markers) => {
                 for dx in [4, 13, 22] {
@@ -532,14 +706,8 @@ fn draw_legend<DB: DrawingBackend>(
                 [(x, y), (x + LEGEND_SAMPLE_PX - 4, y)],
                 rgb(*c).stroke_width(2),
             ))?,
-            Sample::Line(c, Stroke::Dashed) => {
-                for dx in [0, 13] {
-                    area.draw(&PathElement::new(
-                        [(x + dx, y), (x + dx + 8, y)],
-                        rgb(*c).stroke_width(2),
-                    ))?;
-                }
-            }
+            Sample::Line(c, Stroke::Dashed) => dashes(8, 13, *c)?,
+            Sample::Line(c, Stroke::Dotted) => dashes(2, 6, *c)?,
             Sample::VLine(c) => {
                 for dy in [-8, 0] {
                     area.draw(&PathElement::new(
@@ -547,6 +715,16 @@ fn draw_legend<DB: DrawingBackend>(
                         rgb(*c).stroke_width(1),
                     ))?;
                 }
+            }
+            Sample::Tick(c) => {
+                area.draw(&PathElement::new(
+                    [(x + 10, y - 8), (x + 10, y + 6)],
+                    rgb(*c).stroke_width(3),
+                ))?;
+                area.draw(&Polygon::new(
+                    vec![(x + 4, y - 8), (x + 16, y - 8), (x + 10, y + 1)],
+                    rgb(*c).filled(),
+                ))?;
             }
             Sample::Mark => {
                 area.draw(&Circle::new((x + 10, y), 6, BLACK.stroke_width(2)))?;
@@ -586,5 +764,32 @@ mod tests {
             assert!(kept.contains(&max) && kept.contains(&min), "column {c}");
         }
         assert!(d.windows(2).all(|w| w[0].0 <= w[1].0), "order kept");
+    }
+
+    /// Clipping to 0 ≤ y ≤ 1: a line from (0, −1) to (4, 3) enters at (1, 0) and leaves at
+    /// (2, 1); one that jumps across the band in one segment keeps its crossing; the runs
+    /// outside are dropped.
+    #[test]
+    fn clipping_cuts_at_the_band_edges() {
+        let runs = clip_y(&[(0.0, -1.0), (4.0, 3.0)], 0.0, 1.0);
+        assert_eq!(runs, vec![vec![(1.0, 0.0), (2.0, 1.0)]]);
+        let runs = clip_y(&[(0.0, 0.5), (1.0, 2.0), (2.0, 3.0), (3.0, 0.5)], 0.0, 1.0);
+        assert_eq!(runs.len(), 2);
+        assert_eq!(runs[0], vec![(0.0, 0.5), (1.0 / 3.0, 1.0)]);
+        assert_eq!(runs[1], vec![(2.0 + 2.0 / 2.5, 1.0), (3.0, 0.5)]);
+        assert!(clip_y(&[(0.0, 5.0), (1.0, 6.0)], 0.0, 1.0).is_empty());
+    }
+
+    /// A nice range puts both ends on a multiple of a 1-2-5 step: 0.3 … 24.9 becomes 0 … 25
+    /// (step 5), 24.9975 … 25.0001 becomes 24.9975 … 25.0005 (step 0.0005).
+    #[test]
+    fn nice_range_ends_on_ticks() {
+        let (a, b) = nice_range(0.3, 24.9);
+        assert!(a.abs() < 1e-6 && (b - 25.0).abs() < 1e-6, "{a} {b}");
+        let (a, b) = nice_range(24.9975, 25.0001);
+        assert!(
+            (a - 24.9975).abs() < 1e-7 && (b - 25.0005).abs() < 1e-7,
+            "{a} {b}"
+        );
     }
 }

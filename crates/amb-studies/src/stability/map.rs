@@ -9,7 +9,8 @@ use amb_core::rotor::{ModalModel, ModeKind};
 use amb_rig::config::Rig;
 
 use super::{crossings, Crossing, LoopModel, SpeedPoint, Whirl};
-use crate::plot::{LineChart, Series, PALETTE};
+use crate::plot::modes::MODE_COLORS;
+use crate::plot::{Chart, Curve, Stroke};
 use crate::{Error, Result};
 
 /// The map of a rig with its description, as `--json` prints it.
@@ -133,49 +134,120 @@ pub fn format_map(map: &StabilityMap) -> String {
     w
 }
 
-/// Writes `stability_frequency` and `stability_log_decrement` charts into `dir`.
-pub fn plot_map(map: &StabilityMap, dir: &std::path::Path) -> Result<()> {
-    std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, e))?;
-    let curves = |value: &dyn Fn(&super::ModeEigen) -> f64| -> Vec<Series> {
-        let mut out = Vec::new();
-        for (k, &color) in PALETTE.iter().enumerate().take(map.basis.len()) {
-            for whirl in [Whirl::Forward, Whirl::Backward] {
-                let points: Vec<(f64, f64)> = map
-                    .points
-                    .iter()
-                    .filter_map(|p| {
-                        p.modes
-                            .iter()
-                            .find(|m| m.mode == k && m.whirl == whirl)
-                            .map(|m| (p.speed_hz, value(m)))
-                    })
-                    .filter(|p| p.1.is_finite())
-                    .collect();
-                out.push(Series {
-                    name: format!("mode {} {}", k + 1, whirl_name(whirl)),
-                    points,
-                    color,
-                    markers: whirl == Whirl::Backward,
-                });
-            }
+/// The curves of every mode in `modes` (forward solid, backward markers, in the colours of
+/// the Campbell diagram of `modes --plot`, apart from the black 1× line) of one value of the
+/// eigenvalues.
+fn mode_curves(
+    map: &StabilityMap,
+    modes: std::ops::Range<usize>,
+    value: &dyn Fn(&super::ModeEigen) -> f64,
+) -> Vec<Curve> {
+    let mut out = Vec::new();
+    for k in modes {
+        let color = MODE_COLORS[k % MODE_COLORS.len()];
+        for whirl in [Whirl::Forward, Whirl::Backward] {
+            let points: Vec<(f64, f64)> = map
+                .points
+                .iter()
+                .filter_map(|p| {
+                    p.modes
+                        .iter()
+                        .find(|m| m.mode == k && m.whirl == whirl)
+                        .map(|m| (p.speed_hz, value(m)))
+                })
+                .filter(|p| p.1.is_finite())
+                .collect();
+            let c = Curve::line(
+                format!("mode {} {}", k + 1, whirl_name(whirl)),
+                color,
+                points,
+            );
+            out.push(if whirl == Whirl::Backward {
+                c.with_stroke(Stroke::Markers)
+            } else {
+                c
+            });
         }
-        out
+    }
+    out
+}
+
+/// Name of the synchronous line in the frequency chart.
+pub const SYNCHRONOUS: &str = "1× (whirl = spin)";
+
+/// The modes drawn in the low-frequency panel: the rigid-body modes and the first flexural
+/// one (every mode up to it), and the top of that panel's axis, Hz (15 % above the highest
+/// of their frequencies over the speeds).
+pub fn low_modes(map: &StabilityMap) -> (std::ops::Range<usize>, f64) {
+    let first_flexural = map
+        .basis
+        .iter()
+        .position(|b| b.1 == ModeKind::Flexural)
+        .unwrap_or(map.basis.len().saturating_sub(1));
+    let top = map
+        .points
+        .iter()
+        .flat_map(|p| p.modes.iter())
+        .filter(|m| m.mode <= first_flexural && m.frequency_hz.is_finite())
+        .map(|m| m.frequency_hz)
+        .fold(0.0, f64::max);
+    (0..first_flexural + 1, 1.15 * top)
+}
+
+/// The damped Campbell chart: every mode over the spin speed with the 1× line, and below it
+/// a panel of the rigid-body modes and the first flexural one on their own frequency range
+/// (on the full range they are squeezed into the bottom strip by the higher modes).
+pub fn frequency_chart(map: &StabilityMap) -> Chart {
+    let max_speed = map.points.iter().map(|p| p.speed_hz).fold(0.0, f64::max);
+    let one_x = || {
+        Curve::line(
+            SYNCHRONOUS,
+            (0, 0, 0),
+            vec![(0.0, 0.0), (max_speed, max_speed)],
+        )
+        .with_stroke(Stroke::Dashed)
     };
-    LineChart {
+    let mut all = mode_curves(map, 0..map.basis.len(), &|m| m.frequency_hz);
+    all.push(one_x());
+    let (low, top) = low_modes(map);
+    let mut few = mode_curves(map, low.clone(), &|m| m.frequency_hz);
+    few.push(one_x());
+    Chart {
         title: format!(
-            "{}: closed-loop whirl frequencies (damped Campbell)",
+            "{}: closed-loop whirl frequencies (damped Campbell), all modes",
             map.rig
         ),
         x_label: "spin speed [Hz]".into(),
         y_label: "whirl frequency [Hz]".into(),
-        series: curves(&|m| m.frequency_hz),
+        curves: all,
+        below: vec![Chart {
+            title: format!(
+                "rigid-body and first flexural modes (modes 1–{}), 0–{top:.0} Hz",
+                low.end
+            ),
+            x_label: "spin speed [Hz]".into(),
+            y_label: "whirl frequency [Hz]".into(),
+            curves: few,
+            y_range: Some((0.0, top)),
+            ..Chart::default()
+        }],
+        ..Chart::default()
     }
-    .write(dir, "stability_frequency")?;
-    LineChart {
+}
+
+/// Writes `stability_frequency` ([`frequency_chart`]) and `stability_log_decrement` charts
+/// into `dir`.
+pub fn plot_map(map: &StabilityMap, dir: &std::path::Path) -> Result<()> {
+    std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, e))?;
+    frequency_chart(map).write(dir, "stability_frequency")?;
+    Chart {
         title: format!("{}: log decrement of every mode (< 0: unstable)", map.rig),
         x_label: "spin speed [Hz]".into(),
         y_label: "log decrement Λ".into(),
-        series: curves(&|m| m.log_decrement.clamp(-2.0, 5.0)),
+        curves: mode_curves(map, 0..map.basis.len(), &|m| {
+            m.log_decrement.clamp(-2.0, 5.0)
+        }),
+        ..Chart::default()
     }
     .write(dir, "stability_log_decrement")?;
     Ok(())
