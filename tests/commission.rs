@@ -67,6 +67,35 @@ fn loopback_sensitivity_matches_the_analytic_model() {
         let (px, py) = (x.peak(0.9).unwrap(), y.peak(0.9).unwrap());
         assert!((px.0 / py.0 - 1.0).abs() < 0.05, "{px:?} vs {py:?}");
     }
+    // The Bode chart: the zone bands under |G_s|, the legend right of both panels, and the
+    // x and y axes of a bearing (the same G_s here) in different strokes, measured and
+    // analytic.
+    let bode = commission::report::bode_chart(&m);
+    assert_eq!(bode.panels[0].bands, commission::report::zone_bands());
+    let r = bode.render().unwrap();
+    let legend = r.layout.legend.clone().unwrap();
+    assert!(r.layout.plots.iter().all(|p| legend.0.start >= p.0.end));
+    for panel in &bode.panels {
+        let styles: Vec<_> = panel.curves.iter().map(|c| (c.color, c.stroke)).collect();
+        for (i, s) in styles.iter().enumerate() {
+            assert!(
+                !styles[..i].contains(s),
+                "{}: style repeated",
+                panel.curves[i].name
+            );
+        }
+        for b in ["lower", "upper"] {
+            let stroke =
+                |name: String| panel.curves.iter().find(|c| c.name == name).unwrap().stroke;
+            for what in ["measured", "analytic"] {
+                assert_ne!(
+                    stroke(format!("{b}.x {what}")),
+                    stroke(format!("{b}.y {what}")),
+                    "{b} {what}"
+                );
+            }
+        }
+    }
     // The files: CSV with a row per axis and line, report.md with a verdict per axis.
     let dir = std::env::temp_dir().join(format!("amb-hil-commission-{}", std::process::id()));
     let files = commission::report::write(&m, &dir).unwrap();

@@ -365,15 +365,40 @@ fn simulate_charts_of_a_run_up() {
     assert_eq!(limits.len(), 3, "the zone limits A/B, B/C, C/D are drawn");
 }
 
+/// A picture in memory, of either renderer.
+trait Pixels {
+    fn size(&self) -> (u32, u32);
+    fn pixel(&self, x: u32, y: u32) -> (u8, u8, u8);
+}
+
+impl Pixels for Rendered {
+    fn size(&self) -> (u32, u32) {
+        (self.width, self.height)
+    }
+    fn pixel(&self, x: u32, y: u32) -> (u8, u8, u8) {
+        Rendered::pixel(self, x, y)
+    }
+}
+
+impl Pixels for amb_studies::plot::bode::RenderedLog {
+    fn size(&self) -> (u32, u32) {
+        (self.width, self.height)
+    }
+    fn pixel(&self, x: u32, y: u32) -> (u8, u8, u8) {
+        amb_studies::plot::bode::RenderedLog::pixel(self, x, y)
+    }
+}
+
 /// Pixels of near-`c` colour within `r` px of (x, y).
-fn ink_near(img: &Rendered, (x, y): (i32, i32), c: (u8, u8, u8), r: i32) -> bool {
+fn ink_near(img: &impl Pixels, (x, y): (i32, i32), c: (u8, u8, u8), r: i32) -> bool {
+    let (w, h) = img.size();
     (-r..=r).any(|dy| {
         (-r..=r).any(|dx| {
             let (px, py) = (x + dx, y + dy);
             px >= 0
                 && py >= 0
-                && (px as u32) < img.width
-                && (py as u32) < img.height
+                && (px as u32) < w
+                && (py as u32) < h
                 && near(img.pixel(px as u32, py as u32), c)
         })
     })
@@ -458,4 +483,121 @@ fn stability_map_has_the_1x_line_and_a_low_frequency_panel() {
         })
         .count();
     assert!(hits >= 10, "1× line found at {hits} of 15 points");
+}
+
+/// The ISO 14839-3 zones of the Bode chart are bands whose edges are 20·log10 of 3, 4 and 5
+/// (A below 3, B below 4, C below 5, D above), each labelled with its limit.
+#[test]
+fn bode_zone_bands_are_the_iso_14839_3_limits_in_db() {
+    use amb_studies::commission::report::zone_bands;
+    let b = zone_bands();
+    let db = |r: f64| 20.0 * r.log10();
+    let edges = [f64::NEG_INFINITY, db(3.0), db(4.0), db(5.0), f64::INFINITY];
+    assert_eq!(b.len(), 4);
+    for (i, (band, zone)) in b.iter().zip(["A", "B", "C", "D"]).enumerate() {
+        assert_eq!((band.lo, band.hi), (edges[i], edges[i + 1]), "zone {zone}");
+        assert!(
+            band.label.starts_with(&format!("{zone}: ")),
+            "{}",
+            band.label
+        );
+    }
+    assert!(b[0].label.contains("< 3 (9.5 dB)") && b[3].label.contains("≥ 5 (14.0 dB)"));
+}
+
+/// A Bode chart as `commission sensitivity` draws it (two panels; four control axes whose
+/// peaks lie at 1–7 Hz, the upper left where a legend inside the plot sat): the legend is a
+/// column right of both plot areas; each zone band is filled where it belongs (the pixel in
+/// the middle of its dB range, in a column no curve passes, has its colour) with its label's
+/// dark text at the plot's right edge; the x and y curves of one axis are drawn in different
+/// strokes, so neither hides the other.
+#[test]
+fn bode_legend_is_outside_and_the_zones_are_bands() {
+    use amb_studies::commission::report::zone_bands;
+    use amb_studies::plot::bode::{LogFrequencyChart, Panel};
+    let peak = |f: f64, p: f64| 16.0 * (-((f / p).ln().powi(2)) * 4.0).exp();
+    let freqs: Vec<f64> = (0..60).map(|i| 10f64.powf(i as f64 / 59.0 * 3.0)).collect();
+    let mut mag = Vec::new();
+    for (i, (name, p)) in [
+        ("lower.x", 2.0),
+        ("lower.y", 2.0),
+        ("upper.x", 7.0),
+        ("upper.y", 7.0),
+    ]
+    .into_iter()
+    .enumerate()
+    {
+        let color = [BLUE, BLUE, RED, RED][i];
+        let y = name.ends_with('y');
+        let pts: Vec<(f64, f64)> = freqs.iter().map(|&f| (f, peak(f, p))).collect();
+        let m = Curve::line(format!("{name} measured"), color, pts.clone());
+        let a = Curve::line(format!("{name} analytic"), color, pts);
+        mag.push(m.with_stroke(if y { Stroke::Crosses } else { Stroke::Markers }));
+        mag.push(a.with_stroke(if y { Stroke::Dashed } else { Stroke::Solid }));
+    }
+    let chart = LogFrequencyChart {
+        title: "bode".into(),
+        x_range_hz: (1.0, 1000.0),
+        panels: vec![
+            Panel {
+                y_label: "|G_s| [dB]".into(),
+                curves: mag.clone(),
+                bands: zone_bands(),
+                y_range: Some((-5.0, 20.0)),
+            },
+            Panel {
+                y_label: "phase [deg]".into(),
+                curves: mag,
+                bands: vec![],
+                y_range: Some((-185.0, 185.0)),
+            },
+        ],
+    };
+    let r = chart.render().unwrap();
+    let legend = r.layout.legend.clone().expect("a legend");
+    for plot in &r.layout.plots {
+        assert!(
+            legend.0.start >= plot.0.end,
+            "legend x {:?} overlaps plot x {:?}",
+            legend.0,
+            plot.0
+        );
+    }
+    let (plot, (y0, y1)) = (&r.layout.plots[0], r.layout.y_ranges[0]);
+    let row = |v: f64| (plot.1.end - 1) as f64 - (v - y0) / (y1 - y0) * (plot.1.len() as f64 - 1.0);
+    // 200 Hz: the curves are at 0 dB there, inside zone A, away from its middle.
+    let col = plot.0.start + (plot.0.len() as f64 * (200f64.log10() / 3.0)) as i32;
+    for band in zone_bands() {
+        let (lo, hi) = (band.lo.max(y0), band.hi.min(y1));
+        // (A grid line may cross the middle row: any of the 7 rows around it.)
+        let mid = row(0.5 * (lo + hi)).round() as i32;
+        assert!(
+            ink_near(&r, (col, mid), band.color, 3),
+            "{}: not filled around row {mid}",
+            band.name
+        );
+        // The label: dark pixels in the band's rows near the right edge.
+        let dark = (plot.0.end - 120..plot.0.end - 2)
+            .flat_map(|x| (row(hi).ceil() as i32..row(lo).floor() as i32).map(move |y| (x, y)))
+            .filter(|&(x, y)| {
+                let q = r.pixel(x as u32, y as u32);
+                q.0 < 90 && q.1 < 90 && q.2 < 90
+            })
+            .count();
+        assert!(dark > 20, "{}: no label ({dark} dark pixels)", band.name);
+    }
+    // x and y of an axis: same colour, different strokes.
+    let p0 = &chart.panels[0].curves;
+    for pair in p0.chunks(4) {
+        assert_ne!(
+            pair[0].stroke, pair[2].stroke,
+            "{} vs {}",
+            pair[0].name, pair[2].name
+        );
+        assert_ne!(
+            pair[1].stroke, pair[3].stroke,
+            "{} vs {}",
+            pair[1].name, pair[3].name
+        );
+    }
 }

@@ -1,5 +1,5 @@
 //! The files of a sensitivity measurement: `sensitivity.csv` (one row per axis and line),
-//! `bode.png/svg` (magnitude with the ISO 14839-3 zone limits, phase), `coherence.png/svg`,
+//! `bode.png/svg` (magnitude over the ISO 14839-3 zone bands, phase), `coherence.png/svg`,
 //! `report.md` (verdict per axis, timing mode, loop delay τ, the comparison with the analytic
 //! model, the linear-range and zone-A checks).
 
@@ -7,8 +7,8 @@ use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
 use super::Measurement;
-use crate::plot::bode::{Limit, LogFrequencyChart, Panel};
-use crate::plot::{Series, PALETTE};
+use crate::plot::bode::{Band, LogFrequencyChart, Panel};
+use crate::plot::{Curve, Stroke, PALETTE};
 use crate::{Error, Result};
 use amb_rig::zones::{db, Zone, SENSITIVITY_LIMITS};
 
@@ -128,74 +128,74 @@ pub fn write(m: &Measurement, dir: &Path) -> Result<Vec<PathBuf>> {
     Ok(files)
 }
 
-fn plots(m: &Measurement, dir: &Path) -> Result<Vec<PathBuf>> {
-    let f = m.design.frequencies_hz();
-    let range = (
-        f.first().copied().unwrap_or(1.0),
-        f.last().copied().unwrap_or(1.0),
-    );
-    let (mut mag, mut phase, mut coh) = (vec![], vec![], vec![]);
+/// The ISO 14839-3 zones of the peak sensitivity as bands in dB: A below 3 (9.5 dB), B below
+/// 4 (12.0 dB), C below 5 (14.0 dB), D above; each labelled with its limit.
+pub fn zone_bands() -> Vec<Band> {
+    let [ab, bc, cd] = SENSITIVITY_LIMITS;
+    let edges = [f64::NEG_INFINITY, db(ab), db(bc), db(cd), f64::INFINITY];
+    let colors = [
+        (221, 241, 221),
+        (250, 243, 200),
+        (252, 224, 196),
+        (248, 205, 205),
+    ];
+    let labels = [
+        format!("A: < {ab} ({:.1} dB)", db(ab)),
+        format!("B: < {bc} ({:.1} dB)", db(bc)),
+        format!("C: < {cd} ({:.1} dB)", db(cd)),
+        format!("D: ≥ {cd} ({:.1} dB)", db(cd)),
+    ];
+    labels
+        .into_iter()
+        .enumerate()
+        .map(|(i, label)| Band {
+            name: format!("ISO 14839-3 zone {label}"),
+            label,
+            lo: edges[i],
+            hi: edges[i + 1],
+            color: colors[i],
+        })
+        .collect()
+}
+
+/// The Bode chart: |G_s| in dB over the zone bands, and the phase. One colour per control
+/// axis; measured as markers, analytic as lines — dots and solid for x, crosses and dashes
+/// for y, so the y axis of a bearing (on an axisymmetric rotor the same G_s) does not hide
+/// its x.
+pub fn bode_chart(m: &Measurement) -> LogFrequencyChart {
+    let (mut mag, mut phase) = (vec![], vec![]);
     for (i, a) in m.axes.iter().enumerate() {
-        // Measured and analytic of one axis share a colour (markers vs line); the limits
-        // are drawn in greys.
         let color = PALETTE[[2, 3, 4, 6, 5, 7][i % 6]];
+        let is_y = a.name.ends_with('y');
+        let (measured, analytic) = if is_y {
+            (Stroke::Crosses, Stroke::Dashed)
+        } else {
+            (Stroke::Markers, Stroke::Solid)
+        };
+        let curve = |what: &str, stroke, points| {
+            Curve::line(format!("{} {what}", a.name), color, points).with_stroke(stroke)
+        };
         let pts = |f: &dyn Fn(&super::signal::Line) -> f64| {
             a.lines
                 .iter()
                 .map(|l| (l.frequency_hz, f(l)))
                 .collect::<Vec<_>>()
         };
-        mag.push(Series {
-            name: format!("{} measured", a.name),
-            points: pts(&|l| db(l.g.norm())),
-            color,
-            markers: true,
-        });
-        phase.push(Series {
-            name: format!("{} measured", a.name),
-            points: pts(&|l| l.g.arg().to_degrees()),
-            color,
-            markers: true,
-        });
-        coh.push(Series {
-            name: a.name.clone(),
-            points: pts(&|l| l.coherence),
-            color,
-            markers: false,
-        });
+        mag.push(curve("measured", measured, pts(&|l| db(l.g.norm()))));
+        phase.push(curve(
+            "measured",
+            measured,
+            pts(&|l| l.g.arg().to_degrees()),
+        ));
         if let Some(g) = &a.model {
-            let model_color = color;
-            let f: Vec<f64> = a.lines.iter().map(|l| l.frequency_hz).collect();
-            mag.push(Series {
-                name: format!("{} analytic", a.name),
-                points: f.iter().zip(g).map(|(&f, g)| (f, db(g.norm()))).collect(),
-                color: model_color,
-                markers: false,
-            });
-            phase.push(Series {
-                name: format!("{} analytic", a.name),
-                points: f
-                    .iter()
-                    .zip(g)
-                    .map(|(&f, g)| (f, g.arg().to_degrees()))
-                    .collect(),
-                color: model_color,
-                markers: false,
-            });
+            let f = a.lines.iter().map(|l| l.frequency_hz);
+            let db_pts = f.clone().zip(g).map(|(f, g)| (f, db(g.norm()))).collect();
+            let deg_pts = f.zip(g).map(|(f, g)| (f, g.arg().to_degrees())).collect();
+            mag.push(curve("analytic", analytic, db_pts));
+            phase.push(curve("analytic", analytic, deg_pts));
         }
     }
-    let limits = ["A/B", "B/C", "C/D"]
-        .iter()
-        .zip(SENSITIVITY_LIMITS)
-        .zip([(170, 170, 170), (110, 110, 110), (0, 0, 0)])
-        .map(|((n, l), color)| Limit {
-            name: format!("ISO 14839-3 {n} {:.1} dB", db(l)),
-            y: db(l),
-            color,
-        })
-        .collect();
-    let mut files = Vec::new();
-    let bode = LogFrequencyChart {
+    LogFrequencyChart {
         title: format!(
             "Sensitivity G_s, {} ({})",
             m.rig,
@@ -205,30 +205,57 @@ fn plots(m: &Measurement, dir: &Path) -> Result<Vec<PathBuf>> {
                 "real time"
             }
         ),
-        x_range_hz: range,
+        x_range_hz: frequency_range(m),
         panels: vec![
             Panel {
                 y_label: "|G_s| [dB]".into(),
-                series: mag,
-                limits,
+                curves: mag,
+                bands: zone_bands(),
                 y_range: None,
             },
             Panel {
                 y_label: "phase [deg]".into(),
-                series: phase,
-                limits: vec![],
+                curves: phase,
+                bands: vec![],
                 y_range: Some((-185.0, 185.0)),
             },
         ],
-    };
-    files.extend(bode.write(dir, "bode")?);
+    }
+}
+
+fn frequency_range(m: &Measurement) -> (f64, f64) {
+    let f = m.design.frequencies_hz();
+    (
+        f.first().copied().unwrap_or(1.0),
+        f.last().copied().unwrap_or(1.0),
+    )
+}
+
+fn plots(m: &Measurement, dir: &Path) -> Result<Vec<PathBuf>> {
+    let mut files = Vec::new();
+    files.extend(bode_chart(m).write(dir, "bode")?);
+    let coh = m
+        .axes
+        .iter()
+        .enumerate()
+        .map(|(i, a)| {
+            let color = PALETTE[[2, 3, 4, 6, 5, 7][i % 6]];
+            let stroke = if a.name.ends_with('y') {
+                Stroke::Dashed
+            } else {
+                Stroke::Solid
+            };
+            let pts = a.lines.iter().map(|l| (l.frequency_hz, l.coherence));
+            Curve::line(a.name.clone(), color, pts.collect()).with_stroke(stroke)
+        })
+        .collect();
     let c = LogFrequencyChart {
         title: "Coherence γ² of the sensitivity estimate".into(),
-        x_range_hz: range,
+        x_range_hz: frequency_range(m),
         panels: vec![Panel {
             y_label: "γ² [-]".into(),
-            series: coh,
-            limits: vec![],
+            curves: coh,
+            bands: vec![],
             y_range: Some((0.0, 1.02)),
         }],
     };

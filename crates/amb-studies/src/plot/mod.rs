@@ -72,6 +72,8 @@ pub enum Stroke {
     Markers,
     /// A dotted line (short dashes, close together).
     Dotted,
+    /// A cross per point, no line (markers that stay apart from dots over them).
+    Crosses,
 }
 
 /// One curve of a [`Chart`].
@@ -297,10 +299,11 @@ pub fn decimate_min_max(
 }
 
 /// Legend entries: (text, how the sample is drawn).
-enum Sample {
+pub(crate) enum Sample {
     Line((u8, u8, u8), Stroke),
     VLine((u8, u8, u8)),
     Tick((u8, u8, u8)),
+    Band((u8, u8, u8)),
     Mark,
 }
 
@@ -311,7 +314,7 @@ const LEGEND_FONT: u32 = 14;
 const LEGEND_ROW_PX: i32 = 20;
 const LEGEND_SAMPLE_PX: i32 = 26;
 
-fn rgb(c: (u8, u8, u8)) -> RGBColor {
+pub(crate) fn rgb(c: (u8, u8, u8)) -> RGBColor {
     RGBColor(c.0, c.1, c.2)
 }
 
@@ -453,20 +456,7 @@ impl Chart {
 
     /// Width of this panel's legend in `area` (0: none).
     fn legend_width<DB: DrawingBackend>(&self, area: &DrawingArea<DB, Shift>) -> u32 {
-        let entries = self.legend();
-        if entries.is_empty() {
-            return 0;
-        }
-        let font: TextStyle = ("sans-serif", LEGEND_FONT).into_font().into();
-        let text_w = entries
-            .iter()
-            .map(|(t, _)| {
-                area.estimate_text_size(t, &font)
-                    .map_or(8 * t.len() as u32, |s| s.0)
-            })
-            .max()
-            .unwrap_or(0);
-        (text_w + LEGEND_SAMPLE_PX as u32 + 3 * MARGIN_PX).min(area.dim_in_pixel().0 * 2 / 5)
+        legend_width(area, &self.legend())
     }
 
     /// Draws the chart and its panels below on `root`; `raster`: a bitmap backend (see the
@@ -575,6 +565,9 @@ impl Chart {
                     Stroke::Markers => chart
                         .draw_series(pts.iter().map(|&p| Circle::new(p, 2, color.filled())))
                         .map(|_| ()),
+                    Stroke::Crosses => chart
+                        .draw_series(pts.iter().map(|&p| Cross::new(p, 4, color.stroke_width(2))))
+                        .map(|_| ()),
                     // A raster backend strokes a wide polyline as one polygon, whose joins
                     // break apart at the sharp turns of a noisy trace (fragments and miter
                     // spikes): there each segment is its own stroke. Vector output keeps one
@@ -675,8 +668,28 @@ impl Chart {
     }
 }
 
+/// Width of a legend panel of `entries` in `area` (0: none), at most 2/5 of it.
+pub(crate) fn legend_width<DB: DrawingBackend>(
+    area: &DrawingArea<DB, Shift>,
+    entries: &[(String, Sample)],
+) -> u32 {
+    if entries.is_empty() {
+        return 0;
+    }
+    let font: TextStyle = ("sans-serif", LEGEND_FONT).into_font().into();
+    let text_w = entries
+        .iter()
+        .map(|(t, _)| {
+            area.estimate_text_size(t, &font)
+                .map_or(8 * t.len() as u32, |s| s.0)
+        })
+        .max()
+        .unwrap_or(0);
+    (text_w + LEGEND_SAMPLE_PX as u32 + 3 * MARGIN_PX).min(area.dim_in_pixel().0 * 2 / 5)
+}
+
 /// The legend panel: one row per entry, a sample of the stroke and the text.
-fn draw_legend<DB: DrawingBackend>(
+pub(crate) fn draw_legend<DB: DrawingBackend>(
     area: &DrawingArea<DB, Shift>,
     entries: &[(String, Sample)],
 ) -> Result<(), DrawingAreaErrorKind<DB::ErrorType>> {
@@ -708,6 +721,21 @@ fn draw_legend<DB: DrawingBackend>(
             ))?,
             Sample::Line(c, Stroke::Dashed) => dashes(8, 13, *c)?,
             Sample::Line(c, Stroke::Dotted) => dashes(2, 6, *c)?,
+            Sample::Line(c, Stroke::Crosses) => {
+                for dx in [4, 13, 22] {
+                    area.draw(&Cross::new((x + dx, y), 4, rgb(*c).stroke_width(2)))?;
+                }
+            }
+            Sample::Band(c) => {
+                area.draw(&Rectangle::new(
+                    [(x, y - 7), (x + LEGEND_SAMPLE_PX - 4, y + 7)],
+                    rgb(*c).filled(),
+                ))?;
+                area.draw(&Rectangle::new(
+                    [(x, y - 7), (x + LEGEND_SAMPLE_PX - 4, y + 7)],
+                    RGBColor(120, 120, 120).stroke_width(1),
+                ))?;
+            }
             Sample::VLine(c) => {
                 for dy in [-8, 0] {
                     area.draw(&PathElement::new(
