@@ -65,6 +65,36 @@ fn weight_shares(rig: &Rig, g: f64) -> [f64; 2] {
     [w * (zb - zc) / (zb - za), w * (zc - za) / (zb - za)]
 }
 
+/// The speed picture marks the drop (one mark at the drop time, on the speed curve) and its
+/// y axis ends on labelled ticks: below the top of the plot area the tick label's dark text
+/// reaches within 8 px of the top edge (before, the axis ended half a tick step above its
+/// last label), and the axis starts at 0 for a coast to rest.
+fn speed_chart_marks_the_drop_and_labels_its_top(r: &drop::DropRun) {
+    let chart = drop::speed_chart(r);
+    assert_eq!(chart.marks.len(), 1);
+    let at = chart.marks[0].at;
+    let t = &r.trace.base.time_s;
+    let i = t.iter().position(|&x| x >= r.outcome.drop_s).unwrap();
+    assert_eq!(at, (t[i], r.trace.speed_hz[i]));
+    let (lo, hi) = chart.y_range.unwrap();
+    assert!(lo.abs() < 1e-6, "axis from {lo}");
+    let top = r.trace.speed_hz.iter().copied().fold(0.0, f64::max);
+    assert!(hi > top, "axis to {hi}, speed to {top}");
+    let img = chart.render(amb_studies::plot::SIZE_PX).unwrap();
+    let (xs, ys) = &img.layout.plot;
+    let dark = (xs.start - 70..xs.start - 6)
+        .flat_map(|x| (ys.start - 8..ys.start + 8).map(move |y| (x, y)))
+        .filter(|&(x, y)| {
+            let p = img.pixel(x as u32, y as u32);
+            p.0 < 100 && p.1 < 100 && p.2 < 100
+        })
+        .count();
+    assert!(
+        dark > 10,
+        "no tick label at the top of the y axis ({dark} px)"
+    );
+}
+
 #[test]
 fn horizontal_drop_lands_stops_and_dissipates_the_spin_energy() {
     let rig = rig(&[Override::flag("rotor.orientation", "\"horizontal\"").unwrap()]);
@@ -83,6 +113,7 @@ fn horizontal_drop_lands_stops_and_dissipates_the_spin_energy() {
     eprintln!("{o:#?}");
     assert_eq!(r.summary.watchdog_trips, 0);
     assert!(o.on_catchers_at_end, "{o:?}");
+    speed_chart_marks_the_drop_and_labels_its_top(&r);
     // Impact above the static share at each catcher.
     let shares = weight_shares(&rig, 9.81);
     let cfg = rig.plant_config().unwrap();

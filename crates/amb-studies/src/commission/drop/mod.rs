@@ -114,7 +114,7 @@ pub use analysis::{
     analyse, read_trace, revolutions, Catcher, CoastDown, ContactForces, DropOutcome, DropTrace,
     Energy, WhirlWindow,
 };
-pub use report::{announce, write};
+pub use report::{announce, speed_chart, write};
 
 /// A finished drop.
 #[derive(Debug, Clone)]

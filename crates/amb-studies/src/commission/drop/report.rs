@@ -4,6 +4,7 @@
 use std::path::{Path, PathBuf};
 
 use super::*;
+use crate::plot::{nice_range, Mark};
 
 fn whirl_name(w: OrbitWhirl) -> &'static str {
     match w {
@@ -50,22 +51,51 @@ pub fn write(r: &DropRun, dir: &Path) -> Result<Vec<PathBuf>> {
     Ok(files)
 }
 
+/// The speed over time with the drop marked on it; the y axis from tick to tick (a labelled
+/// tick at its top and bottom, however little the speed changes).
+pub fn speed_chart(r: &DropRun) -> Chart {
+    let tr = &r.trace;
+    let t = &tr.base.time_s;
+    let o = &r.outcome;
+    let points: Vec<(f64, f64)> = t.iter().copied().zip(tr.speed_hz.iter().copied()).collect();
+    let (lo, hi) = points
+        .iter()
+        .map(|p| p.1)
+        .filter(|v| v.is_finite())
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), v| {
+            (a.min(v), b.max(v))
+        });
+    let pad = 0.05 * (hi - lo);
+    // A speed does not go below zero, nor its axis.
+    let bottom = if lo >= 0.0 {
+        (lo - pad).max(0.0)
+    } else {
+        lo - pad
+    };
+    let at_drop = points.iter().find(|p| p.0 >= o.drop_s).copied();
+    Chart {
+        title: format!("{}: speed, drop at t = {:.3} s", r.rig, o.drop_s),
+        x_label: "time [s]".into(),
+        y_label: "speed [Hz]".into(),
+        curves: vec![Curve::line("rotor speed", PALETTE[2], points)],
+        marks: at_drop
+            .map(|p| Mark {
+                at: p,
+                group: format!("drop: t = {:.3} s, {:.2} Hz", p.0, p.1),
+            })
+            .into_iter()
+            .collect(),
+        y_range: lo.is_finite().then(|| nice_range(bottom, hi + pad)),
+        ..Chart::default()
+    }
+}
+
 fn pictures(r: &DropRun, dir: &Path) -> Result<Vec<PathBuf>> {
     let tr = &r.trace;
     let t = &tr.base.time_s;
     let o = &r.outcome;
     let mut files = Vec::new();
-    let speed = Chart {
-        title: format!("{}: speed, drop at t = {:.3} s", r.rig, o.drop_s),
-        x_label: "time [s]".into(),
-        y_label: "speed [Hz]".into(),
-        curves: vec![Curve::line(
-            "rotor speed",
-            PALETTE[2],
-            t.iter().copied().zip(tr.speed_hz.iter().copied()).collect(),
-        )],
-        ..Chart::default()
-    };
+    let speed = speed_chart(r);
     files.extend(speed.write(dir, "drop-speed")?);
     let contact = Chart {
         title: format!("{}: touchdown normal forces", r.rig),
