@@ -309,7 +309,8 @@ fn mode_shapes_mark_the_stations() {
 
 /// The charts of `amb-hil simulate` on a short constant-speed run of the RSM rig: the
 /// spectrum instead of an amplitude-vs-speed frame, every chart not blank with its legend
-/// apart, the displacement traces continuous.
+/// apart; the displacement a panel per sensor with its x (solid, one continuous stroke) and
+/// y (dashed) over the whole run.
 #[test]
 fn simulate_charts_of_a_constant_speed_run() {
     let scenario = Scenario::constant("c22", 22.0, 0.4);
@@ -318,20 +319,69 @@ fn simulate_charts_of_a_constant_speed_run() {
     let stems: Vec<&str> = all.iter().map(|c| c.0).collect();
     assert_eq!(stems, ["displacement", "spectrum", "orbits"]);
     for (stem, chart) in &all {
-        let r = chart.render(SIZE_PX).unwrap();
+        let r = chart.render((SIZE_PX.0, chart.height_px())).unwrap();
         assert_not_blank(&r, stem);
         assert_legend_apart(&r, stem);
         if *stem == "displacement" {
-            for (i, c) in chart.curves.iter().enumerate() {
-                let (one, color) = alone(chart, i);
-                assert_continuous(&one, color, 0.95, &format!("{stem}: {}", c.name));
+            let panels: Vec<&Chart> = std::iter::once(chart).chain(&chart.below).collect();
+            assert_eq!(panels.len(), 2, "a panel per sensor");
+            for (panel, sensor) in panels.iter().zip(["lower", "upper"]) {
+                let names: Vec<&str> = panel.curves.iter().map(|c| c.name.as_str()).collect();
+                assert_eq!(
+                    names,
+                    [format!("{sensor} sensor, x"), format!("{sensor} sensor, y")]
+                );
+                assert_eq!(panel.curves[0].stroke, Stroke::Solid);
+                assert_eq!(panel.curves[1].stroke, Stroke::Dashed);
+                assert!(panel
+                    .curves
+                    .iter()
+                    .all(|c| c.points.len() == run.rows.len()));
+                assert_eq!(panel.y_label, "displacement [µm]");
+                let (one, color) = alone(panel, 0);
+                assert_continuous(&one, color, 0.95, &format!("{sensor} x"));
             }
-            assert_eq!(chart.curves[0].name, "lower sensor, x");
-            assert_eq!(chart.y_label, "displacement [µm]");
         }
         if *stem == "orbits" {
             assert!(chart.equal_aspect);
         }
+    }
+}
+
+/// The horizontal rotor sags in y: the displacement picture shows it, so the largest radius
+/// of its x and y points is the summary's peak radius of each sensor (within 1 %: a row
+/// every step, as the summary's peak is over every step); x alone would show a fraction of
+/// it.
+#[test]
+fn simulate_displacement_of_a_horizontal_rotor_shows_the_sag() {
+    let mut scenario = Scenario::constant("c5", 5.0, 0.3);
+    scenario.decimation = 1;
+    let horizontal =
+        amb_rig::config::Override::flag("rotor.orientation", "\"horizontal\"").unwrap();
+    let run = run_scenario(
+        &root().join("hil/rsm.toml"),
+        &scenario,
+        &[horizontal],
+        false,
+    )
+    .unwrap();
+    let (_, chart) = charts(&run).into_iter().next().unwrap();
+    let panels: Vec<&Chart> = std::iter::once(&chart).chain(&chart.below).collect();
+    for panel in panels {
+        let sensor = panel.curves[0].name.split(' ').next().unwrap().to_string();
+        let peak_um = run.summary.peak_displacement_m[&sensor].as_f64().unwrap() * 1e6;
+        let (x, y) = (&panel.curves[0].points, &panel.curves[1].points);
+        let drawn = x
+            .iter()
+            .zip(y)
+            .map(|(a, b)| a.1.hypot(b.1))
+            .fold(0.0, f64::max);
+        let x_only = x.iter().map(|a| a.1.abs()).fold(0.0, f64::max);
+        eprintln!("{sensor}: peak {peak_um:.1} µm, drawn {drawn:.1}, x alone {x_only:.1}");
+        assert!(
+            (drawn / peak_um - 1.0).abs() < 0.01,
+            "{sensor}: {drawn} vs {peak_um} µm"
+        );
     }
 }
 

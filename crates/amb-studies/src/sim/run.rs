@@ -297,7 +297,8 @@ pub fn write_summary(dir: &Path, run: &Run) -> Result<()> {
 /// Speed spread below which a run is at constant speed (one amplitude bin), Hz.
 pub const CONSTANT_SPEED_HZ: f64 = 0.5;
 
-/// The charts of a run, with their file stems: displacement of each sensor against time;
+/// The charts of a run, with their file stems: displacement x and y of each sensor against
+/// time, a panel per sensor;
 /// amplitude against rotation frequency, or for a run at constant speed (the speed spread
 /// below [`CONSTANT_SPEED_HZ`]) the spectrum of each sensor's x over the second half instead;
 /// the orbits of the last second, with equal axis scales.
@@ -312,23 +313,36 @@ pub fn charts(run: &Run) -> Vec<(&'static str, Chart)> {
     let color = |j: usize| PALETTE[2 + j % (PALETTE.len() - 2)];
     let um = 1e6;
     let mut out = Vec::new();
-    out.push((
-        "displacement",
-        Chart {
-            title: title("sensor displacement"),
-            x_label: "time [s]".into(),
-            y_label: "displacement [µm]".into(),
-            curves: names
-                .iter()
-                .enumerate()
-                .map(|(j, name)| {
-                    let pts = run.rows.iter().map(|r| (r[0], r[3 + 2 * j] * um)).collect();
-                    Curve::line(format!("{name} sensor, x"), color(j), pts)
-                })
-                .collect(),
-            ..Chart::default()
-        },
-    ));
+    // Displacement: one panel per sensor with its x and y (a horizontal rotor's sag is in y),
+    // x solid and y dashed, so neither hides the other where they overlap.
+    let mut panels: Vec<Chart> = names
+        .iter()
+        .enumerate()
+        .map(|(j, name)| {
+            let axis = |k: usize| -> Vec<(f64, f64)> {
+                run.rows
+                    .iter()
+                    .map(|r| (r[0], r[3 + 2 * j + k] * um))
+                    .collect()
+            };
+            Chart {
+                title: title(&format!("{name} sensor displacement")),
+                x_label: "time [s]".into(),
+                y_label: "displacement [µm]".into(),
+                curves: vec![
+                    Curve::line(format!("{name} sensor, x"), PALETTE[2], axis(0)),
+                    Curve::line(format!("{name} sensor, y"), PALETTE[3], axis(1))
+                        .with_stroke(Stroke::Dashed),
+                ],
+                ..Chart::default()
+            }
+        })
+        .collect();
+    if !panels.is_empty() {
+        let mut first = panels.remove(0);
+        first.below = panels;
+        out.push(("displacement", first));
+    }
     let speed = run.rows.iter().map(|r| r[1]);
     let (lo, hi) = speed.fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), v| {
         (a.min(v), b.max(v))
