@@ -385,29 +385,48 @@ fn simulate_displacement_of_a_horizontal_rotor_shows_the_sag() {
     }
 }
 
-/// A run whose speed changes draws amplitude against rotation frequency (not the spectrum).
+/// A run whose speed changes draws amplitude against rotation frequency (not the spectrum):
+/// per sensor its largest radius and its 1× amplitude, with the ISO 14839-2 zone limits.
 #[test]
 fn simulate_charts_of_a_run_up() {
-    let mut scenario = Scenario::constant("runup", 0.0, 0.6);
+    // At the rig's 1 Hz/s to 8 Hz: a 0.5 Hz bin lasts 0.5 s, two revolutions from 4 Hz on,
+    // so the 1× amplitude has bins from there.
+    let mut scenario = Scenario::constant("runup", 0.0, 8.2);
     scenario.segments = vec![amb_rig::scenario::SpeedSegment {
-        to_hz: 6.0,
-        rate_hz_per_s: Some(10.0),
+        to_hz: 8.0,
+        rate_hz_per_s: Some(1.0),
         hold_s: 0.0,
     }];
-    // The rig's drive is limited to 1 Hz/s; the run-up wants 10.
-    let fast = amb_rig::config::Override::flag("drive.max_acceleration_hz_per_s", "10.0").unwrap();
-    let run = run_scenario(&root().join("hil/rsm.toml"), &scenario, &[fast], false).unwrap();
+    let run = run_scenario(&root().join("hil/rsm.toml"), &scenario, &[], false).unwrap();
     let all = charts(&run);
     let stems: Vec<&str> = all.iter().map(|c| c.0).collect();
     assert_eq!(stems, ["displacement", "amplitude_vs_speed", "orbits"]);
     let (_, amp) = &all[1];
     let r = amp.render(SIZE_PX).unwrap();
     assert_not_blank(&r, "amplitude_vs_speed");
+    assert_legend_apart(&r, "amplitude_vs_speed");
     let (limits, sensors): (Vec<_>, Vec<_>) = amp
         .curves
         .iter()
         .partition(|c| c.name.starts_with("ISO 14839-2"));
-    assert_eq!(sensors.len(), 2);
+    // Per sensor the largest radius (dotted) and the 1× amplitude (solid) of its bins.
+    let names: Vec<&str> = sensors.iter().map(|c| c.name.as_str()).collect();
+    assert_eq!(
+        names,
+        [
+            "lower sensor, largest radius",
+            "lower sensor, 1×",
+            "upper sensor, largest radius",
+            "upper sensor, 1×"
+        ]
+    );
+    for pair in sensors.chunks(2) {
+        assert_eq!(
+            (pair[0].stroke, pair[1].stroke),
+            (Stroke::Dotted, Stroke::Solid)
+        );
+        assert_eq!(pair[0].color, pair[1].color);
+    }
     assert!(
         sensors.iter().all(|c| c.points.len() >= 5),
         "bins along the run-up"

@@ -1,4 +1,5 @@
-//! Analysis of runs: displacement amplitude against rotation frequency (short windows),
+//! Analysis of runs: displacement amplitude against rotation frequency (short windows; the
+//! largest radius and the synchronous 1× amplitude),
 //! amplitude-correct spectra (Hann window, FFT), the tracking of a spectral peak and the
 //! ISO 14839-2 vibration zone of a displacement.
 
@@ -16,6 +17,85 @@ pub fn amplitude_vs_speed(speed_hz: &[f64], x: &[f64], y: &[f64], bin_hz: f64) -
         bins[b].1 = bins[b].1.max(x.hypot(*y));
     }
     bins.into_iter().filter(|b| b.0.is_finite()).collect()
+}
+
+/// The synchronous (1×) amplitude in each rotation-frequency bin of width `bin_hz` (bins
+/// centred on the multiples of `bin_hz`, as [`amplitude_vs_speed`]), as a vibration engineer
+/// reads a run-up: the static offset and every other frequency left out.
+///
+/// In each bin, its longest run of consecutive rows is cut to a whole number n of
+/// revolutions of the rotation angle φ (integrated from the speed, trapezoidal; φ = 0 at the
+/// run's first row), weighted by a Hann window in angle, w = ½ − ½·cos(φ/n) (the other
+/// frequencies leak little into 1×; the offset and the harmonics not at all), x and y have
+/// their weighted mean removed and are correlated with the rotation:
+/// X = 2·Σ w_k·x_k·e^{−iφ_k} / Σ w_k, Y likewise. The amplitude is the largest radius of the 1×
+/// orbit x + iy = ((X + iY)/2)·e^{iφ} + ((X̄ + iȲ)/2)·e^{−iφ}, i.e. (|X + iY| + |X̄ + iȲ|)/2
+/// (for a circle its radius, for y = 0 the 1× amplitude of x). Bins of less than two
+/// revolutions are left out. Returns (bin centre Hz, amplitude in the signal's unit).
+pub fn synchronous_vs_speed(
+    time_s: &[f64],
+    speed_hz: &[f64],
+    x: &[f64],
+    y: &[f64],
+    bin_hz: f64,
+) -> Vec<(f64, f64)> {
+    use rustfft::num_complex::Complex;
+    let n = time_s.len().min(speed_hz.len()).min(x.len()).min(y.len());
+    let bin = |s: f64| (s / bin_hz).round().max(0.0) as usize;
+    // The longest run of consecutive rows of each bin.
+    let mut runs: Vec<Option<std::ops::Range<usize>>> = Vec::new();
+    let mut start = 0;
+    for k in 1..=n {
+        if k < n && bin(speed_hz[k]) == bin(speed_hz[start]) {
+            continue;
+        }
+        let b = bin(speed_hz[start]);
+        if runs.len() <= b {
+            runs.resize(b + 1, None);
+        }
+        if runs[b].as_ref().is_none_or(|r| r.len() < k - start) {
+            runs[b] = Some(start..k);
+        }
+        start = k;
+    }
+    let mut out = Vec::new();
+    for (b, r) in runs.iter().enumerate() {
+        let Some(r) = r.clone() else { continue };
+        let mut phi = Vec::with_capacity(r.len());
+        let mut a = 0.0;
+        for k in r.clone() {
+            if k > r.start {
+                let dt = time_s[k] - time_s[k - 1];
+                a += std::f64::consts::PI * (speed_hz[k] + speed_hz[k - 1]) * dt;
+            }
+            phi.push(a);
+        }
+        // Rows up to the last whole revolution: those with φ < 2π·revolutions.
+        let revolutions = (a / std::f64::consts::TAU).floor();
+        if revolutions < 2.0 {
+            continue;
+        }
+        let m = phi.partition_point(|&p| p < revolutions * std::f64::consts::TAU);
+        let rows = r.start..r.start + m;
+        // A Hann window over the revolutions, in angle: 0.5 − 0.5·cos(φ/revolutions).
+        let w: Vec<f64> = phi[..m]
+            .iter()
+            .map(|p| 0.5 - 0.5 * (p / revolutions).cos())
+            .collect();
+        let sum_w: f64 = w.iter().sum();
+        let mean = |v: &[f64]| rows.clone().zip(&w).map(|(k, w)| w * v[k]).sum::<f64>() / sum_w;
+        let (mx, my) = (mean(x), mean(y));
+        let (mut cx, mut cy) = (Complex::new(0.0, 0.0), Complex::new(0.0, 0.0));
+        for ((k, p), w) in rows.clone().zip(&phi).zip(&w) {
+            let e = Complex::from_polar(2.0 * w / sum_w, -p);
+            cx += e * (x[k] - mx);
+            cy += e * (y[k] - my);
+        }
+        let i = Complex::new(0.0, 1.0);
+        let amplitude = 0.5 * ((cx + i * cy).norm() + (cx.conj() + i * cy.conj()).norm());
+        out.push((b as f64 * bin_hz, amplitude));
+    }
+    out
 }
 
 /// Single-sided amplitude spectrum of `signal` sampled at `rate_hz`, Hann-windowed and
@@ -209,5 +289,54 @@ mod tests {
         let speed = [21.999_999, 22.0, 22.000_001];
         let a = amplitude_vs_speed(&speed, &[1.0; 3], &[0.0; 3], 0.5);
         assert_eq!(a, vec![(22.0, 1.0)]);
+    }
+
+    /// A synthetic run-up 4.75 → 15.25 Hz at 0.5 Hz/s (1 kHz rows, each 0.5 Hz bin whole):
+    /// x = 30 µm offset + the 1× response A(ν)·cos φ + 6 µm at a fixed 23.7 Hz (a mode), y = −20 µm + B(ν)·sin φ with
+    /// B = A/2 (an elliptic orbit, largest radius A), φ the rotation angle. Every 0.5 Hz bin's
+    /// 1× amplitude is A at the bin's speed within 1 %: the offsets and the other frequency
+    /// are left out. With y = 0 it is the 1× amplitude of x alone, and with B = 1.5·A it is
+    /// B. The largest radius of the same signal is dominated by the offsets (≥ 36 µm).
+    #[test]
+    fn synchronous_amplitude_of_a_synthetic_run_up() {
+        use std::f64::consts::TAU;
+        let rate = 1000.0;
+        let n = 21_000;
+        let t: Vec<f64> = (0..n).map(|k| k as f64 / rate).collect();
+        let speed: Vec<f64> = t.iter().map(|t| 4.75 + 0.5 * t).collect();
+        let phi: Vec<f64> = t
+            .iter()
+            .map(|t| TAU * (4.75 * t + 0.25 * t * t) + 0.3)
+            .collect();
+        let amp = |s: f64| 1e-6 * (8.0 + 4.0 * (s - 5.0) / 10.0);
+        let x: Vec<f64> = (0..n)
+            .map(|k| 30e-6 + amp(speed[k]) * phi[k].cos() + 6e-6 * (TAU * 23.7 * t[k]).sin())
+            .collect();
+        for (b_over_a, expect_over_a) in [(0.5, 1.0), (0.0, 1.0), (1.5, 1.5)] {
+            let y: Vec<f64> = (0..n)
+                .map(|k| -20e-6 + b_over_a * amp(speed[k]) * phi[k].sin())
+                .collect();
+            let sync = synchronous_vs_speed(&t, &speed, &x, &y, 0.5);
+            assert_eq!(sync.len(), 21, "bins 5 … 15 Hz");
+            for (f, a) in &sync {
+                // At the bin's centre, its mean speed (A is linear in the speed).
+                let want = expect_over_a * amp(*f);
+                assert!(
+                    (a / want - 1.0).abs() < 0.01,
+                    "B/A {b_over_a}: {f} Hz: {a} vs {want}"
+                );
+            }
+            let peak = amplitude_vs_speed(&speed, &x, &y, 0.5);
+            assert!(peak.iter().all(|p| p.1 > 36e-6), "{peak:?}");
+        }
+    }
+
+    /// A bin of less than two revolutions has no 1× amplitude (0.99 s at 2 Hz).
+    #[test]
+    fn synchronous_needs_two_revolutions() {
+        let t: Vec<f64> = (0..100).map(|k| k as f64 * 1e-2).collect();
+        let speed = vec![2.0; 100];
+        let sync = synchronous_vs_speed(&t, &speed, &[1.0; 100], &[0.0; 100], 0.5);
+        assert!(sync.is_empty(), "{sync:?}");
     }
 }

@@ -237,7 +237,12 @@ pub fn run_scenario_to(
         let y: Vec<f64> = rows.iter().map(|r| r[4 + 2 * j]).collect();
         amplitude.insert(
             name.clone(),
-            serde_json::json!(analysis::amplitude_vs_speed(&speed, &x, &y, 0.5)),
+            serde_json::json!(analysis::amplitude_vs_speed(
+                &speed,
+                &x,
+                &y,
+                AMPLITUDE_BIN_HZ
+            )),
         );
     }
     let clearance_m = min_clearance_m(&rig)?;
@@ -294,12 +299,15 @@ pub fn write_summary(dir: &Path, run: &Run) -> Result<()> {
     std::fs::write(&path, text + "\n").map_err(|e| Error::io(&path, e))
 }
 
+/// Width of the rotation-frequency bins of the amplitude against speed, Hz.
+pub const AMPLITUDE_BIN_HZ: f64 = 0.5;
+
 /// Speed spread below which a run is at constant speed (one amplitude bin), Hz.
 pub const CONSTANT_SPEED_HZ: f64 = 0.5;
 
 /// The charts of a run, with their file stems: displacement x and y of each sensor against
-/// time, a panel per sensor;
-/// amplitude against rotation frequency, or for a run at constant speed (the speed spread
+/// time, a panel per sensor; amplitude against rotation frequency (the largest radius and
+/// the 1× amplitude per bin), or for a run at constant speed (the speed spread
 /// below [`CONSTANT_SPEED_HZ`]) the spectrum of each sensor's x over the second half instead;
 /// the orbits of the last second, with equal axis scales.
 pub fn charts(run: &Run) -> Vec<(&'static str, Chart)> {
@@ -383,27 +391,39 @@ pub fn charts(run: &Run) -> Vec<(&'static str, Chart)> {
             },
         ));
     } else {
+        // Per sensor the largest radius (dotted: it holds the static offset, e.g. of the
+        // amplifier's dead space, or a horizontal rotor's sag) and beside it the 1× amplitude
+        // (solid), as a run-up is read.
+        let column = |k: usize| -> Vec<f64> { run.rows.iter().map(|r| r[k]).collect() };
+        let (time, speed) = (column(0), column(1));
+        let mut curves = Vec::new();
+        for (j, name) in names.iter().enumerate() {
+            let peak = run.summary.amplitude_vs_speed[*name]
+                .as_array()
+                .map(|a| {
+                    a.iter()
+                        .filter_map(|p| Some((p[0].as_f64()?, p[1].as_f64()? * um)))
+                        .collect()
+                })
+                .unwrap_or_default();
+            let (x, y) = (column(3 + 2 * j), column(4 + 2 * j));
+            let sync = analysis::synchronous_vs_speed(&time, &speed, &x, &y, AMPLITUDE_BIN_HZ)
+                .into_iter()
+                .map(|p| (p.0, p.1 * um))
+                .collect();
+            curves.push(
+                Curve::line(format!("{name} sensor, largest radius"), color(j), peak)
+                    .with_stroke(Stroke::Dotted),
+            );
+            curves.push(Curve::line(format!("{name} sensor, 1×"), color(j), sync));
+        }
         out.push((
             "amplitude_vs_speed",
             Chart {
                 title: title("amplitude vs rotation frequency"),
                 x_label: "rotation frequency [Hz]".into(),
-                y_label: "largest radius per 0.5 Hz [µm]".into(),
-                curves: names
-                    .iter()
-                    .enumerate()
-                    .map(|(j, name)| {
-                        let pts = run.summary.amplitude_vs_speed[*name]
-                            .as_array()
-                            .map(|a| {
-                                a.iter()
-                                    .filter_map(|p| Some((p[0].as_f64()?, p[1].as_f64()? * um)))
-                                    .collect()
-                            })
-                            .unwrap_or_default();
-                        Curve::line(format!("{name} sensor"), color(j), pts)
-                    })
-                    .collect(),
+                y_label: format!("per {AMPLITUDE_BIN_HZ} Hz: largest radius, 1× [µm]"),
+                curves,
                 ..Chart::default()
             },
         ));
