@@ -337,7 +337,9 @@ pub(super) fn statement_c(s: &Study, f: &Figures, w: &mut String, verdicts: &mut
         w,
         "## (c) The spectrum at 23 Hz shows the rotation frequency and the first flexural \
          eigenfrequency\n\nFigure: `fig5_spectrum_23hz.png` (4 s window of the run-up centred \
-         on 23 Hz; vertical lines: the closed-loop flexural frequencies). The first-flexural \
+         on 23 Hz; ticks at the top: the closed-loop flexural frequencies; circled: the \
+         distinct first-flexural line of each spectrum; below, the first-flexural band alone). \
+         The first-flexural \
          reference is the closed-loop whirl of mode {} at 23 Hz from the stability map, \
          {fw23:.2} Hz forward and {bw23:.2} Hz backward; its band is backward − 2 Hz … forward \
          + 2 Hz, lines within {EXCLUDE_HZ} Hz of the rotation frequency excluded, and a line \

@@ -322,7 +322,8 @@ pub fn charts(run: &Run) -> Vec<(&'static str, Chart)> {
     let um = 1e6;
     let mut out = Vec::new();
     // Displacement: one panel per sensor with its x and y (a horizontal rotor's sag is in y),
-    // x solid and y dashed, so neither hides the other where they overlap.
+    // x solid and y dashed and thinner, so neither hides the other where they overlap (a
+    // dense trace of y shows x between its dashes).
     let mut panels: Vec<Chart> = names
         .iter()
         .enumerate()
@@ -339,8 +340,11 @@ pub fn charts(run: &Run) -> Vec<(&'static str, Chart)> {
                 y_label: "displacement [µm]".into(),
                 curves: vec![
                     Curve::line(format!("{name} sensor, x"), PALETTE[2], axis(0)),
-                    Curve::line(format!("{name} sensor, y"), PALETTE[3], axis(1))
-                        .with_stroke(Stroke::Dashed),
+                    Curve {
+                        width: 1,
+                        ..Curve::line(format!("{name} sensor, y"), PALETTE[3], axis(1))
+                            .with_stroke(Stroke::Dashed)
+                    },
                 ],
                 ..Chart::default()
             }
