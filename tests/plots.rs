@@ -2,7 +2,10 @@
 //! picture): not blank, each solid curve one continuous stroke across the pixel columns it
 //! spans (a noisy 10 000-point trace included), the legend in a panel apart from the plot,
 //! orbits at equal axis scales, the Campbell diagram's critical speeds on the 1× line and the
-//! mode shapes' station marks at their positions.
+//! mode shapes' station marks at their positions; the damped Campbell map's 1× line and
+//! low-frequency panel, the Bode chart's legend beside the panels and its ISO 14839-3 zone
+//! bands, `simulate`'s x and y per sensor and its run-up's 1× amplitude beside the largest
+//! radius.
 
 use amb_core::rotor::{campbell, ModalModel};
 use amb_rig::config::Rig;

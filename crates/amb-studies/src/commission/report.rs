@@ -576,8 +576,9 @@ fn delay_and_model(m: &Measurement, r: &mut String) {
     }
     let _ = writeln!(
         r,
-        "\n## How to read this\n\n`bode.png`: |G_s| in dB (markers: measured; line: \
-         analytic) with the zone limits; the peak, usually near the crossover of the loop \
+        "\n## How to read this\n\n`bode.png`: |G_s| in dB (markers: measured, dots for x \
+         and crosses for y; lines: analytic, solid for x and dashed for y) over the zone \
+         bands A–D; the peak, usually near the crossover of the loop \
          gain, decides the zone. `coherence.png`: γ² near 1 means the response at that line \
          is the excitation's (noise, drift or a non-linearity lower it). `sensitivity.csv`: \
          every line, measured and analytic."
