@@ -114,7 +114,7 @@ impl LogFrequencyChart {
             for c in p.curves.iter().filter(|c| !c.name.is_empty()) {
                 if !seen.contains(&c.name.as_str()) {
                     seen.push(&c.name);
-                    entries.push((c.name.clone(), Sample::Line(c.color, c.stroke)));
+                    entries.push((c.name.clone(), Sample::Line(c.color, c.stroke, c.width)));
                 }
             }
         }

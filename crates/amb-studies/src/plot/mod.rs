@@ -300,7 +300,8 @@ pub fn decimate_min_max(
 
 /// Legend entries: (text, how the sample is drawn).
 pub(crate) enum Sample {
-    Line((u8, u8, u8), Stroke),
+    /// Colour, stroke, line width px.
+    Line((u8, u8, u8), Stroke, u32),
     VLine((u8, u8, u8)),
     Tick((u8, u8, u8)),
     Band((u8, u8, u8)),
@@ -426,7 +427,7 @@ impl Chart {
             .curves
             .iter()
             .filter(|c| !c.name.is_empty())
-            .map(|c| (c.name.clone(), Sample::Line(c.color, c.stroke)))
+            .map(|c| (c.name.clone(), Sample::Line(c.color, c.stroke, c.width)))
             .collect();
         let mut groups: Vec<&str> = Vec::new();
         for v in &self.vlines {
@@ -697,31 +698,31 @@ pub(crate) fn draw_legend<DB: DrawingBackend>(
     let top = MARGIN_PX as i32 + 6;
     for (i, (text, sample)) in entries.iter().enumerate() {
         let y = top + i as i32 * LEGEND_ROW_PX;
-        let dashes = |on: i32, period: i32, c: (u8, u8, u8)| -> Result<(), _> {
+        let dashes = |on: i32, period: i32, c: (u8, u8, u8), w: u32| -> Result<(), _> {
             let mut dx = 0;
             while dx < LEGEND_SAMPLE_PX - 4 {
                 let end = (dx + on).min(LEGEND_SAMPLE_PX - 4);
                 area.draw(&PathElement::new(
                     [(x + dx, y), (x + end, y)],
-                    rgb(c).stroke_width(2),
+                    rgb(c).stroke_width(w),
                 ))?;
                 dx += period;
             }
             Ok(())
         };
         match sample {
-            Sample::Line(c, Stroke::Markers) => {
+            Sample::Line(c, Stroke::Markers, _) => {
                 for dx in [4, 13, 22] {
                     area.draw(&Circle::new((x + dx, y), 2, rgb(*c).filled()))?;
                 }
             }
-            Sample::Line(c, Stroke::Solid) => area.draw(&PathElement::new(
+            Sample::Line(c, Stroke::Solid, w) => area.draw(&PathElement::new(
                 [(x, y), (x + LEGEND_SAMPLE_PX - 4, y)],
-                rgb(*c).stroke_width(2),
+                rgb(*c).stroke_width(*w),
             ))?,
-            Sample::Line(c, Stroke::Dashed) => dashes(8, 13, *c)?,
-            Sample::Line(c, Stroke::Dotted) => dashes(2, 6, *c)?,
-            Sample::Line(c, Stroke::Crosses) => {
+            Sample::Line(c, Stroke::Dashed, w) => dashes(8, 13, *c, *w)?,
+            Sample::Line(c, Stroke::Dotted, w) => dashes(2, 6, *c, *w)?,
+            Sample::Line(c, Stroke::Crosses, _) => {
                 for dx in [4, 13, 22] {
                     area.draw(&Cross::new((x + dx, y), 4, rgb(*c).stroke_width(2)))?;
                 }
