@@ -237,7 +237,12 @@ pub fn run_scenario_to(
         let y: Vec<f64> = rows.iter().map(|r| r[4 + 2 * j]).collect();
         amplitude.insert(
             name.clone(),
-            serde_json::json!(analysis::amplitude_vs_speed(&speed, &x, &y, 0.5)),
+            serde_json::json!(analysis::amplitude_vs_speed(
+                &speed,
+                &x,
+                &y,
+                AMPLITUDE_BIN_HZ
+            )),
         );
     }
     let clearance_m = min_clearance_m(&rig)?;
@@ -294,11 +299,15 @@ pub fn write_summary(dir: &Path, run: &Run) -> Result<()> {
     std::fs::write(&path, text + "\n").map_err(|e| Error::io(&path, e))
 }
 
+/// Width of the rotation-frequency bins of the amplitude against speed, Hz.
+pub const AMPLITUDE_BIN_HZ: f64 = 0.5;
+
 /// Speed spread below which a run is at constant speed (one amplitude bin), Hz.
 pub const CONSTANT_SPEED_HZ: f64 = 0.5;
 
-/// The charts of a run, with their file stems: displacement of each sensor against time;
-/// amplitude against rotation frequency, or for a run at constant speed (the speed spread
+/// The charts of a run, with their file stems: displacement x and y of each sensor against
+/// time, a panel per sensor; amplitude against rotation frequency (the largest radius and
+/// the 1× amplitude per bin), or for a run at constant speed (the speed spread
 /// below [`CONSTANT_SPEED_HZ`]) the spectrum of each sensor's x over the second half instead;
 /// the orbits of the last second, with equal axis scales.
 pub fn charts(run: &Run) -> Vec<(&'static str, Chart)> {
@@ -312,23 +321,40 @@ pub fn charts(run: &Run) -> Vec<(&'static str, Chart)> {
     let color = |j: usize| PALETTE[2 + j % (PALETTE.len() - 2)];
     let um = 1e6;
     let mut out = Vec::new();
-    out.push((
-        "displacement",
-        Chart {
-            title: title("sensor displacement"),
-            x_label: "time [s]".into(),
-            y_label: "displacement [µm]".into(),
-            curves: names
-                .iter()
-                .enumerate()
-                .map(|(j, name)| {
-                    let pts = run.rows.iter().map(|r| (r[0], r[3 + 2 * j] * um)).collect();
-                    Curve::line(format!("{name} sensor, x"), color(j), pts)
-                })
-                .collect(),
-            ..Chart::default()
-        },
-    ));
+    // Displacement: one panel per sensor with its x and y (a horizontal rotor's sag is in y),
+    // x solid and y dashed and thinner, so neither hides the other where they overlap (a
+    // dense trace of y shows x between its dashes).
+    let mut panels: Vec<Chart> = names
+        .iter()
+        .enumerate()
+        .map(|(j, name)| {
+            let axis = |k: usize| -> Vec<(f64, f64)> {
+                run.rows
+                    .iter()
+                    .map(|r| (r[0], r[3 + 2 * j + k] * um))
+                    .collect()
+            };
+            Chart {
+                title: title(&format!("{name} sensor displacement")),
+                x_label: "time [s]".into(),
+                y_label: "displacement [µm]".into(),
+                curves: vec![
+                    Curve::line(format!("{name} sensor, x"), PALETTE[2], axis(0)),
+                    Curve {
+                        width: 1,
+                        ..Curve::line(format!("{name} sensor, y"), PALETTE[3], axis(1))
+                            .with_stroke(Stroke::Dashed)
+                    },
+                ],
+                ..Chart::default()
+            }
+        })
+        .collect();
+    if !panels.is_empty() {
+        let mut first = panels.remove(0);
+        first.below = panels;
+        out.push(("displacement", first));
+    }
     let speed = run.rows.iter().map(|r| r[1]);
     let (lo, hi) = speed.fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), v| {
         (a.min(v), b.max(v))
@@ -369,27 +395,39 @@ pub fn charts(run: &Run) -> Vec<(&'static str, Chart)> {
             },
         ));
     } else {
+        // Per sensor the largest radius (dotted: it holds the static offset, e.g. of the
+        // amplifier's dead space, or a horizontal rotor's sag) and beside it the 1× amplitude
+        // (solid), as a run-up is read.
+        let column = |k: usize| -> Vec<f64> { run.rows.iter().map(|r| r[k]).collect() };
+        let (time, speed) = (column(0), column(1));
+        let mut curves = Vec::new();
+        for (j, name) in names.iter().enumerate() {
+            let peak = run.summary.amplitude_vs_speed[*name]
+                .as_array()
+                .map(|a| {
+                    a.iter()
+                        .filter_map(|p| Some((p[0].as_f64()?, p[1].as_f64()? * um)))
+                        .collect()
+                })
+                .unwrap_or_default();
+            let (x, y) = (column(3 + 2 * j), column(4 + 2 * j));
+            let sync = analysis::synchronous_vs_speed(&time, &speed, &x, &y, AMPLITUDE_BIN_HZ)
+                .into_iter()
+                .map(|p| (p.0, p.1 * um))
+                .collect();
+            curves.push(
+                Curve::line(format!("{name} sensor, largest radius"), color(j), peak)
+                    .with_stroke(Stroke::Dotted),
+            );
+            curves.push(Curve::line(format!("{name} sensor, 1×"), color(j), sync));
+        }
         out.push((
             "amplitude_vs_speed",
             Chart {
                 title: title("amplitude vs rotation frequency"),
                 x_label: "rotation frequency [Hz]".into(),
-                y_label: "largest radius per 0.5 Hz [µm]".into(),
-                curves: names
-                    .iter()
-                    .enumerate()
-                    .map(|(j, name)| {
-                        let pts = run.summary.amplitude_vs_speed[*name]
-                            .as_array()
-                            .map(|a| {
-                                a.iter()
-                                    .filter_map(|p| Some((p[0].as_f64()?, p[1].as_f64()? * um)))
-                                    .collect()
-                            })
-                            .unwrap_or_default();
-                        Curve::line(format!("{name} sensor"), color(j), pts)
-                    })
-                    .collect(),
+                y_label: format!("per {AMPLITUDE_BIN_HZ} Hz: largest radius, 1× [µm]"),
+                curves,
                 ..Chart::default()
             },
         ));
