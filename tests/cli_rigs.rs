@@ -200,3 +200,24 @@ fn run_at_another_rate_than_the_rigs_warns() {
     );
     assert!(e.contains("assumes 5000 Hz"), "{e}");
 }
+
+/// Outside a clone (an installed binary, another folder) the default rig is the built-in one:
+/// `amb-hil bench` from an empty folder runs the RSM rig.
+#[test]
+fn bench_outside_a_clone_runs_the_built_in_rig() {
+    let dir = std::env::temp_dir().join(format!("amb-hil-elsewhere-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_amb-hil"))
+        .args(["-q", "bench", "--blocks", "1", "--steps", "10"])
+        .current_dir(&dir)
+        .output()
+        .unwrap();
+    let _ = std::fs::remove_dir_all(&dir);
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert!(stdout.starts_with("rig rsm: 8 modes"), "{stdout}");
+}

@@ -7,7 +7,6 @@ use std::path::PathBuf;
 use clap::Args;
 
 use amb_rig::config::range::{flag, flag_int, ranges, Range};
-use amb_rig::config::Rig;
 use amb_rig::Result;
 
 /// A count flag as `i64` for the range check (saturating: larger is out of range anyway).
@@ -66,7 +65,7 @@ pub fn run(args: &BenchArgs) -> Result<()> {
         .modes
         .map(|n| flag_int("--modes", count(n), ranges::MODES))
         .transpose()?;
-    let mut rig = Rig::load(&args.rig)?;
+    let mut rig = amb_rig::builtin::load_rig_or_builtin(&args.rig)?;
     if let Some(modes) = modes {
         rig.modes = modes as usize;
     }

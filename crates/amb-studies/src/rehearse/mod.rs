@@ -373,12 +373,20 @@ pub fn run(args: &Rehearsal) -> Result<Outcome> {
             "--lockstep-timeout-ms {timeout_ms}: not in 0.01 … 600000 ms"
         )));
     }
-    let files = scenario_files(&args.scenarios)?;
+    // Outside a clone the defaults are the built-in rig and scenarios, written to the output.
+    let builtin = args.out.join("builtin");
+    let rig_path = amb_rig::builtin::or_builtin(&args.rig, &builtin)?;
+    let scenario_paths = args
+        .scenarios
+        .iter()
+        .map(|p| amb_rig::builtin::or_builtin(p, &builtin))
+        .collect::<Result<Vec<_>>>()?;
+    let files = scenario_files(&scenario_paths)?;
     let scenarios: Vec<(PathBuf, Scenario)> = files
         .iter()
         .map(|f| Scenario::load(f).map(|s| (f.clone(), s)))
         .collect::<Result<_>>()?;
-    let base = load_rig(&args.rig, &[])?;
+    let base = load_rig(&rig_path, &[])?;
     let rate = match args.rate_hz {
         None => None,
         Some(r) => {
@@ -397,7 +405,7 @@ pub fn run(args: &Rehearsal) -> Result<Outcome> {
         other => other.to_string(),
     };
     let setup = Setup {
-        rig_path: &args.rig,
+        rig_path: &rig_path,
         iface: &iface,
         rate,
         realtime: args.realtime,
@@ -493,7 +501,7 @@ pub fn run(args: &Rehearsal) -> Result<Outcome> {
         }
     }
     let report = Report {
-        rig: args.rig.display().to_string(),
+        rig: rig_path.display().to_string(),
         iface: iface.clone(),
         pacing: pacing.into(),
         rate_hz,
