@@ -254,4 +254,51 @@ fn loopback_sine_sweep_matches_the_analytic_model_at_least_as_well_as_the_multis
     let report = commission::report::markdown(&sine);
     assert!(report.contains("stepped sine"), "{report}");
     assert!(report.contains("Per frequency"), "{report}");
+    readme_quotes_these(&sine, &multi);
+}
+
+/// The README's sentence on the stepped sine (between its `sensitivity-figures` markers) is
+/// this measurement's — lock-step over the loopback repeats bit for bit; `AMB_HIL_BLESS=1`
+/// (`hil/readme-figures`) writes it anew.
+fn readme_quotes_these(sine: &commission::Measurement, multi: &commission::Measurement) {
+    let (ga, gm) = (agreement(sine), agreement(multi));
+    let both = |f: &dyn Fn(usize) -> String| format!("{} and {}", f(0), f(1));
+    let pct = |g: &[Option<commission::report::Agreement>], i: usize| {
+        format!("{:.2} %", 100.0 * g[i].unwrap().max_relative)
+    };
+    let db = |i: usize| format!("{:+.3} dB", ga[i].unwrap().peak_db).replace('-', "−");
+    let peak = |i: usize| {
+        let (p, f) = sine.axes[i].peak(0.9).unwrap();
+        format!("{p:.2} at {f:.2} Hz ({})", sine.axes[i].name)
+    };
+    let model = |i: usize| {
+        let (p, f) = sine.axes[i].model_peak.unwrap();
+        format!("{p:.2} at {f:.2} Hz")
+    };
+    let want = format!(
+        "largest deviation {} of |G_model| against the multisine's {}; peak on the measured \
+         lines {} from the analytic one on the same lines. Measured peaks {} against the \
+         analytic {} on a fine grid.\n",
+        both(&|i| format!("{} ({})", pct(&ga, i), sine.axes[i].name)),
+        both(&|i| pct(&gm, i)),
+        both(&db),
+        both(&peak),
+        both(&model),
+    );
+    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("README.md");
+    let readme = std::fs::read_to_string(&path).unwrap();
+    let (begin, end) = (
+        "<!-- sensitivity-figures:begin -->\n",
+        "<!-- sensitivity-figures:end -->",
+    );
+    let from = readme.find(begin).expect("the README's markers") + begin.len();
+    let to = readme[from..].find(end).unwrap() + from;
+    if std::env::var("AMB_HIL_BLESS").is_ok_and(|v| v == "1") {
+        std::fs::write(&path, format!("{}{want}{}", &readme[..from], &readme[to..])).unwrap();
+        return;
+    }
+    assert!(
+        readme[from..to] == want,
+        "README.md's stepped-sine figures are stale; run hil/readme-figures. Now:\n{want}"
+    );
 }
