@@ -360,3 +360,33 @@ fn rig_damping_is_the_design_result() {
     assert!((d.rigid_min_zeta - 0.2).abs() < 2e-3, "{d:?}");
     assert!(d.min_zeta > 0.0, "every mode damped: {d:?}");
 }
+
+/// ICD §7's worked controller (the C client's PD: k_t = 1.5 MN/m, c = 10 703 N·s/m, the
+/// built-in law in that form) has the damping the document states, from this map: rigid-body
+/// modes at ζ 0.100 and 0.138, the highest flexural mode at ζ 0.0086, every mode stable at
+/// standstill.
+#[test]
+fn the_icds_worked_controller_has_the_damping_it_states() {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let sets = parse_sets(&["controller.linear.stiffness=1.5e6".to_string()]).unwrap();
+    let rig = load_rig(&root.join("hil/rsm.toml"), &sets).unwrap();
+    let model = ModalModel::build(&rig.rotor, rig.modes).unwrap();
+    let lm = LoopModel::new(&rig, &model, None).unwrap();
+    let p = lm.at_speed(0.0);
+    let mut zetas: Vec<(usize, f64, f64)> = p
+        .modes
+        .iter()
+        .map(|m| (m.mode, m.frequency_hz, m.damping_ratio))
+        .collect();
+    zetas.sort_by(|a, b| a.0.cmp(&b.0).then(a.1.total_cmp(&b.1)));
+    zetas.dedup_by_key(|z| z.0);
+    assert!(zetas.iter().all(|z| z.2 > 0.0), "{zetas:?}");
+    let icd = std::fs::read_to_string(root.join("docs/interface.md")).unwrap();
+    for (i, z) in [(0, zetas[0].2), (1, zetas[1].2)] {
+        let text = format!("{:.2} Hz, ζ {:.3}", zetas[i].1, z);
+        assert!(icd.contains(&text), "ICD §7 lacks `{text}`");
+    }
+    let last = zetas.last().unwrap();
+    let text = format!("{:.4} ({:.1} Hz)", last.2, last.1);
+    assert!(icd.contains(&text), "ICD §7 lacks `{text}`: {zetas:?}");
+}
