@@ -155,6 +155,9 @@ pub struct LoopModel {
     pub amplifier_note: String,
     /// What the model leaves out for this rig, one sentence each (for the reports).
     notes: Vec<String>,
+    /// The standstill plant sampled at the loop rate, (Φ, Γ): made once, at the first
+    /// sensitivity (it does not depend on the frequency), for every line and axis after.
+    sampled: std::sync::OnceLock<(DMatrix<C64>, DMatrix<C64>)>,
 }
 
 impl LoopModel {
@@ -295,6 +298,7 @@ impl LoopModel {
             step_s,
             amplifier_note,
             notes,
+            sampled: std::sync::OnceLock::new(),
         })
     }
 
@@ -317,18 +321,23 @@ impl LoopModel {
         if nb == 0 {
             return Vec::new();
         }
-        let (a, b) = self.continuous(0.0, 1.0);
-        let nc = a.nrows();
-        let mut aug = DMatrix::<C64>::zeros(nc + nb, nc + nb);
-        aug.view_mut((0, 0), (nc, nc)).copy_from(&a);
-        aug.view_mut((0, nc), (nc, nb)).copy_from(&b);
-        let e = (aug * C64::new(self.step_s, 0.0)).exp();
-        let phi = e.view((0, 0), (nc, nc)).into_owned();
-        let gamma = e.view((0, nc), (nc, nb)).into_owned();
+        let (phi, gamma) = self.sampled.get_or_init(|| {
+            let (a, b) = self.continuous(0.0, 1.0);
+            let nc = a.nrows();
+            let mut aug = DMatrix::<C64>::zeros(nc + nb, nc + nb);
+            aug.view_mut((0, 0), (nc, nc)).copy_from(&a);
+            aug.view_mut((0, nc), (nc, nb)).copy_from(&b);
+            let e = (aug * C64::new(self.step_s, 0.0)).exp();
+            (
+                e.view((0, 0), (nc, nc)).into_owned(),
+                e.view((0, nc), (nc, nb)).into_owned(),
+            )
+        });
+        let nc = phi.nrows();
         let z = C64::from_polar(1.0, 2.0 * PI * f_hz * self.step_s);
         let zi = DMatrix::<C64>::identity(nc, nc) * z - phi;
         let nan = || vec![C64::new(f64::NAN, 0.0); nb];
-        let Some(x) = zi.lu().solve(&gamma) else {
+        let Some(x) = zi.lu().solve(gamma) else {
             return nan();
         };
         let cs = DMatrix::<C64>::from_fn(nb, nc, |j, k| {
