@@ -6,6 +6,8 @@
 //! The rig's relay amplifier is replaced by an ideal one (`--set amplifier={ type = "ideal" }`
 //! as a user would): the relay's switching band is not linear, the rest is.
 
+mod common;
+
 use amb_rig::config::{load_rig, Override};
 use amb_rig::zones::Zone;
 use amb_studies::commission::report::{agreement, TOLERANCE_PEAK_DB};
@@ -285,20 +287,5 @@ fn readme_quotes_these(sine: &commission::Measurement, multi: &commission::Measu
         both(&peak),
         both(&model),
     );
-    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("README.md");
-    let readme = std::fs::read_to_string(&path).unwrap();
-    let (begin, end) = (
-        "<!-- sensitivity-figures:begin -->\n",
-        "<!-- sensitivity-figures:end -->",
-    );
-    let from = readme.find(begin).expect("the README's markers") + begin.len();
-    let to = readme[from..].find(end).unwrap() + from;
-    if std::env::var("AMB_HIL_BLESS").is_ok_and(|v| v == "1") {
-        std::fs::write(&path, format!("{}{want}{}", &readme[..from], &readme[to..])).unwrap();
-        return;
-    }
-    assert!(
-        readme[from..to] == want,
-        "README.md's stepped-sine figures are stale; run hil/readme-figures. Now:\n{want}"
-    );
+    common::readme::check_or_bless("sensitivity-figures", &want);
 }

@@ -12,6 +12,8 @@
 //!   sensor at r between the catcher clearance scaled to the sensor plane for a pure tilt
 //!   and for a pure translation (see `landing_rests_on_the_catchers`).
 
+mod common;
+
 use std::path::{Path, PathBuf};
 
 use amb_rig::config::load_rig;
@@ -241,20 +243,5 @@ fn the_readme_quotes_these_transients() {
         land.contacts.len(),
         ms(land.settling_s),
     );
-    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("README.md");
-    let readme = std::fs::read_to_string(&path).unwrap();
-    let (begin, end) = (
-        "<!-- transient-figures:begin -->\n",
-        "<!-- transient-figures:end -->",
-    );
-    let from = readme.find(begin).expect("the README's markers") + begin.len();
-    let to = readme[from..].find(end).unwrap() + from;
-    if std::env::var("AMB_HIL_BLESS").is_ok_and(|v| v == "1") {
-        std::fs::write(&path, format!("{}{want}{}", &readme[..from], &readme[to..])).unwrap();
-        return;
-    }
-    assert!(
-        readme[from..to] == want,
-        "README.md's lift-off and landing figures are stale; run hil/readme-figures. Now:\n{want}"
-    );
+    common::readme::check_or_bless("transient-figures", &want);
 }

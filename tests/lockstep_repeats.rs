@@ -5,6 +5,8 @@
 //! timeout ran out while the controller's thread waited for a core, and the loop stepped
 //! without its answer (the commands differed from step 298 on, 103 vs 102 timeouts).
 
+mod common;
+
 use std::path::{Path, PathBuf};
 
 use amb_studies::rehearse::{self, Rehearsal};
@@ -40,23 +42,7 @@ fn rehearse_into(out: &Path) -> rehearse::Outcome {
 /// repeats bit for bit) between its `rehearsal-excerpt` markers; a figure that no longer
 /// matches fails here. `AMB_HIL_BLESS=1` (`hil/readme-figures`) writes the new excerpt.
 fn readme_excerpt_is_this_rehearsal(report: &rehearse::Report) {
-    let path = root().join("README.md");
-    let readme = std::fs::read_to_string(&path).unwrap();
-    let (begin, end) = (
-        "<!-- rehearsal-excerpt:begin -->\n",
-        "<!-- rehearsal-excerpt:end -->",
-    );
-    let from = readme.find(begin).expect("the README's excerpt markers") + begin.len();
-    let to = readme[from..].find(end).unwrap() + from;
-    let want = rehearse::excerpt(report);
-    if std::env::var("AMB_HIL_BLESS").is_ok_and(|v| v == "1") {
-        std::fs::write(&path, format!("{}{want}{}", &readme[..from], &readme[to..])).unwrap();
-        return;
-    }
-    assert!(
-        readme[from..to] == want,
-        "README.md's rehearsal excerpt is stale; run hil/readme-figures. Now:\n{want}"
-    );
+    common::readme::check_or_bless("rehearsal-excerpt", &rehearse::excerpt(report));
 }
 
 /// The traffic log without the first field, the wall-clock time of the line.

@@ -4,6 +4,7 @@
 
 pub mod cli;
 pub mod notify;
+pub mod readme;
 pub mod rig;
 pub mod tools;
 pub mod vcan;
