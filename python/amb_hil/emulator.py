@@ -80,40 +80,34 @@ class Process:
 
     @property
     def pid(self) -> int:
+        return self._started().pid
+
+    def _started(self) -> subprocess.Popen:
         if self._proc is None:
             raise EmulatorError(f"{self.argv[0]}: not started")
-        return self._proc.pid
+        return self._proc
+
+    def _wait_or_kill(self, timeout: Optional[float], why: str) -> int:
+        """The exit status within ``timeout`` s; else SIGKILL and :class:`EmulatorError`
+        saying ``why`` with the log's tail."""
+        proc = self._started()
+        try:
+            return proc.wait(timeout)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            proc.wait()
+            raise EmulatorError(f"{why}; killed (log {self.log}):\n{_tail(self.log)}") from None
 
     def wait(self, timeout: Optional[float] = None) -> int:
         """Waits for the process to end by itself; its exit status. A process still running
         after ``timeout`` s is killed and the wait raises :class:`EmulatorError`."""
-        if self._proc is None:
-            raise EmulatorError(f"{self.argv[0]}: not started")
-        try:
-            return self._proc.wait(timeout)
-        except subprocess.TimeoutExpired:
-            self._proc.kill()
-            self._proc.wait()
-            raise EmulatorError(
-                f"{' '.join(self.argv[:3])} …: still running after {timeout} s; killed "
-                f"(log {self.log}):\n{_tail(self.log)}"
-            ) from None
+        return self._wait_or_kill(timeout, f"{' '.join(self.argv[:3])} …: still running after {timeout} s")
 
     def stop(self, timeout: float = 30.0) -> int:
         """SIGTERM, then the exit status (SIGKILL if it has not ended after ``timeout`` s)."""
-        if self._proc is None:
-            raise EmulatorError(f"{self.argv[0]}: not started")
-        if self._proc.poll() is None:
-            self._proc.send_signal(signal.SIGTERM)
-        try:
-            return self._proc.wait(timeout)
-        except subprocess.TimeoutExpired:
-            self._proc.kill()
-            self._proc.wait()
-            raise EmulatorError(
-                f"{self.argv[0]}: did not end within {timeout} s of SIGTERM; killed "
-                f"(log {self.log}):\n{_tail(self.log)}"
-            ) from None
+        if self._started().poll() is None:
+            self._started().send_signal(signal.SIGTERM)
+        return self._wait_or_kill(timeout, f"{self.argv[0]}: did not end within {timeout} s of SIGTERM")
 
     def kill(self) -> None:
         if self._proc is not None and self._proc.poll() is None:
