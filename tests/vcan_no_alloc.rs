@@ -1,5 +1,5 @@
 //! The counted real-time loop of `tests/runtime_no_alloc.rs` over a real SocketCAN vcan0: the
-//! loop's transport opened as `amb-hil run` opens it (`cli::run::open_transport`: a raw FD
+//! loop's transport opened as `amb-hil run` opens it (`amb_emu::session::open_transport`: a raw FD
 //! socket with the command ids as kernel filters, error frames on, our own `recvmsg(2)` with
 //! the kernel timestamp and drop counter), the simulated controller on a second socket of its
 //! own; and the same with `[can] bus_timing`, the sends through the `PacedBus` thread and a

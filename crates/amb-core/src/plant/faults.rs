@@ -24,6 +24,7 @@
 use super::amplifier::CoilFault;
 use super::imbalance::Unbalance;
 use super::station::StationShape;
+use super::Plant;
 
 /// What is wrong with one AMB axis's actuation; `Default` = healthy.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -307,6 +308,137 @@ impl Coast {
         *angle_rad = a0 + 0.5 * (w0 + w1) * h_s;
         *accel = (w1 - w0) / h_s;
         *speed_rad_s = w1;
+    }
+}
+
+/// The shell's fault inputs: set between steps, each a few stores.
+impl Plant {
+    /// Sets what is wrong with AMB axis `axis` (bearing-major, x then y); takes effect from
+    /// the next step ([`AxisFault::HEALTHY`] clears it). See [`AxisFault`] for how
+    /// each fault acts on the coil currents.
+    pub fn set_axis_fault(&mut self, axis: usize, fault: AxisFault) -> Result<(), FaultError> {
+        let a = index("AMB axis", axis, self.axes())?;
+        fault.validate()?;
+        self.axis_faults[a] = fault;
+        self.coils[2 * a].set_fault(fault.coil(0));
+        self.coils[2 * a + 1].set_fault(fault.coil(1));
+        Ok(())
+    }
+
+    /// The fault of AMB axis `axis` (None beyond the plant's axes).
+    pub fn axis_fault(&self, axis: usize) -> Option<AxisFault> {
+        self.axis_faults.get(axis).copied()
+    }
+
+    /// Base (seismic) acceleration of the frame that carries bearings, sensors and touchdown
+    /// bearings, m/s², fixed-frame x and y, held until changed: acts on the rotor as −m·a
+    /// (modal −a·Φᵀ M e); the plant's displacements stay relative to the frame.
+    pub fn set_base_acceleration(&mut self, ax_m_s2: f64, ay_m_s2: f64) -> Result<(), FaultError> {
+        let ax = finite("base acceleration x, m/s²", ax_m_s2)?;
+        let ay = finite("base acceleration y, m/s²", ay_m_s2)?;
+        self.faults.base_acceleration_m_s2 = (ax, ay);
+        Ok(())
+    }
+
+    /// The base acceleration in force, m/s².
+    pub fn base_acceleration_m_s2(&self) -> (f64, f64) {
+        self.faults.base_acceleration_m_s2
+    }
+
+    /// External force (fx, fy), N, at load station `load` (index into
+    /// [`PlantConfig::load_stations`](super::PlantConfig::load_stations)), held over every
+    /// step until changed: a shock impulse is a force over k steps, impulse F·k·h.
+    pub fn set_load(&mut self, load: usize, fx_n: f64, fy_n: f64) -> Result<(), FaultError> {
+        let j = index("load station", load, self.faults.counts().0)?;
+        let fx = finite("load x, N", fx_n)?;
+        let fy = finite("load y, N", fy_n)?;
+        self.faults.loads_n[j] = (fx, fy);
+        Ok(())
+    }
+
+    /// The force at load station `load`, N (None beyond the load stations).
+    pub fn load_n(&self, load: usize) -> Option<(f64, f64)> {
+        self.faults.loads_n.get(load).copied()
+    }
+
+    /// Scale of fault unbalance `j`
+    /// ([`PlantConfig::fault_unbalances`](super::PlantConfig::fault_unbalances)): 0 = absent
+    /// (the initial value), 1 = present (part loss); the force is scale·U·(φ'²…) as any
+    /// unbalance.
+    pub fn set_fault_unbalance(&mut self, j: usize, scale: f64) -> Result<(), FaultError> {
+        let j = index("fault unbalance", j, self.faults.counts().1)?;
+        if !(scale.is_finite() && scale >= 0.0) {
+            return Err(FaultError::OutOfRange {
+                what: "fault-unbalance scale (finite, ≥ 0)",
+                value: scale,
+            });
+        }
+        self.faults.unbalance_scale[j] = scale;
+        Ok(())
+    }
+
+    /// The scale of fault unbalance `j` (None beyond them).
+    pub fn fault_unbalance(&self, j: usize) -> Option<f64> {
+        self.faults.unbalance_scale.get(j).copied()
+    }
+
+    /// Displaces touchdown bearing `j`'s centre by (dx, dy), m (a rub: the catcher closes in
+    /// on the orbit; contact begins where the journal's distance from the displaced centre
+    /// exceeds the clearance).
+    pub fn set_touchdown_offset(
+        &mut self,
+        j: usize,
+        dx_m: f64,
+        dy_m: f64,
+    ) -> Result<(), FaultError> {
+        let j = index("touchdown bearing", j, self.touchdowns.len())?;
+        let dx = finite("touchdown offset x, m", dx_m)?;
+        let dy = finite("touchdown offset y, m", dy_m)?;
+        self.faults.touchdown_offset_m[j] = (dx, dy);
+        Ok(())
+    }
+
+    /// The centre offset of touchdown bearing `j`, m (None beyond them).
+    pub fn touchdown_offset_m(&self, j: usize) -> Option<(f64, f64)> {
+        self.faults.touchdown_offset_m.get(j).copied()
+    }
+
+    /// Trips the drive (`true`: it lets go of the rotor, whose spin then coasts under the
+    /// touchdown friction, see the module doc) or restores it (`false`: it follows the speed
+    /// command again from the speed reached); takes effect from the next step.
+    pub fn set_drive_tripped(&mut self, tripped: bool) {
+        self.coast.tripped = tripped;
+    }
+
+    /// Whether the drive is tripped.
+    pub fn drive_tripped(&self) -> bool {
+        self.coast.tripped
+    }
+
+    /// Energy the touchdown friction took from the spin since start, J (−∫ΣT·φ' dt; while
+    /// the drive runs, the drive supplies it).
+    pub fn spin_friction_work_j(&self) -> f64 {
+        self.coast.friction_work_j
+    }
+
+    /// True when any fault is in force (an axis fault, a mechanical one, the drive trip).
+    pub fn any_fault(&self) -> bool {
+        self.axis_faults.iter().any(|f| !f.is_healthy()) || self.faults.any() || self.coast.tripped
+    }
+
+    /// Clears every fault: healthy axes, no base acceleration, no loads, fault unbalances
+    /// absent, catchers centred, the drive restored.
+    pub fn clear_faults(&mut self) {
+        for a in 0..self.axes() {
+            self.axis_faults[a] = AxisFault::HEALTHY;
+            self.coils[2 * a].set_fault(AxisFault::HEALTHY.coil(0));
+            self.coils[2 * a + 1].set_fault(AxisFault::HEALTHY.coil(1));
+        }
+        self.faults.base_acceleration_m_s2 = (0.0, 0.0);
+        self.faults.loads_n.fill((0.0, 0.0));
+        self.faults.unbalance_scale.fill(0.0);
+        self.faults.touchdown_offset_m.fill((0.0, 0.0));
+        self.coast.tripped = false;
     }
 }
 

@@ -54,11 +54,14 @@ macro_rules! with_modes {
 pub mod amb;
 pub mod amplifier;
 pub mod bearing;
+mod config;
 pub mod cross_coupling;
 pub mod faults;
 pub mod imbalance;
 pub mod inner_damping;
 pub mod kernels;
+mod propagate;
+mod resolution;
 pub mod sensor;
 mod settle;
 pub mod station;
@@ -70,131 +73,22 @@ use rand_xoshiro::Xoshiro256PlusPlus;
 use crate::rotor::{ModalModel, StationKind};
 use crate::{ModelError, Result};
 use amplifier::{dead_zone, AmplifierConfig, CoilAmplifier, SampleLag};
-use bearing::{BearingConfig, BearingKind};
+use bearing::BearingKind;
+pub use config::{
+    AtStation, AxisCommand, DriveConfig, Outputs, PlantConfig, PlantFault, PlantInput, SensorConfig,
+};
 use cross_coupling::CrossCoupling;
-use faults::{AxisFault, Coast, FaultError, MechanicalFaults};
+use faults::{AxisFault, Coast, MechanicalFaults};
 use imbalance::Unbalance;
-use inner_damping::{InnerDamping, InnerDampingLaw};
+use inner_damping::InnerDamping;
 use kernels::Kernels;
-use sensor::{Channel, Reading, Sampler};
+use propagate::*;
+use resolution::integration_warnings;
+pub use resolution::EXPLICIT_OMEGA_H_LIMIT;
+use sensor::{Reading, Sampler};
 pub use settle::Settled;
 use station::{StationMotion, StationSet, StationShape};
 use touchdown::{ContactForce, TouchdownParams};
-
-/// A displacement sensor of the plant.
-#[derive(Debug, Clone, PartialEq)]
-pub struct SensorConfig {
-    /// Name of the sensor station in the modal model.
-    pub name: String,
-    /// The measurement channel (both axes alike), m.
-    pub channel: Channel,
-}
-
-/// A force element placed at a named station of the modal model.
-#[derive(Debug, Clone, PartialEq)]
-pub struct AtStation<T> {
-    /// Station kind in the modal model.
-    pub kind: StationKind,
-    /// Station name.
-    pub station: String,
-    /// The element.
-    pub element: T,
-}
-
-/// The drive that spins the rotor: follows the speed command at a limited acceleration.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct DriveConfig {
-    /// Largest angular acceleration, rad/s².
-    pub max_acceleration_rad_s2: f64,
-}
-
-/// Everything the plant needs besides the modal model.
-#[derive(Debug, Clone, PartialEq)]
-pub struct PlantConfig {
-    /// Sensor polling rate = step rate, Hz.
-    pub rate_hz: f64,
-    /// Integration substeps per step.
-    pub substeps: usize,
-    /// Bearings (names of bearing stations); AMB bearings own two axes each, x then y.
-    pub bearings: Vec<BearingConfig>,
-    /// Coil amplifiers.
-    pub amplifier: AmplifierConfig,
-    /// Displacement sensors.
-    pub sensors: Vec<SensorConfig>,
-    /// Coil-current measurement, A.
-    pub current_sensor: Channel,
-    /// Unbalances.
-    pub unbalances: Vec<AtStation<Unbalance>>,
-    /// Touchdown bearings.
-    pub touchdowns: Vec<AtStation<TouchdownParams>>,
-    /// Cross-coupled stiffnesses.
-    pub cross_couplings: Vec<AtStation<CrossCoupling>>,
-    /// Stations where the shell may apply external loads ([`Plant::set_load`]); default none.
-    pub load_stations: Vec<(StationKind, String)>,
-    /// Unbalances that appear only when a fault sets them ([`Plant::set_fault_unbalance`]):
-    /// part loss; absent at start. Default none.
-    pub fault_unbalances: Vec<AtStation<Unbalance>>,
-    /// Inner damping (None = off).
-    pub inner_damping: Option<InnerDampingLaw>,
-    /// Non-rotating (external) modal damping ratio ζ_e per mode (last value repeats; empty = 0).
-    pub external_damping_ratio: Vec<f64>,
-    /// Lateral gravity along −y, m/s² (0 for a vertical rotor).
-    pub gravity_m_s2: f64,
-    /// The drive.
-    pub drive: DriveConfig,
-    /// Seed of the sensor-noise generator.
-    pub seed: u64,
-}
-
-/// Command of one AMB axis: the coil references are bias ± control.
-#[derive(Debug, Clone, Copy, Default, PartialEq)]
-pub struct AxisCommand {
-    /// Bias current i₀ of both coils, A.
-    pub bias_a: f64,
-    /// Control current i_c, A (+ coil gets i₀ + i_c, − coil i₀ − i_c).
-    pub control_a: f64,
-}
-
-/// Inputs of one step.
-#[derive(Debug, Clone, Copy)]
-pub struct PlantInput<'a> {
-    /// One command per AMB axis (bearing-major, x then y), as the controller sent it.
-    pub axes: &'a [AxisCommand],
-    /// Drive speed command, rad/s.
-    pub speed_command_rad_s: f64,
-}
-
-/// A step that could not be completed: the runtime decides what to do.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, thiserror::Error)]
-pub enum PlantFault {
-    /// The state became NaN or infinite (a force model diverged).
-    #[error("plant state is not finite at step {step}")]
-    NonFinite {
-        /// Step counter when it was detected.
-        step: u64,
-    },
-    /// The input did not have one command per AMB axis.
-    #[error("expected {expected} axis commands, got {got}")]
-    InputSize {
-        /// Axes of the plant.
-        expected: usize,
-        /// Commands given.
-        got: usize,
-    },
-}
-
-/// Outputs sampled at the end of a step.
-#[derive(Debug, Clone)]
-pub struct Outputs {
-    /// Per sensor: x then y readings.
-    pub displacement: Box<[Reading]>,
-    /// Per AMB axis: + coil then − coil measured currents.
-    pub coil_current: Box<[Reading]>,
-    /// Per AMB axis: electromagnet force on the rotor, N.
-    pub amb_force_n: Box<[f64]>,
-    /// Per touchdown bearing: the last contact force.
-    pub contact: Box<[ContactForce]>,
-}
 
 #[derive(Clone)]
 struct Bearing {
@@ -316,23 +210,8 @@ impl Plant {
         let step_s = 1.0 / config.rate_hz;
         let substep_s = step_s / config.substeps as f64;
         let omega: Vec<f64> = model.omega_sq.iter().map(|w2| w2.sqrt()).collect();
-        let mut bearings = Vec::new();
         let mut stations = StationSet::new(n);
-        let mut axes = 0;
-        for b in &config.bearings {
-            let first_axis = axes;
-            if matches!(b.kind, BearingKind::Amb(_)) {
-                axes += 2;
-            }
-            let shape = shape_of(model, StationKind::Bearing, &b.name)?;
-            bearings.push(Bearing {
-                row: stations.row_of(&shape),
-                shape,
-                assigned: b.assigned_stiffness_n_per_m,
-                kind: b.kind,
-                first_axis,
-            });
-        }
+        let (bearings, axes) = place_bearings(model, config, &mut stations)?;
         let unbalances = place(model, &config.unbalances)?;
         let touchdowns = place(model, &config.touchdowns)?;
         let cross_couplings = place(model, &config.cross_couplings)?;
@@ -352,21 +231,7 @@ impl Plant {
             place(model, &config.fault_unbalances)?,
             config.touchdowns.len(),
         );
-        let sensors = config
-            .sensors
-            .iter()
-            .map(|s| {
-                Ok((
-                    shape_of(model, StationKind::Sensor, &s.name)?,
-                    Sampler::new(s.channel),
-                ))
-            })
-            .collect::<Result<Vec<_>>>()?;
-        let mut sensor_set = StationSet::new(n);
-        for (shape, _) in &sensors {
-            // One row per sensor (not shared: a sensor's index is its row).
-            sensor_set.push_row(shape);
-        }
+        let (sensors, sensor_set) = place_sensors(model, config)?;
         let zeta = |k: usize| {
             config
                 .external_damping_ratio
@@ -543,132 +408,6 @@ impl Plant {
         self.inner_damping_enabled = enabled && self.inner_damping.is_some();
         self.inner_f1.fill(0.0);
         self.inner_f2.fill(0.0);
-    }
-
-    /// Sets what is wrong with AMB axis `axis` (bearing-major, x then y); takes effect from
-    /// the next step ([`AxisFault::HEALTHY`] clears it). See [`faults::AxisFault`] for how
-    /// each fault acts on the coil currents.
-    pub fn set_axis_fault(&mut self, axis: usize, fault: AxisFault) -> Result<(), FaultError> {
-        let a = faults::index("AMB axis", axis, self.axes())?;
-        fault.validate()?;
-        self.axis_faults[a] = fault;
-        self.coils[2 * a].set_fault(fault.coil(0));
-        self.coils[2 * a + 1].set_fault(fault.coil(1));
-        Ok(())
-    }
-
-    /// The fault of AMB axis `axis` (None beyond the plant's axes).
-    pub fn axis_fault(&self, axis: usize) -> Option<AxisFault> {
-        self.axis_faults.get(axis).copied()
-    }
-
-    /// Base (seismic) acceleration of the frame that carries bearings, sensors and touchdown
-    /// bearings, m/s², fixed-frame x and y, held until changed: acts on the rotor as −m·a
-    /// (modal −a·Φᵀ M e); the plant's displacements stay relative to the frame.
-    pub fn set_base_acceleration(&mut self, ax_m_s2: f64, ay_m_s2: f64) -> Result<(), FaultError> {
-        let ax = faults::finite("base acceleration x, m/s²", ax_m_s2)?;
-        let ay = faults::finite("base acceleration y, m/s²", ay_m_s2)?;
-        self.faults.base_acceleration_m_s2 = (ax, ay);
-        Ok(())
-    }
-
-    /// The base acceleration in force, m/s².
-    pub fn base_acceleration_m_s2(&self) -> (f64, f64) {
-        self.faults.base_acceleration_m_s2
-    }
-
-    /// External force (fx, fy), N, at load station `load` (index into
-    /// [`PlantConfig::load_stations`]), held over every step until changed: a shock impulse is
-    /// a force over k steps, impulse F·k·h.
-    pub fn set_load(&mut self, load: usize, fx_n: f64, fy_n: f64) -> Result<(), FaultError> {
-        let j = faults::index("load station", load, self.faults.counts().0)?;
-        let fx = faults::finite("load x, N", fx_n)?;
-        let fy = faults::finite("load y, N", fy_n)?;
-        self.faults.loads_n[j] = (fx, fy);
-        Ok(())
-    }
-
-    /// The force at load station `load`, N (None beyond the load stations).
-    pub fn load_n(&self, load: usize) -> Option<(f64, f64)> {
-        self.faults.loads_n.get(load).copied()
-    }
-
-    /// Scale of fault unbalance `j` ([`PlantConfig::fault_unbalances`]): 0 = absent (the
-    /// initial value), 1 = present (part loss); the force is scale·U·(φ'²…) as any unbalance.
-    pub fn set_fault_unbalance(&mut self, j: usize, scale: f64) -> Result<(), FaultError> {
-        let j = faults::index("fault unbalance", j, self.faults.counts().1)?;
-        if !(scale.is_finite() && scale >= 0.0) {
-            return Err(FaultError::OutOfRange {
-                what: "fault-unbalance scale (finite, ≥ 0)",
-                value: scale,
-            });
-        }
-        self.faults.unbalance_scale[j] = scale;
-        Ok(())
-    }
-
-    /// The scale of fault unbalance `j` (None beyond them).
-    pub fn fault_unbalance(&self, j: usize) -> Option<f64> {
-        self.faults.unbalance_scale.get(j).copied()
-    }
-
-    /// Displaces touchdown bearing `j`'s centre by (dx, dy), m (a rub: the catcher closes in
-    /// on the orbit; contact begins where the journal's distance from the displaced centre
-    /// exceeds the clearance).
-    pub fn set_touchdown_offset(
-        &mut self,
-        j: usize,
-        dx_m: f64,
-        dy_m: f64,
-    ) -> Result<(), FaultError> {
-        let j = faults::index("touchdown bearing", j, self.touchdowns.len())?;
-        let dx = faults::finite("touchdown offset x, m", dx_m)?;
-        let dy = faults::finite("touchdown offset y, m", dy_m)?;
-        self.faults.touchdown_offset_m[j] = (dx, dy);
-        Ok(())
-    }
-
-    /// The centre offset of touchdown bearing `j`, m (None beyond them).
-    pub fn touchdown_offset_m(&self, j: usize) -> Option<(f64, f64)> {
-        self.faults.touchdown_offset_m.get(j).copied()
-    }
-
-    /// Trips the drive (`true`: it lets go of the rotor, whose spin then coasts under the
-    /// touchdown friction, see [`faults`]) or restores it (`false`: it follows the speed
-    /// command again from the speed reached); takes effect from the next step.
-    pub fn set_drive_tripped(&mut self, tripped: bool) {
-        self.coast.tripped = tripped;
-    }
-
-    /// Whether the drive is tripped.
-    pub fn drive_tripped(&self) -> bool {
-        self.coast.tripped
-    }
-
-    /// Energy the touchdown friction took from the spin since start, J (−∫ΣT·φ' dt; while
-    /// the drive runs, the drive supplies it).
-    pub fn spin_friction_work_j(&self) -> f64 {
-        self.coast.friction_work_j
-    }
-
-    /// True when any fault is in force (an axis fault, a mechanical one, the drive trip).
-    pub fn any_fault(&self) -> bool {
-        self.axis_faults.iter().any(|f| !f.is_healthy()) || self.faults.any() || self.coast.tripped
-    }
-
-    /// Clears every fault: healthy axes, no base acceleration, no loads, fault unbalances
-    /// absent, catchers centred, the drive restored.
-    pub fn clear_faults(&mut self) {
-        for a in 0..self.axes() {
-            self.axis_faults[a] = AxisFault::HEALTHY;
-            self.coils[2 * a].set_fault(AxisFault::HEALTHY.coil(0));
-            self.coils[2 * a + 1].set_fault(AxisFault::HEALTHY.coil(1));
-        }
-        self.faults.base_acceleration_m_s2 = (0.0, 0.0);
-        self.faults.loads_n.fill((0.0, 0.0));
-        self.faults.unbalance_scale.fill(0.0);
-        self.faults.touchdown_offset_m.fill((0.0, 0.0));
-        self.coast.tripped = false;
     }
 
     /// Outputs of the last step.
@@ -1004,72 +743,6 @@ impl Plant {
     }
 }
 
-/// Limit of ω·h for a force that the substep treats explicitly (held over the substep at its
-/// midpoint value): beyond it the coupling of that force is under-resolved.
-pub const EXPLICIT_OMEGA_H_LIMIT: f64 = 0.5;
-
-/// The integrator's limits, checked once at start-up (see ARCHITECTURE.md, "Integrator"):
-/// modes are propagated exactly at any rate, but forces are held over a substep, so a mode
-/// with ω_k·h > 0.5, a contact or bearing spring whose frequency on the rotor mass is that
-/// fast, or a mode above the Nyquist frequency of the polling rate are reported. (The relay
-/// amplifier needs no check: its switching instants are solved in closed form.)
-fn integration_warnings(model: &ModalModel, config: &PlantConfig, h: f64) -> Vec<String> {
-    let mut out = Vec::new();
-    for k in 0..model.modes() {
-        let wh = model.omega_sq[k].sqrt() * h;
-        let f = model.frequency_hz(k);
-        if wh > EXPLICIT_OMEGA_H_LIMIT {
-            out.push(format!(
-                "mode {} ({f:.1} Hz) is fast for the {:.1} µs substep (ω·h = {wh:.2} > {EXPLICIT_OMEGA_H_LIMIT}): its forced response is under-resolved; raise [loop] substeps or keep fewer modes",
-                k + 1,
-                h * 1e6
-            ));
-        }
-        if f > 0.5 * config.rate_hz {
-            out.push(format!(
-                "mode {} ({f:.1} Hz) lies above the Nyquist frequency of the {} Hz polling rate: the controller sees it aliased",
-                k + 1,
-                config.rate_hz
-            ));
-        }
-    }
-    let max_shape_sq = |kind: StationKind, name: &str| {
-        model
-            .station(kind, name)
-            .map_or(0.0, |s| s.shape.iter().map(|p| p * p).fold(0.0, f64::max))
-    };
-    let mut springs: Vec<(String, f64, f64)> = config
-        .touchdowns
-        .iter()
-        .map(|t| {
-            (
-                format!("touchdown at {}", t.station),
-                t.element.contact_stiffness_n_per_m,
-                max_shape_sq(t.kind, &t.station),
-            )
-        })
-        .collect();
-    for b in &config.bearings {
-        if let BearingKind::Linear {
-            stiffness_n_per_m, ..
-        } = b.kind
-        {
-            springs.push((
-                format!("linear bearing {}", b.name),
-                (stiffness_n_per_m - b.assigned_stiffness_n_per_m).abs(),
-                max_shape_sq(StationKind::Bearing, &b.name),
-            ));
-        }
-    }
-    for (what, k, phi2) in springs {
-        let wh = (k * phi2 / model.mass_kg).sqrt() * h;
-        if wh > EXPLICIT_OMEGA_H_LIMIT {
-            out.push(format!("{what}: stiffness {k:e} N/m gives ω·h = {wh:.2} > {EXPLICIT_OMEGA_H_LIMIT}; raise [loop] substeps"));
-        }
-    }
-    out
-}
-
 /// Which force evaluation of the substep.
 #[derive(Clone, Copy)]
 enum Stage {
@@ -1086,202 +759,53 @@ enum Span {
 }
 use Span::{Full, Half};
 
-/// Exact solution of x'' + ω²x = a (a constant) over a fixed interval Δt, per mode:
-/// x₁ = cos·x₀ + (sin/ω)·v₀ + ((1 − cos)/ω²)·a, v₁ = −ω·sin·x₀ + cos·v₀ + (sin/ω)·a.
-#[derive(Debug, Clone)]
-struct Propagator {
-    cos: Box<[f64]>,
-    sin_over_w: Box<[f64]>,
-    w_sin: Box<[f64]>,
-    one_minus_cos_over_w2: Box<[f64]>,
-}
-
-impl Propagator {
-    fn new(omega: &[f64], dt: f64) -> Self {
-        Propagator {
-            cos: omega.iter().map(|w| (w * dt).cos()).collect(),
-            sin_over_w: omega.iter().map(|w| (w * dt).sin() / w).collect(),
-            w_sin: omega.iter().map(|w| w * (w * dt).sin()).collect(),
-            // 2·sin²(ωΔt/2)/ω² avoids the cancellation of 1 − cos for slow modes.
-            one_minus_cos_over_w2: omega
-                .iter()
-                .map(|w| 2.0 * (0.5 * w * dt).sin().powi(2) / (w * w))
-                .collect(),
+/// The bearings in configuration order, each with its row in `stations`, and the number of
+/// AMB axes (two per AMB bearing, x then y).
+fn place_bearings(
+    model: &ModalModel,
+    config: &PlantConfig,
+    stations: &mut StationSet,
+) -> Result<(Vec<Bearing>, usize)> {
+    let mut bearings = Vec::new();
+    let mut axes = 0;
+    for b in &config.bearings {
+        let first_axis = axes;
+        if matches!(b.kind, BearingKind::Amb(_)) {
+            axes += 2;
         }
+        let shape = shape_of(model, StationKind::Bearing, &b.name)?;
+        bearings.push(Bearing {
+            row: stations.row_of(&shape),
+            shape,
+            assigned: b.assigned_stiffness_n_per_m,
+            kind: b.kind,
+            first_axis,
+        });
     }
+    Ok((bearings, axes))
 }
 
-/// The propagation of [`Plant::propagate`] for N modes (0: `n` read at run time): from the
-/// start state (C₁, C₁', C₂, C₂')₀ under the force (f1, f2) into (C₁, C₁', C₂, C₂'). Every
-/// slice a parameter of its own: the written ones are then known not to alias the read ones,
-/// and the loop vectorizes.
-#[allow(clippy::too_many_arguments)]
-#[inline(always)]
-fn propagate_modes<const N: usize>(
-    n: usize,
-    p: &Propagator,
-    x1_0: &[f64],
-    v1_0: &[f64],
-    x2_0: &[f64],
-    v2_0: &[f64],
-    f1: &[f64],
-    f2: &[f64],
-    x1: &mut [f64],
-    v1: &mut [f64],
-    x2: &mut [f64],
-    v2: &mut [f64],
-    inv_m: f64,
-) {
-    let n = if N > 0 { N } else { n };
-    let (cos, sin_w, w_sin, omc) = (
-        &p.cos[..n],
-        &p.sin_over_w[..n],
-        &p.w_sin[..n],
-        &p.one_minus_cos_over_w2[..n],
-    );
-    let (x1_0, v1_0, x2_0, v2_0) = (&x1_0[..n], &v1_0[..n], &x2_0[..n], &v2_0[..n]);
-    let (f1, f2) = (&f1[..n], &f2[..n]);
-    let (x1, v1, x2, v2) = (&mut x1[..n], &mut v1[..n], &mut x2[..n], &mut v2[..n]);
-    for k in 0..n {
-        let (a1, a2) = (f1[k] * inv_m, f2[k] * inv_m);
-        x1[k] = cos[k] * x1_0[k] + sin_w[k] * v1_0[k] + omc[k] * a1;
-        v1[k] = -w_sin[k] * x1_0[k] + cos[k] * v1_0[k] + sin_w[k] * a1;
-        x2[k] = cos[k] * x2_0[k] + sin_w[k] * v2_0[k] + omc[k] * a2;
-        v2[k] = -w_sin[k] * x2_0[k] + cos[k] * v2_0[k] + sin_w[k] * a2;
+/// The sensors with their samplers, and their stations one row per sensor (not shared: a
+/// sensor's index is its row).
+fn place_sensors(
+    model: &ModalModel,
+    config: &PlantConfig,
+) -> Result<(Vec<(StationShape, Sampler)>, StationSet)> {
+    let sensors = config
+        .sensors
+        .iter()
+        .map(|s| {
+            Ok((
+                shape_of(model, StationKind::Sensor, &s.name)?,
+                Sampler::new(s.channel),
+            ))
+        })
+        .collect::<Result<Vec<_>>>()?;
+    let mut sensor_set = StationSet::new(model.modes());
+    for (shape, _) in &sensors {
+        sensor_set.push_row(shape);
     }
-}
-
-/// Σ (x − x) over the state, N modes (0: `n` read at run time): 0 when every value is
-/// finite, NaN otherwise.
-#[allow(clippy::eq_op)] // x − x on purpose: NaN exactly when x is not finite.
-#[inline(never)]
-fn non_finite_sum<const N: usize>(n: usize, x1: &[f64], x2: &[f64], v1: &[f64], v2: &[f64]) -> f64 {
-    let n = if N > 0 { N } else { n };
-    let (x1, x2, v1, v2) = (&x1[..n], &x2[..n], &v1[..n], &v2[..n]);
-    let mut s = [0.0f64; 4];
-    for k in 0..n {
-        s[0] += x1[k] - x1[k];
-        s[1] += x2[k] - x2[k];
-        s[2] += v1[k] - v1[k];
-        s[3] += v2[k] - v2[k];
-    }
-    s[0] + s[1] + s[2] + s[3]
-}
-
-/// F₁ += a₁, F₂ += a₂ over N modes (0: `n` read at run time).
-#[inline(always)]
-fn add_into<const N: usize>(n: usize, a1: &[f64], a2: &[f64], f1: &mut [f64], f2: &mut [f64]) {
-    let n = if N > 0 { N } else { n };
-    let (a1, a2, f1, f2) = (&a1[..n], &a2[..n], &mut f1[..n], &mut f2[..n]);
-    for k in 0..n {
-        f1[k] += a1[k];
-        f2[k] += a2[k];
-    }
-}
-
-/// The start of every force evaluation, N modes (0: `n` read at run time): external damping
-/// and gravity, F₁ = −d·C₁', F₂ = g − d·C₂'.
-#[inline(always)]
-fn damping_and_gravity<const N: usize>(
-    n: usize,
-    damping: &[f64],
-    gravity: &[f64],
-    v1: &[f64],
-    v2: &[f64],
-    f1: &mut [f64],
-    f2: &mut [f64],
-) {
-    let n = if N > 0 { N } else { n };
-    let (damping, gravity, v1, v2) = (&damping[..n], &gravity[..n], &v1[..n], &v2[..n]);
-    let (f1, f2) = (&mut f1[..n], &mut f2[..n]);
-    for k in 0..n {
-        f1[k] = -damping[k] * v1[k];
-        f2[k] = gravity[k] - damping[k] * v2[k];
-    }
-}
-
-/// Gyroscopic forces, N modes (0: `n` read at run time): F₁ −= G·u₂, F₂ += G·u₁ with
-/// u = φ'·C' + φ''·C (into the scratch `u1`, `u2`); G column-major. Rows in blocks of 32
-/// (`lanes` 8: AVX-512), 16 (`lanes` ≥ 4: AVX2 and up), 8, 4, 2, 1 with their sums in
-/// registers over all columns; each sum from +0.0 over the columns in order, whatever the
-/// blocks.
-#[allow(clippy::too_many_arguments)]
-#[inline(always)]
-fn gyroscopic<const N: usize>(
-    n: usize,
-    g: &[f64],
-    (c1, c2, v1, v2): (&[f64], &[f64], &[f64], &[f64]),
-    (w, a): (f64, f64),
-    lanes: usize,
-    u1: &mut [f64],
-    u2: &mut [f64],
-    f1: &mut [f64],
-    f2: &mut [f64],
-) {
-    let n = if N > 0 { N } else { n };
-    let (c1, c2, v1, v2) = (&c1[..n], &c2[..n], &v1[..n], &v2[..n]);
-    let (u1, u2, f1, f2) = (&mut u1[..n], &mut u2[..n], &mut f1[..n], &mut f2[..n]);
-    let g = &g[..n * n];
-    for k in 0..n {
-        u2[k] = w * v2[k] + a * c2[k];
-        u1[k] = w * v1[k] + a * c1[k];
-    }
-    let mut r0 = 0;
-    // 32 rows (8 accumulators of 8 lanes) take a quarter of AVX-512's 32 registers; 16 rows
-    // (8 accumulators of 4 lanes) fill AVX2's 16 registers half, not SSE2's all.
-    if lanes >= 8 {
-        while r0 + 32 <= n {
-            gyroscopic_rows::<32>(n, g, r0, u1, u2, f1, f2);
-            r0 += 32;
-        }
-    }
-    if lanes >= 4 {
-        while r0 + 16 <= n {
-            gyroscopic_rows::<16>(n, g, r0, u1, u2, f1, f2);
-            r0 += 16;
-        }
-    }
-    while r0 + 8 <= n {
-        gyroscopic_rows::<8>(n, g, r0, u1, u2, f1, f2);
-        r0 += 8;
-    }
-    if r0 + 4 <= n {
-        gyroscopic_rows::<4>(n, g, r0, u1, u2, f1, f2);
-        r0 += 4;
-    }
-    if r0 + 2 <= n {
-        gyroscopic_rows::<2>(n, g, r0, u1, u2, f1, f2);
-        r0 += 2;
-    }
-    if r0 < n {
-        gyroscopic_rows::<1>(n, g, r0, u1, u2, f1, f2);
-    }
-}
-
-/// Rows r0 … r0 + B of [`gyroscopic`].
-#[inline(always)]
-fn gyroscopic_rows<const B: usize>(
-    n: usize,
-    g: &[f64],
-    r0: usize,
-    u1: &[f64],
-    u2: &[f64],
-    f1: &mut [f64],
-    f2: &mut [f64],
-) {
-    let (mut s1, mut s2) = ([0.0f64; B], [0.0f64; B]);
-    for ((col, &u1), &u2) in g.chunks_exact(n).zip(u1).zip(u2) {
-        let col: &[f64; B] = col[r0..r0 + B].try_into().expect("B rows");
-        for i in 0..B {
-            s1[i] += col[i] * u2;
-            s2[i] += col[i] * u1;
-        }
-    }
-    let (f1, f2) = (&mut f1[r0..r0 + B], &mut f2[r0..r0 + B]);
-    for i in 0..B {
-        f1[i] -= s1[i];
-        f2[i] += s2[i];
-    }
+    Ok((sensors, sensor_set))
 }
 
 /// Looks up the station of every placed element once, at start-up.

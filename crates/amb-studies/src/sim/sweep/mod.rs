@@ -1,7 +1,7 @@
 //! Parameter sweeps: the cartesian product of `--set KEY=V1,V2,…` value lists, the split of
 //! its variants into shards (`--shard K/N`: variants i with i mod N = K−1), the identity of a
 //! sweep (a hash of its content) and the merge of shard outputs back into one table. Pure
-//! bookkeeping; running the variants lives in `cli::sweep`.
+//! bookkeeping; running the variants lives in `run` (this module's `run.rs`).
 //!
 //! Variant numbering: the first `--set` varies slowest (row-major, like nested loops in the
 //! order given), so variant i of axes with lengths n₀…n_{m−1} has value index
