@@ -38,21 +38,7 @@ pub fn analyse(s: &Summary, names: &[String], cols: &[Vec<f64>]) -> Vec<FaultOut
     // First row at or after time t.
     let row = |t: f64| time.partition_point(|&x| x < t - 1e-12);
     let end_t = time.last().copied().unwrap_or(0.0);
-    // Activations: each start event with the next end event of the same fault.
-    let ev = &s.faults.events;
-    let mut acts: Vec<Activation> = ev
-        .iter()
-        .enumerate()
-        .filter(|(_, e)| e.active)
-        .map(|(k, e)| {
-            let end = ev[k + 1..]
-                .iter()
-                .find(|x| x.fault == e.fault && !x.active)
-                .map(|x| (x.step, x.time_s));
-            (e.fault, e.step, e.time_s, end)
-        })
-        .collect();
-    acts.sort_by_key(|a| a.1);
+    let acts = activations(s);
     let rate = s.rate_hz;
     let mut out = Vec::new();
     for (k, &(fi, start_step, start_s, end)) in acts.iter().enumerate() {
@@ -102,21 +88,7 @@ pub fn analyse(s: &Summary, names: &[String], cols: &[Vec<f64>]) -> Vec<FaultOut
             })
             .count() as u64;
         let next_step = (next_s * rate).round() as u64;
-        let trips: Vec<TripOutcome> = s
-            .supervision
-            .trips
-            .iter()
-            .filter(|t| t.step >= start_step && t.step < next_step)
-            .map(|t| TripOutcome {
-                cause: serde_json::to_value(t.cause)
-                    .ok()
-                    .and_then(|v| v.as_str().map(str::to_owned))
-                    .unwrap_or_default(),
-                time_s: t.time_s,
-                released_s: t.released_step.map(|r| r as f64 / rate),
-                safe_s: t.safe_s,
-            })
-            .collect();
+        let trips = trips_in(s, start_step..next_step);
         // A band below the state before the fault (a reading beyond the cap already) cannot
         // be come back into: the recovery is not judged.
         let judged = baseline.iter().zip(&band).all(|(b0, b)| b0 <= b);
@@ -132,37 +104,16 @@ pub fn analyse(s: &Summary, names: &[String], cols: &[Vec<f64>]) -> Vec<FaultOut
         let recovered_after_s = recovered_row
             .zip(end_s)
             .map(|(r, e)| (time[r] - e).max(0.0));
-        let trip_words = trips
-            .iter()
-            .map(|t| {
-                format!(
-                    "tripped ({}) at {:.3} s, {}",
-                    t.cause,
-                    t.time_s,
-                    t.released_s.map_or("not released".to_string(), |r| format!(
-                        "released at {r:.3} s ({:.3} s safe)",
-                        t.safe_s
-                    ))
-                )
-            })
-            .collect::<Vec<_>>()
-            .join("; ");
-        let recovery = match (end_s, recovered_after_s) {
-            (None, _) => "active to the end (no recovery to judge)".to_string(),
-            (Some(_), _) if !judged => format!(
-                "not judged: the rotor was beyond {BAND_CAP_FRACTION}·C_min before the fault \
-                 (peak {:.1} µm)",
-                baseline.iter().fold(0.0f64, |m, b| m.max(*b)) * 1e6
-            ),
-            (Some(_), Some(t)) if t == 0.0 && during.iter().zip(&band).all(|(d, b)| d <= b) => {
-                "stayed within the band".to_string()
-            }
-            (Some(_), Some(t)) => format!("recovered {:.1} ms after the end", t * 1e3),
-            (Some(_), None) if r_next <= r_end => {
-                "not judged (the next fault starts at its end)".to_string()
-            }
-            (Some(_), None) => "not recovered".to_string(),
-        };
+        let trip_words = trip_words(&trips);
+        let recovery = Recovery {
+            ended: end_s.is_some(),
+            judged,
+            recovered_after_s,
+            stayed_in_band: during.iter().zip(&band).all(|(d, b)| d <= b),
+            next_starts_at_end: r_next <= r_end,
+            baseline_peak_m: baseline.iter().fold(0.0f64, |m, b| m.max(*b)),
+        }
+        .words();
         let contact_words = match contacts {
             0 => String::new(),
             n => format!("{}; ", crate::words::count(n, "touchdown contact onset")),
@@ -196,6 +147,100 @@ pub fn analyse(s: &Summary, names: &[String], cols: &[Vec<f64>]) -> Vec<FaultOut
         });
     }
     out
+}
+
+/// Each fault's activations in order of start: (fault index, start step, start time s, the
+/// step and time of the next end event of the same fault).
+fn activations(s: &Summary) -> Vec<Activation> {
+    let ev = &s.faults.events;
+    let mut acts: Vec<Activation> = ev
+        .iter()
+        .enumerate()
+        .filter(|(_, e)| e.active)
+        .map(|(k, e)| {
+            let end = ev[k + 1..]
+                .iter()
+                .find(|x| x.fault == e.fault && !x.active)
+                .map(|x| (x.step, x.time_s));
+            (e.fault, e.step, e.time_s, end)
+        })
+        .collect();
+    acts.sort_by_key(|a| a.1);
+    acts
+}
+
+/// The supervisor's trips whose step lies in `steps`.
+fn trips_in(s: &Summary, steps: std::ops::Range<u64>) -> Vec<TripOutcome> {
+    s.supervision
+        .trips
+        .iter()
+        .filter(|t| steps.contains(&t.step))
+        .map(|t| TripOutcome {
+            cause: serde_json::to_value(t.cause)
+                .ok()
+                .and_then(|v| v.as_str().map(str::to_owned))
+                .unwrap_or_default(),
+            time_s: t.time_s,
+            released_s: t.released_step.map(|r| r as f64 / s.rate_hz),
+            safe_s: t.safe_s,
+        })
+        .collect()
+}
+
+/// "tripped (cause) at t s, released at … / not released", joined by "; ".
+fn trip_words(trips: &[TripOutcome]) -> String {
+    trips
+        .iter()
+        .map(|t| {
+            format!(
+                "tripped ({}) at {:.3} s, {}",
+                t.cause,
+                t.time_s,
+                t.released_s.map_or("not released".to_string(), |r| format!(
+                    "released at {r:.3} s ({:.3} s safe)",
+                    t.safe_s
+                ))
+            )
+        })
+        .collect::<Vec<_>>()
+        .join("; ")
+}
+
+/// What the readings after a fault say of its recovery.
+struct Recovery {
+    /// The fault ended before the run did.
+    ended: bool,
+    /// The band was above the state before the fault (see `analyse`).
+    judged: bool,
+    /// From the fault's end until every reading stayed in its band, s.
+    recovered_after_s: Option<f64>,
+    /// No reading left its band while the fault was active.
+    stayed_in_band: bool,
+    /// The next fault starts at this one's end: no window after it.
+    next_starts_at_end: bool,
+    /// The largest reading before the fault, m.
+    baseline_peak_m: f64,
+}
+
+impl Recovery {
+    fn words(&self) -> String {
+        match (self.ended, self.recovered_after_s) {
+            (false, _) => "active to the end (no recovery to judge)".to_string(),
+            (true, _) if !self.judged => format!(
+                "not judged: the rotor was beyond {BAND_CAP_FRACTION}·C_min before the fault \
+                 (peak {:.1} µm)",
+                self.baseline_peak_m * 1e6
+            ),
+            (true, Some(t)) if t == 0.0 && self.stayed_in_band => {
+                "stayed within the band".to_string()
+            }
+            (true, Some(t)) => format!("recovered {:.1} ms after the end", t * 1e3),
+            (true, None) if self.next_starts_at_end => {
+                "not judged (the next fault starts at its end)".to_string()
+            }
+            (true, None) => "not recovered".to_string(),
+        }
+    }
 }
 
 /// The event counts of one run, by name.

@@ -430,9 +430,8 @@ pub fn run(args: &Rehearsal) -> Result<Outcome> {
     );
     std::fs::create_dir_all(&args.out).map_err(|e| Error::io(&args.out, e))?;
     let stop = Arc::new(AtomicBool::new(false));
-    let mut totals: BTreeMap<String, u64> = BTreeMap::new();
-    let mut worst: BTreeMap<String, f64> = BTreeMap::new();
-    let (mut runs, mut crashed, mut rows_lost, mut round) = (0u64, 0u64, 0u64, 0u64);
+    let mut tally = Tally::default();
+    let mut round = 0u64;
     let mut last_round = Vec::new();
     loop {
         let mut this_round = Vec::new();
@@ -442,37 +441,7 @@ pub fn run(args: &Rehearsal) -> Result<Outcome> {
             }
             let dir = args.out.join(&sc.name);
             let r = rehearse_one(&setup, file, sc, &dir, &stop, round);
-            runs += 1;
-            crashed += u64::from(!r.completed);
-            rows_lost += r.rows_lost;
-            for (k, v) in &r.events {
-                *totals.entry(k.clone()).or_default() += v;
-            }
-            *totals.entry("bus.foreign_frames".into()).or_default() +=
-                r.foreign_frames.unwrap_or(0);
-            if let Some(s) = &r.summary {
-                for (k, v) in [
-                    ("overruns per run", s.overruns as f64),
-                    ("compute p99.9, µs", s.compute_us.p999),
-                    ("compute max, µs", s.compute_us.max),
-                    ("wake-up latency p99, µs", s.latency_us.p99),
-                    ("wake-up latency max, µs", s.latency_us.max),
-                    ("loop delay τ p99, µs", s.loop_delay.tau_us.p99),
-                    // Percentiles above the histograms' range read the maximum: counted.
-                    (
-                        "wake-up latency samples above its range",
-                        s.latency_us.above_range as f64,
-                    ),
-                    (
-                        "compute samples above its range",
-                        s.compute_us.above_range as f64,
-                    ),
-                    ("kernel drops per run", s.rx.kernel_drops as f64),
-                ] {
-                    let w = worst.entry(k.into()).or_insert(0.0);
-                    *w = w.max(v);
-                }
-            }
+            tally.add(&r);
             tracing::info!(
                 "{} (round {}): {}",
                 r.scenario,
@@ -507,12 +476,12 @@ pub fn run(args: &Rehearsal) -> Result<Outcome> {
         rate_hz,
         criteria: criteria(),
         rounds: round,
-        runs,
-        crashed,
-        rows_lost,
+        runs: tally.runs,
+        crashed: tally.crashed,
+        rows_lost: tally.rows_lost,
         wall_s: wall.elapsed().as_secs_f64(),
-        totals,
-        worst,
+        totals: tally.totals,
+        worst: tally.worst,
         last_round,
     };
     let json = serde_json::to_string_pretty(&report).map_err(|e| Error::json("report", e))?;
@@ -528,6 +497,52 @@ pub fn run(args: &Rehearsal) -> Result<Outcome> {
         report,
         report_md: mpath,
     })
+}
+
+/// What the runs of a rehearsal add up to: counts over every run, and the worst figures.
+#[derive(Default)]
+struct Tally {
+    runs: u64,
+    crashed: u64,
+    rows_lost: u64,
+    totals: BTreeMap<String, u64>,
+    worst: BTreeMap<String, f64>,
+}
+
+impl Tally {
+    fn add(&mut self, r: &ScenarioReport) {
+        self.runs += 1;
+        self.crashed += u64::from(!r.completed);
+        self.rows_lost += r.rows_lost;
+        for (k, v) in &r.events {
+            *self.totals.entry(k.clone()).or_default() += v;
+        }
+        *self.totals.entry("bus.foreign_frames".into()).or_default() +=
+            r.foreign_frames.unwrap_or(0);
+        if let Some(s) = &r.summary {
+            for (k, v) in [
+                ("overruns per run", s.overruns as f64),
+                ("compute p99.9, µs", s.compute_us.p999),
+                ("compute max, µs", s.compute_us.max),
+                ("wake-up latency p99, µs", s.latency_us.p99),
+                ("wake-up latency max, µs", s.latency_us.max),
+                ("loop delay τ p99, µs", s.loop_delay.tau_us.p99),
+                // Percentiles above the histograms' range read the maximum: counted.
+                (
+                    "wake-up latency samples above its range",
+                    s.latency_us.above_range as f64,
+                ),
+                (
+                    "compute samples above its range",
+                    s.compute_us.above_range as f64,
+                ),
+                ("kernel drops per run", s.rx.kernel_drops as f64),
+            ] {
+                let w = self.worst.entry(k.into()).or_insert(0.0);
+                *w = w.max(v);
+            }
+        }
+    }
 }
 
 /// The JUnit suites of a rehearsal: per scenario of the last round, a case for the run having

@@ -311,93 +311,139 @@ pub const CONSTANT_SPEED_HZ: f64 = 0.5;
 /// below [`CONSTANT_SPEED_HZ`]) the spectrum of each sensor's x over the second half instead;
 /// the orbits of the last second, with equal axis scales.
 pub fn charts(run: &Run) -> Vec<(&'static str, Chart)> {
-    let names: Vec<&str> = run
-        .summary
-        .peak_displacement_m
-        .keys()
-        .map(|s| s.as_str())
-        .collect();
-    let title = |what: &str| format!("{} / {}: {what}", run.summary.rig, run.summary.scenario);
-    let color = |j: usize| PALETTE[2 + j % (PALETTE.len() - 2)];
-    let um = 1e6;
+    let charts = Charts::of(run);
     let mut out = Vec::new();
-    // Displacement: one panel per sensor with its x and y (a horizontal rotor's sag is in y),
-    // x solid and y dashed and thinner, so neither hides the other where they overlap (a
-    // dense trace of y shows x between its dashes).
-    let mut panels: Vec<Chart> = names
-        .iter()
-        .enumerate()
-        .map(|(j, name)| {
-            let axis = |k: usize| -> Vec<(f64, f64)> {
-                run.rows
-                    .iter()
-                    .map(|r| (r[0], r[3 + 2 * j + k] * um))
-                    .collect()
-            };
-            Chart {
-                title: title(&format!("{name} sensor displacement")),
-                x_label: "time [s]".into(),
-                y_label: "displacement [µm]".into(),
-                curves: vec![
-                    Curve::line(format!("{name} sensor, x"), PALETTE[2], axis(0)),
-                    Curve {
-                        width: 1,
-                        ..Curve::line(format!("{name} sensor, y"), PALETTE[3], axis(1))
-                            .with_stroke(Stroke::Dashed)
-                    },
-                ],
-                ..Chart::default()
-            }
-        })
-        .collect();
-    if !panels.is_empty() {
-        let mut first = panels.remove(0);
-        first.below = panels;
-        out.push(("displacement", first));
+    if let Some(chart) = charts.displacement() {
+        out.push(("displacement", chart));
     }
     let speed = run.rows.iter().map(|r| r[1]);
     let (lo, hi) = speed.fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), v| {
         (a.min(v), b.max(v))
     });
     if hi - lo < CONSTANT_SPEED_HZ && run.rows.len() >= 8 {
+        out.push(("spectrum", charts.spectrum(0.5 * (lo + hi))));
+    } else {
+        out.push(("amplitude_vs_speed", charts.amplitude_vs_speed()));
+    }
+    out.push(("orbits", charts.orbits()));
+    out
+}
+
+/// The pictures of one run, a function each; the sensors are named as in its summary.
+struct Charts<'a> {
+    run: &'a Run,
+    names: Vec<&'a str>,
+}
+
+/// Micrometres per metre.
+const UM: f64 = 1e6;
+
+impl<'a> Charts<'a> {
+    fn of(run: &'a Run) -> Self {
+        let names = run
+            .summary
+            .peak_displacement_m
+            .keys()
+            .map(|s| s.as_str())
+            .collect();
+        Charts { run, names }
+    }
+
+    fn title(&self, what: &str) -> String {
+        format!(
+            "{} / {}: {what}",
+            self.run.summary.rig, self.run.summary.scenario
+        )
+    }
+
+    fn color(j: usize) -> (u8, u8, u8) {
+        PALETTE[2 + j % (PALETTE.len() - 2)]
+    }
+
+    /// One panel per sensor with its x and y (a horizontal rotor's sag is in y), x solid and
+    /// y dashed and thinner, so neither hides the other where they overlap (a dense trace of
+    /// y shows x between its dashes). None without sensors.
+    fn displacement(&self) -> Option<Chart> {
+        let (run, names, um) = (self.run, &self.names, UM);
+        let title = |what: &str| self.title(what);
+        let mut panels: Vec<Chart> = names
+            .iter()
+            .enumerate()
+            .map(|(j, name)| {
+                let axis = |k: usize| -> Vec<(f64, f64)> {
+                    run.rows
+                        .iter()
+                        .map(|r| (r[0], r[3 + 2 * j + k] * um))
+                        .collect()
+                };
+                Chart {
+                    title: title(&format!("{name} sensor displacement")),
+                    x_label: "time [s]".into(),
+                    y_label: "displacement [µm]".into(),
+                    curves: vec![
+                        Curve::line(format!("{name} sensor, x"), PALETTE[2], axis(0)),
+                        Curve {
+                            width: 1,
+                            ..Curve::line(format!("{name} sensor, y"), PALETTE[3], axis(1))
+                                .with_stroke(Stroke::Dashed)
+                        },
+                    ],
+                    ..Chart::default()
+                }
+            })
+            .collect();
+        if panels.is_empty() {
+            return None;
+        }
+        let mut first = panels.remove(0);
+        first.below = panels;
+        Some(first)
+    }
+
+    /// The spectrum of each sensor's x over the second half of a run at constant speed.
+    fn spectrum(&self, speed_hz: f64) -> Chart {
+        let (run, names, um) = (self.run, &self.names, UM);
+        let title = |what: &str| self.title(what);
+        let color = Self::color;
         let dt = run.rows[1][0] - run.rows[0][0];
         let rate_hz = 1.0 / dt.max(1e-12);
         let half = &run.rows[run.rows.len() / 2..];
-        let speed_hz = 0.5 * (lo + hi);
         let f_max = (4.0 * speed_hz).max(50.0).min(0.5 * rate_hz);
-        out.push((
-            "spectrum",
-            Chart {
-                title: title(&format!(
-                    "spectrum of sensor x at {speed_hz:.2} Hz (second half, Hann)"
-                )),
-                x_label: "frequency [Hz]".into(),
-                y_label: "amplitude [µm]".into(),
-                curves: names
-                    .iter()
-                    .enumerate()
-                    .map(|(j, name)| {
-                        let x: Vec<f64> = half.iter().map(|r| r[3 + 2 * j]).collect();
-                        let pts = analysis::spectrum(&x, rate_hz)
-                            .into_iter()
-                            .filter(|p| p.0 <= f_max)
-                            .map(|p| (p.0, p.1 * um))
-                            .collect();
-                        Curve::line(format!("{name} sensor, x"), color(j), pts)
-                    })
-                    .collect(),
-                vlines: vec![VLine {
-                    x: speed_hz,
-                    group: format!("rotation frequency {speed_hz:.2} Hz"),
-                    color: (0, 0, 0),
-                }],
-                ..Chart::default()
-            },
-        ));
-    } else {
-        // Per sensor the largest radius (dotted: it holds the static offset, e.g. of the
-        // amplifier's dead space, or a horizontal rotor's sag) and beside it the 1× amplitude
-        // (solid), as a run-up is read.
+        Chart {
+            title: title(&format!(
+                "spectrum of sensor x at {speed_hz:.2} Hz (second half, Hann)"
+            )),
+            x_label: "frequency [Hz]".into(),
+            y_label: "amplitude [µm]".into(),
+            curves: names
+                .iter()
+                .enumerate()
+                .map(|(j, name)| {
+                    let x: Vec<f64> = half.iter().map(|r| r[3 + 2 * j]).collect();
+                    let pts = analysis::spectrum(&x, rate_hz)
+                        .into_iter()
+                        .filter(|p| p.0 <= f_max)
+                        .map(|p| (p.0, p.1 * um))
+                        .collect();
+                    Curve::line(format!("{name} sensor, x"), color(j), pts)
+                })
+                .collect(),
+            vlines: vec![VLine {
+                x: speed_hz,
+                group: format!("rotation frequency {speed_hz:.2} Hz"),
+                color: (0, 0, 0),
+            }],
+            ..Chart::default()
+        }
+    }
+
+    /// Per sensor the largest radius (dotted: it holds the static offset, e.g. of the
+    /// amplifier's dead space, or a horizontal rotor's sag) and beside it the 1× amplitude
+    /// (solid), as a run-up is read; the ISO 14839-2 zone limits across the speed range.
+    fn amplitude_vs_speed(&self) -> Chart {
+        let (run, names, um) = (self.run, &self.names, UM);
+        let title = |what: &str| self.title(what);
+        let color = Self::color;
         let column = |k: usize| -> Vec<f64> { run.rows.iter().map(|r| r[k]).collect() };
         let (time, speed) = (column(0), column(1));
         let mut curves = Vec::new();
@@ -421,18 +467,14 @@ pub fn charts(run: &Run) -> Vec<(&'static str, Chart)> {
             );
             curves.push(Curve::line(format!("{name} sensor, 1×"), color(j), sync));
         }
-        out.push((
-            "amplitude_vs_speed",
-            Chart {
-                title: title("amplitude vs rotation frequency"),
-                x_label: "rotation frequency [Hz]".into(),
-                y_label: format!("per {AMPLITUDE_BIN_HZ} Hz: largest radius, 1× [µm]"),
-                curves,
-                ..Chart::default()
-            },
-        ));
+        let mut chart = Chart {
+            title: title("amplitude vs rotation frequency"),
+            x_label: "rotation frequency [Hz]".into(),
+            y_label: format!("per {AMPLITUDE_BIN_HZ} Hz: largest radius, 1× [µm]"),
+            curves,
+            ..Chart::default()
+        };
         // The ISO 14839-2 zone limits across the speed range.
-        let chart = &mut out.last_mut().expect("just pushed").1;
         let (lo, hi) = chart
             .curves
             .iter()
@@ -456,15 +498,19 @@ pub fn charts(run: &Run) -> Vec<(&'static str, Chart)> {
                 );
             }
         }
+        chart
     }
-    // Orbits: the last second of each sensor's (x, y).
-    let rows_per_s = run.rows.len() as f64 / run.summary.simulated_s.max(1e-9);
-    let tail = &run.rows[run
-        .rows
-        .len()
-        .saturating_sub((rows_per_s.ceil() as usize).max(2))..];
-    out.push((
-        "orbits",
+
+    /// The last second of each sensor's (x, y).
+    fn orbits(&self) -> Chart {
+        let (run, names, um) = (self.run, &self.names, UM);
+        let title = |what: &str| self.title(what);
+        let color = Self::color;
+        let rows_per_s = run.rows.len() as f64 / run.summary.simulated_s.max(1e-9);
+        let tail = &run.rows[run
+            .rows
+            .len()
+            .saturating_sub((rows_per_s.ceil() as usize).max(2))..];
         Chart {
             title: title("orbits, last second"),
             x_label: "x [µm]".into(),
@@ -482,9 +528,8 @@ pub fn charts(run: &Run) -> Vec<(&'static str, Chart)> {
                 .collect(),
             equal_aspect: true,
             ..Chart::default()
-        },
-    ));
-    out
+        }
+    }
 }
 
 /// Writes the [`charts`] of a run (PNG and SVG) into `dir`; returns the file stems.
