@@ -26,6 +26,12 @@ pub struct DemoArgs {
     /// lock-step; takes the scenario's 4 s of wall time.
     #[arg(long)]
     pub realtime: bool,
+    /// Run in real time until Ctrl-C or SIGTERM with the live panel (at --http, default
+    /// 127.0.0.1:8686) and faults to start from it; writes only summary.json.
+    #[arg(long)]
+    pub live: bool,
+    #[command(flatten)]
+    pub http: super::HttpArgs,
 }
 
 /// Runs the command.
@@ -35,6 +41,8 @@ pub fn run(args: &DemoArgs) -> Result<()> {
         rig: args.rig.clone(),
         iface: args.iface.clone(),
         realtime: args.realtime,
+        live: args.live,
+        panel: args.http.setup(args.live)?,
     })?;
     if !super::quiet() {
         super::print_stdout(&outcome.text());

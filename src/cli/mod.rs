@@ -159,6 +159,42 @@ pub fn usage_error_text(e: &clap::Error, args: impl Iterator<Item = String>) -> 
     }
 }
 
+/// The live panel's flags (docs/api.md).
+#[derive(Debug, Clone, clap::Args)]
+pub struct HttpArgs {
+    /// Serve the live panel and its API at ADDR (127.0.0.1:8686 when given alone); prints its
+    /// URL, with the command token, on stdout.
+    #[arg(long, value_name = "ADDR", num_args = 0..=1,
+          default_missing_value = amb_emu::panel::DEFAULT_ADDR)]
+    pub http: Option<String>,
+    /// Let --http listen on an address other than loopback (prefer an SSH tunnel:
+    /// ssh -L 8686:127.0.0.1:8686 BENCH).
+    #[arg(long)]
+    pub http_allow_remote: bool,
+}
+
+impl HttpArgs {
+    /// The panel to serve: as asked, or at the default address when `always`.
+    pub fn setup(&self, always: bool) -> Result<Option<amb_emu::session::PanelSetup>> {
+        let addr = match &self.http {
+            Some(a) => a.as_str(),
+            None if always => amb_emu::panel::DEFAULT_ADDR,
+            None => return Ok(None),
+        };
+        let config = amb_emu::panel::PanelConfig::parse(addr, self.http_allow_remote)?;
+        let shown = std::sync::atomic::AtomicBool::new(false);
+        Ok(Some(amb_emu::session::PanelSetup {
+            config,
+            // Once per command, though a rehearsal serves it for each of its runs.
+            announce: std::sync::Arc::new(move |url: &str| {
+                if !shown.swap(true, std::sync::atomic::Ordering::Relaxed) {
+                    print_stdout(&format!("panel: {url}"));
+                }
+            }),
+        }))
+    }
+}
+
 /// Runs the parsed command line.
 pub fn run(cli: Cli) -> Result<()> {
     QUIET.store(cli.quiet > 0, std::sync::atomic::Ordering::Relaxed);

@@ -120,6 +120,8 @@ pub struct RunArgs {
     /// scenario).
     #[arg(long, value_name = "FILE")]
     pub junit: Option<PathBuf>,
+    #[command(flatten)]
+    pub http: super::HttpArgs,
 }
 
 /// The summary of `amb-hil run`: the loop's figures and, with `--log`, the writer's.
@@ -222,6 +224,7 @@ pub fn run(args: &RunArgs) -> Result<()> {
     }
     let mut session = Session::new(&rig, &init, cfg, Bus::named(&iface));
     session.log = args.log.clone();
+    session.panel = args.http.setup(false)?;
     session.host = Host::Service(ServiceHost {
         rt: setup,
         notify_systemd: true,

@@ -6,6 +6,7 @@
 //! wires every run. It knows no command line and prints nothing to stdout.
 
 pub mod faults;
+pub mod panel;
 pub mod runtime;
 pub mod session;
 pub mod supervision;

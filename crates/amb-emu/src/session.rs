@@ -20,6 +20,7 @@ use amb_can::transport::{loopback_pair, Loopback, SocketCan, Transport};
 use amb_rig::config::Rig;
 use amb_rig::scenario::Scenario;
 
+use crate::panel::{self, PanelConfig, PanelServer, RigView, TouchdownView};
 use crate::runtime::clock::MonotonicClock;
 use crate::runtime::excitation::Injection;
 use crate::runtime::notify::{NoNotifier, Notifier, SdNotifier};
@@ -110,6 +111,25 @@ pub struct ServiceHost {
     pub operator: Option<OperatorSource>,
 }
 
+/// The live panel of a session (`--http`); one per front end, cloned into each of its
+/// sessions (a rehearsal's runs share the address and the token).
+#[derive(Clone)]
+pub struct PanelSetup {
+    /// Where and how it listens.
+    pub config: PanelConfig,
+    /// Called each time it listens, with its URL (the command token in the fragment): the
+    /// front end shows it to its user. The library never logs it.
+    pub announce: Arc<dyn Fn(&str) + Send + Sync>,
+}
+
+impl std::fmt::Debug for PanelSetup {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("PanelSetup")
+            .field("config", &self.config)
+            .finish_non_exhaustive()
+    }
+}
+
 /// What a session leaves behind.
 #[derive(Debug)]
 pub struct Outcome {
@@ -146,6 +166,8 @@ pub struct Session<'a> {
     /// Set from outside to stop the run at the next period (the service also sets it on a
     /// signal).
     pub stop: Arc<AtomicBool>,
+    /// The live panel and its API (None: none).
+    pub panel: Option<PanelSetup>,
 }
 
 impl<'a> Session<'a> {
@@ -163,6 +185,7 @@ impl<'a> Session<'a> {
             host: Host::InProcess,
             injection: None,
             stop: Arc::new(AtomicBool::new(false)),
+            panel: None,
         }
     }
 
@@ -222,9 +245,21 @@ impl<'a> Session<'a> {
             }
             None => (Sinks::default(), None),
         };
+        let mut sinks = sinks;
+        let panel = match self.panel {
+            Some(setup) => Some(start_panel(
+                setup,
+                rate,
+                self.rig,
+                self.scenario,
+                &mut emu,
+                &live,
+                &mut sinks,
+            )?),
+            None => None,
+        };
         let (result, injection) = match self.host {
             Host::InProcess => {
-                let mut sinks = sinks;
                 let r = emu.run(&mut Io {
                     transport: transport.as_mut(),
                     clock: &MonotonicClock,
@@ -246,7 +281,6 @@ impl<'a> Session<'a> {
                 };
                 let (inj_tx, inj_rx) = std::sync::mpsc::channel();
                 let (stop_l, live_l, setup) = (self.stop.clone(), live.clone(), host.rt);
-                let mut sinks = sinks;
                 let notifier: Box<dyn Notifier> = if host.notify_systemd {
                     Box::new(SdNotifier::from_env())
                 } else {
@@ -281,6 +315,13 @@ impl<'a> Session<'a> {
                 (r, inj_rx.try_recv().ok().flatten())
             }
         };
+        if let Some(p) = panel {
+            let summary = result
+                .as_ref()
+                .ok()
+                .and_then(|s| serde_json::to_string(s).ok());
+            p.finish(summary);
+        }
         let sim_controller = background.finish()?;
         let written = match writer {
             Some(w) => Some(w.finish()?),
@@ -293,6 +334,71 @@ impl<'a> Session<'a> {
             injection,
         })
     }
+}
+
+/// Starts the panel of `setup`: the loop feeds it decimated rows and takes its commands.
+fn start_panel(
+    setup: PanelSetup,
+    rate: f64,
+    rig: &Rig,
+    scenario: &Scenario,
+    emu: &mut Emulator,
+    live: &Arc<Live>,
+    sinks: &mut Sinks,
+) -> Result<PanelServer> {
+    let every = (rate / panel::SAMPLE_HZ).round().max(1.0) as u64;
+    let (ring, feed) = rtrb::RingBuffer::new(panel::RING_ROWS);
+    sinks.attach_panel(ring, every);
+    let (rx, tx) = operator::channel(emu.fault_names(), live.clone(), rate);
+    emu.attach_operator(rx);
+    let channels = panel::channels_of(&emu.telemetry_header());
+    let stations = |prefix: &str| -> Vec<String> {
+        channels
+            .iter()
+            .filter_map(|c| c.name.strip_prefix(prefix)?.strip_suffix("_x"))
+            .map(str::to_string)
+            .collect()
+    };
+    let touchdowns: Vec<TouchdownView> = rig
+        .plant_config()?
+        .touchdowns
+        .iter()
+        .map(|t| TouchdownView {
+            station: t.station.clone(),
+            clearance_m: t.element.clearance_m,
+        })
+        .collect();
+    let clearance_m = touchdowns.iter().map(|t| t.clearance_m).reduce(f64::min);
+    let zone_limits_m = clearance_m
+        .map(|c| {
+            ["A/B", "B/C", "C/D"]
+                .iter()
+                .zip(amb_rig::zones::VIBRATION_LIMITS)
+                .map(|(n, f)| (n.to_string(), f * c))
+                .collect()
+        })
+        .unwrap_or_default();
+    let view = RigView {
+        rig: rig.name.clone(),
+        scenario: scenario.name.clone(),
+        interface: format!(
+            "{}.{}",
+            amb_can::version::INTERFACE.major,
+            amb_can::version::INTERFACE.minor
+        ),
+        rate_hz: rate,
+        sample_hz: rate / every as f64,
+        clearance_m,
+        zone_limits_m,
+        sensors: stations("sensor_"),
+        bearings: stations("command_"),
+        touchdowns,
+        faults: emu.fault_names(),
+        channels,
+    };
+    let server = PanelServer::start(&setup.config, view, live.clone(), Some(tx), feed)?;
+    (setup.announce)(&server.url());
+    Ok(server)
 }
 
 /// The session's helper threads besides the loop and the writer.

@@ -9,7 +9,7 @@ use std::time::Instant;
 use amb_can::transport::iface_up;
 use amb_emu::runtime::sim_controller::PeerConfig;
 use amb_emu::runtime::{LoopConfig, Pacing, Summary};
-use amb_emu::session::{Bus, Session};
+use amb_emu::session::{Bus, Host, PanelSetup, ServiceHost, Session};
 use amb_emu::telemetry::Table;
 use amb_rig::builtin;
 use amb_rig::config::{load_rig, Override};
@@ -29,7 +29,37 @@ pub struct Demo {
     pub iface: String,
     /// Real time instead of lock-step.
     pub realtime: bool,
+    /// Run in real time until stopped (SIGINT, SIGTERM), with operator-started faults and no
+    /// files but the summary: a run to watch on the panel.
+    pub live: bool,
+    /// The live panel (`--http`, and always with `live`).
+    pub panel: Option<PanelSetup>,
 }
+
+/// The faults of `demo --live`, started and cleared from the panel (none starts by itself).
+const LIVE_FAULTS: &str = r#"
+[scenario]
+name = "demo-live faults"
+duration_s = 1.0
+
+[[fault]]
+name = "upper x offset 20 um"
+kind = "sensor.offset"
+target = "sensor.upper.x"
+offset_m = 20e-6
+
+[[fault]]
+name = "lower noise burst 5 um rms"
+kind = "sensor.noise"
+target = "sensor.lower"
+noise_m = 5e-6
+
+[[fault]]
+name = "upper x stuck at 0"
+kind = "sensor.stuck"
+target = "sensor.upper.x"
+value_m = 0.0
+"#;
 
 /// What a demo left behind.
 #[derive(Debug)]
@@ -48,12 +78,29 @@ pub struct Outcome {
     pub telemetry_rows: u64,
     /// The pictures' file stems.
     pub plots: Vec<&'static str>,
+    /// A `--live` demo (no telemetry, no pictures).
+    pub live: bool,
 }
 
 impl Outcome {
     /// The line for people.
     pub fn text(&self) -> String {
         let s = &self.summary;
+        if self.live {
+            return format!(
+                "demo --live over {}: {} steps ({:.1} s simulated) in {:.1} s wall; controller \
+                 answered {} frames; touchdown contacts {}, watchdog trips {}\n  wrote {}: \
+                 summary.json",
+                self.iface,
+                s.steps,
+                s.simulated_s,
+                self.wall_s,
+                self.answered,
+                s.touchdown_contacts,
+                s.watchdog_trips,
+                self.out.display(),
+            );
+        }
         format!(
             "demo: lift-off and run-up to 10 Hz over {}, {} steps ({:.1} s simulated) in \
              {:.1} s wall ({:.0} steps/s); controller answered {} frames; touchdown contacts {}, \
@@ -112,7 +159,13 @@ pub fn run(args: &Demo) -> Result<Outcome> {
         Some(p) => p.clone(),
         None => builtin::materialize(&out.join("rig"))?,
     };
-    let scenario = demo_scenario();
+    let mut scenario = demo_scenario();
+    if args.live {
+        let src = amb_rig::config::Source::inline("demo --live faults", LIVE_FAULTS);
+        scenario.faults = Scenario::from_source(&src)?.faults;
+        scenario.name = "demo-live".into();
+        scenario.description = "lift-off from rest, run-up to 10 Hz, held until stopped".into();
+    }
     let rig = load_rig(&rig_path, &scenario.overrides)?;
     let iface = match args.iface.as_str() {
         "auto" if iface_up("vcan0") => "vcan0".to_string(),
@@ -120,14 +173,21 @@ pub fn run(args: &Demo) -> Result<Outcome> {
         other => other.to_string(),
     };
     let mut cfg = LoopConfig::new(rig.loop_rate_hz);
-    if !args.realtime {
+    if !args.realtime && !args.live {
         cfg.pacing = Pacing::LOCKSTEP;
     }
-    cfg.steps = (scenario.duration_s * rig.loop_rate_hz).round() as u64;
+    // Live: no end of its own (0 steps: until stopped).
+    cfg.steps = if args.live {
+        0
+    } else {
+        (scenario.duration_s * rig.loop_rate_hz).round() as u64
+    };
     tracing::info!(
         iface,
         "demo: emulator and simulated controller, {}, {} s simulated",
-        if args.realtime {
+        if args.live {
+            "real time until stopped"
+        } else if args.realtime {
             "real time"
         } else {
             "lock-step"
@@ -141,13 +201,24 @@ pub fn run(args: &Demo) -> Result<Outcome> {
         ..PeerConfig::default()
     }
     .into();
-    session.log = Some(out.clone());
+    if args.live {
+        // Watched, not recorded: an open-ended run would fill the disk with telemetry.
+        session.host = Host::Service(ServiceHost::default());
+    } else {
+        session.log = Some(out.clone());
+    }
+    session.panel = args.panel.clone();
+    std::fs::create_dir_all(out).map_err(|e| Error::io(out, e))?;
     let outcome = session.run()?;
     let summary = outcome.summary;
     let path = out.join("summary.json");
     let text = serde_json::to_string_pretty(&summary).map_err(|e| Error::json(&path, e))?;
     std::fs::write(&path, text + "\n").map_err(|e| Error::io(&path, e))?;
-    let plots = plot(out, &out.join("telemetry.csv"))?;
+    let plots = if args.live {
+        Vec::new()
+    } else {
+        plot(out, &out.join("telemetry.csv"))?
+    };
     Ok(Outcome {
         summary,
         iface,
@@ -156,6 +227,7 @@ pub fn run(args: &Demo) -> Result<Outcome> {
         answered: outcome.sim_controller.map_or(0, |p| p.answered),
         telemetry_rows: outcome.written.map_or(0, |w| w.telemetry_rows),
         plots,
+        live: args.live,
     })
 }
 

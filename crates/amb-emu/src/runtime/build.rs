@@ -102,7 +102,7 @@ impl Emulator {
             supervisor: Supervisor::new(supervision, plant.axes()),
             heartbeat_msg,
             faults,
-            control: None,
+            control: [None, None],
             injection: None,
             sends_pages,
             loop_frames,
@@ -111,7 +111,6 @@ impl Emulator {
             period_ns,
             layout,
             // Compute time: 100 ns buckets up to 10 ms; τ: 1 µs up to 100 ms.
-            compute: Histogram::new(100, 100_000),
             tau: Histogram::new(1_000, 100_000),
             echo: EchoMatcher::with_frames_per_answer(loop_inputs),
             deadline: Deadline::new(0, period_ns),

@@ -164,6 +164,21 @@ impl Histogram {
         self.max_ns()
     }
 
+    /// Samples per interval of `edges_ns` (ascending): below the first edge, between each two,
+    /// and at or above the last (the overflow with them); `edges_ns.len() + 1` counts. An
+    /// edge inside a bucket counts the bucket below it when the bucket's lower edge is below
+    /// it: read on the status thread, never the loop's.
+    pub fn counts_below(&self, edges_ns: &[u64]) -> Vec<u64> {
+        let mut out = vec![0u64; edges_ns.len() + 1];
+        for (i, c) in self.counts.iter().enumerate() {
+            let lower = i as u64 * self.bucket_ns;
+            let k = edges_ns.partition_point(|&e| e <= lower);
+            out[k] += c.load(Relaxed);
+        }
+        out[edges_ns.len()] += self.overflow.load(Relaxed);
+        out
+    }
+
     /// Min, mean, p50, p99, p99.9, max in µs.
     pub fn percentiles(&self) -> Percentiles {
         let us = |ns: u64| ns as f64 / 1000.0;

@@ -54,6 +54,22 @@ pub struct Live {
     pub telemetry_dropped: AtomicU64,
     /// Wake-up latency histogram (real-time mode), shared with the status thread.
     pub latency: Histogram,
+    /// Compute time of a period (its work, from the start of the period to the wait).
+    pub compute: Histogram,
+    /// Rotor speed at the end of the last step, Hz as `f64` bits.
+    pub speed_hz_bits: AtomicU64,
+    /// The drive's speed command of the last step, Hz as `f64` bits.
+    pub speed_command_hz_bits: AtomicU64,
+    /// Touchdown contact onsets since the start (per catcher, at step ends).
+    pub contacts: AtomicU64,
+    /// Command frames and silent periods per E2E status, in [`StatusCounts::NAMES`] order.
+    pub e2e: [AtomicU64; StatusCounts::NAMES.len()],
+    /// Trips per cause, indexed by the [`TripCause`] code.
+    pub trips_by_cause: [AtomicU64; TripCause::ALL.len()],
+    /// Samples published to the panel's stream ring, and those it had no room for.
+    pub stream_published: AtomicU64,
+    /// See [`Live::stream_published`].
+    pub stream_dropped: AtomicU64,
     /// Names of the received messages (set before the loop starts; for the reports).
     pub inputs: std::sync::OnceLock<Vec<String>>,
     /// Set when the loop has finished.
@@ -87,6 +103,15 @@ impl Default for Live {
             telemetry_dropped: AtomicU64::new(0),
             // Wake-up latency: 100 ns buckets up to 10 ms.
             latency: Histogram::new(100, 100_000),
+            // Compute time: the same buckets.
+            compute: Histogram::new(100, 100_000),
+            speed_hz_bits: AtomicU64::new(0),
+            speed_command_hz_bits: AtomicU64::new(0),
+            contacts: AtomicU64::new(0),
+            e2e: Default::default(),
+            trips_by_cause: Default::default(),
+            stream_published: AtomicU64::new(0),
+            stream_dropped: AtomicU64::new(0),
             inputs: std::sync::OnceLock::new(),
             done: AtomicBool::new(false),
         }
@@ -212,12 +237,5 @@ fn grown(counter: &AtomicU64, seen: &mut u64) -> Option<(u64, u64)> {
 }
 
 fn cause_text(code: u32) -> &'static str {
-    match code {
-        1 => "no controller answered within the start-up grace",
-        2 => "no fresh command for the watchdog time",
-        3 => "too many bad command frames (repeated, out of sequence or bad CRC)",
-        4 => "the controller's heartbeat stopped",
-        5 => "operator",
-        _ => "unknown",
-    }
+    TripCause::from_code(code).map_or("unknown", TripCause::describe)
 }

@@ -94,7 +94,6 @@ pub struct Emulator {
     cfg: LoopConfig,
     period_ns: u64,
     layout: Layout,
-    compute: Histogram,
     tau: Histogram,
     echo: EchoMatcher,
     deadline: Deadline,
@@ -104,7 +103,8 @@ pub struct Emulator {
     supervisor: Supervisor,
     heartbeat_msg: Option<usize>,
     faults: FaultSet,
-    control: Option<operator::OperatorRx>,
+    /// The command rings: the operator's (socket or stdin) and the live panel's.
+    control: [Option<operator::OperatorRx>; 2],
     injection: Option<Box<excitation::Injection>>,
     sends_pages: bool,
     /// Loop frames the emulator sends per period (the first of `frames` after an encode).
@@ -226,8 +226,12 @@ impl Emulator {
     }
 
     /// Takes operator commands from `rx` ([`operator::channel`]) from now on.
+    /// Two sources at most (the operator's and the panel's): a third replaces the second.
     pub fn attach_operator(&mut self, rx: operator::OperatorRx) {
-        self.control = Some(rx);
+        match &mut self.control {
+            [slot @ None, _] => *slot = Some(rx),
+            [Some(_), slot] => *slot = Some(rx),
+        }
     }
 
     /// Adds a commissioning excitation to the readings sent from now on
@@ -244,22 +248,31 @@ impl Emulator {
 
     /// Applies the operator's queued commands (at most a few per period).
     fn apply_control(&mut self, step: u64, live: &Live) {
-        for _ in 0..operator::MAX_PER_PERIOD {
-            let Some(c) = self.control.as_mut().and_then(|rx| rx.pop()) else {
-                break;
-            };
-            match c {
-                operator::LoopCommand::Fault(f) => {
-                    self.faults.command(f, step, self.cfg.rate_hz);
-                    live.fault_events.fetch_add(1, Ordering::Relaxed);
-                }
-                operator::LoopCommand::Rearm => self.supervisor.request_rearm(),
-                operator::LoopCommand::Trip => {
-                    let t = self
-                        .supervisor
-                        .operator_trip(step, self.endpoint.received());
-                    self.publish(live, t);
-                }
+        let mut applied = 0;
+        for source in 0..self.control.len() {
+            while applied < operator::MAX_PER_PERIOD {
+                let Some(c) = self.control[source].as_mut().and_then(|rx| rx.pop()) else {
+                    break;
+                };
+                applied += 1;
+                self.apply_command(c, step, live);
+            }
+        }
+    }
+
+    /// Applies one operator command (a fault, a re-arm, a trip).
+    fn apply_command(&mut self, c: operator::LoopCommand, step: u64, live: &Live) {
+        match c {
+            operator::LoopCommand::Fault(f) => {
+                self.faults.command(f, step, self.cfg.rate_hz);
+                live.fault_events.fetch_add(1, Ordering::Relaxed);
+            }
+            operator::LoopCommand::Rearm => self.supervisor.request_rearm(),
+            operator::LoopCommand::Trip => {
+                let t = self
+                    .supervisor
+                    .operator_trip(step, self.endpoint.received());
+                self.publish(live, t);
             }
         }
     }
@@ -569,11 +582,12 @@ impl Emulator {
         }
     }
 
-    fn telemetry(&mut self, sinks: &mut Sinks) {
-        if !sinks.records_telemetry() {
-            return;
-        }
-        if self.cfg.telemetry_every > 1 && self.plant.step_count() % self.cfg.telemetry_every != 0 {
+    fn telemetry(&mut self, sinks: &mut Sinks, live: &Live) {
+        let step = self.plant.step_count();
+        let to_log = sinks.records_telemetry()
+            && (self.cfg.telemetry_every <= 1 || step % self.cfg.telemetry_every == 0);
+        let to_panel = sinks.panel_due(step);
+        if !to_log && !to_panel {
             return;
         }
         let sample = Sample {
@@ -590,10 +604,21 @@ impl Emulator {
         };
         let r = &mut self.row;
         r.len = self.layout.fill(&sample, &mut r.values) as u8;
-        if sinks.telemetry(r) {
-            self.telemetry_rows += 1;
-        } else {
-            self.telemetry_dropped += 1;
+        if to_log {
+            if sinks.telemetry(r) {
+                self.telemetry_rows += 1;
+            } else {
+                self.telemetry_dropped += 1;
+            }
+        }
+        if to_panel {
+            // Single writer: a load and a store, no read-modify-write.
+            let counter = if sinks.panel(r) {
+                &live.stream_published
+            } else {
+                &live.stream_dropped
+            };
+            counter.store(counter.load(Ordering::Relaxed) + 1, Ordering::Relaxed);
         }
     }
 
@@ -606,6 +631,8 @@ impl Emulator {
             Transition::None | Transition::Armed => {}
             Transition::Tripped(cause) => {
                 live.trip_cause.store(cause as u32, r);
+                let by_cause = &live.trips_by_cause[cause as usize];
+                by_cause.store(by_cause.load(r) + 1, r);
                 live.trip_step.store(step, r);
                 live.watchdog_trips
                     .store(self.supervisor.trips(), Ordering::Release);
@@ -672,7 +699,7 @@ impl Emulator {
         // 8. Outputs → frames → bus.
         self.send_outputs(io);
         // 9. Counters and telemetry.
-        self.telemetry(io.sinks);
+        self.telemetry(io.sinks, io.live);
         let live = io.live;
         let steps = self.plant.step_count();
         let r = Ordering::Relaxed;
@@ -685,6 +712,18 @@ impl Emulator {
         live.bus_off.store(self.bus_events.bus_off, r);
         live.telemetry_dropped.store(self.telemetry_dropped, r);
         live.faults_active.store(self.values.faults_active, r);
+        live.speed_hz_bits.store(
+            (self.plant.speed_rad_s() / std::f64::consts::TAU).to_bits(),
+            r,
+        );
+        live.speed_command_hz_bits
+            .store(self.speed_cmd_hz.to_bits(), r);
+        live.contacts
+            .store(self.plant.contacts_started() - self.contacts_at_start, r);
+        let counts = self.supervisor.counts();
+        for (slot, n) in live.e2e.iter().zip(counts.as_array()) {
+            slot.store(n, r);
+        }
         if let Some(m) = self.kind_mismatch {
             live.kind_mismatch.store(m as u32 + 1, r);
         }
@@ -693,7 +732,7 @@ impl Emulator {
                 .store(self.controller_rate_hz.to_bits(), r);
         }
         let now = io.clock.now_ns();
-        self.compute.record(now.saturating_sub(t_start));
+        live.compute.record(now.saturating_sub(t_start));
         let done = self.cfg.steps > 0 && steps >= self.cfg.steps;
         if done {
             return Ok(Stop::Duration);

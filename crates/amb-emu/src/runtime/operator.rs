@@ -28,6 +28,7 @@ use rtrb::{Consumer, Producer, RingBuffer};
 use super::control_socket::{self, SocketLimits};
 use super::Live;
 use crate::faults::Command as FaultCommand;
+use crate::supervision::SupervisorState;
 use crate::{Error, Result};
 
 /// What the loop is asked to do.
@@ -99,7 +100,8 @@ impl OperatorTx {
         })
     }
 
-    fn queue(&mut self, c: LoopCommand) -> std::result::Result<(), String> {
+    /// Queues `c` for the loop; the error says the ring is full.
+    pub fn queue(&mut self, c: LoopCommand) -> std::result::Result<(), String> {
         self.tx
             .push(c)
             .map_err(|_| "the loop has not taken the last commands yet; try again".to_string())
@@ -154,12 +156,8 @@ impl OperatorTx {
                     "steps {steps} ({:.3} s), supervisor {}, trips {}, fault flags {:#04x}, \
                      faults active {:#06x}",
                     steps as f64 / self.rate_hz,
-                    match l.supervisor.load(r) {
-                        0 => "waiting",
-                        1 => "armed",
-                        2 => "tripped",
-                        _ => "rearming",
-                    },
+                    SupervisorState::from_code(l.supervisor.load(r))
+                        .map_or("unknown", SupervisorState::name),
                     l.watchdog_trips.load(r),
                     l.fault_flags.load(r),
                     l.faults_active.load(r),
@@ -189,17 +187,21 @@ pub enum OperatorSource {
     Socket(PathBuf),
 }
 
-/// The default socket path: `$XDG_RUNTIME_DIR/amb-hil/<rig>.sock` (or `/tmp/amb-hil-<uid>/`
-/// when there is no runtime directory).
-pub fn default_socket(rig: &str) -> PathBuf {
-    let dir = std::env::var_os("XDG_RUNTIME_DIR")
+/// The runtime directory of amb-hil's sockets and token files: `$XDG_RUNTIME_DIR/amb-hil`,
+/// or `/tmp/amb-hil-<uid>` when there is none.
+pub fn runtime_dir() -> PathBuf {
+    std::env::var_os("XDG_RUNTIME_DIR")
         .map(|d| PathBuf::from(d).join("amb-hil"))
         .unwrap_or_else(|| {
             // SAFETY: getuid has no preconditions.
             let uid = unsafe { libc::getuid() };
             PathBuf::from(format!("/tmp/amb-hil-{uid}"))
-        });
-    dir.join(format!("{rig}.sock"))
+        })
+}
+
+/// The default socket path: `<runtime_dir>/<rig>.sock`.
+pub fn default_socket(rig: &str) -> PathBuf {
+    runtime_dir().join(format!("{rig}.sock"))
 }
 
 /// The control threads: serve `source` until `stop` is set, then remove its socket.

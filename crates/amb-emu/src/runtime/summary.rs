@@ -300,7 +300,7 @@ impl Emulator {
             overruns: self.deadline.overruns,
             skipped_periods: self.deadline.skipped,
             latency_us: live.latency.percentiles(),
-            compute_us: self.compute.percentiles(),
+            compute_us: live.compute.percentiles(),
             frames_in: self.frames_in,
             frames_out: self.frames_out,
             send_failures: self.send_failures,

@@ -67,6 +67,8 @@ impl Default for TelemetryRow {
 pub struct Sinks {
     telemetry: Option<Producer<TelemetryRow>>,
     traffic: Option<Producer<LogRecord>>,
+    /// The live panel's ring, and its decimation (a row every that many steps).
+    panel: Option<(Producer<TelemetryRow>, u64)>,
 }
 
 /// Pushes without blocking; `false` when the ring is full or its consumer is gone.
@@ -91,6 +93,26 @@ impl Sinks {
     /// Queues one telemetry row; `false` when it was dropped (or nothing is recorded).
     pub fn telemetry(&mut self, row: &TelemetryRow) -> bool {
         push(&mut self.telemetry, *row)
+    }
+
+    /// Feeds the live panel: a row every `every` steps into `ring`.
+    pub fn attach_panel(&mut self, ring: Producer<TelemetryRow>, every: u64) {
+        self.panel = Some((ring, every.max(1)));
+    }
+
+    /// Whether the panel takes the row of step `step`.
+    pub fn panel_due(&self, step: u64) -> bool {
+        self.panel
+            .as_ref()
+            .is_some_and(|(_, every)| step % every == 0)
+    }
+
+    /// Queues one row for the panel; `false` when its ring is full (or there is no panel).
+    pub fn panel(&mut self, row: &TelemetryRow) -> bool {
+        match &mut self.panel {
+            Some((p, _)) if !p.is_abandoned() => p.push(*row).is_ok(),
+            _ => false,
+        }
     }
 
     /// Queues one traffic record; `false` when it was dropped (or nothing is recorded).
@@ -204,6 +226,7 @@ impl Writer {
             Sinks {
                 telemetry: Some(tp),
                 traffic: Some(lp),
+                panel: None,
             },
             Writer { handle },
         ))
@@ -489,6 +512,7 @@ mod tests {
         let mut s = Sinks {
             telemetry: Some(p),
             traffic: None,
+            panel: None,
         };
         assert!(s.telemetry(&row(0)) && s.telemetry(&row(1)));
         assert!(!s.telemetry(&row(2)), "ring full: dropped");
@@ -499,6 +523,22 @@ mod tests {
         assert!(!d.records_telemetry() && !d.telemetry(&row(0)));
     }
 
+    /// The panel takes every k-th step's row, and a full ring refuses it at once.
+    #[test]
+    fn the_panel_takes_every_kth_row_and_never_blocks() {
+        let (p, mut c) = RingBuffer::<TelemetryRow>::new(2);
+        let mut s = Sinks::default();
+        assert!(!s.panel_due(0) && !s.panel(&row(0)), "no panel");
+        s.attach_panel(p, 5);
+        assert!(s.panel_due(0) && !s.panel_due(3) && s.panel_due(10));
+        assert!(s.panel(&row(0)) && s.panel(&row(1)));
+        assert!(!s.panel(&row(2)), "ring full: dropped");
+        assert_eq!(c.pop().map(|r| r.values[0]), Ok(row(0).values[0]));
+        assert!(s.panel(&row(3)), "room again");
+        drop(c);
+        assert!(!s.panel(&row(4)), "the server went away");
+    }
+
     /// A consumer that went away (the writer thread died) makes every push `false`.
     #[test]
     fn an_abandoned_ring_refuses_pushes() {
@@ -506,6 +546,7 @@ mod tests {
         let mut s = Sinks {
             telemetry: None,
             traffic: Some(p),
+            panel: None,
         };
         assert!(s.traffic(&rec(0)));
         drop(c);

@@ -93,6 +93,78 @@ pub enum TripCause {
     InterfaceMismatch = 6,
 }
 
+impl TripCause {
+    /// Every cause, in code order.
+    pub const ALL: [TripCause; 7] = [
+        TripCause::None,
+        TripCause::NoController,
+        TripCause::CommandTimeout,
+        TripCause::LinkInvalid,
+        TripCause::HeartbeatLost,
+        TripCause::Operator,
+        TripCause::InterfaceMismatch,
+    ];
+
+    /// The cause of `EMU_STATUS.TripCause` code `code` (None: not a code).
+    pub fn from_code(code: u32) -> Option<TripCause> {
+        TripCause::ALL.into_iter().find(|c| *c as u32 == code)
+    }
+
+    /// The name `summary.json` and the live API give it.
+    pub fn name(self) -> &'static str {
+        match self {
+            TripCause::None => "none",
+            TripCause::NoController => "no_controller",
+            TripCause::CommandTimeout => "command_timeout",
+            TripCause::LinkInvalid => "link_invalid",
+            TripCause::HeartbeatLost => "heartbeat_lost",
+            TripCause::Operator => "operator",
+            TripCause::InterfaceMismatch => "interface_mismatch",
+        }
+    }
+
+    /// What it means, for a log line.
+    pub fn describe(self) -> &'static str {
+        match self {
+            TripCause::None => "no trip",
+            TripCause::NoController => "no controller answered within the start-up grace",
+            TripCause::CommandTimeout => "no fresh command for the watchdog time",
+            TripCause::LinkInvalid => {
+                "too many bad command frames (repeated, out of sequence or bad CRC)"
+            }
+            TripCause::HeartbeatLost => "the controller's heartbeat stopped",
+            TripCause::Operator => "operator",
+            TripCause::InterfaceMismatch => {
+                "the controller's heartbeat says another interface major"
+            }
+        }
+    }
+}
+
+impl SupervisorState {
+    /// The state of code `code` (`EMU_STATUS.SupervisorState`); None: not a code.
+    pub fn from_code(code: u32) -> Option<SupervisorState> {
+        [
+            SupervisorState::Waiting,
+            SupervisorState::Armed,
+            SupervisorState::Tripped,
+            SupervisorState::Rearming,
+        ]
+        .into_iter()
+        .find(|c| *c as u32 == code)
+    }
+
+    /// Its name, as the operator's `status` and the live API say it.
+    pub fn name(self) -> &'static str {
+        match self {
+            SupervisorState::Waiting => "waiting",
+            SupervisorState::Armed => "armed",
+            SupervisorState::Tripped => "tripped",
+            SupervisorState::Rearming => "rearming",
+        }
+    }
+}
+
 /// How a trip is released.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
 #[serde(rename_all = "snake_case")]
@@ -164,7 +236,7 @@ pub enum Transition {
     Released,
 }
 
-/// Frames per E2E status, for the summary.
+/// Frames per E2E status, for the summary and the live API.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq, serde::Serialize)]
 pub struct StatusCounts {
     /// Fresh, in sequence.
@@ -179,6 +251,39 @@ pub struct StatusCounts {
     pub wrong_crc: u64,
     /// Periods without a command frame.
     pub no_new_data: u64,
+}
+
+impl StatusCounts {
+    /// The statuses' names, in [`StatusCounts::as_array`] order (as `summary.json` says them).
+    pub const NAMES: [&'static str; 6] = [
+        "ok",
+        "ok_some_lost",
+        "repeated",
+        "wrong_sequence",
+        "wrong_crc",
+        "no_new_data",
+    ];
+
+    /// The counts in [`StatusCounts::NAMES`] order.
+    pub fn as_array(&self) -> [u64; 6] {
+        // Destructured, so a new status does not compile until it is named here.
+        let StatusCounts {
+            ok,
+            ok_some_lost,
+            repeated,
+            wrong_sequence,
+            wrong_crc,
+            no_new_data,
+        } = *self;
+        [
+            ok,
+            ok_some_lost,
+            repeated,
+            wrong_sequence,
+            wrong_crc,
+            no_new_data,
+        ]
+    }
 }
 
 /// The supervisor: the rules above over one run. Sized at start-up; per period it does not
