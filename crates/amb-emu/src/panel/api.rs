@@ -231,10 +231,19 @@ fn command(s: &Shared, c: LoopCommand, said: String) -> Response {
     }
 }
 
+/// A command takes no body: anything there (JSON or not) is refused.
+fn no_body(body: &axum::body::Bytes) -> Option<Response> {
+    (!body.is_empty()).then(|| refuse(StatusCode::BAD_REQUEST, "commands take no body"))
+}
+
 async fn fault_command(
     State(s): State<Arc<Shared>>,
     Path((name, action)): Path<(String, String)>,
+    body: axum::body::Bytes,
 ) -> Response {
+    if let Some(r) = no_body(&body) {
+        return r;
+    }
     let found = name
         .parse::<usize>()
         .ok()
@@ -260,12 +269,12 @@ async fn fault_command(
     command(&s, LoopCommand::Fault(c), said)
 }
 
-async fn rearm(State(s): State<Arc<Shared>>) -> Response {
-    command(&s, LoopCommand::Rearm, "re-arm queued".into())
+async fn rearm(State(s): State<Arc<Shared>>, body: axum::body::Bytes) -> Response {
+    no_body(&body).unwrap_or_else(|| command(&s, LoopCommand::Rearm, "re-arm queued".into()))
 }
 
-async fn trip(State(s): State<Arc<Shared>>) -> Response {
-    command(&s, LoopCommand::Trip, "trip queued".into())
+async fn trip(State(s): State<Arc<Shared>>, body: axum::body::Bytes) -> Response {
+    no_body(&body).unwrap_or_else(|| command(&s, LoopCommand::Trip, "trip queued".into()))
 }
 
 async fn summary(State(s): State<Arc<Shared>>) -> Response {
