@@ -48,6 +48,7 @@ fn loopback_sensitivity_matches_the_analytic_model() {
         periods: 4,
         settle_s: 0.5,
         target: Some(Zone::A),
+        panel: None,
     };
     let m = commission::measure(&rig, &plan).unwrap();
     assert_eq!(m.axes.len(), 4);
@@ -150,6 +151,7 @@ fn refuses_an_amplitude_beyond_zone_a() {
         periods: 1,
         settle_s: 0.1,
         target: Some(Zone::A),
+        panel: None,
     };
     let e = commission::measure(&rig, &plan).unwrap_err().to_string();
     assert!(e.contains("--amplitude"), "{e}");
@@ -205,6 +207,7 @@ fn loopback_sine_sweep_matches_the_analytic_model_at_least_as_well_as_the_multis
         periods,
         settle_s: 0.5,
         target: Some(Zone::A),
+        panel: None,
     };
     let sine = commission::measure(&rig, &plan(ExcitationKind::SineSweep, 30, 2, 4)).unwrap();
     let multi = commission::measure(&rig, &plan(ExcitationKind::Multisine, 50, 3, 4)).unwrap();

@@ -106,6 +106,7 @@ fn horizontal_drop_lands_stops_and_dissipates_the_spin_energy() {
         drop_at_s: 0.0,
         fault: BearingKill::AmplifierDead,
         duration_s: 1.0,
+        panel: None,
     };
     let r = drop::run(&rig, &plan, &dir).unwrap();
     let files = drop::write(&r, &dir).unwrap();
@@ -219,6 +220,7 @@ fn vertical_drop_at_speed_rubs_and_slows_as_its_friction_torques_say() {
         drop_at_s: 0.2,
         fault: BearingKill::CoilOpen,
         duration_s: 1.0,
+        panel: None,
     };
     let r = drop::run(&rig, &plan, &dir).unwrap();
     drop::write(&r, &dir).unwrap();

@@ -73,6 +73,7 @@ fn lift_off_levitates_and_the_figures_are_the_telemetry_s() {
         manoeuvre: Manoeuvre::LiftOff,
         land_at_s: 0.0,
         duration_s: transient::default_duration_s(&rig, Manoeuvre::LiftOff),
+        panel: None,
     };
     let r = transient::run(&rig, &plan, &dir).unwrap();
     let files = transient::write(&r, &dir).unwrap();
@@ -122,6 +123,7 @@ fn landing_rests_on_the_catchers() {
         manoeuvre: Manoeuvre::Land,
         land_at_s: 0.5,
         duration_s: transient::default_duration_s(&rig, Manoeuvre::Land),
+        panel: None,
     };
     let r = transient::run(&rig, &plan, &dir).unwrap();
     transient::write(&r, &dir).unwrap();
@@ -174,6 +176,7 @@ fn horizontal_lift_off_is_reported_as_not_levitated() {
         manoeuvre: Manoeuvre::LiftOff,
         land_at_s: 0.0,
         duration_s: transient::default_duration_s(&rig, Manoeuvre::LiftOff),
+        panel: None,
     };
     let r = transient::run(&rig, &plan, &dir).unwrap();
     let o = &r.outcome;
@@ -196,6 +199,7 @@ fn the_readme_quotes_these_transients() {
             manoeuvre,
             land_at_s,
             duration_s: transient::default_duration_s(&rig, manoeuvre),
+            panel: None,
         };
         let dir = out(&format!("readme-{land_at_s}"));
         let o = transient::run(&rig, &plan, &dir).unwrap().outcome;

@@ -32,6 +32,7 @@ fn rehearse_into(out: &Path) -> rehearse::Outcome {
         out: out.to_path_buf(),
         junit: None,
         expectations: true,
+        panel: None,
     })
     .expect("the rehearsal runs");
     o.result().expect("every scenario completes");

@@ -5,6 +5,8 @@
 //! slow client, 100 connections at once, a 9th stream client, an unknown fault — after each
 //! the run goes on and the server still answers.
 
+mod common;
+
 use std::io::{Read, Write};
 use std::net::{SocketAddr, TcpStream};
 use std::path::Path;
@@ -18,6 +20,7 @@ use amb_emu::runtime::{LoopConfig, Pacing};
 use amb_emu::session::{Bus, PanelSetup, Session};
 use amb_rig::config::{load_rig, Source};
 use amb_rig::scenario::Scenario;
+use common::http;
 
 const FAULTS: &str = r#"
 [scenario]
@@ -52,8 +55,8 @@ impl Server {
         let tx = Mutex::new(tx);
         let setup = PanelSetup {
             config,
-            announce: Arc::new(move |url: &str| {
-                let _ = tx.lock().unwrap().send(url.to_string());
+            announce: Arc::new(move |p: &amb_emu::panel::PanelServer| {
+                let _ = tx.lock().unwrap().send(p.url());
             }),
         };
         let stop = Arc::new(AtomicBool::new(false));
@@ -80,11 +83,10 @@ impl Server {
         let url = rx
             .recv_timeout(Duration::from_secs(60))
             .expect("the panel announces its URL");
-        let rest = url.strip_prefix("http://").unwrap();
-        let (addr, token) = rest.split_once("/#token=").unwrap();
+        let (addr, token) = http::parse_panel_line(&format!("panel: {url}")).unwrap();
         Server {
-            addr: addr.parse().unwrap(),
-            token: token.to_string(),
+            addr,
+            token,
             stop,
             run: Some(run),
         }
@@ -94,23 +96,8 @@ impl Server {
         self.addr.to_string()
     }
 
-    /// Sends `request` as is; the status and the body.
     fn raw(&self, request: &[u8]) -> (u16, String) {
-        let mut s = TcpStream::connect(self.addr).unwrap();
-        s.set_read_timeout(Some(Duration::from_secs(20))).unwrap();
-        s.write_all(request).unwrap();
-        let mut buf = Vec::new();
-        let _ = s.read_to_end(&mut buf);
-        let text = String::from_utf8_lossy(&buf).to_string();
-        let status = text
-            .split_whitespace()
-            .nth(1)
-            .and_then(|c| c.parse().ok())
-            .unwrap_or(0);
-        let body = text
-            .split_once("\r\n\r\n")
-            .map_or(String::new(), |b| b.1.to_string());
-        (status, body)
+        http::raw(self.addr, request)
     }
 
     fn request(
@@ -120,19 +107,7 @@ impl Server {
         headers: &[(&str, String)],
         body: &str,
     ) -> (u16, String) {
-        let mut r = format!("{method} {path} HTTP/1.1\r\nConnection: close\r\n");
-        if !headers.iter().any(|(k, _)| k.eq_ignore_ascii_case("host")) {
-            r += &format!("Host: {}\r\n", self.host());
-        }
-        for (k, v) in headers {
-            r += &format!("{k}: {v}\r\n");
-        }
-        if !body.is_empty() || method == "POST" {
-            r += &format!("Content-Length: {}\r\n", body.len());
-        }
-        r += "\r\n";
-        r += body;
-        self.raw(r.as_bytes())
+        http::request(self.addr, method, path, headers, body)
     }
 
     fn get(&self, path: &str) -> (u16, serde_json::Value) {

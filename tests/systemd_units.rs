@@ -134,6 +134,12 @@ fn the_unit_sources_name_only_paths_install_rewrites() {
         );
         assert!(exec.contains("--rig /etc/amb-hil/%i.toml"), "{s}: {exec}");
     }
+    assert!(
+        std::fs::read_to_string(root().join("systemd/amb-hil@.service"))
+            .unwrap()
+            .contains("--http 127.0.0.1:8686"),
+        "the service serves the live panel on loopback"
+    );
     let emu = std::fs::read_to_string(root().join("systemd/amb-hil@.service")).unwrap();
     for must in [
         "Type=notify",
@@ -141,7 +147,9 @@ fn the_unit_sources_name_only_paths_install_rewrites() {
         "Restart=on-failure",
         "AmbientCapabilities=CAP_SYS_NICE CAP_IPC_LOCK",
         "CapabilityBoundingSet=CAP_SYS_NICE CAP_IPC_LOCK",
-        "RestrictAddressFamilies=AF_CAN AF_UNIX AF_NETLINK",
+        "RestrictAddressFamilies=AF_CAN AF_UNIX AF_NETLINK AF_INET AF_INET6",
+        "IPAddressDeny=any",
+        "IPAddressAllow=localhost",
         "LimitMEMLOCK=infinity",
         "CPUSchedulingPolicy=fifo",
         "NoNewPrivileges=yes",

@@ -128,6 +128,7 @@ fn vcan_sensitivity_matches_the_analytic_model_and_the_loopback() {
         periods: 4,
         settle_s: 0.5,
         target: Some(Zone::A),
+        panel: None,
     };
     let m = commission::measure(&rig, &plan).unwrap();
     let csv = std::fs::read_to_string(out.join("sensitivity.csv")).unwrap();
@@ -194,6 +195,7 @@ fn vcan_landing_rests_and_matches_the_loopback() {
         manoeuvre: commission::transient::Manoeuvre::Land,
         land_at_s: 0.2,
         duration_s: 1.8,
+        panel: None,
     };
     let local = dir.join("loopback");
     let r = commission::transient::run(&rig, &plan, &local).unwrap();
@@ -265,6 +267,7 @@ fn vcan_drop_lands_stops_and_matches_the_loopback() {
         drop_at_s: 0.0,
         fault: commission::drop::BearingKill::AmplifierDead,
         duration_s: 1.0,
+        panel: None,
     };
     let local = dir.join("loopback");
     let r = commission::drop::run(&rig, &plan, &local).unwrap();
@@ -343,6 +346,7 @@ fn vcan_sine_sweep_matches_the_analytic_model_and_the_loopback() {
         periods: 4,
         settle_s: 0.5,
         target: Some(Zone::A),
+        panel: None,
     };
     let m = commission::measure(&rig, &plan).unwrap();
     let csv = std::fs::read_to_string(out.join("sensitivity.csv")).unwrap();

@@ -33,6 +33,7 @@ fn rehearse_into(iface: &str, out: &Path) -> rehearse::Outcome {
         out: out.to_path_buf(),
         junit: None,
         expectations: true,
+        panel: None,
     })
     .expect("the rehearsal runs");
     o.result().expect("every scenario completes");

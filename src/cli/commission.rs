@@ -40,7 +40,7 @@ pub enum What {
     Drop(DropArgs),
 }
 
-/// How a measurement is judged for CI (every subcommand).
+/// How a measurement is judged for CI, and watched (every subcommand).
 #[derive(Debug, Args)]
 pub struct JudgeArgs {
     /// Expectations: a TOML file of `[[expect]]` tables, checked after the measurement (a
@@ -51,6 +51,9 @@ pub struct JudgeArgs {
     /// expectation.
     #[arg(long, value_name = "FILE")]
     pub junit: Option<PathBuf>,
+    /// The live panel while it measures.
+    #[command(flatten)]
+    pub http: super::HttpArgs,
 }
 
 impl JudgeArgs {
@@ -208,6 +211,7 @@ fn drop_at_speed(a: &DropArgs) -> Result<()> {
         drop_at_s: a.drop_at_s,
         fault: BearingKill::parse(&a.fault)?,
         duration_s: a.duration_s,
+        panel: a.judge.http.setup(false)?,
     };
     verdict::drop_at_speed(&rig, &plan, &a.out, &a.judge.judge(&a.rig))
 }
@@ -222,6 +226,7 @@ fn transient(a: &TransientArgs, manoeuvre: Manoeuvre) -> Result<()> {
         duration_s: a
             .duration_s
             .unwrap_or_else(|| transient::default_duration_s(&rig, manoeuvre)),
+        panel: a.judge.http.setup(false)?,
     };
     verdict::manoeuvre(&rig, &plan, &a.out, &a.judge.judge(&a.rig))
 }
@@ -243,6 +248,7 @@ fn sensitivity(a: &SensitivityArgs) -> Result<()> {
         periods: a.periods,
         settle_s: a.settle_s,
         target: a.target,
+        panel: a.judge.http.setup(false)?,
     };
     verdict::sensitivity(&rig, &plan, &a.out, &a.judge.judge(&a.rig))
 }

@@ -185,14 +185,33 @@ impl HttpArgs {
         let shown = std::sync::atomic::AtomicBool::new(false);
         Ok(Some(amb_emu::session::PanelSetup {
             config,
-            // Once per command, though a rehearsal serves it for each of its runs.
-            announce: std::sync::Arc::new(move |url: &str| {
+            // Once per command, though a rehearsal serves it for each of its runs. Into the
+            // journal (a service) the URL goes without its token: the token file says it.
+            announce: std::sync::Arc::new(move |p: &amb_emu::panel::PanelServer| {
                 if !shown.swap(true, std::sync::atomic::Ordering::Relaxed) {
-                    print_stdout(&format!("panel: {url}"));
+                    print_stdout(&if stdout_is_the_journal() {
+                        format!(
+                            "panel: http://{}/ (the command token is in {})",
+                            p.addr(),
+                            p.token_file().display()
+                        )
+                    } else {
+                        format!("panel: {}", p.url())
+                    });
                 }
             }),
         }))
     }
+}
+
+/// Whether stdout is systemd's journal (`$JOURNAL_STREAM` names its device and inode).
+fn stdout_is_the_journal() -> bool {
+    use std::os::unix::fs::MetadataExt;
+    let Some(stream) = std::env::var_os("JOURNAL_STREAM") else {
+        return false;
+    };
+    std::fs::metadata("/proc/self/fd/1")
+        .is_ok_and(|m| stream.to_string_lossy() == format!("{}:{}", m.dev(), m.ino()))
 }
 
 /// Runs the parsed command line.

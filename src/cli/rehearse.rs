@@ -47,6 +47,8 @@ pub struct RehearseArgs {
     /// where what they state is not asked of the controller (`hil/soak` passes it).
     #[arg(long)]
     pub skip_expectations: bool,
+    #[command(flatten)]
+    pub http: super::HttpArgs,
 }
 
 /// Runs the command.
@@ -62,6 +64,7 @@ pub fn run(args: &RehearseArgs) -> Result<()> {
         out: args.out.clone(),
         junit: args.junit.clone(),
         expectations: !args.skip_expectations,
+        panel: args.http.setup(false)?,
     })?;
     super::print_stdout(&soak_lines(&outcome.report));
     eprintln!("rehearsal report: {}", outcome.report_md.display());

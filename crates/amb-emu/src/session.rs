@@ -117,9 +117,10 @@ pub struct ServiceHost {
 pub struct PanelSetup {
     /// Where and how it listens.
     pub config: PanelConfig,
-    /// Called each time it listens, with its URL (the command token in the fragment): the
-    /// front end shows it to its user. The library never logs it.
-    pub announce: Arc<dyn Fn(&str) + Send + Sync>,
+    /// Called each time it listens: the front end shows its user the URL
+    /// ([`PanelServer::url`], the command token in the fragment). The library never logs
+    /// the token.
+    pub announce: Arc<dyn Fn(&PanelServer) + Send + Sync>,
 }
 
 impl std::fmt::Debug for PanelSetup {
@@ -397,7 +398,7 @@ fn start_panel(
         channels,
     };
     let server = PanelServer::start(&setup.config, view, live.clone(), Some(tx), feed)?;
-    (setup.announce)(&server.url());
+    (setup.announce)(&server);
     Ok(server)
 }
 

@@ -86,8 +86,8 @@ impl Default for Limits {
 pub struct PanelConfig {
     /// Listening address (port 0: any free port).
     pub addr: SocketAddr,
-    /// Folder of the token file (None: the runtime directory,
-    /// `$XDG_RUNTIME_DIR/amb-hil`, else `/tmp/amb-hil-<uid>`).
+    /// Folder of the token file (None: the service's `$RUNTIME_DIRECTORY` under systemd, else
+    /// the runtime directory, `$XDG_RUNTIME_DIR/amb-hil`, else `/tmp/amb-hil-<uid>`).
     pub token_dir: Option<PathBuf>,
     /// After the run ends, serve this long (the end of the streams, `/api/summary`).
     pub linger: Duration,
@@ -248,10 +248,11 @@ impl PanelServer {
             .local_addr()
             .map_err(|e| Error::Run(format!("--http {}: {e}", config.addr)))?;
         let token = config.token.clone();
-        let dir = config
-            .token_dir
-            .clone()
-            .unwrap_or_else(crate::runtime::operator::runtime_dir);
+        let dir = config.token_dir.clone().unwrap_or_else(|| {
+            std::env::var_os("RUNTIME_DIRECTORY")
+                .map(PathBuf::from)
+                .unwrap_or_else(crate::runtime::operator::runtime_dir)
+        });
         let token_file = dir.join(format!("{}.http-token", view.rig));
         write_private(&token_file, &token)?;
         let (rows, _) = tokio::sync::broadcast::channel(stream::BATCHES);
@@ -305,6 +306,11 @@ impl PanelServer {
     /// The command token (for tests and the token file).
     pub fn token(&self) -> &str {
         &self.shared.token
+    }
+
+    /// The file that holds the token (mode 0600).
+    pub fn token_file(&self) -> &Path {
+        &self.token_file
     }
 
     /// The run has ended with `summary` (its `summary.json`, None after an error): the

@@ -67,6 +67,8 @@ pub struct Plan {
     /// The design target: the worst ISO 14839-3 zone accepted on any axis (None: none given;
     /// the report states each axis's zone and judges nothing).
     pub target: Option<zones::Zone>,
+    /// The live panel (`--http`).
+    pub panel: Option<amb_emu::session::PanelSetup>,
 }
 
 /// The default peak excitation as a fraction of the smallest touchdown clearance: the amplitude
@@ -407,6 +409,7 @@ pub fn measure(rig: &Rig, plan: &Plan) -> Result<Measurement> {
     let bus = Bus::named(&plan.iface);
     let mut session = Session::new(rig, &scenario, cfg, bus.clone());
     session.injection = Some(injection);
+    session.panel = plan.panel.clone();
     if bus == Bus::Loopback {
         // The built-in controller answers at once: G_s of the controller's law and delay,
         // without the jitter of a thread's wake-up.

@@ -28,7 +28,7 @@ use std::path::{Path, PathBuf};
 use crate::{Error, Result};
 use amb_emu::runtime::sim_controller::{Misbehaviour, PeerConfig, LAND_HOLD_S};
 use amb_emu::runtime::{LoopConfig, Pacing, Summary};
-use amb_emu::session::{Bus, ControllerSide, Session, SimulatedController};
+use amb_emu::session::{Bus, ControllerSide, PanelSetup, Session, SimulatedController};
 pub use amb_emu::telemetry::Table;
 use amb_rig::config::Rig;
 use amb_rig::scenario::Scenario;
@@ -70,6 +70,8 @@ pub struct TransientPlan {
     pub land_at_s: f64,
     /// Run length after the start of the manoeuvre, s.
     pub duration_s: f64,
+    /// The live panel (`--http`).
+    pub panel: Option<PanelSetup>,
 }
 
 /// The run's telemetry as the analysis needs it.
@@ -364,6 +366,7 @@ pub fn run(rig: &Rig, plan: &TransientPlan, out: &Path) -> Result<TransientRun> 
         peer,
         land_at_step,
         out,
+        plan.panel.clone(),
     )?;
     let trace = read_trace(&telemetry)?;
     let outcome = analyse(&trace, plan.manoeuvre, start_s, clearance_m, touchdowns);
@@ -381,6 +384,7 @@ pub fn run(rig: &Rig, plan: &TransientPlan, out: &Path) -> Result<TransientRun> 
 /// `loopback`, the built-in controller (the simulated peer, configured by `peer`, landing
 /// from `land_at_step` if given) runs on a thread of this process; on a bus the controller
 /// under test is told by its operator. Refuses a run whose telemetry lost rows.
+#[allow(clippy::too_many_arguments)]
 pub fn run_emulator(
     rig: &Rig,
     scenario: &Scenario,
@@ -389,6 +393,7 @@ pub fn run_emulator(
     peer: PeerConfig,
     land_at_step: Option<u64>,
     out: &Path,
+    panel: Option<PanelSetup>,
 ) -> Result<(Summary, PathBuf)> {
     let rate = rig.loop_rate_hz;
     let mut cfg = LoopConfig::new(rate);
@@ -400,6 +405,7 @@ pub fn run_emulator(
     let bus = Bus::named(iface);
     let mut session = Session::new(rig, scenario, cfg, bus.clone());
     session.log = Some(out.to_path_buf());
+    session.panel = panel;
     if bus == Bus::Loopback {
         session.controller = ControllerSide::Simulated(Box::new(SimulatedController {
             config: peer,

@@ -16,7 +16,7 @@ use amb_emu::runtime::clock::OverrunPolicy;
 use amb_emu::runtime::sim_controller::{PeerConfig, PeerStats};
 use amb_emu::runtime::writer::Written;
 use amb_emu::runtime::{LoopConfig, Pacing, Summary};
-use amb_emu::session::{Bus, Host, ServiceHost, Session};
+use amb_emu::session::{Bus, Host, PanelSetup, ServiceHost, Session};
 use amb_emu::telemetry::read_columns;
 use amb_rig::config::{load_rig, Override, Rig};
 use amb_rig::scenario::Scenario;
@@ -69,6 +69,8 @@ pub struct Rehearsal {
     /// Judge the scenarios' `[[expect]]` (false: a soak under a flood, or another rate, where
     /// what they state was not asked of the controller).
     pub expectations: bool,
+    /// The live panel, served for each run in turn (`--http`).
+    pub panel: Option<PanelSetup>,
 }
 
 /// One activation of one fault, and what followed it.
@@ -279,6 +281,7 @@ struct Setup<'a> {
     realtime: bool,
     lockstep_timeout_ns: u64,
     expectations: bool,
+    panel: Option<PanelSetup>,
 }
 
 /// The rig with the scenario's overrides and, with `--rate-hz`, the rate and substeps.
@@ -335,6 +338,7 @@ fn run_once(setup: &Setup, sc: &Scenario, dir: &Path, stop: &Arc<AtomicBool>) ->
     // the shared flag, the rehearsal).
     session.host = Host::Service(ServiceHost::default());
     session.stop = stop.clone();
+    session.panel = setup.panel.clone();
     let tx0 = tx_packets(setup.iface);
     let outcome = session.run()?;
     let summary = outcome.summary;
@@ -411,6 +415,7 @@ pub fn run(args: &Rehearsal) -> Result<Outcome> {
         realtime: args.realtime,
         lockstep_timeout_ns: (timeout_ms * 1e6) as u64,
         expectations: args.expectations,
+        panel: args.panel.clone(),
     };
     let pacing = if args.realtime {
         "real time"

@@ -108,6 +108,8 @@ pub struct DropPlan {
     pub fault: BearingKill,
     /// Run length after the drop, s.
     pub duration_s: f64,
+    /// The live panel (`--http`).
+    pub panel: Option<amb_emu::session::PanelSetup>,
 }
 
 pub use analysis::{
@@ -219,8 +221,16 @@ pub fn run(rig: &Rig, plan: &DropPlan, out: &Path) -> Result<DropRun> {
         no_rearm: false,
         misbehave: Misbehaviour::default(),
     };
-    let (summary, telemetry) =
-        transient::run_emulator(rig, &scenario, &plan.iface, plan.lockstep, peer, None, out)?;
+    let (summary, telemetry) = transient::run_emulator(
+        rig,
+        &scenario,
+        &plan.iface,
+        plan.lockstep,
+        peer,
+        None,
+        out,
+        plan.panel.clone(),
+    )?;
     let trace = read_trace(&telemetry)?;
     if trace.normal_n.len() != catchers.len() {
         return Err(Error::Run(format!(
