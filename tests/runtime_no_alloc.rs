@@ -9,7 +9,10 @@
 //! * the real-time branch on the manual clock through a supervision trip, its latched
 //!   release and two plant faults, over the loopback;
 //! * the same through the bus-timing model's thread (`PacedBus`), whose whole life is
-//!   counted too.
+//!   counted too;
+//! * lock-step periods with the live panel serving (`--http`): the loop feeding its ring of
+//!   decimated rows and reading its command ring, while four WebSocket clients stream and
+//!   others poll `/api/status` and `/metrics` and start and clear a fault.
 //!
 //! The same counted run over SocketCAN is `tests/vcan_no_alloc.rs`.
 
@@ -193,4 +196,165 @@ impl amb_can::transport::Transport for Duplex<'_> {
     fn wait_readable(&mut self, timeout_ns: u64) -> bool {
         self.rx.wait_readable(timeout_ns)
     }
+}
+
+/// The loop with the live panel on: its ring of rows fed every 5th step, its command ring
+/// read every period, while 4 WebSocket clients stream, a poller reads `/api/status` and
+/// `/metrics`, and a fault is started and cleared through the API — 3000 counted lock-step
+/// periods without an allocation or a `tracing` call on the loop's thread.
+#[test]
+fn the_loop_allocates_nothing_with_the_panel_serving_streaming_clients() {
+    use amb_emu::panel::{self, PanelConfig, PanelServer, RigView};
+    use amb_emu::runtime::operator;
+    use futures_util::StreamExt;
+    let _one = ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner());
+    rt_no_alloc::install_subscriber();
+    let rig = load_rig(
+        &Path::new(env!("CARGO_MANIFEST_DIR")).join("hil/rsm.toml"),
+        &[],
+    )
+    .unwrap();
+    let src = amb_rig::config::Source::inline(
+        "panel-no-alloc.toml",
+        "[scenario]\nname = \"panel\"\nduration_s = 1.0\n[speed]\nstart_hz = 5.0\n\
+         [initial]\nlevitated = true\n[[fault]]\nname = \"offset\"\nkind = \"sensor.offset\"\n\
+         target = \"sensor.upper.x\"\noffset_m = 5e-6\n",
+    );
+    let scenario = Scenario::from_source(&src).unwrap();
+    let mut cfg = LoopConfig::new(rig.loop_rate_hz);
+    cfg.pacing = Pacing::LOCKSTEP;
+    let mut emu = Emulator::new(&rig, &scenario, cfg, "loopback").unwrap();
+    let mut peer = Peer::new(
+        &rig,
+        PeerConfig {
+            speed_profile: Some(scenario.clone()),
+            ..PeerConfig::default()
+        },
+    )
+    .unwrap();
+    let (mut a, mut b) = loopback_pair(1024);
+    let live = Arc::new(Live::default());
+    let (ring, feed) = rtrb::RingBuffer::new(panel::RING_ROWS);
+    let mut sinks = amb_emu::runtime::writer::Sinks::default();
+    sinks.attach_panel(ring, 5);
+    let (rx, tx) = operator::channel(emu.fault_names(), live.clone(), rig.loop_rate_hz);
+    emu.attach_operator(rx);
+    let mut config = PanelConfig::parse("127.0.0.1:0", false).unwrap();
+    config.token_dir =
+        Some(std::env::temp_dir().join(format!("amb-hil-na-{}", std::process::id())));
+    config.linger = Duration::ZERO;
+    let view = RigView {
+        rig: "rsm".into(),
+        scenario: "panel".into(),
+        interface: "2.0".into(),
+        rate_hz: rig.loop_rate_hz,
+        sample_hz: rig.loop_rate_hz / 5.0,
+        clearance_m: None,
+        zone_limits_m: Default::default(),
+        sensors: vec![],
+        bearings: vec![],
+        touchdowns: vec![],
+        channels: panel::channels_of(&emu.telemetry_header()),
+        faults: emu.fault_names(),
+    };
+    let server = PanelServer::start(&config, view, live.clone(), Some(tx), feed).unwrap();
+    let (addr, token) = (server.addr(), server.token().to_string());
+    let stop = Arc::new(AtomicBool::new(false));
+    let peer_stop = stop.clone();
+    let peer_thread = std::thread::spawn(move || peer.serve(&mut b, &peer_stop, None, &mut |_| {}));
+    // Four streaming clients, counting the rows they get.
+    let client_stop = stop.clone();
+    let clients = std::thread::spawn(move || {
+        let rt = tokio::runtime::Builder::new_current_thread()
+            .enable_all()
+            .build()
+            .unwrap();
+        rt.block_on(async move {
+            let url = format!("ws://{addr}/api/stream?rate=60");
+            let mut socks = Vec::new();
+            for _ in 0..4 {
+                socks.push(tokio_tungstenite::connect_async(&url).await.unwrap().0);
+            }
+            let mut rows = [0usize; 4];
+            while !client_stop.load(Ordering::Relaxed) {
+                for (k, s) in socks.iter_mut().enumerate() {
+                    if let Ok(Some(Ok(m))) =
+                        tokio::time::timeout(Duration::from_millis(20), s.next()).await
+                    {
+                        let v: serde_json::Value =
+                            serde_json::from_str(m.to_text().unwrap_or("{}")).unwrap_or_default();
+                        rows[k] += v["rows"].as_array().map_or(0, |r| r.len());
+                    }
+                }
+            }
+            rows
+        })
+    });
+    let poll_stop = stop.clone();
+    let poller = std::thread::spawn(move || {
+        let ask = |m: &str, path: &str| {
+            use std::io::{Read, Write};
+            let mut s = std::net::TcpStream::connect(addr).unwrap();
+            let auth = format!("Authorization: Bearer {token}\r\nContent-Length: 0\r\n");
+            let extra = if m == "POST" { auth.as_str() } else { "" };
+            write!(
+                s,
+                "{m} {path} HTTP/1.1\r\nHost: {addr}\r\nConnection: close\r\n{extra}\r\n"
+            )
+            .unwrap();
+            let mut out = String::new();
+            let _ = s.read_to_string(&mut out);
+            out
+        };
+        let mut n = 0;
+        while !poll_stop.load(Ordering::Relaxed) {
+            assert!(ask("GET", "/api/status").starts_with("HTTP/1.1 200"));
+            assert!(ask("GET", "/metrics").starts_with("HTTP/1.1 200"));
+            let verb = if n % 2 == 0 { "start" } else { "clear" };
+            assert!(ask("POST", &format!("/api/faults/0/{verb}")).starts_with("HTTP/1.1 202"));
+            n += 1;
+            std::thread::sleep(Duration::from_millis(5));
+        }
+        n
+    });
+    let clock = MonotonicClock;
+    let never = AtomicBool::new(false);
+    let mut io = Io {
+        transport: &mut a,
+        clock: &clock,
+        sinks: &mut sinks,
+        live: &live,
+        stop: &never,
+    };
+    emu.start(&mut io).unwrap();
+    for _ in 0..500 {
+        assert_eq!(emu.cycle(&mut io).unwrap(), Stop::No);
+    }
+    let (a0, e0) = (allocations(LOOP), events(LOOP));
+    count_here(LOOP);
+    for _ in 0..3000 {
+        assert_eq!(emu.cycle(&mut io).unwrap(), Stop::No);
+    }
+    count_here(NONE);
+    let (n, ev) = (allocations(LOOP) - a0, events(LOOP) - e0);
+    let fault_events = live.fault_events.load(Ordering::Relaxed);
+    stop.store(true, Ordering::Relaxed);
+    let rows = clients.join().unwrap();
+    let polls = poller.join().unwrap();
+    peer_thread.join().unwrap();
+    server.finish(None);
+    assert_eq!(
+        n, 0,
+        "allocations in 3000 loop periods with the panel serving"
+    );
+    assert_eq!(ev, 0, "tracing calls in 3000 loop periods");
+    assert!(
+        rows.iter().all(|&r| r > 0),
+        "every client streamed rows: {rows:?}"
+    );
+    assert!(
+        polls > 0 && fault_events > 0,
+        "{polls} polls, {fault_events} fault events"
+    );
+    assert_eq!(live.stream_dropped.load(Ordering::Relaxed), 0);
 }
