@@ -491,3 +491,124 @@ fn a_non_loopback_address_needs_allow_remote() {
     );
     assert_eq!(c.token.len(), 64);
 }
+
+/// What the server answers validates against the JSON Schemas of `docs/api/` (Python's
+/// `jsonschema`), and `/metrics` parses with the Prometheus Python client's parsers (the
+/// OpenMetrics one and the classic text one), to the figures the status gives.
+#[test]
+fn answers_validate_against_the_documented_schemas_and_metrics_parse() {
+    use futures_util::StreamExt;
+    let Some(python) =
+        common::tools::python_or_skip("answers_validate_against_the_documented_schemas")
+    else {
+        return;
+    };
+    let s = Server::start(|_| {});
+    s.still_running();
+    let data = std::env::temp_dir().join(format!("amb-hil-api-schema-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&data);
+    std::fs::create_dir_all(&data).unwrap();
+    let put = |name: &str, v: &serde_json::Value| {
+        std::fs::write(data.join(format!("{name}.json")), v.to_string()).unwrap()
+    };
+    put("status-running", &s.get("/api/status").1);
+    put("rig-0", &s.get("/api/rig").1);
+    put("faults-0", &s.get("/api/faults").1);
+    put("answer-ok", &s.post("/api/trip", Some(&s.token)).1);
+    put("answer-unauthorized", &s.post("/api/trip", None).1);
+    put("answer-not-found", &s.get("/api/nothing").1);
+    let t = Instant::now();
+    while s.get("/api/status").1["supervisor"]["trip_cause"] != "operator" {
+        assert!(t.elapsed() < Duration::from_secs(20), "no trip");
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    put("status-after-a-trip", &s.get("/api/status").1);
+    let rt = tokio::runtime::Builder::new_current_thread()
+        .enable_all()
+        .build()
+        .unwrap();
+    rt.block_on(async {
+        let url = format!("ws://{}/api/stream?rate=30", s.addr);
+        let (mut ws, _) = tokio_tungstenite::connect_async(url).await.unwrap();
+        for k in 0..4 {
+            let m = ws.next().await.unwrap().unwrap();
+            let v: serde_json::Value = serde_json::from_str(m.to_text().unwrap()).unwrap();
+            put(&format!("stream-{k}"), &v);
+        }
+    });
+    let (c, metrics) = s.request("GET", "/metrics", &[], "");
+    assert_eq!(c, 200);
+    std::fs::write(data.join("metrics.txt"), &metrics).unwrap();
+    let status = s.get("/api/status").1;
+    let script = r#"
+import json, pathlib, sys
+from jsonschema import Draft202012Validator
+from referencing import Registry, Resource
+from prometheus_client.openmetrics.parser import text_string_to_metric_families as openmetrics
+from prometheus_client.parser import text_string_to_metric_families as classic
+docs, data = pathlib.Path(sys.argv[1]), pathlib.Path(sys.argv[2])
+schemas = {p.name[:-len(".schema.json")]: json.loads(p.read_text()) for p in docs.glob("*.schema.json")}
+registry = Registry().with_resources([(s["$id"], Resource.from_contents(s)) for s in schemas.values()])
+checked = 0
+for f in sorted(data.glob("*.json")):
+    schema = schemas[f.name.split("-")[0]]
+    Draft202012Validator.check_schema(schema)
+    errors = list(Draft202012Validator(schema, registry=registry).iter_errors(json.loads(f.read_text())))
+    if errors:
+        sys.exit(f"{f.name}: {errors[0].message} at {list(errors[0].path)}")
+    checked += 1
+text = (data / "metrics.txt").read_text()
+samples = [[s.name, s.labels, s.value] for fam in openmetrics(text) for s in fam.samples]
+names = sorted({fam.name for fam in classic(text)})
+print(json.dumps({"checked": checked, "samples": samples, "classic": names}))
+"#;
+    let out = std::process::Command::new(python)
+        .args(["-c", script])
+        .arg(Path::new(env!("CARGO_MANIFEST_DIR")).join("docs/api"))
+        .arg(&data)
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}{}",
+        String::from_utf8_lossy(&out.stdout),
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(v["checked"], 11, "{v}");
+    let sample = |name: &str, label: Option<(&str, &str)>| -> f64 {
+        v["samples"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .find(|s| s[0] == name && label.is_none_or(|(k, l)| s[1][k] == l))
+            .unwrap_or_else(|| panic!("no sample {name} {label:?} in {v}"))[2]
+            .as_f64()
+            .unwrap()
+    };
+    assert_eq!(
+        sample("amb_hil_trips_total", Some(("cause", "operator"))),
+        1.0
+    );
+    assert_eq!(sample("amb_hil_speed_command_hertz", None), 5.0);
+    let state = sample("amb_hil_supervisor_state", None);
+    assert!(
+        (0.0..=3.0).contains(&state) && state.fract() == 0.0,
+        "{state}"
+    );
+    assert!(sample("amb_hil_compute_seconds_count", None) > 0.0);
+    assert!(
+        sample("amb_hil_frames_total", Some(("outcome", "received")))
+            <= status["frames"]["in"].as_f64().unwrap()
+    );
+    let classic = v["classic"].to_string();
+    for name in [
+        "amb_hil_frames",
+        "amb_hil_wakeup_latency_seconds",
+        "amb_hil_speed_hertz",
+    ] {
+        assert!(classic.contains(name), "{name} in {classic}");
+    }
+    let _ = std::fs::remove_dir_all(&data);
+    s.finish();
+}

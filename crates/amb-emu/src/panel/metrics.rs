@@ -51,7 +51,7 @@ struct LoopCollector {
 struct Buckets {
     sum_s: f64,
     count: u64,
-    /// (upper edge s, samples in the bucket), not cumulative; the last edge is +∞.
+    /// (upper edge s, samples in the bucket), not cumulative; the last edge is +∞ (f64::MAX).
     buckets: Vec<(f64, u64)>,
 }
 
@@ -64,7 +64,8 @@ impl Buckets {
             .copied()
             .zip(counts.iter().copied())
             .collect();
-        buckets.push((f64::INFINITY, counts[EDGES_S.len()]));
+        // The encoder writes "+Inf" for the bound f64::MAX (as its own histograms end).
+        buckets.push((f64::MAX, counts[EDGES_S.len()]));
         Buckets {
             sum_s: h.mean_ns() * h.count() as f64 / 1e9,
             count: counts.iter().sum(),
