@@ -20,6 +20,8 @@
 //!   telemetry's torques give (Newton's law for the spin, 1 %), never more than the contacts
 //!   allow (Σμ·R·F̄_n/J_p); the energy balance closes.
 
+mod common;
+
 use std::path::{Path, PathBuf};
 
 use amb_core::rotor::ModalModel;
@@ -259,4 +261,163 @@ fn vertical_drop_at_speed_rubs_and_slows_as_its_friction_torques_say() {
         "{c:?}"
     );
     let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// The first time at or after `from_s` at which catcher `k` carries a load, s.
+fn first_contact_s(r: &drop::DropRun, k: usize, from_s: f64) -> Option<f64> {
+    let t = &r.trace.base.time_s;
+    (0..t.len())
+        .find(|&i| t[i] >= from_s && r.trace.normal_n[k][i] > 0.0)
+        .map(|i| t[i])
+}
+
+/// Each sensor's whirl after the drop, from its last window: "lower: forward, 13.0
+/// revolutions in 4.9 s".
+fn whirl_words(o: &drop::DropOutcome) -> String {
+    let mut last: Vec<&drop::WhirlWindow> = Vec::new();
+    for w in &o.whirl {
+        match last.iter_mut().find(|l| l.sensor == w.sensor) {
+            Some(l) => *l = w,
+            None => last.push(w),
+        }
+    }
+    last.iter()
+        .map(|w| {
+            format!(
+                "{}: {}, {:.1} revolutions in {:.1} s",
+                w.sensor,
+                match w.direction {
+                    OrbitWhirl::Forward => "forward",
+                    OrbitWhirl::Backward => "backward",
+                    OrbitWhirl::None => "no whirl",
+                },
+                w.revolutions,
+                w.to_s - w.from_s
+            )
+        })
+        .collect::<Vec<_>>()
+        .join("; ")
+}
+
+/// README "Commissioning rehearsal", the drops: the figures of both runs it quotes, from
+/// this build (`hil/readme-figures` writes them; here they are checked). Lock-step over the
+/// loopback repeats bit for bit, so a figure that moves is a change of the model.
+#[test]
+fn the_readme_quotes_the_drop_figures() {
+    let plan = |speed_hz, drop_at_s, duration_s| DropPlan {
+        iface: "loopback".into(),
+        lockstep: true,
+        speed_hz,
+        drop_at_s,
+        fault: BearingKill::AmplifierDead,
+        duration_s,
+        panel: None,
+    };
+    let words = |o: &drop::DropOutcome| {
+        let e = &o.energy;
+        let c = &o.coast;
+        let stop = match c.time_to_stop_s {
+            Some(t) => format!("it **stops {t:.1} s** after the drop"),
+            None => "it **does not stop** within the run".to_string(),
+        };
+        (
+            format!(
+                "{} into friction (balance {:.0e} with the plant's counter, {:.0e} from the \
+                 telemetry)",
+                if e.dissipated_j >= 1e3 {
+                    format!("{:.1} kJ", e.dissipated_j / 1e3)
+                } else {
+                    format!("{:.0} J", e.dissipated_j)
+                },
+                e.balance_error,
+                e.balance_error_telemetry
+            ),
+            stop,
+            format!(
+                "{:.2} → {:.2} Hz, {:.3} rad/s² ({:.2} Hz/s)",
+                c.speed_at_drop_hz,
+                c.speed_at_end_hz,
+                c.deceleration_rad_s2,
+                c.deceleration_rad_s2 / std::f64::consts::TAU
+            ),
+        )
+    };
+    // As it ships (vertical).
+    let vrig = rig(&[]);
+    let vplan = plan(25.0, 0.5, 5.0);
+    let dir = out("readme-vertical");
+    let v = drop::run(&vrig, &vplan, &dir).unwrap();
+    let _ = std::fs::remove_dir_all(&dir);
+    let vo = &v.outcome;
+    let (vc0, vc1) = (&vo.contacts[0], &vo.contacts[1]);
+    let (ve, vstop, vspeed) = words(vo);
+    let first = first_contact_s(&v, 0, vplan.drop_at_s).map_or(f64::NAN, |t| t - vplan.drop_at_s);
+    let vertical = format!(
+        "* **as it ships (vertical)**, drop at {:.1} s, {:.0} s after it: first contact {:.2} s \
+         after the drop; peaks {:.0} N at the lower catcher, {:.0} N at the upper one; RMS {:.0} \
+         N and {:.0} N; {} and {} contact onsets; whirl — {}; {}: {}; {}.\n",
+        vplan.drop_at_s,
+        vplan.duration_s,
+        first,
+        vc0.peak_n,
+        vc1.peak_n,
+        vc0.rms_n,
+        vc1.rms_n,
+        vc0.contacts.new_contacts,
+        vc1.contacts.new_contacts,
+        whirl_words(vo),
+        ve,
+        vspeed,
+        vstop
+    );
+    // Turned horizontal, dropped from centred levitation.
+    let hrig = rig(&[Override::flag("rotor.orientation", "\"horizontal\"").unwrap()]);
+    let hplan = plan(25.0, 0.0, 11.0);
+    let dir = out("readme-horizontal");
+    let h = drop::run(&hrig, &hplan, &dir).unwrap();
+    let _ = std::fs::remove_dir_all(&dir);
+    let ho = &h.outcome;
+    let (hc0, hc1) = (&ho.contacts[0], &ho.contacts[1]);
+    let shares = weight_shares(&hrig, 9.81);
+    let cfg = hrig.plant_config().unwrap();
+    let jp = ModalModel::build(&hrig.rotor, hrig.modes)
+        .unwrap()
+        .polar_inertia_kg_m2;
+    let mu = cfg.touchdowns[0].element.friction_coefficient;
+    let radii: Vec<f64> = cfg
+        .touchdowns
+        .iter()
+        .map(|t| t.element.journal_radius_m)
+        .collect();
+    let coulomb =
+        mu * (radii[0] * shares[0] + radii[1] * shares[1]) / (jp * (1.0 + mu * mu).sqrt());
+    let (he, hstop, hspeed) = words(ho);
+    let hits = first_contact_s(&h, 0, 0.0)
+        .zip(first_contact_s(&h, 1, 0.0))
+        .map_or(f64::NAN, |(a, b)| a.max(b));
+    let horizontal = format!(
+        "* **turned horizontal**, dropped at t = 0 from centred levitation, {:.0} s: both \
+         catchers carry load {:.1} ms later; peaks **{:.1} kN** (lower) and **{:.1} kN** \
+         (upper) — {:.1}× and {:.1}× their static shares of the weight, {:.0} N and {:.0} N; RMS \
+         after the drop {:.0} N and {:.0} N; whirl — {}; {:.1} kJ at the drop, {}: {}, the \
+         saturated Coulomb friction on the resting shares μ·ΣR_k·W_k/(J_p·√(1 + μ²)) = \
+         {:.2} rad/s²; {}.\n",
+        hplan.duration_s,
+        hits * 1e3,
+        hc0.peak_n / 1e3,
+        hc1.peak_n / 1e3,
+        hc0.peak_n / shares[0],
+        hc1.peak_n / shares[1],
+        shares[0],
+        shares[1],
+        hc0.rms_n,
+        hc1.rms_n,
+        whirl_words(ho),
+        ho.energy.at_drop_j / 1e3,
+        he,
+        hspeed,
+        coulomb,
+        hstop
+    );
+    common::readme::check_or_bless("drop-figures", &format!("{vertical}{horizontal}"));
 }
