@@ -633,10 +633,6 @@ fn write_json(s: &Study, f: Figures, verdicts: &Verdicts) -> Result<()> {
     };
     let path = out.join("case_study.json");
     let text = serde_json::to_string_pretty(&json).map_err(|e| Error::json(&path, e))?;
-    std::fs::write(&path, text + "\n").map_err(|e| Error::io(&path, e))?;
-
-    let path = out.join("case_study.json");
-    let text = serde_json::to_string_pretty(&json).map_err(|e| Error::json(&path, e))?;
     std::fs::write(&path, text + "\n").map_err(|e| Error::io(&path, e))
 }
 
