@@ -88,6 +88,7 @@ fn case_study_verdicts_match_the_snapshot() {
         .iter()
         .map(|v| (v[0].as_str().unwrap().to_string(), v[1].as_bool().unwrap()))
         .collect();
+    common::readme::check_or_bless("case-study-figures", &readme_figures(&json["quoted"]));
     let file = root.join("tests/data/case_study_verdicts.json");
     let mut snap: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(&file).unwrap()).unwrap();
@@ -118,6 +119,57 @@ fn case_study_verdicts_match_the_snapshot() {
         out.join("report.md").display()
     );
     let _ = std::fs::remove_dir_all(&out);
+}
+
+/// README "Case study"'s figures from the `quoted` record of `case_study.json`.
+fn readme_figures(q: &serde_json::Value) -> String {
+    let um = |v: &serde_json::Value| v.as_f64().map_or(f64::NAN, |m| m * 1e6);
+    let pairs = |key: &str| -> Vec<(String, serde_json::Value)> {
+        q[key]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|p| (p[0].as_str().unwrap().to_string(), p[1].clone()))
+            .collect()
+    };
+    let offsets = pairs("dead_space_offset_m")
+        .iter()
+        .map(|(b, m)| format!("{:.1} µm at the {b} bearing", um(m)))
+        .collect::<Vec<_>>()
+        .join(" and ");
+    let sub = pairs("subcritical_5hz_m");
+    let flex = pairs("flex_line_23hz")
+        .iter()
+        .map(|(sensor, hz)| match hz.as_f64() {
+            Some(f) => format!("{f:.2} Hz at the {sensor} sensor"),
+            None => format!("none at the {sensor} sensor"),
+        })
+        .collect::<Vec<_>>()
+        .join(", ");
+    let f = |key: &str| q[key].as_f64().unwrap_or(f64::NAN);
+    let hand = q["hand_picked_log_decrement_23hz"]
+        .as_f64()
+        .map_or("(the rig's law has no linear damping)".to_string(), |l| {
+            format!("{l:.2}")
+        });
+    format!(
+        "Figures of this build (`tests/cli_case_study.rs` checks them against the full case \
+         study; `hil/readme-figures` writes them): (a) the dead-space offset |x*| = k_i·D/k is \
+         {offsets}; the largest radius at 5 Hz is {:.0} µm with the ideal amplifier and {:.0} / \
+         {:.0} / {:.0} / {:.0} µm with the relay and no dead space / D/2 / D / 2·D. (c) The \
+         first-flexural line at 23 Hz: {flex}; the map's closed-loop forward whirl of that mode \
+         there: {:.2} Hz. (b, d) Its log decrement Λ at 23 Hz is {:.2} for δ = 0.05, and \
+         δ = 0.05 more takes {:.3} off it; with the earlier hand-picked 3000 N·s/m its Λ there \
+         is {hand}.\n",
+        um(&sub[0].1),
+        um(&sub[1].1),
+        um(&sub[2].1),
+        um(&sub[3].1),
+        um(&sub[4].1),
+        f("flex_whirl_23hz"),
+        f("flex_log_decrement_23hz"),
+        f("flex_log_decrement_drop_23hz"),
+    )
 }
 
 /// Regression: a run whose plant state diverged (and so stopped early) left the case study

@@ -263,6 +263,28 @@ struct RunFigures {
     amplitude_vs_speed: Vec<(f64, f64)>,
 }
 
+/// The figures README "Case study" quotes, recorded where the report computes them (so the
+/// README's block, `tests/cli_case_study.rs`, and `report.md` say the same numbers).
+#[derive(Debug, Clone, Default, Serialize)]
+pub struct Quoted {
+    /// The dead-space offset |x*| = k_i·D/k at each AMB bearing: (bearing, m).
+    pub dead_space_offset_m: Vec<(String, f64)>,
+    /// The largest radius at 5 Hz per amplifier variant: (variant, m).
+    pub subcritical_5hz_m: Vec<(String, f64)>,
+    /// The distinct first-flexural line of the 23 Hz spectrum per sensor, δ = 0.05: (sensor,
+    /// Hz, or None without one).
+    pub flex_line_23hz: Vec<(String, Option<f64>)>,
+    /// The map's closed-loop forward whirl of the first flexural mode at 23 Hz, Hz.
+    pub flex_whirl_23hz: f64,
+    /// Its log decrement Λ at 23 Hz for δ = 0.05.
+    pub flex_log_decrement_23hz: f64,
+    /// What δ = 0.05 more inner damping takes off that Λ.
+    pub flex_log_decrement_drop_23hz: f64,
+    /// Its Λ at 23 Hz with the earlier hand-picked damping of 3000 N·s/m (None: the rig's
+    /// law has no linear damping).
+    pub hand_picked_log_decrement_23hz: Option<f64>,
+}
+
 #[derive(Serialize)]
 struct CaseStudyJson {
     rig: String,
@@ -277,6 +299,8 @@ struct CaseStudyJson {
     /// The closed-loop stability map for each δ.
     stability: Vec<Vec<SpeedPoint>>,
     verdicts: Vec<(String, bool)>,
+    /// The figures the README quotes.
+    quoted: Quoted,
 }
 
 /// Spectral figures of one sensor in one run-up.
@@ -438,14 +462,15 @@ pub fn run(args: &CaseStudy) -> Result<Outcome> {
     let mut verdicts = Verdicts::new();
     let w = &mut report;
     report::head(&s, w);
-    report::statement_a(&s, &f, w, &mut verdicts)?;
+    let mut quoted = Quoted::default();
+    report::statement_a(&s, &f, w, &mut verdicts, &mut quoted)?;
     report::statement_b(&s, &f, w, &mut verdicts);
-    report::statement_c(&s, &f, w, &mut verdicts);
-    report::statement_d(&s, &f, w, &mut verdicts);
+    report::statement_c(&s, &f, w, &mut verdicts, &mut quoted);
+    report::statement_d(&s, &f, w, &mut verdicts, &mut quoted);
     report::closing(&s, w, &verdicts);
     let path = out.join("report.md");
     std::fs::write(&path, &report).map_err(|e| Error::io(&path, e))?;
-    write_json(&s, f, &verdicts)?;
+    write_json(&s, f, &verdicts, quoted)?;
     let mut lines: Vec<String> = s
         .runs
         .iter()
@@ -600,7 +625,7 @@ fn prepare_and_run(args: &CaseStudy) -> Result<Study<'_>> {
 
 /// `case_study.json`: the figures of every run, the subcritical table, the spectra, the maps
 /// and the verdicts.
-fn write_json(s: &Study, f: Figures, verdicts: &Verdicts) -> Result<()> {
+fn write_json(s: &Study, f: Figures, verdicts: &Verdicts, quoted: Quoted) -> Result<()> {
     let (rig, args, out) = (&s.rig, s.args, &s.args.out);
     let Figures { amp, spec, .. } = f;
     let scale = args.duration_scale;
@@ -630,6 +655,7 @@ fn write_json(s: &Study, f: Figures, verdicts: &Verdicts) -> Result<()> {
         spectral: spec,
         stability: maps,
         verdicts: verdicts.clone(),
+        quoted,
     };
     let path = out.join("case_study.json");
     let text = serde_json::to_string_pretty(&json).map_err(|e| Error::json(&path, e))?;

@@ -129,6 +129,7 @@ pub(super) fn statement_a(
     f: &Figures,
     w: &mut String,
     verdicts: &mut Verdicts,
+    quoted: &mut Quoted,
 ) -> Result<()> {
     let rig = &s.rig;
     let model = &s.model;
@@ -211,6 +212,11 @@ pub(super) fn statement_a(
     }
     // Explanation: the dead-space offset and the rigid-body resonances.
     let plant = rig.plant_config()?;
+    quoted.subcritical_5hz_m = variants
+        .iter()
+        .enumerate()
+        .map(|(a, (label, _))| (label.clone(), st(SUBCRITICAL_HZ[0], a)))
+        .collect();
     let offsets: Vec<String> = plant
         .bearings
         .iter()
@@ -228,11 +234,9 @@ pub(super) fn statement_a(
                             - mg.position_stiffness_n_per_m()
                     }
                 };
-                Some(format!(
-                    "{} {:.1} µm",
-                    b.name,
-                    mg.current_gain_n_per_a() * dead_space_a / k * UM
-                ))
+                let x = mg.current_gain_n_per_a() * dead_space_a / k;
+                quoted.dead_space_offset_m.push((b.name.clone(), x));
+                Some(format!("{} {:.1} µm", b.name, x * UM))
             }
             _ => None,
         })
@@ -326,13 +330,20 @@ pub(super) fn statement_b(s: &Study, f: &Figures, w: &mut String, verdicts: &mut
 }
 
 /// (c) The spectrum at 23 Hz shows the rotation frequency and the first flexural eigenfrequency.
-pub(super) fn statement_c(s: &Study, f: &Figures, w: &mut String, verdicts: &mut Verdicts) {
+pub(super) fn statement_c(
+    s: &Study,
+    f: &Figures,
+    w: &mut String,
+    verdicts: &mut Verdicts,
+    quoted: &mut Quoted,
+) {
     let mode = s.mode;
     let maps = &s.maps;
     let sensors = &f.sensors;
     let spec = &f.spec;
     // (c)
     let (bw23, fw23) = closed_loop_hz(&maps[0], mode, 23.0);
+    quoted.flex_whirl_23hz = fw23;
     let _ = writeln!(
         w,
         "## (c) The spectrum at 23 Hz shows the rotation frequency and the first flexural \
@@ -348,6 +359,11 @@ pub(super) fn statement_c(s: &Study, f: &Figures, w: &mut String, verdicts: &mut
     );
     for sensor in sensors {
         let mine: Vec<&SensorSpec> = spec.iter().filter(|s| &s.sensor == sensor).collect();
+        let at_first_delta = mine.iter().find(|s| s.delta == DELTAS[0]);
+        quoted.flex_line_23hz.push((
+            sensor.clone(),
+            at_first_delta.and_then(|s| s.flex).map(|p| p.0),
+        ));
         let ok = mine.iter().all(|s| {
             s.rot.is_some_and(|p| p.1 > 3.0 * s.floor)
                 && s.flex.is_some_and(|p| p.1 > 3.0 * s.floor)
@@ -437,7 +453,13 @@ pub(super) fn statement_c(s: &Study, f: &Figures, w: &mut String, verdicts: &mut
 }
 
 /// (d) The first-flexural peak grows with rotation frequency and with δ.
-pub(super) fn statement_d(s: &Study, f: &Figures, w: &mut String, verdicts: &mut Verdicts) {
+pub(super) fn statement_d(
+    s: &Study,
+    f: &Figures,
+    w: &mut String,
+    verdicts: &mut Verdicts,
+    quoted: &mut Quoted,
+) {
     let args = s.args;
     let model = &s.model;
     let mode = s.mode;
@@ -519,6 +541,7 @@ pub(super) fn statement_d(s: &Study, f: &Figures, w: &mut String, verdicts: &mut
             .and_then(|r| LoopModel::new(&r, model, None))
             .ok()
             .and_then(|l| mode_at(&l.at_speed(23.0), mode, Whirl::Forward))
+            .inspect(|m| quoted.hand_picked_log_decrement_23hz = Some(m.log_decrement))
             .map_or(
                 "the rig's law has no linear damping to compare".to_string(),
                 |m| {
@@ -546,6 +569,8 @@ pub(super) fn statement_d(s: &Study, f: &Figures, w: &mut String, verdicts: &mut
             _ => f64::NAN,
         }
     };
+    quoted.flex_log_decrement_23hz = lam(mode, &maps[0], 23.0);
+    quoted.flex_log_decrement_drop_23hz = lam(mode, &maps[0], 23.0) - lam(mode, &maps[1], 23.0);
     let _ = writeln!(
         w,
         "\nExplanation. The amplitude-independent law of the paper (α = 1) gives inner damping \
