@@ -440,11 +440,7 @@ pub(super) fn statement_c(
          map's eigenvalue is the same at both sensors, the line heights differ by the mode \
          shape (AMB B and its sensor sit near a node of mode 3 on this rotor). The large lines \
          below the rotation line are the rigid-body modes' closed-loop whirls, heavily damped \
-         and therefore broad, so a line may sit a few bins off the eigenvalue (the 9.00 Hz line \
-         the upper sensor showed, larger than the rotation line, under the earlier \
-         hand-picked damping of 3000 N·s/m is mode 2: the map puts its closed-loop whirl at \
-         9.00 Hz there, moved up from the basis's 8.20 Hz by the delay and the \
-         non-collocated sensors). A line \
+         and therefore broad, so a line may sit a few bins off the eigenvalue. A line \
          marked \"not a line the map explains\" comes from what the linear map leaves out: the \
          dead space (inside it the rotor drifts on the magnets' negative stiffness and is \
          pushed back, a cycle whose period depends on its amplitude) and the relay's \
