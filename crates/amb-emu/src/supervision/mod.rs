@@ -593,6 +593,38 @@ mod tests {
     use super::safe_state::SafeState;
     use super::*;
 
+    /// Every trip cause and state is found by its code and named as `summary.json` names it
+    /// (serde's snake case), so the status thread, the API and the metrics say the same.
+    #[test]
+    fn codes_and_names_round_trip() {
+        for (code, c) in TripCause::ALL.iter().enumerate() {
+            assert_eq!(*c as usize, code);
+            assert_eq!(TripCause::from_code(code as u32), Some(*c));
+            assert_eq!(serde_json::to_value(c).unwrap(), c.name());
+            assert!(!c.describe().is_empty());
+        }
+        assert_eq!(TripCause::from_code(7), None);
+        for code in 0..4 {
+            let s = SupervisorState::from_code(code).unwrap();
+            assert_eq!(s as u32, code);
+            assert_eq!(serde_json::to_value(s).unwrap(), s.name());
+        }
+        assert_eq!(SupervisorState::from_code(4), None);
+        assert_eq!(StatusCounts::NAMES.len(), StatusCounts::default().as_array().len());
+        let counts = StatusCounts {
+            ok: 1,
+            ok_some_lost: 2,
+            repeated: 3,
+            wrong_sequence: 4,
+            wrong_crc: 5,
+            no_new_data: 6,
+        };
+        let json = serde_json::to_value(counts).unwrap();
+        for (name, n) in StatusCounts::NAMES.iter().zip(counts.as_array()) {
+            assert_eq!(json[name], n, "{name}");
+        }
+    }
+
     /// The trip causes a scenario's `[[expect]]` may name are the ones the summary writes,
     /// all of them (the match is exhaustive: a new cause must be named there too).
     #[test]
