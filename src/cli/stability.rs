@@ -13,6 +13,9 @@ use amb_rig::{Error, Result};
 use amb_studies::stability::design::{design, TARGET_ZETA};
 use amb_studies::stability::map::{format_map, plot_map, stability_map};
 use amb_studies::stability::parse_speeds;
+use amb_studies::stability::sensitivity_design::{
+    bode_chart, design_for_sensitivity, format_design, TARGET_PEAK,
+};
 
 /// Arguments of `amb-hil stability`.
 #[derive(Debug, Args)]
@@ -67,6 +70,30 @@ pub struct DesignArgs {
     /// Speeds over which the target must hold, FROM:TO:STEP Hz (the case study's run-up).
     #[arg(long, default_value = "0:25:1")]
     pub speeds: String,
+    /// What to design for: `rigid-damping` (the linear law's damping for
+    /// --rigid-damping-ratio) or `sensitivity` (k, c and the velocity cutoff for the smallest
+    /// ISO 14839-3 peak |G_s|, against --max-sensitivity).
+    #[arg(long, default_value = "rigid-damping")]
+    pub target: DesignTarget,
+    /// Target peak |G_s| on every AMB axis (`--target sensitivity`; zone A is below 3).
+    #[arg(long, default_value_t = 3.0)]
+    pub max_sensitivity: f64,
+    /// Band of the sensitivity, LOW-HIGH Hz (`--target sensitivity`; the commissioning's).
+    #[arg(long, default_value = "1-2000")]
+    pub band: String,
+    /// Write the before/after Bode chart `design-bode.png/svg` into this folder
+    /// (`--target sensitivity`).
+    #[arg(long, value_name = "DIR")]
+    pub plot: Option<PathBuf>,
+}
+
+/// What `amb-hil design` designs for.
+#[derive(Debug, Clone, Copy, clap::ValueEnum)]
+pub enum DesignTarget {
+    /// A rigid-body damping ratio.
+    RigidDamping,
+    /// An ISO 14839-3 sensitivity peak.
+    Sensitivity,
 }
 
 /// Runs `amb-hil design`.
@@ -78,6 +105,18 @@ pub fn run_design(args: &DesignArgs) -> Result<()> {
     )?;
     let speeds = parse_speeds(&args.speeds)?;
     let rig = load_rig(&args.rig, &[])?;
+    if let DesignTarget::Sensitivity = args.target {
+        flag("--max-sensitivity", args.max_sensitivity, TARGET_PEAK)?;
+        let band = amb_studies::commission::parse_band(&args.band)?;
+        let d = design_for_sensitivity(&rig, args.max_sensitivity, &speeds, band, 150)?;
+        print!("{}", format_design(&d));
+        let designed = d.rig_with(&rig);
+        print!("{}", format_map(&stability_map(&designed, &speeds)?));
+        if let Some(dir) = &args.plot {
+            bode_chart(&rig, &designed, band)?.write(dir, "design-bode")?;
+        }
+        return Ok(());
+    }
     let d = design(&rig, args.rigid_damping_ratio, &speeds)?;
     println!(
         "design of the linear law for rig {}: target ζ ≥ {} for every rigid-body mode, \

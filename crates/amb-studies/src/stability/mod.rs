@@ -46,6 +46,7 @@
 
 pub mod design;
 pub mod map;
+pub mod sensitivity_design;
 mod siso;
 
 use std::f64::consts::PI;
@@ -123,8 +124,14 @@ struct AmbLoop {
     bearing_shape: DVector<f64>,
     /// Mode values at its sensor × the sensor gain.
     sensor_shape: DVector<f64>,
+    /// The sensor gain.
+    sensor_gain: f64,
     /// k_i, N/A.
     current_gain: f64,
+    /// k_s, N/m (the magnet's negative stiffness at the bias).
+    position_stiffness_n_per_m: f64,
+    /// The basis's assigned stiffness at the bearing (the linear law's default k), N/m.
+    assigned_n_per_m: f64,
     /// Measured displacement → control current.
     controller: Siso,
 }
@@ -150,6 +157,8 @@ pub struct LoopModel {
     /// Samples from the sensor reading to the held current: the controller's computation
     /// delay plus the amplifier's lag.
     delay_samples: usize,
+    /// The amplifier's lag alone, samples.
+    lag_samples: usize,
     step_s: f64,
     /// How the rig's amplifier entered the model (for the printout).
     pub amplifier_note: String,
@@ -157,7 +166,16 @@ pub struct LoopModel {
     notes: Vec<String>,
     /// The standstill plant sampled at the loop rate, (Φ, Γ): made once, at the first
     /// sensitivity (it does not depend on the frequency), for every line and axis after.
-    sampled: std::sync::OnceLock<(DMatrix<C64>, DMatrix<C64>)>,
+    sampled: std::sync::OnceLock<Sampled>,
+}
+
+/// A plant sampled at the loop rate with a zero-order hold ([`LoopModel::sample`]).
+#[derive(Debug, Clone)]
+pub struct Sampled {
+    /// Φ = e^{A·T}.
+    pub phi: DMatrix<C64>,
+    /// Γ = ∫₀ᵀ e^{A·τ} dτ · B.
+    pub gamma: DMatrix<C64>,
 }
 
 impl LoopModel {
@@ -252,7 +270,10 @@ impl LoopModel {
                         name: b.name.clone(),
                         bearing_shape: phi.clone(),
                         sensor_shape,
+                        sensor_gain: sensor.channel.gain,
                         current_gain: ki,
+                        position_stiffness_n_per_m: ks,
+                        assigned_n_per_m: b.assigned_stiffness_n_per_m,
                         controller,
                     });
                 }
@@ -295,6 +316,7 @@ impl LoopModel {
             amb: ambs,
             amplifier_rad_s,
             delay_samples,
+            lag_samples: plant.amplifier.lag_samples,
             step_s,
             amplifier_note,
             notes,
@@ -307,6 +329,44 @@ impl LoopModel {
         &self.notes
     }
 
+    /// The same plant with `controller` on every AMB axis (its law, filter, notches and
+    /// computation delay; the amplifier's lag stays): a design's candidate, without building
+    /// the plant again (the sampled standstill plant is kept, it does not depend on the
+    /// controller).
+    pub fn with_controller(&self, controller: &amb_core::control::ControllerConfig) -> LoopModel {
+        let mut m = self.clone();
+        for l in &mut m.amb {
+            l.controller = axis_controller(
+                controller,
+                &l.name,
+                l.assigned_n_per_m,
+                l.current_gain,
+                l.position_stiffness_n_per_m,
+                self.step_s,
+            );
+        }
+        m.delay_samples = controller.delay_samples + self.lag_samples;
+        m
+    }
+
+    /// The same loop without any delay (the controller's computation delay and the
+    /// amplifier's lag set to 0; the hold stays): what the delays cost, for a diagnosis.
+    pub fn without_delay(&self) -> LoopModel {
+        let mut m = self.clone();
+        m.delay_samples = 0;
+        m
+    }
+
+    /// The same loop with each sensor moved onto its bearing (collocated; the sensor gain
+    /// stays): what the non-collocation costs, for a diagnosis.
+    pub fn collocated(&self) -> LoopModel {
+        let mut m = self.clone();
+        for l in &mut m.amb {
+            l.sensor_shape = &l.bearing_shape * l.sensor_gain;
+        }
+        m
+    }
+
     /// The sensitivity G_s of every AMB axis at `f_hz` > 0, at standstill, where ISO 14839-3
     /// measures it: the loop opened at the summing point of axis j's reading, the other
     /// axes' loops closed, G_s = [(I − P·H)⁻¹]_jj with P(z) = C_s·(zI − Φ)⁻¹·Γ the sampled
@@ -317,50 +377,86 @@ impl LoopModel {
     /// plane's response (no gyroscopic coupling; the inner damping's sign is that of ω), so
     /// one evaluation gives the x and the y axis of a bearing. Index: the rig's AMBs in order.
     pub fn sensitivity(&self, f_hz: f64) -> Vec<C64> {
-        let nb = self.amb.len();
-        if nb == 0 {
+        if self.amb.is_empty() {
             return Vec::new();
         }
-        let (phi, gamma) = self.sampled.get_or_init(|| {
-            let (a, b) = self.continuous(0.0, 1.0);
-            let nc = a.nrows();
-            let mut aug = DMatrix::<C64>::zeros(nc + nb, nc + nb);
-            aug.view_mut((0, 0), (nc, nc)).copy_from(&a);
-            aug.view_mut((0, nc), (nc, nb)).copy_from(&b);
-            let e = (aug * C64::new(self.step_s, 0.0)).exp();
-            (
-                e.view((0, 0), (nc, nc)).into_owned(),
-                e.view((0, nc), (nc, nb)).into_owned(),
-            )
-        });
-        let nc = phi.nrows();
+        let plant = self.sampled.get_or_init(|| self.sample(0.0, 1.0));
+        let nan = || vec![C64::new(f64::NAN, 0.0); self.amb.len()];
+        match self.plant_response(plant, f_hz) {
+            Some(p) => self.loop_response(&p, f_hz).map_or_else(nan, |r| r.0),
+            None => nan(),
+        }
+    }
+
+    /// The sampled plant's frequency response P(z) = C_s·(zI − Φ)⁻¹·Γ at z = e^{j2πfT}
+    /// (`f_hz` may be negative: a backward whirl in the complex coordinate), AMB readings
+    /// over AMB commands. None where zI − Φ is singular.
+    pub fn plant_response(&self, plant: &Sampled, f_hz: f64) -> Option<DMatrix<C64>> {
+        let nc = plant.phi.nrows();
         let z = C64::from_polar(1.0, 2.0 * PI * f_hz * self.step_s);
-        let zi = DMatrix::<C64>::identity(nc, nc) * z - phi;
-        let nan = || vec![C64::new(f64::NAN, 0.0); nb];
-        let Some(x) = zi.lu().solve(gamma) else {
-            return nan();
-        };
-        let cs = DMatrix::<C64>::from_fn(nb, nc, |j, k| {
+        let zi = DMatrix::<C64>::identity(nc, nc) * z - &plant.phi;
+        let x = zi.lu().solve(&plant.gamma)?;
+        let cs = DMatrix::<C64>::from_fn(self.amb.len(), nc, |j, k| {
             if k < self.n {
                 C64::new(self.amb[j].sensor_shape[k], 0.0)
             } else {
                 C64::new(0.0, 0.0)
             }
         });
-        let p = cs * x;
+        Some(cs * x)
+    }
+
+    /// With the plant's response `p` at `f_hz` (from [`LoopModel::plant_response`]) and this
+    /// model's controllers and delays: per AMB, the diagonal of S = (I − P·H)⁻¹ and of the
+    /// current per unit disturbance at the reading, H·S (A/m). None where I − P·H is
+    /// singular (a closed-loop pole on the unit circle).
+    pub fn loop_response(&self, p: &DMatrix<C64>, f_hz: f64) -> Option<(Vec<C64>, Vec<C64>)> {
+        let nb = self.amb.len();
+        let z = C64::from_polar(1.0, 2.0 * PI * f_hz * self.step_s);
         let delay = z.inv().powu(self.delay_samples as u32);
-        let h = DMatrix::<C64>::from_fn(nb, nb, |i, j| {
-            if i == j {
-                self.controller_response(j, f_hz) * delay
-            } else {
-                C64::new(0.0, 0.0)
-            }
-        });
+        let hj: Vec<C64> = (0..nb)
+            .map(|j| self.controller_response(j, f_hz) * delay)
+            .collect();
+        let h = DMatrix::<C64>::from_fn(
+            nb,
+            nb,
+            |i, j| {
+                if i == j {
+                    hj[i]
+                } else {
+                    C64::new(0.0, 0.0)
+                }
+            },
+        );
         let loop_ = DMatrix::<C64>::identity(nb, nb) - p * h;
-        match loop_.try_inverse() {
-            Some(inv) => (0..nb).map(|i| inv[(i, i)]).collect(),
-            None => nan(),
-        }
+        let inv = loop_.try_inverse()?;
+        let s: Vec<C64> = (0..nb).map(|i| inv[(i, i)]).collect();
+        let current = (0..nb).map(|i| hj[i] * s[i]).collect();
+        Some((s, current))
+    }
+
+    /// The sensitivity G_s and the current per unit disturbance (A/m) of every AMB axis at
+    /// `f_hz` > 0 and spin `speed_hz`, from `plant` = (this speed sampled for the inner-damping
+    /// sign +1, and for −1). One plane's axis, excited with cos ωt = (e^{jωt} + e^{−jωt})/2,
+    /// answers in the complex coordinate with the forward part at +ω (inner-damping sign that
+    /// of ω − ν) and the backward part at −ω (sign −1); the plane's own response is the real
+    /// part, G_xx = ½·[S(+ω) + conj S(−ω)] (the same for y: the rotor is axisymmetric). At
+    /// standstill S(−ω) = conj S(+ω), and this is [`LoopModel::sensitivity`].
+    pub fn axis_response(
+        &self,
+        plant: &(Sampled, Sampled),
+        speed_hz: f64,
+        f_hz: f64,
+    ) -> Option<(Vec<C64>, Vec<C64>)> {
+        let forward = if f_hz > speed_hz { &plant.0 } else { &plant.1 };
+        let pf = self.plant_response(forward, f_hz)?;
+        let pb = self.plant_response(&plant.1, -f_hz)?;
+        let (sf, cf) = self.loop_response(&pf, f_hz)?;
+        let (sb, cb) = self.loop_response(&pb, -f_hz)?;
+        let half = |a: &[C64], b: &[C64]| -> Vec<C64> {
+            a.iter().zip(b).map(|(x, y)| (x + y.conj()) * 0.5).collect()
+        };
+        Some((half(&sf, &sb), half(&cf, &cb)))
     }
 
     /// Samples of delay from reading to held current.
@@ -424,24 +520,40 @@ impl LoopModel {
     /// The system matrix at `speed_hz` for the inner-damping sign `sg`: discrete (one sample)
     /// with AMBs, continuous without. Rotor states come first: z (n), z' (n).
     pub fn matrix(&self, speed_hz: f64, sg: f64) -> DMatrix<C64> {
-        let (a, b) = self.continuous(speed_hz, sg);
         if !self.is_sampled() {
-            return a;
+            return self.continuous(speed_hz, sg).0;
         }
+        self.closed_loop(&self.sample(speed_hz, sg))
+    }
+
+    /// The plant (rotor, bearings, amplifier) at `speed_hz` for the inner-damping sign `sg`,
+    /// sampled with a zero-order hold over one period: (Φ, Γ) from exp([[A, B], [0, 0]]·T).
+    /// It does not depend on the controller.
+    pub fn sample(&self, speed_hz: f64, sg: f64) -> Sampled {
+        let (a, b) = self.continuous(speed_hz, sg);
         let nc = a.nrows();
         let nb = self.amb.len();
-        // Φ, Γ from exp([[A, B], [0, 0]]·T).
         let mut aug = DMatrix::<C64>::zeros(nc + nb, nc + nb);
         aug.view_mut((0, 0), (nc, nc)).copy_from(&a);
         aug.view_mut((0, nc), (nc, nb)).copy_from(&b);
         let e = (aug * C64::new(self.step_s, 0.0)).exp();
-        let phi = e.view((0, 0), (nc, nc)).into_owned();
-        let gamma = e.view((0, nc), (nc, nb)).into_owned();
+        Sampled {
+            phi: e.view((0, 0), (nc, nc)).into_owned(),
+            gamma: e.view((0, nc), (nc, nb)).into_owned(),
+        }
+    }
+
+    /// The closed loop of the sampled plant `plant` with this model's controllers and delays:
+    /// the discrete system matrix (plant states, controller states, delay line).
+    pub fn closed_loop(&self, plant: &Sampled) -> DMatrix<C64> {
+        let (phi, gamma) = (&plant.phi, &plant.gamma);
+        let nc = phi.nrows();
+        let nb = self.amb.len();
         let nd = self.delay_samples;
         let nw: Vec<usize> = self.amb.iter().map(|l| l.controller.states()).collect();
         let size = nc + nw.iter().sum::<usize>() + nd * nb;
         let mut m = DMatrix::<C64>::zeros(size, size);
-        m.view_mut((0, 0), (nc, nc)).copy_from(&phi);
+        m.view_mut((0, 0), (nc, nc)).copy_from(phi);
         let re = |v: f64| C64::new(v, 0.0);
         let mut w0 = nc;
         let d0 = nc + nw.iter().sum::<usize>();
@@ -492,8 +604,7 @@ impl LoopModel {
     }
 
     /// Eigenvalues in s (1/s) with their rotor-mode shares, for sign `sg`.
-    fn eigen(&self, speed_hz: f64, sg: f64) -> Vec<(C64, Vec<f64>)> {
-        let m = self.matrix(speed_hz, sg);
+    fn eigen(&self, m: DMatrix<C64>) -> Vec<(C64, Vec<f64>)> {
         let size = m.nrows();
         let Some(mu) = m.clone().eigenvalues() else {
             return Vec::new();
@@ -541,11 +652,24 @@ impl LoopModel {
 
     /// The eigenvalues at one speed, attributed to modes.
     pub fn at_speed(&self, speed_hz: f64) -> SpeedPoint {
+        self.at_speed_of(speed_hz, &|sg| self.matrix(speed_hz, sg))
+    }
+
+    /// [`LoopModel::at_speed`] with the plant already sampled at that speed (for the signs
+    /// +1 and −1, as [`LoopModel::sample`] makes them): a design's many controllers on one
+    /// plant.
+    pub fn at_speed_sampled(&self, speed_hz: f64, plant: &(Sampled, Sampled)) -> SpeedPoint {
+        self.at_speed_of(speed_hz, &|sg| {
+            self.closed_loop(if sg > 0.0 { &plant.0 } else { &plant.1 })
+        })
+    }
+
+    fn at_speed_of(&self, speed_hz: f64, matrix: &dyn Fn(f64) -> DMatrix<C64>) -> SpeedPoint {
         let nu = 2.0 * PI * speed_hz;
         let with_inner = self.inner.iter().any(|&x| x != 0.0);
-        let plus = attribute(self.n, &self.eigen(speed_hz, 1.0));
+        let plus = attribute(self.n, &self.eigen(matrix(1.0)));
         let minus = if with_inner {
-            attribute(self.n, &self.eigen(speed_hz, -1.0))
+            attribute(self.n, &self.eigen(matrix(-1.0)))
         } else {
             plus.clone()
         };
@@ -594,6 +718,13 @@ impl LoopModel {
     /// The map over `speeds_hz`.
     pub fn map(&self, speeds_hz: &[f64]) -> Vec<SpeedPoint> {
         speeds_hz.iter().map(|&f| self.at_speed(f)).collect()
+    }
+
+    /// The rotor's own damping ratio of mode `k`, without control: its external damping and
+    /// its inner damping's equivalent (η_k/2 = δ_k/2π, the loss factor of the rotating frame).
+    pub fn own_damping_ratio(&self, k: usize) -> f64 {
+        let w2 = self.omega_sq[k];
+        self.external[k] / (2.0 * w2.sqrt()) + self.inner[k] / (2.0 * w2)
     }
 
     /// Frequency response of bearing `j`'s controller, A/m, at `f_hz`.
