@@ -33,12 +33,23 @@ fn commission(
     args: &[&str],
     json: &str,
 ) -> (PathBuf, String, serde_json::Value) {
+    commission_on("hil/rsm.toml", dir, sub, args, json)
+}
+
+/// [`commission`] on the rig `rig` (a path of the repository).
+fn commission_on(
+    rig: &str,
+    dir: &Path,
+    sub: &str,
+    args: &[&str],
+    json: &str,
+) -> (PathBuf, String, serde_json::Value) {
     let out = dir.join("out");
     let log_path = dir.join("commission.log");
     let log = std::fs::File::create(&log_path).unwrap();
     let mut c = Command::new(BIN);
     c.args(["--log-format", "json", "commission", sub, "--rig"])
-        .arg(repo("hil/rsm.toml"))
+        .arg(repo(rig))
         .args(args)
         .arg("--out")
         .arg(&out)
@@ -362,6 +373,58 @@ fn vcan_sine_sweep_matches_the_analytic_model_and_the_loopback() {
         assert!((f - l.frequency_hz).abs() < 1e-6, "{r:?} vs {l:?}");
         let d = ((re - l.g.re).powi(2) + (im - l.g.im).powi(2)).sqrt();
         assert!(d <= 1e-8 * l.g.norm().max(1.0), "{r:?} vs {l:?}");
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// `amb-hil commission sensitivity --lockstep` over vcan0 against `amb-hil controller` on
+/// hil/rsm-commissioned.toml (the controller designed by `amb-hil design --target
+/// sensitivity`), the rig as it ships: relay amplifier with its 0.05 A dead space. The
+/// default plan on every axis (multisine, 51 lines over 1–2000 Hz, 2 settling + 4 averaged
+/// periods of 1 s, 0.5 s levitated first: 122 500 lock-step steps through UML). Every axis
+/// is in ISO 14839-3 zone A or B measured and zone A analytic; an axis the relay moves out of
+/// the analytic zone is explained in the report, which names the amplitude at which the
+/// measurement would be linear enough.
+#[test]
+fn vcan_commissioned_rig_is_zone_a_or_b_with_the_relay() {
+    let Some(iface) = common::vcan::vcan_iface_or_skip("commission sensitivity, commissioned rig")
+    else {
+        return;
+    };
+    let _bus = bus();
+    let dir = workdir("commission-designed");
+    let _ctrl = vcan_procs::controller_on("hil/rsm-commissioned.toml", &iface, &dir, &[]);
+    let (out, _, j) = commission_on(
+        "hil/rsm-commissioned.toml",
+        &dir,
+        "sensitivity",
+        &["--iface", &iface, "--lockstep"],
+        "sensitivity.json",
+    );
+    assert_eq!(j["lockstep"], true);
+    assert_eq!(j["in_zone_a"], true, "{j}");
+    assert_eq!(j["in_linear_range"], true, "{j}");
+    assert_eq!(j["trips"], 0, "{j}");
+    let report = std::fs::read_to_string(out.join("report.md")).unwrap();
+    let axes = j["axes"].as_array().unwrap();
+    assert_eq!(axes.len(), 4);
+    for ax in axes {
+        eprintln!(
+            "{}: measured {} (zone {}), analytic {} (zone {})",
+            ax["axis"], ax["peak"], ax["zone"], ax["model_peak"], ax["model_zone"]
+        );
+        assert_eq!(ax["model_zone"], "A", "{ax}");
+        let zone = ax["zone"].as_str().unwrap();
+        assert!(zone == "A" || zone == "B", "{ax}");
+        if zone != "A" {
+            let name = ax["axis"].as_str().unwrap();
+            assert!(
+                report.contains("## Why the measured zone is worse than the analytic one")
+                    && report.contains(&format!("- {name}: at the analytic peak")),
+                "{report}"
+            );
+            assert!(ax["linear_amplitude_m"].as_f64().unwrap() > 0.0, "{ax}");
+        }
     }
     let _ = std::fs::remove_dir_all(&dir);
 }

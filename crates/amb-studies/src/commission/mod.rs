@@ -122,6 +122,8 @@ pub struct AxisResult {
     pub model: Option<Vec<Complex<f64>>>,
     /// The analytic peak |G_s| on a fine grid over the band: (value, frequency Hz).
     pub model_peak: Option<(f64, f64)>,
+    /// The analytic control current per unit excitation at that peak, |H·G_s|, A/m.
+    pub model_current_a_per_m: Option<f64>,
     /// Per step of the design: the displacement and current peaks.
     pub checks: Vec<StepCheck>,
 }
@@ -185,6 +187,9 @@ pub struct Measurement {
     pub bias_a: f64,
     /// What the analytic model leaves out for this rig.
     pub model_notes: Vec<String>,
+    /// The amplifier's band without response to a change of the command, A: its input dead
+    /// space plus, for a relay, the current-error band it does not switch in (0: none).
+    pub amplifier_band_a: f64,
 }
 
 impl Measurement {
@@ -464,12 +469,17 @@ pub fn measure(rig: &Rig, plan: &Plan) -> Result<Measurement> {
                     .collect()
             });
             let model_peak = linear.as_ref().map(|m| fine_peak(m, a / 2, plan.band_hz));
+            let model_current_a_per_m = linear
+                .as_ref()
+                .zip(model_peak)
+                .map(|(m, p)| m.current_per_disturbance(p.1)[a / 2].norm());
             AxisResult {
                 axis: a,
                 name: axis_name(rig, a),
                 lines,
                 model,
                 model_peak,
+                model_current_a_per_m,
                 checks,
             }
         })
@@ -495,6 +505,16 @@ pub fn measure(rig: &Rig, plan: &Plan) -> Result<Measurement> {
         clearance_m,
         bias_a,
         model_notes: linear.map(|m| m.notes().to_vec()).unwrap_or_default(),
+        amplifier_band_a: {
+            let amp = rig.plant_config()?.amplifier;
+            amp.input_dead_zone_a
+                + match amp.kind {
+                    amb_core::plant::amplifier::AmplifierKind::Relay { dead_zone_a, .. } => {
+                        dead_zone_a
+                    }
+                    _ => 0.0,
+                }
+        },
     })
 }
 

@@ -282,6 +282,7 @@ pub fn json(m: &Measurement) -> serde_json::Value {
                 "model_peak": a.model_peak.map(|p| p.0),
                 "model_peak_hz": a.model_peak.map(|p| p.1),
                 "model_zone": a.model_peak.map(|p| Zone::of(p.0, &SENSITIVITY_LIMITS)),
+                "linear_amplitude_m": linear_amplitude_m(m, a),
                 "agrees": g.map(|g| g.ok()),
                 "lines_compared": g.map(|g| g.lines),
                 "lines_outside": g.map(|g| g.outside),
@@ -314,6 +315,7 @@ pub fn json(m: &Measurement) -> serde_json::Value {
         "trips": m.summary.watchdog_trips,
         "lockstep_timeouts": m.summary.lockstep_timeouts,
         "touchdown_contacts": m.summary.touchdown_contacts,
+        "amplifier_band_a": m.amplifier_band_a,
         "axes": axes,
     })
 }
@@ -455,9 +457,119 @@ pub fn markdown(m: &Measurement) -> String {
             );
         }
     }
+    if let Some(note) = amplifier_note(m) {
+        let _ = writeln!(
+            r,
+            "\n## Why the measured zone is worse than the analytic one\n\n{note}"
+        );
+    }
     validity(m, &mut r);
     delay_and_model(m, &mut r);
     r
+}
+
+/// The least describing-function gain of the amplifier's band a commissioning line must
+/// see for its measurement to count as linear. Ground: the report's peak agreement is 0.5 dB
+/// (6 %); a loop gain within 5 % of the linear one keeps the peak within it.
+pub const LINEAR_GAIN: f64 = 0.95;
+
+/// The describing function of a dead band of half-width D for a sine of amplitude A ≥ D,
+/// as a function of D/A: N = 1 − (2/π)·(asin(D/A) + (D/A)·√(1 − (D/A)²)) (1 for D = 0,
+/// 0 for A = D).
+pub fn dead_band_gain(d_over_a: f64) -> f64 {
+    let x = d_over_a.clamp(0.0, 1.0);
+    1.0 - 2.0 / std::f64::consts::PI * (x.asin() + x * (1.0 - x * x).sqrt())
+}
+
+/// D/A at which [`dead_band_gain`] is [`LINEAR_GAIN`] (bisection; the gain falls with D/A).
+pub fn linear_band_ratio() -> f64 {
+    let (mut lo, mut hi) = (0.0, 1.0);
+    for _ in 0..60 {
+        let mid = 0.5 * (lo + hi);
+        if dead_band_gain(mid) > LINEAR_GAIN {
+            lo = mid;
+        } else {
+            hi = mid;
+        }
+    }
+    0.5 * (lo + hi)
+}
+
+/// The excitation amplitude (one line, as the stepped sine plays it) at which axis `a`'s
+/// line at its analytic peak commands a current large enough for the amplifier's band
+/// ([`Measurement::amplifier_band_a`]) to cost at most 1 − [`LINEAR_GAIN`] of the gain: the
+/// current amplitude band/[`linear_band_ratio`] over |H·G_s| there, m. None without a band
+/// or an analytic model.
+pub fn linear_amplitude_m(m: &Measurement, a: &super::AxisResult) -> Option<f64> {
+    (m.amplifier_band_a > 0.0)
+        .then_some(())
+        .and(a.model_current_a_per_m)
+        .map(|k| m.amplifier_band_a / linear_band_ratio() / k)
+}
+
+/// Why axes measure a worse zone than the analytic one, when the amplifier has a band (dead
+/// space, relay) the linear model drops; None otherwise.
+fn amplifier_note(m: &Measurement) -> Option<String> {
+    if m.amplifier_band_a <= 0.0 {
+        return None;
+    }
+    let worse: Vec<&super::AxisResult> = m
+        .axes
+        .iter()
+        .filter(|a| {
+            let model = a.model_peak.map(|p| Zone::of(p.0, &SENSITIVITY_LIMITS));
+            a.zone().zip(model).is_some_and(|(z, mz)| z > mz)
+        })
+        .collect();
+    if worse.is_empty() {
+        return None;
+    }
+    let mut t = format!(
+        "On {} the measured zone is worse than the analytic one. The analytic model takes the \
+         amplifier as ideal; this rig's has a band of {:.3} A (its input dead space and, for a \
+         relay, the current-error band it does not switch in) in which a change of the \
+         command does not reach the coil. A line whose commanded current is not well above \
+         it meets a smaller loop gain, and the sensitivity near the peak rises. A dead band \
+         keeps a sine's describing-function gain ≥ {LINEAR_GAIN} (the peak's 0.5 dB) only \
+         for an amplitude ≥ {:.1} × the band, {:.2} A of control current.",
+        worse
+            .iter()
+            .map(|a| a.name.as_str())
+            .collect::<Vec<_>>()
+            .join(", "),
+        m.amplifier_band_a,
+        1.0 / linear_band_ratio(),
+        m.amplifier_band_a / linear_band_ratio()
+    );
+    for a in &worse {
+        let (Some(d), Some((g, f))) = (linear_amplitude_m(m, a), a.model_peak) else {
+            continue;
+        };
+        let zone_a = amb_rig::zones::VIBRATION_AB * m.clearance_m / (g + 1.0);
+        let current = m.amplifier_band_a / linear_band_ratio();
+        let _ = write!(
+            t,
+            "\n- {}: at the analytic peak ({f:.1} Hz, |H·G_s| = {:.0} A/m) the measurement is \
+             linear enough from a stepped sine of {:.1} µm (`--excitation sine-sweep \
+             --amplitude {:.1e}`); ISO 14839-2 zone A allows {:.1} µm there \
+             (0.3·C_min/(|G_s| + 1)) and the linear range {:.2} A. {}",
+            a.name,
+            a.model_current_a_per_m.unwrap_or(f64::NAN),
+            d * 1e6,
+            d,
+            zone_a * 1e6,
+            m.bias_a,
+            if d <= zone_a && current < m.bias_a {
+                "It is reachable: measure at that amplitude."
+            } else {
+                "It is not reachable on this rig: with this amplifier the measured zone is \
+                 the amplifier's as much as the controller's; `--set 'amplifier={ type = \
+                 \"ideal\", lag_samples = 1, max_current = 8.0 }'` measures the controller \
+                 alone."
+            }
+        );
+    }
+    Some(t)
 }
 
 /// The report's validity section: the excitation stayed in zone A and in the linear range,
@@ -627,4 +739,32 @@ pub fn invalid(m: &Measurement, out: &Path) -> Option<String> {
             out.display()
         )
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The dead band's describing function is the first harmonic of the band's output for a
+    /// sine: (2/π)∫₀^π max(|A sin θ| − D, 0)·sign·sin θ dθ / A, integrated numerically (10⁵
+    /// midpoints) at D/A = 0, 0.04, 0.3 and 0.9; and [`linear_band_ratio`] is where it is
+    /// [`LINEAR_GAIN`].
+    #[test]
+    fn dead_band_gain_is_the_first_harmonic() {
+        for ratio in [0.0, 0.04, 0.3, 0.9] {
+            let n = 100_000;
+            let h: f64 = (0..n)
+                .map(|i| {
+                    let th = (i as f64 + 0.5) / n as f64 * std::f64::consts::PI;
+                    (th.sin() - ratio).max(0.0) * th.sin()
+                })
+                .sum::<f64>()
+                * std::f64::consts::PI
+                / n as f64
+                * 2.0
+                / std::f64::consts::PI;
+            assert!((h - dead_band_gain(ratio)).abs() < 1e-6, "{ratio}: {h}");
+        }
+        assert!((dead_band_gain(linear_band_ratio()) - LINEAR_GAIN).abs() < 1e-9);
+    }
 }

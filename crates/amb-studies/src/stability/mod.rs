@@ -388,6 +388,20 @@ impl LoopModel {
         }
     }
 
+    /// The control current per unit disturbance at the reading, H·G_s (A/m), of every AMB
+    /// axis at `f_hz` > 0 at standstill (the current a commissioning line commands).
+    pub fn current_per_disturbance(&self, f_hz: f64) -> Vec<C64> {
+        if self.amb.is_empty() {
+            return Vec::new();
+        }
+        let plant = self.sampled.get_or_init(|| self.sample(0.0, 1.0));
+        let nan = || vec![C64::new(f64::NAN, 0.0); self.amb.len()];
+        match self.plant_response(plant, f_hz) {
+            Some(p) => self.loop_response(&p, f_hz).map_or_else(nan, |r| r.1),
+            None => nan(),
+        }
+    }
+
     /// The sampled plant's frequency response P(z) = C_s·(zI − Φ)⁻¹·Γ at z = e^{j2πfT}
     /// (`f_hz` may be negative: a backward whirl in the complex coordinate), AMB readings
     /// over AMB commands. None where zI − Φ is singular.

@@ -696,8 +696,8 @@ pub fn format_design(d: &SensitivityDesign) -> String {
         for p in &f.peaks {
             let _ = writeln!(
                 t,
-                "  {:<8} peak |G_s| {:.2} ({:.1} dB) at {:.1} Hz, {:.1} Hz spin: zone {}",
-                p.bearing,
+                "  {:<10} peak |G_s| {:.2} ({:.1} dB) at {:.1} Hz, {:.1} Hz spin: zone {}",
+                format!("{}.x/y", p.bearing),
                 p.peak,
                 amb_rig::zones::db(p.peak),
                 p.frequency_hz,
@@ -738,31 +738,31 @@ pub fn format_design(d: &SensitivityDesign) -> String {
              without the delays and {:.2} with collocated sensors",
             g.without_delay, g.collocated
         );
-        let limit = if g.without_delay <= d.target && g.without_delay <= g.collocated {
-            "the delay".to_string()
-        } else if g.collocated <= d.target {
-            "the non-collocation".to_string()
-        } else {
-            match &g.mode {
-                Some(m) => format!(
-                    "mode {} ({:?}, {:.1} Hz, ζ {:.3}) near the peak",
-                    m.mode + 1,
-                    m.whirl,
-                    m.frequency_hz,
-                    m.damping_ratio
-                ),
-                None => "the plant".to_string(),
-            }
+        let mode = match &g.mode {
+            Some(m) => format!(
+                "mode {} ({:?}, {:.1} Hz, ζ {:.3})",
+                m.mode + 1,
+                m.whirl,
+                m.frequency_hz,
+                m.damping_ratio
+            ),
+            None => "no mode".to_string(),
         };
-        let _ = writeln!(
-            t,
-            "what limits it: {limit}{}",
-            if g.active.is_empty() {
-                String::new()
-            } else {
-                format!("; constraints at their bound: {}", g.active.join(", "))
-            }
-        );
+        let limit = if g.without_delay <= d.target && g.without_delay <= g.collocated {
+            "the delay: without it the same controller meets the target".to_string()
+        } else if g.collocated <= d.target {
+            "the non-collocation: with collocated sensors the same controller meets the target"
+                .to_string()
+        } else if !g.active.is_empty() {
+            format!(
+                "the constraints at their bound ({}); neither the delay nor the \
+                 non-collocation alone",
+                g.active.join(", ")
+            )
+        } else {
+            format!("{mode}, near the peak")
+        };
+        let _ = writeln!(t, "what limits it: {limit}; the peak sits at {mode}");
     }
     let _ = writeln!(t, "\n{}", format_controller(&d.after.0));
     t
