@@ -77,3 +77,23 @@ fn the_readme_quotes_the_design() {
     }
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// `amb-hil design --target sensitivity` with a target outside 1.1 … 10 or a band beyond the
+/// Nyquist frequency: one line on stderr naming the flag, exit 2, no panic and no search.
+#[test]
+fn bad_sensitivity_flags_are_one_line() {
+    let bin = env!("CARGO_BIN_EXE_amb-hil");
+    let rig = repo("hil/rsm.toml");
+    for (flag, value) in [("--max-sensitivity", "0.5"), ("--band", "1-4000")] {
+        let out = std::process::Command::new(bin)
+            .args(["design", "--rig"])
+            .arg(&rig)
+            .args(["--target", "sensitivity", "--speeds", "0:0:1", flag, value])
+            .output()
+            .unwrap();
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{flag} {value}: {err}");
+        assert_eq!(err.trim().lines().count(), 1, "{err}");
+        assert!(err.contains(flag), "{err}");
+    }
+}

@@ -900,6 +900,42 @@ mod tests {
             );
         }
     }
+    /// One plane's sensitivity and current at speed, ½·[S(+ω) + conj S(−ω)], is at standstill
+    /// the standstill sensitivity (S(−ω) = conj S(+ω) there: the plant is real), and its
+    /// current is the controller's H·G_s; at 25 Hz the gyroscopic and inner-damping terms
+    /// move it, but not far above the modes, where the loop gain vanishes (|G_s| → 1).
+    #[test]
+    fn axis_response_at_speed_reduces_to_the_standstill_sensitivity() {
+        let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../hil/rsm.toml");
+        let rig = amb_rig::config::load_rig(&path, &[]).unwrap();
+        let model = ModalModel::build(&rig.rotor, rig.modes).unwrap();
+        let m = LoopModel::new(&rig, &model, None).unwrap();
+        let still = (m.sample(0.0, 1.0), m.sample(0.0, -1.0));
+        let spun = (m.sample(25.0, 1.0), m.sample(25.0, -1.0));
+        for f in [2.0, 7.1, 40.0, 300.0] {
+            let (g, i) = m.axis_response(&still, 0.0, f).unwrap();
+            let want = m.sensitivity(f);
+            let cur = m.current_per_disturbance(f);
+            for j in 0..2 {
+                assert!(
+                    (g[j] - want[j]).norm() < 1e-9 * want[j].norm(),
+                    "{f}: {g:?} {want:?}"
+                );
+                assert!(
+                    (i[j] - cur[j]).norm() < 1e-9 * cur[j].norm(),
+                    "{f}: {i:?} {cur:?}"
+                );
+            }
+            let (g25, _) = m.axis_response(&spun, 25.0, f).unwrap();
+            assert!(
+                g25.iter().zip(&g).any(|(a, b)| (a - b).norm() > 1e-6),
+                "{f} Hz"
+            );
+        }
+        let (g, _) = m.axis_response(&spun, 25.0, 2400.0).unwrap();
+        assert!(g.iter().all(|g| (g.norm() - 1.0).abs() < 0.2), "{g:?}");
+    }
+
     /// `parse_speeds`: FROM:TO:STEP inclusive of TO, errors for the rest.
     #[test]
     fn speeds_parse() {
