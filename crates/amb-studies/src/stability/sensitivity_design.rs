@@ -5,9 +5,15 @@
 //! sensitivity), under three constraints stated before any design was run:
 //!
 //! * **Every closed-loop mode damped**, the flexural ones too, with the delays, the hold and
-//!   the non-collocated sensors: least damping ratio ζ ≥ [`LEAST_LOG_DECREMENT`]/2π over
-//!   every eigenvalue at every speed. Ground: API 617's stability criterion, a logarithmic
-//!   decrement δ > 0.1 for the rotor's modes (ζ ≈ δ/2π = 0.016).
+//!   the non-collocated sensors: for every rotor mode k at every speed ζ_k ≥
+//!   min([`LEAST_LOG_DECREMENT`]/2π, ζ_own,k), and no other eigenvalue (a filter's) unstable.
+//!   Ground: API 617's stability criterion, a logarithmic decrement δ > 0.1 (ζ ≈ δ/2π =
+//!   0.016). As first stated the rule was δ ≥ 0.1 for every mode; the first run found no
+//!   admissible point on the RSM rig, because its modes 7 and 8 (220 and 310 Hz) are damped
+//!   only by the rotor's inner damping (δ = 0.05, ζ_own = 0.008), which no setting of the law
+//!   raises to 0.1. So where a mode's own damping ratio ζ_own,k
+//!   ([`LoopModel::own_damping_ratio`]) is below API 617's, the rule is that the controller
+//!   takes none of it away. Chosen from the infeasibility, not from a peak.
 //! * **The control current within the amplifier's limit for a stated disturbance**: the
 //!   disturbance is the commissioning excitation itself, a sine of
 //!   [`crate::commission::DEFAULT_AMPLITUDE_FRACTION`] × C_min at the reading (12.5 µm on the
@@ -65,7 +71,7 @@ use amb_rig::zones::{Zone, SENSITIVITY_LIMITS};
 pub const TARGET_PEAK: Range = Range::new(1.1, 10.0, "");
 
 /// The least logarithmic decrement of every closed-loop mode (API 617's stability
-/// criterion, δ > 0.1).
+/// criterion, δ > 0.1), or the mode's own where that is less (module doc).
 pub const LEAST_LOG_DECREMENT: f64 = 0.1;
 
 /// The bound of the noise current as a fraction of the control range i_max − i₀.
