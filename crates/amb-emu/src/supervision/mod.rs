@@ -610,7 +610,10 @@ mod tests {
             assert_eq!(serde_json::to_value(s).unwrap(), s.name());
         }
         assert_eq!(SupervisorState::from_code(4), None);
-        assert_eq!(StatusCounts::NAMES.len(), StatusCounts::default().as_array().len());
+        assert_eq!(
+            StatusCounts::NAMES.len(),
+            StatusCounts::default().as_array().len()
+        );
         let counts = StatusCounts {
             ok: 1,
             ok_some_lost: 2,
