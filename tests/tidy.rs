@@ -158,7 +158,7 @@ fn architecture_names_only_paths_that_exist() {
 
 /// The layers, lowest first: each crate and the workspace crates it may depend on (normal
 /// dependencies). ARCHITECTURE.md's crate table says the same (checked below).
-const LAYERS: [(&str, &[&str]); 6] = [
+const LAYERS: [(&str, &[&str]); 7] = [
     ("amb-core", &[]),
     ("amb-can", &["amb-core"]),
     ("amb-rig", &["amb-core", "amb-can"]),
@@ -167,9 +167,17 @@ const LAYERS: [(&str, &[&str]); 6] = [
         "amb-studies",
         &["amb-core", "amb-can", "amb-rig", "amb-emu"],
     ),
+    ("amb-fmu", &["amb-core", "amb-rig"]),
     (
         "amb-hil",
-        &["amb-core", "amb-can", "amb-rig", "amb-emu", "amb-studies"],
+        &[
+            "amb-core",
+            "amb-can",
+            "amb-rig",
+            "amb-emu",
+            "amb-studies",
+            "amb-fmu",
+        ],
     ),
 ];
 

@@ -11,6 +11,7 @@ pub mod check;
 pub mod commission;
 pub mod controller;
 pub mod demo;
+pub mod fmu;
 pub mod modes;
 pub mod rehearse;
 pub mod run;
@@ -75,6 +76,8 @@ pub enum Command {
     Stability(stability::StabilityArgs),
     /// The linear law's damping derived from a rigid-body damping-ratio target, printed.
     Design(stability::DesignArgs),
+    /// The rig's plant as an FMI 3.0 co-simulation FMU for FMPy, Simulink, OpenModelica.
+    Fmu(fmu::FmuArgs),
 }
 
 /// Installs the global tracing subscriber according to the flags and `RUST_LOG`.
@@ -176,6 +179,7 @@ pub fn run(cli: Cli) -> Result<()> {
         Command::Commission(args) => commission::run(args),
         Command::Stability(args) => stability::run(args),
         Command::Design(args) => stability::run_design(args),
+        Command::Fmu(args) => fmu::run(args),
     }
 }
 

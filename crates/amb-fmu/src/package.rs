@@ -1,0 +1,204 @@
+//! `amb-hil fmu`: the `.fmu` archive of a rig — `modelDescription.xml` generated from the
+//! rig's [`Layout`], the shared library of this crate under `binaries/x86_64-linux/`, and the
+//! rig TOML (without its `[can]` section, which names files outside the FMU and which the
+//! plant does not use) under `resources/`.
+
+use std::fmt::Write as _;
+use std::io::Write as _;
+use std::path::{Path, PathBuf};
+
+use amb_rig::config::{Rig, Source};
+use amb_rig::{Error, Result};
+
+use crate::instance::{token, RIG_RESOURCE};
+use crate::layout::{fmt_f64, Causality, Layout, Type, UNITS};
+
+/// The model identifier: the library's name inside the FMU (`amb_fmu.so`).
+pub const MODEL_IDENTIFIER: &str = "amb_fmu";
+
+/// The platform folder of the library (FMI 3.0 platform tuple).
+pub const PLATFORM: &str = "x86_64-linux";
+
+/// File name of the built shared library, as cargo writes it.
+pub const LIBRARY_FILE: &str = "libamb_fmu.so";
+
+/// What [`write_fmu`] wrote.
+#[derive(Debug, Clone)]
+pub struct Written {
+    /// The FMU file.
+    pub path: PathBuf,
+    /// The rig's name.
+    pub rig: String,
+    /// Variables in the model description.
+    pub variables: usize,
+    /// Fixed step (the rig's loop period), s.
+    pub step_s: f64,
+}
+
+/// The shared library cargo built with the running executable: `libamb_fmu.so` beside it
+/// (where `cargo build` puts the workspace's libraries) or in its `deps/` (where a build of
+/// `amb-hil` alone, e.g. by `cargo test`, leaves it), the newer of the two; `None` when
+/// there is none.
+pub fn default_library() -> Option<PathBuf> {
+    let exe = std::env::current_exe().ok()?;
+    let dir = exe.parent()?;
+    [dir.join(LIBRARY_FILE), dir.join("deps").join(LIBRARY_FILE)]
+        .into_iter()
+        .filter_map(|p| Some((std::fs::metadata(&p).ok()?.modified().ok()?, p)))
+        .max_by_key(|(t, _)| *t)
+        .map(|(_, p)| p)
+}
+
+/// The rig text the FMU carries: the file at `rig_path` without its `[can]` table, checked
+/// to load as a rig with a plant.
+pub fn rig_resource(rig_path: &Path) -> Result<(String, Rig)> {
+    let text = std::fs::read_to_string(rig_path).map_err(|e| Error::io(rig_path, e))?;
+    let mut doc: toml_edit::DocumentMut = text.parse().map_err(|e: toml_edit::TomlError| {
+        Error::Usage(format!("{}: {}", rig_path.display(), e.message().trim()))
+    })?;
+    doc.remove("can");
+    let text = doc.to_string();
+    // Errors name the user's file, not the copy.
+    let rig = Rig::from_source(&Source::inline(&rig_path.display().to_string(), &text))?;
+    rig.plant_config()?;
+    Ok((text, rig))
+}
+
+fn escape(s: &str) -> String {
+    s.replace('&', "&amp;")
+        .replace('<', "&lt;")
+        .replace('>', "&gt;")
+        .replace('"', "&quot;")
+        .replace('\'', "&apos;")
+}
+
+/// `modelDescription.xml` of `rig` (whose text is `rig_text`) for FMI 3.0 co-simulation.
+pub fn model_description(rig: &Rig, rig_text: &str) -> Result<String> {
+    let layout = Layout::of(rig)?;
+    let step = fmt_f64(layout.step_s);
+    let mut x = String::new();
+    let w = &mut x;
+    // Writing to a String cannot fail.
+    let _ = writeln!(w, r#"<?xml version="1.0" encoding="UTF-8"?>"#);
+    let _ = writeln!(
+        w,
+        r#"<fmiModelDescription fmiVersion="3.0" modelName="{}" description="{}" generationTool="amb-hil {}" instantiationToken="{}" variableNamingConvention="flat">"#,
+        escape(&rig.name),
+        escape(&format!(
+            "{} — the plant of amb-hil (flexible rotor on active magnetic bearings); \
+             fixed step {step} s, the rig's loop period",
+            rig.description
+        )),
+        env!("CARGO_PKG_VERSION"),
+        token(rig_text),
+    );
+    let _ = writeln!(
+        w,
+        r#"  <CoSimulation modelIdentifier="{MODEL_IDENTIFIER}" canHandleVariableCommunicationStepSize="true" fixedInternalStepSize="{step}" hasEventMode="false" canGetAndSetFMUState="false" canSerializeFMUState="false" canBeInstantiatedOnlyOncePerProcess="false"/>"#
+    );
+    let _ = writeln!(w, "  <UnitDefinitions>");
+    for (name, base) in UNITS {
+        let _ = writeln!(w, r#"    <Unit name="{name}"><BaseUnit {base}/></Unit>"#);
+    }
+    let _ = writeln!(w, "  </UnitDefinitions>");
+    let _ = writeln!(w, "  <LogCategories>");
+    let _ = writeln!(
+        w,
+        r#"    <Category name="logStatusError" description="why a call returned fmi3Error"/>"#
+    );
+    let _ = writeln!(w, "  </LogCategories>");
+    let _ = writeln!(
+        w,
+        r#"  <DefaultExperiment startTime="0.0" stopTime="1.0" stepSize="{step}"/>"#
+    );
+    let _ = writeln!(w, "  <ModelVariables>");
+    for (vr, v) in layout.variables.iter().enumerate() {
+        let element = match v.ty {
+            Type::Float64 => "Float64",
+            Type::UInt64 => "UInt64",
+            Type::Boolean => "Boolean",
+        };
+        let (causality, variability) = match (v.causality, v.ty) {
+            (Causality::Independent, _) => ("independent", "continuous"),
+            (Causality::Parameter, _) => ("parameter", "fixed"),
+            (Causality::Input, Type::Float64) => ("input", "continuous"),
+            (Causality::Output, Type::Float64) => ("output", "continuous"),
+            (Causality::Input, _) => ("input", "discrete"),
+            (Causality::Output, _) => ("output", "discrete"),
+        };
+        let _ = write!(
+            w,
+            r#"    <{element} name="{}" valueReference="{vr}" causality="{causality}" variability="{variability}""#,
+            escape(&v.name)
+        );
+        if let Some(unit) = v.unit {
+            let _ = write!(w, r#" unit="{unit}""#);
+        }
+        if let Some(start) = &v.start {
+            let _ = write!(w, r#" start="{start}""#);
+        }
+        let _ = writeln!(w, r#" description="{}"/>"#, escape(&v.description));
+    }
+    let _ = writeln!(w, "  </ModelVariables>");
+    let _ = writeln!(w, "  <ModelStructure>");
+    let outputs: Vec<usize> = (0..layout.variables.len())
+        .filter(|&i| layout.variables[i].causality == Causality::Output)
+        .collect();
+    // No output depends directly on an input: a command acts through the amplifier and the
+    // rotor over the next step (no algebraic loop with a controller in the importer).
+    for vr in &outputs {
+        let _ = writeln!(w, r#"    <Output valueReference="{vr}" dependencies=""/>"#);
+    }
+    for vr in &outputs {
+        let _ = writeln!(w, r#"    <InitialUnknown valueReference="{vr}"/>"#);
+    }
+    let _ = writeln!(w, "  </ModelStructure>");
+    let _ = writeln!(w, "</fmiModelDescription>");
+    Ok(x)
+}
+
+/// Writes the FMU of the rig at `rig_path` to `out`, with the shared library `library`
+/// (`None`: [`default_library`]).
+pub fn write_fmu(rig_path: &Path, out: &Path, library: Option<&Path>) -> Result<Written> {
+    let library = match library {
+        Some(l) => l.to_path_buf(),
+        None => default_library().ok_or_else(|| {
+            Error::Usage(format!(
+                "no {LIBRARY_FILE} next to this executable: build the workspace \
+                 (`cargo build`, which builds crates/amb-fmu) or pass --library"
+            ))
+        })?,
+    };
+    let binary = std::fs::read(&library).map_err(|e| Error::io(&library, e))?;
+    let (text, rig) = rig_resource(rig_path)?;
+    let xml = model_description(&rig, &text)?;
+    let layout = Layout::of(&rig)?;
+    let io = |e: std::io::Error| Error::io(out, e);
+    let zip_err = |e: zip::result::ZipError| Error::io(out, std::io::Error::other(e));
+    let file = std::fs::File::create(out).map_err(io)?;
+    let mut zip = zip::ZipWriter::new(file);
+    let deflated = zip::write::SimpleFileOptions::default()
+        .compression_method(zip::CompressionMethod::Deflated)
+        .unix_permissions(0o644);
+    let entries: [(String, &[u8], u32); 3] = [
+        ("modelDescription.xml".into(), xml.as_bytes(), 0o644),
+        (
+            format!("binaries/{PLATFORM}/{MODEL_IDENTIFIER}.so"),
+            &binary,
+            0o755,
+        ),
+        (format!("resources/{RIG_RESOURCE}"), text.as_bytes(), 0o644),
+    ];
+    for (name, bytes, mode) in entries {
+        zip.start_file(name, deflated.unix_permissions(mode))
+            .map_err(zip_err)?;
+        zip.write_all(bytes).map_err(io)?;
+    }
+    zip.finish().map_err(zip_err)?;
+    Ok(Written {
+        path: out.to_path_buf(),
+        rig: rig.name.clone(),
+        variables: layout.variables.len(),
+        step_s: layout.step_s,
+    })
+}

@@ -1,0 +1,37 @@
+//! `amb-hil fmu`: the rig's plant as an FMI 3.0 co-simulation FMU ([`amb_fmu::package`]).
+
+use std::path::PathBuf;
+
+use clap::Args;
+
+use amb_rig::Result;
+
+/// Arguments of `amb-hil fmu`.
+#[derive(Debug, Args)]
+pub struct FmuArgs {
+    /// Rig file (TOML).
+    #[arg(long)]
+    pub rig: PathBuf,
+    /// The FMU to write (`rsm.fmu`).
+    #[arg(long)]
+    pub out: PathBuf,
+    /// The FMU's shared library (default: `libamb_fmu.so` next to this executable, which
+    /// `cargo build` puts there).
+    #[arg(long, value_name = "FILE")]
+    pub library: Option<PathBuf>,
+}
+
+/// Runs the command.
+pub fn run(args: &FmuArgs) -> Result<()> {
+    let w = amb_fmu::package::write_fmu(&args.rig, &args.out, args.library.as_deref())?;
+    if !super::quiet() {
+        super::print_stdout(&format!(
+            "{}: FMI 3.0 co-simulation FMU of rig {} ({} variables, fixed step {} s)",
+            w.path.display(),
+            w.rig,
+            w.variables,
+            w.step_s
+        ));
+    }
+    Ok(())
+}
