@@ -224,3 +224,73 @@ fn a_touchdown_overload_is_an_error() {
     let m = logged("touchdown overload");
     assert!(m.contains("beyond its clearance 0.00025 m"), "{m}");
 }
+
+/// The FMI 2.0 entry points over the same instance: instantiation from a `file:` URI with a
+/// space in it, a step that is not a whole number of periods refused, three periods
+/// accepted, the seed as an Integer, and calls in the wrong state refused.
+#[test]
+fn fmi2_entry_points_follow_the_same_rules() {
+    use amb_fmu::fmi2;
+    let text = rsm_text();
+    let dir = common::cli::fresh_dir("fmu-api", "fmi2 space");
+    std::fs::write(dir.join(RIG_RESOURCE), &text).unwrap();
+    let layout = Layout::of(&Rig::from_source(&Source::inline("rig", &text)).unwrap()).unwrap();
+    let vr = |name: &str| {
+        layout
+            .variables
+            .iter()
+            .position(|v| v.name == name)
+            .unwrap() as u32
+    };
+    let uri = format!("file://{}/", dir.display()).replace(' ', "%20");
+    let c = |s: &str| CString::new(s).unwrap();
+    let (n, g, r) = (c("fmi2"), c(&token(&text)), c(&uri));
+    let callbacks = fmi2::CallbackFunctions {
+        logger: None,
+        allocate_memory: std::ptr::null(),
+        free_memory: std::ptr::null(),
+        step_finished: std::ptr::null(),
+        component_environment: std::ptr::null_mut(),
+    };
+    unsafe {
+        let bad = c("{not-the-guid}");
+        let refused =
+            fmi2::fmi2Instantiate(n.as_ptr(), 1, bad.as_ptr(), r.as_ptr(), &callbacks, 0, 0);
+        assert!(refused.is_null(), "a wrong GUID is refused");
+        let fmu = fmi2::fmi2Instantiate(n.as_ptr(), 1, g.as_ptr(), r.as_ptr(), &callbacks, 0, 0);
+        assert!(!fmu.is_null(), "instantiation from {uri}");
+        let period = layout.step_s;
+        assert_eq!(fmi2::fmi2DoStep(fmu, 0.0, period, 0), fmi2::ERROR);
+        assert_eq!(fmi2::fmi2SetInteger(fmu, &vr("seed"), 1, &-1), fmi2::ERROR);
+        assert_eq!(fmi2::fmi2SetInteger(fmu, &vr("seed"), 1, &42), fmi2::OK);
+        assert_eq!(
+            fmi2::fmi2SetupExperiment(fmu, 0, 0.0, 0.0, 0, 0.0),
+            fmi2::OK
+        );
+        assert_eq!(fmi2::fmi2EnterInitializationMode(fmu), fmi2::OK);
+        assert_eq!(fmi2::fmi2ExitInitializationMode(fmu), fmi2::OK);
+        let mut seed = 0;
+        assert_eq!(
+            fmi2::fmi2GetInteger(fmu, &vr("seed"), 1, &mut seed),
+            fmi2::OK
+        );
+        assert_eq!(seed, 42);
+        assert_eq!(fmi2::fmi2DoStep(fmu, 0.0, 1.5 * period, 0), fmi2::ERROR);
+        assert_eq!(fmi2::fmi2DoStep(fmu, 0.0, 3.0 * period, 0), fmi2::OK);
+        let mut t = f64::NAN;
+        assert_eq!(fmi2::fmi2GetReal(fmu, &vr("time"), 1, &mut t), fmi2::OK);
+        assert_eq!(t, 3.0 * period);
+        let mut last = f64::NAN;
+        assert_eq!(fmi2::fmi2GetRealStatus(fmu, 2, &mut last), fmi2::OK);
+        assert_eq!(last, t);
+        let mut on = -1;
+        assert_eq!(
+            fmi2::fmi2GetBoolean(fmu, &vr("drive.enable"), 1, &mut on),
+            fmi2::OK
+        );
+        assert_eq!(on, 1);
+        assert_eq!(fmi2::fmi2Terminate(fmu), fmi2::OK);
+        assert_eq!(fmi2::fmi2DoStep(fmu, t, period, 0), fmi2::ERROR);
+        fmi2::fmi2FreeInstance(fmu);
+    }
+}

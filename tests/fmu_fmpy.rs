@@ -1,4 +1,5 @@
-//! The FMU in a tool nobody here wrote: `amb-hil fmu` writes `hil/rsm.toml`'s FMU, FMPy
+//! The FMU in a tool nobody here wrote: `amb-hil fmu` writes `hil/rsm.toml`'s FMU (FMI 3.0,
+//! and 2.0 with `--fmi 2`), FMPy
 //! (PyPI, pinned in `hil/requirements.txt`, in the venv of `hil/setup`) validates it, and the
 //! README's example `examples/fmu/pd_loop.py` closes the loop in FMPy with a PD law. The
 //! result equals `amb-hil simulate` with the built-in `pid` law of the same gains (K_i = 0),
@@ -61,17 +62,6 @@ fn fmpy_validates_the_fmu_and_its_closed_loop_equals_simulate() {
         return;
     }
     let dir = common::cli::fresh_dir("fmu-fmpy", "loop");
-    let fmu = dir.join("rsm.fmu");
-    let fmu_s = fmu.to_str().unwrap();
-    let (code, _, err) = amb(&["fmu", "--rig", "hil/rsm.toml", "--out", fmu_s]);
-    assert_eq!(code, 0, "amb-hil fmu: {err}");
-
-    let (ok, text) = run(Command::new(&python).args(["-m", "fmpy", "validate", fmu_s]));
-    assert!(
-        ok && text.contains("No problems found"),
-        "fmpy validate: {text}"
-    );
-
     let scenario = dir.join("pd.toml");
     std::fs::write(
         &scenario,
@@ -104,21 +94,49 @@ fn fmpy_validates_the_fmu_and_its_closed_loop_equals_simulate() {
     let (code, _, err) = amb(&args);
     assert_eq!(code, 0, "amb-hil simulate: {err}");
 
-    let csv = dir.join("fmu.csv");
-    let (ok, text) = run(Command::new(&python)
-        .current_dir(env!("CARGO_MANIFEST_DIR"))
-        .args(["examples/fmu/pd_loop.py", fmu_s])
-        .args(["--kp", KP_A_PER_M, "--kd", KD_A_S_PER_M, "--seed", SEED])
-        .args(["--speed-hz", SPEED_HZ, "--duration", DURATION_S, "--out"])
-        .arg(&csv));
-    assert!(ok, "examples/fmu/pd_loop.py: {text}");
-
     let a = rows(&sim.join("telemetry.csv"));
-    let b = rows(&csv);
     assert_eq!(a.len(), 1000, "0.2 s at the rig's 5 kHz, every step");
-    assert_eq!(a.len(), b.len(), "rows of simulate and of the FMU loop");
+    // The loop did something: the rotor moved (noise and unbalance under the PD law) and the
+    // coils carry current.
+    let peak = a.iter().map(|r| r[3].abs()).fold(0.0, f64::max);
+    assert!(peak > 1e-6, "peak lower x {peak} m");
+    assert!(
+        a.last().unwrap()[7] > 1.0,
+        "coil current {}",
+        a.last().unwrap()[7]
+    );
+
+    for fmi in ["3", "2"] {
+        let fmu = dir.join(format!("rsm-fmi{fmi}.fmu"));
+        let fmu_s = fmu.to_str().unwrap();
+        let (code, _, err) = amb(&["fmu", "--rig", "hil/rsm.toml", "--fmi", fmi, "--out", fmu_s]);
+        assert_eq!(code, 0, "amb-hil fmu --fmi {fmi}: {err}");
+        let (ok, text) = run(Command::new(&python).args(["-m", "fmpy", "validate", fmu_s]));
+        assert!(
+            ok && text.contains("No problems found"),
+            "fmpy validate (FMI {fmi}): {text}"
+        );
+        let csv = dir.join(format!("fmu{fmi}.csv"));
+        let (ok, text) = run(Command::new(&python)
+            .current_dir(env!("CARGO_MANIFEST_DIR"))
+            .args(["examples/fmu/pd_loop.py", fmu_s])
+            .args(["--kp", KP_A_PER_M, "--kd", KD_A_S_PER_M, "--seed", SEED])
+            .args(["--speed-hz", SPEED_HZ, "--duration", DURATION_S, "--out"])
+            .arg(&csv));
+        assert!(ok, "examples/fmu/pd_loop.py (FMI {fmi}): {text}");
+        compare(&a, &rows(&csv), fmi);
+    }
+}
+
+/// Every cell of `a` (simulate) and `b` (the FMU loop) within 1e-12 relative.
+fn compare(a: &[Vec<f64>], b: &[Vec<f64>], fmi: &str) {
+    assert_eq!(
+        a.len(),
+        b.len(),
+        "rows of simulate and of the FMU {fmi} loop"
+    );
     let (mut worst, mut same, mut cells) = (0.0f64, 0, 0);
-    for (k, (ra, rb)) in a.iter().zip(&b).enumerate() {
+    for (k, (ra, rb)) in a.iter().zip(b).enumerate() {
         assert_eq!(ra.len(), rb.len(), "columns in row {k}");
         for (&x, &y) in ra.iter().zip(rb) {
             cells += 1;
@@ -129,20 +147,13 @@ fn fmpy_validates_the_fmu_and_its_closed_loop_equals_simulate() {
             let rel = (x - y).abs() / x.abs().max(y.abs());
             assert!(
                 rel <= 1e-12,
-                "row {k} (t = {} s): simulate {x}, FMU {y}",
+                "FMI {fmi}, row {k} (t = {} s): simulate {x}, FMU {y}",
                 ra[0]
             );
             worst = worst.max(rel);
         }
     }
-    eprintln!("FMU vs simulate: {same} of {cells} cells bit for bit, worst relative {worst:e}");
-    // The loop did something: the rotor moved (noise and unbalance under the PD law) and the
-    // coils carry current.
-    let peak = a.iter().map(|r| r[3].abs()).fold(0.0, f64::max);
-    assert!(peak > 1e-6, "peak lower x {peak} m");
-    assert!(
-        a.last().unwrap()[7] > 1.0,
-        "coil current {}",
-        a.last().unwrap()[7]
+    eprintln!(
+        "FMI {fmi} FMU vs simulate: {same} of {cells} cells bit for bit, worst relative {worst:e}"
     );
 }

@@ -2,7 +2,8 @@
 
     python examples/fmu/pd_loop.py rsm.fmu --duration 0.2 --out fmu.csv
 
-The FMU comes from `amb-hil fmu --rig hil/rsm.toml --out rsm.fmu`. Every AMB axis gets
+The FMU comes from `amb-hil fmu --rig hil/rsm.toml --out rsm.fmu` (FMI 3.0, or 2.0 with
+`--fmi 2`: the script takes either). Every AMB axis gets
 
     i_c = -(K_p x + K_d v),  limited to +-(i_max - i_0),
 
@@ -25,6 +26,7 @@ import sys
 import tempfile
 
 from fmpy import extract, read_model_description
+from fmpy.fmi2 import FMU2Slave
 from fmpy.fmi3 import FMU3Slave
 
 
@@ -91,30 +93,40 @@ def main():
                    for _ in axes]
 
     unzipdir = extract(args.fmu, unzipdir=tempfile.mkdtemp())
-    fmu = FMU3Slave(guid=md.guid, unzipDirectory=unzipdir,
-                    modelIdentifier=md.coSimulation.modelIdentifier, instanceName="rotor")
+    fmi2 = md.fmiVersion == "2.0"
+    fmu = (FMU2Slave if fmi2 else FMU3Slave)(
+        guid=md.guid, unzipDirectory=unzipdir,
+        modelIdentifier=md.coSimulation.modelIdentifier, instanceName="rotor")
+    # FMI 2.0 names the types Real and Integer; 3.0 Float64 and UInt64.
+    get_real = fmu.getReal if fmi2 else fmu.getFloat64
+    set_real = fmu.setReal if fmi2 else fmu.setFloat64
+    set_seed = fmu.setInteger if fmi2 else fmu.setUInt64
     rows = []
     try:
         fmu.instantiate()
         if args.seed is not None:
-            fmu.setUInt64([vr["seed"]], [args.seed])
+            set_seed([vr["seed"]], [args.seed])
         fmu.setBoolean([vr["sensor_noise"]], [not args.no_noise])
-        fmu.setFloat64([vr["initial_speed"]], [args.speed_hz])
-        fmu.enterInitializationMode(startTime=0.0)
-        fmu.setFloat64([vr[f"coil.{b}.bias"] for b in bearings], bias)
-        fmu.setFloat64([vr["drive.speed_command"]], [args.speed_hz])
+        set_real([vr["initial_speed"]], [args.speed_hz])
+        if fmi2:
+            fmu.setupExperiment(startTime=0.0)
+            fmu.enterInitializationMode()
+        else:
+            fmu.enterInitializationMode(startTime=0.0)
+        set_real([vr[f"coil.{b}.bias"] for b in bearings], bias)
+        set_real([vr["drive.speed_command"]], [args.speed_hz])
         fmu.exitInitializationMode()
         # One sample of computation delay: the queue holds the command of the last sample.
         pending = [0.0] * len(axes)
         t = 0.0
         for _ in range(round(args.duration / step_s)):
-            x = fmu.getFloat64([vr[f"sensor.{b}.{d}"] for b, d in axes])
+            x = get_real([vr[f"sensor.{b}.{d}"] for b, d in axes])
             fresh = [c.update(xi, bias[k // 2]) for k, (c, xi) in enumerate(zip(controllers, x))]
             command, pending = pending, fresh
-            fmu.setFloat64([vr[f"coil.{b}.{d}.command"] for b, d in axes], command)
+            set_real([vr[f"coil.{b}.{d}.command"] for b, d in axes], command)
             fmu.doStep(currentCommunicationPoint=t, communicationStepSize=step_s)
-            t = fmu.getFloat64([vr["time"]])[0]
-            rows.append([t] + fmu.getFloat64(out_vr))
+            t = get_real([vr["time"]])[0]
+            rows.append([t] + get_real(out_vr))
         fmu.terminate()
     finally:
         fmu.freeInstance()

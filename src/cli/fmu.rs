@@ -1,4 +1,4 @@
-//! `amb-hil fmu`: the rig's plant as an FMI 3.0 co-simulation FMU ([`amb_fmu::package`]).
+//! `amb-hil fmu`: the rig's plant as an FMI 3.0 (or 2.0) co-simulation FMU ([`amb_fmu::package`]).
 
 use std::path::PathBuf;
 
@@ -15,6 +15,9 @@ pub struct FmuArgs {
     /// The FMU to write (`rsm.fmu`).
     #[arg(long)]
     pub out: PathBuf,
+    /// FMI version: 3 (default) or 2 (co-simulation both; for tools that import only 2.0).
+    #[arg(long, default_value_t = 3, value_parser = clap::value_parser!(u8).range(2..=3))]
+    pub fmi: u8,
     /// The FMU's shared library (default: `libamb_fmu.so` next to this executable, which
     /// `cargo build` puts there).
     #[arg(long, value_name = "FILE")]
@@ -23,11 +26,13 @@ pub struct FmuArgs {
 
 /// Runs the command.
 pub fn run(args: &FmuArgs) -> Result<()> {
-    let w = amb_fmu::package::write_fmu(&args.rig, &args.out, args.library.as_deref())?;
+    let fmi = amb_fmu::package::Fmi::from_major(args.fmi)?;
+    let w = amb_fmu::package::write_fmu(&args.rig, &args.out, args.library.as_deref(), fmi)?;
     if !super::quiet() {
         super::print_stdout(&format!(
-            "{}: FMI 3.0 co-simulation FMU of rig {} ({} variables, fixed step {} s)",
+            "{}: FMI {} co-simulation FMU of rig {} ({} variables, fixed step {} s)",
             w.path.display(),
+            w.fmi.version(),
             w.rig,
             w.variables,
             w.step_s

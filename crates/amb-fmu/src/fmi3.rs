@@ -81,7 +81,7 @@ fn with(instance: *mut c_void, f: impl FnOnce(&mut Instance) -> Result<(), Strin
 ///
 /// # Safety
 /// `ptr` points to `n` valid values, or `n == 0`.
-unsafe fn slice<'a, T>(ptr: *const T, n: usize) -> &'a [T] {
+pub(crate) unsafe fn slice<'a, T>(ptr: *const T, n: usize) -> &'a [T] {
     if n == 0 || ptr.is_null() {
         &[]
     } else {
@@ -93,7 +93,7 @@ unsafe fn slice<'a, T>(ptr: *const T, n: usize) -> &'a [T] {
 ///
 /// # Safety
 /// `ptr` points to `n` valid, writable values, or `n == 0`.
-unsafe fn slice_mut<'a, T>(ptr: *mut T, n: usize) -> &'a mut [T] {
+pub(crate) unsafe fn slice_mut<'a, T>(ptr: *mut T, n: usize) -> &'a mut [T] {
     if n == 0 || ptr.is_null() {
         &mut []
     } else {
@@ -101,7 +101,7 @@ unsafe fn slice_mut<'a, T>(ptr: *mut T, n: usize) -> &'a mut [T] {
     }
 }
 
-fn string(s: *const c_char) -> String {
+pub(crate) fn string(s: *const c_char) -> String {
     if s.is_null() {
         String::new()
     } else {

@@ -1,5 +1,6 @@
 //! `amb-hil fmu`: the `.fmu` archive of a rig — `modelDescription.xml` generated from the
-//! rig's [`Layout`], the shared library of this crate under `binaries/x86_64-linux/`, and the
+//! rig's [`Layout`] (FMI 3.0, or 2.0), the shared library of this crate under
+//! `binaries/x86_64-linux/` (2.0: `binaries/linux64/`), and the
 //! rig TOML (without its `[can]` section, which names files outside the FMU and which the
 //! plant does not use) under `resources/`.
 
@@ -16,8 +17,41 @@ use crate::layout::{fmt_f64, Causality, Layout, Type, UNITS};
 /// The model identifier: the library's name inside the FMU (`amb_fmu.so`).
 pub const MODEL_IDENTIFIER: &str = "amb_fmu";
 
-/// The platform folder of the library (FMI 3.0 platform tuple).
-pub const PLATFORM: &str = "x86_64-linux";
+/// The FMI version of an FMU.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Fmi {
+    /// FMI 3.0 co-simulation (the default).
+    V3,
+    /// FMI 2.0 co-simulation, for tools that import only 2.0.
+    V2,
+}
+
+impl Fmi {
+    /// `--fmi 3` or `--fmi 2`.
+    pub fn from_major(major: u8) -> Result<Fmi> {
+        match major {
+            3 => Ok(Fmi::V3),
+            2 => Ok(Fmi::V2),
+            m => Err(Error::Usage(format!("--fmi {m}: FMI 3 or 2"))),
+        }
+    }
+
+    /// The platform folder of the library under `binaries/`.
+    pub fn platform(self) -> &'static str {
+        match self {
+            Fmi::V3 => "x86_64-linux",
+            Fmi::V2 => "linux64",
+        }
+    }
+
+    /// "3.0" or "2.0".
+    pub fn version(self) -> &'static str {
+        match self {
+            Fmi::V3 => "3.0",
+            Fmi::V2 => "2.0",
+        }
+    }
+}
 
 /// File name of the built shared library, as cargo writes it.
 pub const LIBRARY_FILE: &str = "libamb_fmu.so";
@@ -33,6 +67,8 @@ pub struct Written {
     pub variables: usize,
     /// Fixed step (the rig's loop period), s.
     pub step_s: f64,
+    /// The FMI version.
+    pub fmi: Fmi,
 }
 
 /// The shared library cargo built with the running executable: `libamb_fmu.so` beside it
@@ -157,9 +193,101 @@ pub fn model_description(rig: &Rig, rig_text: &str) -> Result<String> {
     Ok(x)
 }
 
-/// Writes the FMU of the rig at `rig_path` to `out`, with the shared library `library`
-/// (`None`: [`default_library`]).
-pub fn write_fmu(rig_path: &Path, out: &Path, library: Option<&Path>) -> Result<Written> {
+/// `modelDescription.xml` of `rig` (whose text is `rig_text`) for FMI 2.0 co-simulation: the
+/// same variables and value references as [`model_description`], the seed an `Integer`.
+pub fn model_description_fmi2(rig: &Rig, rig_text: &str) -> Result<String> {
+    let layout = Layout::of(rig)?;
+    let step = fmt_f64(layout.step_s);
+    let mut x = String::new();
+    let w = &mut x;
+    let _ = writeln!(w, r#"<?xml version="1.0" encoding="UTF-8"?>"#);
+    let _ = writeln!(
+        w,
+        r#"<fmiModelDescription fmiVersion="2.0" modelName="{}" guid="{}" description="{}" generationTool="amb-hil {}" variableNamingConvention="flat" numberOfEventIndicators="0">"#,
+        escape(&rig.name),
+        token(rig_text),
+        escape(&format!(
+            "{} — the plant of amb-hil (flexible rotor on active magnetic bearings); \
+             fixed step {step} s, the rig's loop period",
+            rig.description
+        )),
+        env!("CARGO_PKG_VERSION"),
+    );
+    let _ = writeln!(
+        w,
+        r#"  <CoSimulation modelIdentifier="{MODEL_IDENTIFIER}" canHandleVariableCommunicationStepSize="true" canBeInstantiatedOnlyOncePerProcess="false" canNotUseMemoryManagementFunctions="true" canGetAndSetFMUstate="false" canSerializeFMUstate="false"/>"#
+    );
+    let _ = writeln!(w, "  <UnitDefinitions>");
+    for (name, base) in UNITS {
+        let _ = writeln!(w, r#"    <Unit name="{name}"><BaseUnit {base}/></Unit>"#);
+    }
+    let _ = writeln!(w, "  </UnitDefinitions>");
+    let _ = writeln!(w, "  <LogCategories>");
+    let _ = writeln!(
+        w,
+        r#"    <Category name="logStatusError" description="why a call returned fmi2Error"/>"#
+    );
+    let _ = writeln!(w, "  </LogCategories>");
+    let _ = writeln!(
+        w,
+        r#"  <DefaultExperiment startTime="0.0" stopTime="1.0" stepSize="{step}"/>"#
+    );
+    let _ = writeln!(w, "  <ModelVariables>");
+    for (vr, v) in layout.variables.iter().enumerate() {
+        let (causality, variability) = match (v.causality, v.ty) {
+            (Causality::Independent, _) => ("independent", "continuous"),
+            (Causality::Parameter, _) => ("parameter", "fixed"),
+            (Causality::Input, Type::Float64) => ("input", "continuous"),
+            (Causality::Output, Type::Float64) => ("output", "continuous"),
+            (Causality::Input, _) => ("input", "discrete"),
+            (Causality::Output, _) => ("output", "discrete"),
+        };
+        let _ = writeln!(
+            w,
+            r#"    <ScalarVariable name="{}" valueReference="{vr}" causality="{causality}" variability="{variability}" description="{}">"#,
+            escape(&v.name),
+            escape(&v.description)
+        );
+        let element = match v.ty {
+            Type::Float64 => "Real",
+            Type::UInt64 => "Integer",
+            Type::Boolean => "Boolean",
+        };
+        let _ = write!(w, "      <{element}");
+        if let Some(unit) = v.unit {
+            let _ = write!(w, r#" unit="{unit}""#);
+        }
+        if let Some(start) = &v.start {
+            let _ = write!(w, r#" start="{start}""#);
+        }
+        let _ = writeln!(w, "/>");
+        let _ = writeln!(w, "    </ScalarVariable>");
+    }
+    let _ = writeln!(w, "  </ModelVariables>");
+    let _ = writeln!(w, "  <ModelStructure>");
+    // FMI 2.0 names variables by their 1-based index in ModelVariables.
+    let outputs: Vec<usize> = (0..layout.variables.len())
+        .filter(|&i| layout.variables[i].causality == Causality::Output)
+        .map(|i| i + 1)
+        .collect();
+    let _ = writeln!(w, "    <Outputs>");
+    for i in &outputs {
+        let _ = writeln!(w, r#"      <Unknown index="{i}" dependencies=""/>"#);
+    }
+    let _ = writeln!(w, "    </Outputs>");
+    let _ = writeln!(w, "    <InitialUnknowns>");
+    for i in &outputs {
+        let _ = writeln!(w, r#"      <Unknown index="{i}"/>"#);
+    }
+    let _ = writeln!(w, "    </InitialUnknowns>");
+    let _ = writeln!(w, "  </ModelStructure>");
+    let _ = writeln!(w, "</fmiModelDescription>");
+    Ok(x)
+}
+
+/// Writes the FMU (FMI version `fmi`) of the rig at `rig_path` to `out`, with the shared
+/// library `library` (`None`: [`default_library`]).
+pub fn write_fmu(rig_path: &Path, out: &Path, library: Option<&Path>, fmi: Fmi) -> Result<Written> {
     let library = match library {
         Some(l) => l.to_path_buf(),
         None => default_library().ok_or_else(|| {
@@ -171,7 +299,17 @@ pub fn write_fmu(rig_path: &Path, out: &Path, library: Option<&Path>) -> Result<
     };
     let binary = std::fs::read(&library).map_err(|e| Error::io(&library, e))?;
     let (text, rig) = rig_resource(rig_path)?;
-    let xml = model_description(&rig, &text)?;
+    if fmi == Fmi::V2 && Layout::of(&rig)?.seed > i32::MAX as u64 {
+        return Err(Error::Usage(format!(
+            "{}: [model] seed does not fit an FMI 2.0 Integer (at most {})",
+            rig_path.display(),
+            i32::MAX
+        )));
+    }
+    let xml = match fmi {
+        Fmi::V3 => model_description(&rig, &text)?,
+        Fmi::V2 => model_description_fmi2(&rig, &text)?,
+    };
     let layout = Layout::of(&rig)?;
     let io = |e: std::io::Error| Error::io(out, e);
     let zip_err = |e: zip::result::ZipError| Error::io(out, std::io::Error::other(e));
@@ -183,7 +321,7 @@ pub fn write_fmu(rig_path: &Path, out: &Path, library: Option<&Path>) -> Result<
     let entries: [(String, &[u8], u32); 3] = [
         ("modelDescription.xml".into(), xml.as_bytes(), 0o644),
         (
-            format!("binaries/{PLATFORM}/{MODEL_IDENTIFIER}.so"),
+            format!("binaries/{}/{MODEL_IDENTIFIER}.so", fmi.platform()),
             &binary,
             0o755,
         ),
@@ -200,5 +338,6 @@ pub fn write_fmu(rig_path: &Path, out: &Path, library: Option<&Path>) -> Result<
         rig: rig.name.clone(),
         variables: layout.variables.len(),
         step_s: layout.step_s,
+        fmi,
     })
 }
