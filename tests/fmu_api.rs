@@ -294,3 +294,19 @@ fn fmi2_entry_points_follow_the_same_rules() {
         fmi2::fmi2FreeInstance(fmu);
     }
 }
+
+/// `amb-hil fmu --set` writes the overrides into the FMU's rig: the fixed step follows a
+/// changed loop rate, and a bad override is refused naming it, as `simulate` refuses it.
+#[test]
+fn set_overrides_go_into_the_fmus_rig() {
+    let sets = amb_rig::config::parse_sets(&["loop.rate_hz=10000".into()]).unwrap();
+    let (text, rig) =
+        amb_fmu::package::rig_resource_with(Path::new("hil/rsm.toml"), &sets).unwrap();
+    assert_eq!(Layout::of(&rig).unwrap().step_s, 1.0 / 10_000.0);
+    let again = Rig::from_source(&Source::inline("rig", &text)).unwrap();
+    assert_eq!(again.loop_rate_hz, 10_000.0, "the resource's text has it");
+    assert!(!text.contains("[can]"), "the [can] section is left out");
+    let bad = amb_rig::config::parse_sets(&["loop.rate_hz=-5".into()]).unwrap();
+    let e = amb_fmu::package::rig_resource_with(Path::new("hil/rsm.toml"), &bad).unwrap_err();
+    assert!(e.to_string().starts_with("--set loop.rate_hz=-5: "), "{e}");
+}

@@ -15,6 +15,9 @@ pub struct FmuArgs {
     /// The FMU to write (`rsm.fmu`).
     #[arg(long)]
     pub out: PathBuf,
+    /// Override a rig value in the FMU's rig, e.g. `--set loop.rate_hz=10000` (repeatable).
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    pub set: Vec<String>,
     /// FMI version: 3 (default) or 2 (co-simulation both; for tools that import only 2.0).
     #[arg(long, default_value_t = 3, value_parser = clap::value_parser!(u8).range(2..=3))]
     pub fmi: u8,
@@ -26,8 +29,13 @@ pub struct FmuArgs {
 
 /// Runs the command.
 pub fn run(args: &FmuArgs) -> Result<()> {
-    let fmi = amb_fmu::package::Fmi::from_major(args.fmi)?;
-    let w = amb_fmu::package::write_fmu(&args.rig, &args.out, args.library.as_deref(), fmi)?;
+    let w = amb_fmu::package::write_fmu(&amb_fmu::package::FmuSpec {
+        rig: &args.rig,
+        overrides: &amb_rig::config::parse_sets(&args.set)?,
+        out: &args.out,
+        library: args.library.as_deref(),
+        fmi: amb_fmu::package::Fmi::from_major(args.fmi)?,
+    })?;
     if !super::quiet() {
         super::print_stdout(&format!(
             "{}: FMI {} co-simulation FMU of rig {} ({} variables, fixed step {} s)",

@@ -8,7 +8,7 @@ use std::fmt::Write as _;
 use std::io::Write as _;
 use std::path::{Path, PathBuf};
 
-use amb_rig::config::{Rig, Source};
+use amb_rig::config::{Override, Rig, Source};
 use amb_rig::{Error, Result};
 
 use crate::instance::{token, RIG_RESOURCE};
@@ -85,19 +85,30 @@ pub fn default_library() -> Option<PathBuf> {
         .map(|(_, p)| p)
 }
 
-/// The rig text the FMU carries: the file at `rig_path` without its `[can]` table, checked
-/// to load as a rig with a plant.
-pub fn rig_resource(rig_path: &Path) -> Result<(String, Rig)> {
-    let text = std::fs::read_to_string(rig_path).map_err(|e| Error::io(rig_path, e))?;
-    let mut doc: toml_edit::DocumentMut = text.parse().map_err(|e: toml_edit::TomlError| {
-        Error::Usage(format!("{}: {}", rig_path.display(), e.message().trim()))
-    })?;
+/// The rig text the FMU carries: the file at `rig_path` with the `--set` overrides
+/// `overrides` written into it and without its `[can]` table, checked to load as a rig with
+/// a plant (an error names the file's line or the override, as `simulate` does).
+pub fn rig_resource_with(rig_path: &Path, overrides: &[Override]) -> Result<(String, Rig)> {
+    let source = Source::read(rig_path)?;
+    Rig::from_source(&source.clone().with_overrides(overrides))?.plant_config()?;
+    let mut doc: toml_edit::DocumentMut =
+        source.text.parse().map_err(|e: toml_edit::TomlError| {
+            Error::Usage(format!("{}: {}", rig_path.display(), e.message().trim()))
+        })?;
+    for ov in overrides {
+        amb_rig::config::overrides::apply(doc.as_table_mut(), ov, 0)
+            .map_err(|m| ov.error(&ov.key, &m))?;
+    }
     doc.remove("can");
     let text = doc.to_string();
-    // Errors name the user's file, not the copy.
     let rig = Rig::from_source(&Source::inline(&rig_path.display().to_string(), &text))?;
     rig.plant_config()?;
     Ok((text, rig))
+}
+
+/// [`rig_resource_with`] without overrides.
+pub fn rig_resource(rig_path: &Path) -> Result<(String, Rig)> {
+    rig_resource_with(rig_path, &[])
 }
 
 fn escape(s: &str) -> String {
@@ -285,9 +296,30 @@ pub fn model_description_fmi2(rig: &Rig, rig_text: &str) -> Result<String> {
     Ok(x)
 }
 
-/// Writes the FMU (FMI version `fmi`) of the rig at `rig_path` to `out`, with the shared
-/// library `library` (`None`: [`default_library`]).
-pub fn write_fmu(rig_path: &Path, out: &Path, library: Option<&Path>, fmi: Fmi) -> Result<Written> {
+/// What [`write_fmu`] writes.
+#[derive(Debug, Clone)]
+pub struct FmuSpec<'a> {
+    /// The rig file.
+    pub rig: &'a Path,
+    /// `--set` overrides written into the FMU's rig (any key: the variables follow).
+    pub overrides: &'a [Override],
+    /// The FMU file.
+    pub out: &'a Path,
+    /// The shared library (`None`: [`default_library`]).
+    pub library: Option<&'a Path>,
+    /// The FMI version.
+    pub fmi: Fmi,
+}
+
+/// Writes the FMU of `spec`.
+pub fn write_fmu(spec: &FmuSpec) -> Result<Written> {
+    let FmuSpec {
+        rig: rig_path,
+        overrides,
+        out,
+        library,
+        fmi,
+    } = *spec;
     let library = match library {
         Some(l) => l.to_path_buf(),
         None => default_library().ok_or_else(|| {
@@ -298,7 +330,7 @@ pub fn write_fmu(rig_path: &Path, out: &Path, library: Option<&Path>, fmi: Fmi) 
         })?,
     };
     let binary = std::fs::read(&library).map_err(|e| Error::io(&library, e))?;
-    let (text, rig) = rig_resource(rig_path)?;
+    let (text, rig) = rig_resource_with(rig_path, overrides)?;
     if fmi == Fmi::V2 && Layout::of(&rig)?.seed > i32::MAX as u64 {
         return Err(Error::Usage(format!(
             "{}: [model] seed does not fit an FMI 2.0 Integer (at most {})",
