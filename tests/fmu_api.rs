@@ -310,3 +310,50 @@ fn set_overrides_go_into_the_fmus_rig() {
     let e = amb_fmu::package::rig_resource_with(Path::new("hil/rsm.toml"), &bad).unwrap_err();
     assert!(e.to_string().starts_with("--set loop.rate_hz=-5: "), "{e}");
 }
+
+/// The parameters act at instantiation: the same seed gives the same noisy readings, another
+/// seed others, `sensor_noise = false` readings of 0 m (the centred rotor moves less than an
+/// ADC count in 4 ms);
+/// `initial_speed` is where the drive starts from, and the parameters read back.
+#[test]
+fn parameters_act_at_instantiation() {
+    let text = rsm_text();
+    let readings = |seed: u64, noise: bool| -> (Vec<f64>, f64) {
+        let fmu = Imported::new(&format!("param-{seed}-{noise}"), &text);
+        unsafe {
+            assert_eq!(fmi3SetUInt64(fmu.ptr, &fmu.vr("seed"), 1, &seed, 1), OK);
+            assert_eq!(
+                fmi3SetBoolean(fmu.ptr, &fmu.vr("sensor_noise"), 1, &noise, 1),
+                OK
+            );
+        }
+        assert_eq!(fmu.set_f64("initial_speed", 12.5), OK);
+        assert_eq!(fmu.set_f64("inner_damping.log_decrement", 0.1), OK);
+        fmu.init();
+        let period = fmu.layout.step_s;
+        let mut x = Vec::new();
+        for k in 0..20 {
+            assert_eq!(fmu.step(k as f64 * period, period), OK);
+            x.push(fmu.get_f64("sensor.upper.y"));
+        }
+        let mut back = 0;
+        unsafe { assert_eq!(fmi3GetUInt64(fmu.ptr, &fmu.vr("seed"), 1, &mut back, 1), OK) };
+        assert_eq!(back, seed);
+        assert_eq!(fmu.get_f64("inner_damping.log_decrement"), 0.1);
+        (x, fmu.get_f64("rotor.speed"))
+    };
+    let (a, speed) = readings(3, true);
+    // The speed command is 0 Hz (its start value): the drive slows at the rig's 1 Hz/s for
+    // the 20 steps of 0.2 ms.
+    let expected = 12.5 - 1.0 * 20.0 * 2e-4;
+    assert!(
+        (speed - expected).abs() < 1e-9 * expected,
+        "speed {speed} Hz, not {expected}"
+    );
+    assert_eq!(readings(3, true).0, a, "same seed, same readings");
+    assert_ne!(readings(4, true).0, a, "another seed, other readings");
+    assert!(a.iter().any(|&x| x != 0.0), "noise on: {a:?}");
+    let (quiet, _) = readings(3, false);
+    // The rotor moves under the unbalance by far less than one ADC count (0.05 µm) in 4 ms.
+    assert!(quiet.iter().all(|&x| x == 0.0), "noise off: {quiet:?}");
+}
