@@ -16,7 +16,7 @@ use amb_emu::runtime::clock::OverrunPolicy;
 use amb_emu::runtime::sim_controller::{PeerConfig, PeerStats};
 use amb_emu::runtime::writer::Written;
 use amb_emu::runtime::{LoopConfig, Pacing, Summary};
-use amb_emu::session::{Bus, Host, ServiceHost, Session};
+use amb_emu::session::{Bus, Host, PanelSetup, ServiceHost, Session};
 use amb_emu::telemetry::read_columns;
 use amb_rig::config::{load_rig, Override, Rig};
 use amb_rig::scenario::Scenario;
@@ -69,6 +69,8 @@ pub struct Rehearsal {
     /// Judge the scenarios' `[[expect]]` (false: a soak under a flood, or another rate, where
     /// what they state was not asked of the controller).
     pub expectations: bool,
+    /// The live panel, served for each run in turn (`--http`).
+    pub panel: Option<PanelSetup>,
 }
 
 /// One activation of one fault, and what followed it.
@@ -279,6 +281,7 @@ struct Setup<'a> {
     realtime: bool,
     lockstep_timeout_ns: u64,
     expectations: bool,
+    panel: Option<PanelSetup>,
 }
 
 /// The rig with the scenario's overrides and, with `--rate-hz`, the rate and substeps.
@@ -335,6 +338,7 @@ fn run_once(setup: &Setup, sc: &Scenario, dir: &Path, stop: &Arc<AtomicBool>) ->
     // the shared flag, the rehearsal).
     session.host = Host::Service(ServiceHost::default());
     session.stop = stop.clone();
+    session.panel = setup.panel.clone();
     let tx0 = tx_packets(setup.iface);
     let outcome = session.run()?;
     let summary = outcome.summary;
@@ -411,6 +415,7 @@ pub fn run(args: &Rehearsal) -> Result<Outcome> {
         realtime: args.realtime,
         lockstep_timeout_ns: (timeout_ms * 1e6) as u64,
         expectations: args.expectations,
+        panel: args.panel.clone(),
     };
     let pacing = if args.realtime {
         "real time"
@@ -430,9 +435,8 @@ pub fn run(args: &Rehearsal) -> Result<Outcome> {
     );
     std::fs::create_dir_all(&args.out).map_err(|e| Error::io(&args.out, e))?;
     let stop = Arc::new(AtomicBool::new(false));
-    let mut totals: BTreeMap<String, u64> = BTreeMap::new();
-    let mut worst: BTreeMap<String, f64> = BTreeMap::new();
-    let (mut runs, mut crashed, mut rows_lost, mut round) = (0u64, 0u64, 0u64, 0u64);
+    let mut tally = Tally::default();
+    let mut round = 0u64;
     let mut last_round = Vec::new();
     loop {
         let mut this_round = Vec::new();
@@ -442,37 +446,7 @@ pub fn run(args: &Rehearsal) -> Result<Outcome> {
             }
             let dir = args.out.join(&sc.name);
             let r = rehearse_one(&setup, file, sc, &dir, &stop, round);
-            runs += 1;
-            crashed += u64::from(!r.completed);
-            rows_lost += r.rows_lost;
-            for (k, v) in &r.events {
-                *totals.entry(k.clone()).or_default() += v;
-            }
-            *totals.entry("bus.foreign_frames".into()).or_default() +=
-                r.foreign_frames.unwrap_or(0);
-            if let Some(s) = &r.summary {
-                for (k, v) in [
-                    ("overruns per run", s.overruns as f64),
-                    ("compute p99.9, µs", s.compute_us.p999),
-                    ("compute max, µs", s.compute_us.max),
-                    ("wake-up latency p99, µs", s.latency_us.p99),
-                    ("wake-up latency max, µs", s.latency_us.max),
-                    ("loop delay τ p99, µs", s.loop_delay.tau_us.p99),
-                    // Percentiles above the histograms' range read the maximum: counted.
-                    (
-                        "wake-up latency samples above its range",
-                        s.latency_us.above_range as f64,
-                    ),
-                    (
-                        "compute samples above its range",
-                        s.compute_us.above_range as f64,
-                    ),
-                    ("kernel drops per run", s.rx.kernel_drops as f64),
-                ] {
-                    let w = worst.entry(k.into()).or_insert(0.0);
-                    *w = w.max(v);
-                }
-            }
+            tally.add(&r);
             tracing::info!(
                 "{} (round {}): {}",
                 r.scenario,
@@ -507,12 +481,12 @@ pub fn run(args: &Rehearsal) -> Result<Outcome> {
         rate_hz,
         criteria: criteria(),
         rounds: round,
-        runs,
-        crashed,
-        rows_lost,
+        runs: tally.runs,
+        crashed: tally.crashed,
+        rows_lost: tally.rows_lost,
         wall_s: wall.elapsed().as_secs_f64(),
-        totals,
-        worst,
+        totals: tally.totals,
+        worst: tally.worst,
         last_round,
     };
     let json = serde_json::to_string_pretty(&report).map_err(|e| Error::json("report", e))?;
@@ -528,6 +502,52 @@ pub fn run(args: &Rehearsal) -> Result<Outcome> {
         report,
         report_md: mpath,
     })
+}
+
+/// What the runs of a rehearsal add up to: counts over every run, and the worst figures.
+#[derive(Default)]
+struct Tally {
+    runs: u64,
+    crashed: u64,
+    rows_lost: u64,
+    totals: BTreeMap<String, u64>,
+    worst: BTreeMap<String, f64>,
+}
+
+impl Tally {
+    fn add(&mut self, r: &ScenarioReport) {
+        self.runs += 1;
+        self.crashed += u64::from(!r.completed);
+        self.rows_lost += r.rows_lost;
+        for (k, v) in &r.events {
+            *self.totals.entry(k.clone()).or_default() += v;
+        }
+        *self.totals.entry("bus.foreign_frames".into()).or_default() +=
+            r.foreign_frames.unwrap_or(0);
+        if let Some(s) = &r.summary {
+            for (k, v) in [
+                ("overruns per run", s.overruns as f64),
+                ("compute p99.9, µs", s.compute_us.p999),
+                ("compute max, µs", s.compute_us.max),
+                ("wake-up latency p99, µs", s.latency_us.p99),
+                ("wake-up latency max, µs", s.latency_us.max),
+                ("loop delay τ p99, µs", s.loop_delay.tau_us.p99),
+                // Percentiles above the histograms' range read the maximum: counted.
+                (
+                    "wake-up latency samples above its range",
+                    s.latency_us.above_range as f64,
+                ),
+                (
+                    "compute samples above its range",
+                    s.compute_us.above_range as f64,
+                ),
+                ("kernel drops per run", s.rx.kernel_drops as f64),
+            ] {
+                let w = self.worst.entry(k.into()).or_insert(0.0);
+                *w = w.max(v);
+            }
+        }
+    }
 }
 
 /// The JUnit suites of a rehearsal: per scenario of the last round, a case for the run having
