@@ -49,12 +49,18 @@ struct Imported {
 }
 
 impl Imported {
-    /// Instantiates the FMU of the rig text `text` (resources in a fresh folder).
+    /// Instantiates the FMU of the rig text `text` (resources in a fresh folder, named by
+    /// its path, or by a `file:` URI when `name` starts with `uri`).
     fn new(name: &str, text: &str) -> Imported {
         let dir = common::cli::fresh_dir("fmu-api", name);
         std::fs::write(dir.join(RIG_RESOURCE), text).unwrap();
         let c = |s: &str| CString::new(s).unwrap();
-        let (n, t, r) = (c(name), c(&token(text)), c(&format!("{}/", dir.display())));
+        let resources = if name.starts_with("uri") {
+            format!("file://{}/", dir.display())
+        } else {
+            format!("{}/", dir.display())
+        };
+        let (n, t, r) = (c(name), c(&token(text)), c(&resources));
         let ptr = unsafe {
             fmi3InstantiateCoSimulation(
                 n.as_ptr(),
@@ -137,7 +143,8 @@ fn with(text: &str, table: &str, key: &str, value: toml_edit::Item) -> String {
 /// plant periods advances time by exactly three periods.
 #[test]
 fn calls_in_the_wrong_state_and_odd_steps_are_refused() {
-    let fmu = Imported::new("states", &rsm_text());
+    // Its resources named by a `file:` URI, as FMI 2.0 names them (accepted too).
+    let fmu = Imported::new("uri-states", &rsm_text());
     let period = fmu.layout.step_s;
     assert_eq!(fmu.step(0.0, period), ERROR);
     assert!(logged("fmi3DoStep").contains("not allowed in state Instantiated"));

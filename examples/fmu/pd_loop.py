@@ -75,7 +75,7 @@ def main():
     md = read_model_description(args.fmu)
     vr = {v.name: v.valueReference for v in md.modelVariables}
     start = {v.name: v.start for v in md.modelVariables}
-    step_s = md.defaultExperiment.stepSize and float(md.defaultExperiment.stepSize)
+    step_s = float(md.defaultExperiment.stepSize)  # the rig's loop period
     names = [v.name for v in md.modelVariables]
     bearings = [n[len("coil."):-len(".bias")] for n in names
                 if n.startswith("coil.") and n.endswith(".bias")]

@@ -93,7 +93,7 @@ fn with(c: *mut c_void, f: impl FnOnce(&mut Fmu2) -> Result<(), String>) -> Stat
 }
 
 /// The folder of a `file:` URI (`file:///a/b%20c/` → `/a/b c/`).
-fn uri_path(uri: &str) -> Result<String, String> {
+pub(crate) fn uri_path(uri: &str) -> Result<String, String> {
     let rest = uri
         .strip_prefix("file://")
         .or_else(|| uri.strip_prefix("file:"))

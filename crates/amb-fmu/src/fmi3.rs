@@ -156,7 +156,16 @@ pub unsafe extern "C" fn fmi3InstantiateCoSimulation(
         if resource_path.is_null() {
             return fail("no resource path: the rig is in the FMU's resources/".into());
         }
-        let path = std::path::Path::new(&string(resource_path)).join(RIG_RESOURCE);
+        // FMI 3.0 passes a path; a `file:` URI (FMI 2.0's form, which some importers keep)
+        // is taken too.
+        let mut dir = string(resource_path);
+        if dir.starts_with("file:") {
+            dir = match crate::fmi2::uri_path(&dir) {
+                Ok(d) => d,
+                Err(m) => return fail(m),
+            };
+        }
+        let path = std::path::Path::new(&dir).join(RIG_RESOURCE);
         let text = match std::fs::read_to_string(&path) {
             Ok(t) => t,
             Err(e) => return fail(format!("{}: {e}", path.display())),
