@@ -1,7 +1,8 @@
-//! The FMU's C entry points (`crates/amb-fmu/src/fmi3.rs`) called in-process as an importer
-//! calls them: calls in the wrong state, a communication step that is not a whole number of
-//! plant steps, a diverged plant and a touchdown overload each return `fmi3Error` with one
-//! logged line (and never panic into the caller); a whole multiple of the step is accepted.
+//! The FMU's C entry points (`crates/amb-fmu/src/fmi3.rs`, `fmi2.rs`) called in-process as an
+//! importer calls them: calls in the wrong state, a communication step that is not a whole
+//! number of plant steps, a diverged plant and a touchdown overload each return `fmi3Error`
+//! with one logged line (and never panic into the caller); a whole multiple of the step is
+//! accepted; the parameters act at instantiation; `amb-hil fmu --set` lands in the FMU's rig.
 
 mod common;
 
