@@ -17,11 +17,13 @@ WORKDIR /src
 # The whole tree but what .dockerignore leaves out (target/, .git/): the manifest names
 # benches, examples and tests, and the plots embed assets/fonts.
 COPY . .
-RUN cargo build --release --locked --bin amb-hil
+RUN cargo build --release --locked --bin amb-hil && cargo build --release --locked -p amb-fmu
 
 FROM docker.io/library/debian:bookworm-slim AS runtime
 RUN useradd --system --uid 10001 --user-group --home-dir /opt/amb-hil --no-create-home amb-hil
 COPY --from=build /src/target/release/amb-hil /usr/local/bin/amb-hil
+# `amb-hil fmu` packs this library into every FMU; it finds it in PREFIX/lib/amb-hil.
+COPY --from=build /src/target/release/libamb_fmu.so /usr/local/lib/amb-hil/libamb_fmu.so
 WORKDIR /opt/amb-hil
 COPY hil hil
 COPY dbc dbc

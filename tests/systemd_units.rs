@@ -326,6 +326,18 @@ fn install_and_uninstall_into_a_temporary_prefix() {
         .arg("check")
         .arg("--rig")
         .arg(&rig));
+    // The FMU's library, built beside the binary, is installed, and the installed binary
+    // finds it without --library.
+    if Path::new(BIN).with_file_name("libamb_fmu.so").exists() {
+        assert!(p.join("lib/amb-hil/libamb_fmu.so").exists());
+        let fmu = inst.top.join("rsm.fmu");
+        run(Command::new(p.join("bin/amb-hil"))
+            .args(["fmu", "--rig"])
+            .arg(&rig)
+            .arg("--out")
+            .arg(&fmu));
+        assert!(fmu.exists());
+    }
     // An edited rig survives a reinstall, and --force replaces it.
     let edited = std::fs::read_to_string(&rig).unwrap() + "\n# edited on the bench\n";
     std::fs::write(&rig, &edited).unwrap();

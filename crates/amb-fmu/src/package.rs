@@ -71,15 +71,20 @@ pub struct Written {
     pub fmi: Fmi,
 }
 
-/// The shared library cargo built with the running executable: `libamb_fmu.so` beside it
-/// (where `cargo build` puts the workspace's libraries) or in its `deps/` (where a build of
-/// `amb-hil` alone, e.g. by `cargo test`, leaves it), the newer of the two; `None` when
-/// there is none.
+/// The shared library that belongs to the running executable: `libamb_fmu.so` beside it
+/// (where `cargo build` puts the workspace's libraries), in its `deps/` (where a build of
+/// `amb-hil` alone, e.g. by `cargo test`, leaves it) or, for an installed binary in
+/// `PREFIX/bin`, in `PREFIX/lib/amb-hil/` (where `hil/install` puts it); the newest of them;
+/// `None` when there is none.
 pub fn default_library() -> Option<PathBuf> {
     let exe = std::env::current_exe().ok()?;
     let dir = exe.parent()?;
+    let installed = dir
+        .parent()
+        .map(|p| p.join("lib/amb-hil").join(LIBRARY_FILE));
     [dir.join(LIBRARY_FILE), dir.join("deps").join(LIBRARY_FILE)]
         .into_iter()
+        .chain(installed)
         .filter_map(|p| Some((std::fs::metadata(&p).ok()?.modified().ok()?, p)))
         .max_by_key(|(t, _)| *t)
         .map(|(_, p)| p)
