@@ -207,6 +207,15 @@ impl<'a> Session<'a> {
 
     /// Runs the session to its end: the loop's steps, a stop, or an error.
     pub fn run(self) -> Result<Outcome> {
+        if let Host::Service(ServiceHost {
+            rt: RtSetup { cpu: Some(cpu), .. },
+            ..
+        }) = &self.host
+        {
+            // Every thread of the service side starts after this and keeps off the loop's
+            // CPU (the loop thread then pins itself to it).
+            rt::avoid_cpu(*cpu);
+        }
         let mut emu = self.emulator()?;
         if let Some(inj) = self.injection {
             emu.set_injection(inj);

@@ -107,6 +107,28 @@ pub struct RtGuard {
     _dma_latency: Option<std::fs::File>,
 }
 
+/// Keeps the calling thread (and the threads it starts from now on, which inherit its mask)
+/// off `cpu`, the loop's: the service side — the writer, the simulated controller, the
+/// operator's and the panel's servers — then never preempts the loop on its CPU. Nothing is
+/// changed when `cpu` is the only CPU it may run on, or not one of them. True when the mask
+/// now leaves `cpu` out.
+pub fn avoid_cpu(cpu: usize) -> bool {
+    let size = std::mem::size_of::<libc::cpu_set_t>();
+    if cpu >= 8 * size {
+        return false;
+    }
+    // SAFETY: cpu_set_t is plain data, `cpu` is within it (checked above), and both calls
+    // take the set's own size.
+    unsafe {
+        let mut set: libc::cpu_set_t = std::mem::zeroed();
+        if libc::sched_getaffinity(0, size, &mut set) != 0 || !libc::CPU_ISSET(cpu, &set) {
+            return false;
+        }
+        libc::CPU_CLR(cpu, &mut set);
+        libc::CPU_COUNT(&set) > 0 && libc::sched_setaffinity(0, size, &set) == 0
+    }
+}
+
 /// Applies `s` to the calling thread.
 pub fn apply(s: &RtSetup) -> Result<(RtReport, RtGuard)> {
     let mut r = RtReport::default();
@@ -195,6 +217,40 @@ pub fn apply(s: &RtSetup) -> Result<(RtReport, RtGuard)> {
 
 #[cfg(test)]
 mod tests {
+
+    /// The service side keeps off the loop's CPU: a thread that avoids CPU k is not allowed
+    /// on it, and its child threads inherit that (on a machine with one CPU nothing changes).
+    #[test]
+    fn a_thread_that_avoids_a_cpu_and_its_children_run_elsewhere() {
+        let allowed = |set: &libc::cpu_set_t, k: usize| unsafe { libc::CPU_ISSET(k, set) };
+        let mask = || unsafe {
+            let mut set: libc::cpu_set_t = std::mem::zeroed();
+            assert_eq!(
+                libc::sched_getaffinity(0, std::mem::size_of::<libc::cpu_set_t>(), &mut set),
+                0
+            );
+            set
+        };
+        std::thread::spawn(move || {
+            let before = mask();
+            let cpus: Vec<usize> = (0..64).filter(|&k| allowed(&before, k)).collect();
+            let last = *cpus.last().unwrap();
+            let avoided = avoid_cpu(last);
+            assert_eq!(avoided, cpus.len() > 1, "{cpus:?}");
+            let after = mask();
+            assert_eq!(allowed(&after, last), cpus.len() == 1);
+            let child = std::thread::spawn(mask).join().unwrap();
+            assert_eq!(
+                allowed(&child, last),
+                cpus.len() == 1,
+                "the child inherits it"
+            );
+            assert!(!avoid_cpu(4096), "not a CPU");
+        })
+        .join()
+        .unwrap();
+    }
+
     use super::*;
 
     #[test]
