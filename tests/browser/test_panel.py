@@ -188,6 +188,12 @@ def test_the_page_goes_live(emulator, browser):
     # The token went from the address bar into sessionStorage, not into the page's URL.
     assert "token" not in browser.current_url
     assert browser.execute_script("return sessionStorage.getItem('amb-hil.token')") == emulator.token
+    # A reload keeps the token (the fault test below runs on the reloaded page) and goes live again.
+    browser.refresh()
+    wait(browser, 30, EC.text_to_be_present_in_element((By.ID, "conn"), "live"),
+         lambda: "live again after a reload: " + browser.find_element(By.ID, "conn").text)
+    assert "token" not in browser.current_url
+    assert browser.execute_script("return sessionStorage.getItem('amb-hil.token')") == emulator.token
     assert js_errors(browser) == []
 
 
