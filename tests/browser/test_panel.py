@@ -270,6 +270,44 @@ def test_the_orbit_plot_moves(emulator, browser):
         print(f"blessed {out}")
 
 
+FIGURES = """
+const [turns, radius, speed, cx, cy] = arguments;
+const xs = [], ys = [], n = Math.round(200 * Math.abs(turns));
+for (let i = 0; i <= n; i++) {
+  const th = 2 * Math.PI * turns * i / n;
+  xs.push(cx + radius * Math.cos(th)); ys.push(cy + radius * Math.sin(th));
+}
+return window.ambPanel.orbitFigures(xs, ys, speed);
+"""
+
+
+def test_the_orbit_figures_follow_the_drop_analysis(emulator, browser):
+    """The page's whirl and zone, on orbits made here, by the conventions of
+    crates/amb-studies/src/commission/whirl.rs (x toward y with a positive speed is forward,
+    |net turns| < 0.5 is none) and ISO 14839-2 (the peak radius against 0.3/0.4/0.5 · C_min)."""
+    fig = lambda turns, r, speed, cx=0.0, cy=0.0: browser.execute_script(FIGURES, turns, r, speed, cx, cy)
+    assert fig(2, 5.0, 10.0)["whirl"] == "forward"
+    assert fig(2, 5.0, -10.0)["whirl"] == "backward"
+    assert fig(-2, 5.0, 10.0)["whirl"] == "backward"
+    assert fig(-2, 5.0, -10.0)["whirl"] == "forward"
+    assert fig(2, 5.0, 0.0)["whirl"] == "none"  # no spin to compare with
+    assert fig(0.3, 5.0, 10.0)["whirl"] == "none"  # less than half a turn
+    # About an offset centre (a rotor sagging under gravity) the sense is the same.
+    f = fig(2, 3.0, 10.0, -20.0, -20.0)
+    assert f["whirl"] == "forward" and abs(f["turns"] - 2.0) < 0.01, f
+    rig = emulator.get("/api/rig")
+    if rig.get("clearance_m") is None:
+        return
+    zl = {k: v * 1e6 for k, v in rig["zone_limits_m"].items()}  # µm
+    c = rig["clearance_m"] * 1e6
+    assert abs(zl["A/B"] - 0.3 * c) < 1e-6 * c and abs(zl["C/D"] - 0.5 * c) < 1e-6 * c, zl
+    for r, zone in ((0.9 * zl["A/B"], "A"), (1.1 * zl["A/B"], "B"), (1.1 * zl["B/C"], "C"), (1.1 * zl["C/D"], "D")):
+        assert fig(1, r, 10.0)["zone"] == zone, (r, zl)
+    speed_hz = 10.0
+    assert browser.execute_script("return window.ambPanel.trailSeconds(arguments[0])", speed_hz) == 2.0 / speed_hz
+    assert browser.execute_script("return window.ambPanel.trailSeconds(0)") == 0.2
+
+
 def fault_state(emulator, name):
     return next(f["active"] for f in emulator.get("/api/faults") if f["name"] == name)
 
@@ -311,6 +349,50 @@ def test_a_fault_started_from_the_panel_is_active(emulator, browser):
     while fault_state(emulator, name):
         assert time.monotonic() < end, f"/api/faults still says {name} is active after clear"
         time.sleep(0.05)
+    assert js_errors(browser) == []
+
+
+def poll_until(seconds, what, fn):
+    end = time.monotonic() + seconds
+    while True:
+        value = fn()
+        if value:
+            return value
+        assert time.monotonic() < end, f"after {seconds} s: {what}"
+        time.sleep(0.05)
+
+
+def panel_state(browser):
+    return browser.find_element(By.ID, "sup-state").get_attribute("textContent")
+
+
+def test_trip_and_rearm_from_the_panel(emulator, browser):
+    """`trip` puts the supervision in its safe state (`land` in the demo: the rotor lands on its
+    touchdown bearings, which the orbit plots light); `rearm` releases it."""
+    sup = poll_until(20, "the supervision is armed", lambda: (
+        s := emulator.get("/api/status")["supervisor"])["state"] == "armed" and s)
+    browser.find_element(By.ID, "btn-trip").click()
+    wait(browser, 5, EC.alert_is_present(), "trip asks for confirmation").accept()
+    wait(browser, 5, lambda d: d.find_element(By.ID, "result").text.startswith("202"),
+         lambda: "trip is answered: " + browser.find_element(By.ID, "result").text)
+    tripped = poll_until(5, "/api/status says tripped, one trip more", lambda: (
+        s := emulator.get("/api/status")["supervisor"])["state"] == "tripped" and s["trips"] == sup["trips"] + 1 and s)
+    assert tripped["trip_cause"] == "operator", tripped
+    wait(browser, 3, lambda d: panel_state(d) == "tripped", lambda: "the panel says tripped: " + panel_state(browser))
+    # The landing: /api/status counts the contact onsets, the orbit plots light them.
+    lit = poll_until(10, "an orbit plot shows the touchdown contact after the trip", lambda: [
+        c.get_attribute("data-sensor") for c in browser.find_elements(By.CSS_SELECTOR, "#orbits canvas[data-sensor]")
+        if c.get_attribute("data-contact") == "1"])
+    print("touchdown contact lit at", lit, "; contacts", emulator.get("/api/status")["contacts"])
+    assert emulator.get("/api/status")["contacts"] > 0
+
+    browser.find_element(By.ID, "btn-rearm").click()
+    wait(browser, 5, EC.alert_is_present(), "rearm asks for confirmation").accept()
+    wait(browser, 5, lambda d: d.find_element(By.ID, "result").text.startswith("202"),
+         lambda: "rearm is answered: " + browser.find_element(By.ID, "result").text)
+    poll_until(15, "the supervision is armed again after rearm", lambda: (
+        s := emulator.get("/api/status")["supervisor"])["state"] == "armed" and s["releases"] > sup["releases"])
+    wait(browser, 3, lambda d: panel_state(d) == "armed", lambda: "the panel says armed: " + panel_state(browser))
     assert js_errors(browser) == []
 
 
