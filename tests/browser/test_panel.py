@@ -78,7 +78,7 @@ class Emulator:
 
     def __init__(self, tmp: Path):
         self.port = free_port()
-        runtime = tmp / "run"
+        self.runtime = runtime = tmp / "run"
         runtime.mkdir(mode=0o700)
         env = dict(os.environ, XDG_RUNTIME_DIR=str(runtime))
         cmd = [
@@ -173,10 +173,18 @@ def js_errors(driver):
     return [e for e in driver.get_log("browser") if e.get("level") == "SEVERE" and e.get("source") == "javascript"]
 
 
+def token_file(emulator, rig):
+    return emulator.runtime / "amb-hil" / f"{rig['rig']}.http-token"
+
+
 def test_the_page_goes_live(emulator, browser):
     wait(browser, 30, EC.text_to_be_present_in_element((By.ID, "conn"), "live"),
          lambda: "the connection badge says live: " + browser.find_element(By.ID, "conn").text)
     rig = emulator.get("/api/rig")
+    # docs/api.md: the token is kept in a file of mode 0600 in the runtime directory.
+    tf = token_file(emulator, rig)
+    assert tf.read_text().strip() == emulator.token
+    assert tf.stat().st_mode & 0o777 == 0o600, oct(tf.stat().st_mode)
     # One orbit plot per sensor of the rig.
     canvases = browser.find_elements(By.CSS_SELECTOR, "#orbits canvas[data-sensor]")
     assert [c.get_attribute("data-sensor") for c in canvases] == rig["sensors"]
@@ -397,11 +405,13 @@ def test_trip_and_rearm_from_the_panel(emulator, browser):
 
 
 def test_sigterm_ends_the_run_with_exit_0(emulator, browser):
+    tf = token_file(emulator, emulator.get("/api/rig"))
     code = emulator.stop(signal.SIGTERM, timeout_s=30)
     assert code == 0, "exit status %s\nstderr:\n%s" % (code, "".join(emulator.stderr))
     # The page notices: the stream's end (or its loss) is shown, not a live badge.
     wait(browser, 10, lambda d: d.find_element(By.ID, "conn").text.startswith(("run ended", "disconnected")),
          lambda: "the panel shows the run ended: " + browser.find_element(By.ID, "conn").text)
+    assert not tf.exists(), f"{tf} is left behind"
     # The token appears once, in the URL line, and in no log.
     out = "".join(emulator.stdout)
     assert out.count(emulator.token) == 1, "the token is printed more than once"
