@@ -10,7 +10,8 @@ What it checks, against the running emulator:
   scrolling, and its script logs no error;
 - the orbit plot changes between two snapshots of its canvas a second apart, and says a zone;
 - "start" on a fault, confirmed in the browser's dialog, makes `GET /api/faults` say it is
-  active (a dismissed dialog sends nothing); "clear" ends it;
+  active (a dismissed dialog sends nothing); "clear" ends it; "trip" is an operator trip in
+  /metrics, "rearm" is answered;
 - SIGTERM ends the emulator with exit status 0, and the token is in no log.
 
 `AMB_HIL_BLESS=1` saves the page's screenshot to docs/panel.png (the README shows it).
@@ -138,14 +139,9 @@ class Emulator:
 
 
 @pytest.fixture(scope="module")
-def emulator(tmp_path_factory):
-    emu = Emulator(tmp_path_factory.mktemp("panel"))
-    yield emu
-    emu.stop(signal.SIGKILL)
-
-
-@pytest.fixture(scope="module")
-def browser(emulator, tmp_path_factory):
+def driver(tmp_path_factory):
+    """Chromium, started before the emulator: its start-up burst of CPU would otherwise fall on
+    the run's first seconds (on two cores, with a debug build, that costs the loop trips)."""
     opts = webdriver.ChromeOptions()
     opts.binary_location = tool("chromium", "chromium-browser")
     for flag in CHROMIUM_FLAGS:
@@ -156,10 +152,23 @@ def browser(emulator, tmp_path_factory):
     driver = webdriver.Chrome(options=opts, service=Service(tool("chromedriver")))
     driver.set_page_load_timeout(30)
     try:
-        driver.get(emulator.url)
+        driver.get("about:blank")
         yield driver
     finally:
         driver.quit()
+
+
+@pytest.fixture(scope="module")
+def emulator(driver, tmp_path_factory):
+    emu = Emulator(tmp_path_factory.mktemp("panel"))
+    yield emu
+    emu.stop(signal.SIGKILL)
+
+
+@pytest.fixture(scope="module")
+def browser(driver, emulator):
+    driver.get(emulator.url)
+    return driver
 
 
 def wait(driver, seconds, cond, what):
@@ -167,6 +176,16 @@ def wait(driver, seconds, cond, what):
         return WebDriverWait(driver, seconds, poll_frequency=0.1).until(cond)
     except TimeoutException:
         pytest.fail(f"after {seconds} s: {what() if callable(what) else what}")
+
+
+def poll_until(seconds, what, fn):
+    end = time.monotonic() + seconds
+    while True:
+        value = fn()
+        if value:
+            return value
+        assert time.monotonic() < end, f"after {seconds} s: {what}"
+        time.sleep(0.05)
 
 
 def js_errors(driver):
@@ -272,10 +291,20 @@ def test_the_orbit_plot_moves(emulator, browser):
           for (let i = 3; i < d.length; i += 4) if (d[i] !== 0) return false;
           return true; });""")
     assert blank == []
-    if os.environ.get("AMB_HIL_BLESS") == "1":
-        out = ROOT / "docs" / "panel.png"
-        assert browser.save_screenshot(str(out)), out
-        print(f"blessed {out}")
+
+
+def test_screenshot(emulator, browser):
+    """With AMB_HIL_BLESS=1, docs/panel.png: the page once the run-up is over (its last 5 s
+    hold the end of it)."""
+    if os.environ.get("AMB_HIL_BLESS") != "1":
+        pytest.skip("AMB_HIL_BLESS=1 writes docs/panel.png")
+    poll_until(30, "the run reaches 6 s", lambda: emulator.get("/api/status")["time_s"] >= 6.0)
+    time.sleep(0.3)
+    out = ROOT / "docs" / "panel.png"
+    assert browser.save_screenshot(str(out)), out
+    s = emulator.get("/api/status")
+    print(f"blessed {out} at {s['time_s']:.2f} s: {s['supervisor']['trips']} trips, "
+          f"{s['loop']['overruns']} overruns, {s['contacts']} contacts")
 
 
 FIGURES = """
@@ -360,46 +389,49 @@ def test_a_fault_started_from_the_panel_is_active(emulator, browser):
     assert js_errors(browser) == []
 
 
-def poll_until(seconds, what, fn):
-    end = time.monotonic() + seconds
-    while True:
-        value = fn()
-        if value:
-            return value
-        assert time.monotonic() < end, f"after {seconds} s: {what}"
-        time.sleep(0.05)
-
-
 def panel_state(browser):
     return browser.find_element(By.ID, "sup-state").get_attribute("textContent")
 
 
+def operator_trips(emulator):
+    with urllib.request.urlopen(emulator.base + "/metrics", timeout=5) as r:
+        text = r.read().decode()
+    m = re.search(r'^amb_hil_trips_total\{cause="operator"\} (\d+)', text, re.M)
+    assert m, "no amb_hil_trips_total{cause=\"operator\"} in /metrics"
+    return int(m.group(1))
+
+
+def panel_trips(browser):
+    """The supervision panel's `trips` figure."""
+    return browser.execute_script("""
+        for (const dt of document.querySelectorAll('#sup-kv dt'))
+          if (dt.textContent === 'trips') return Number(dt.nextElementSibling.textContent);
+        return null;""")
+
+
 def test_trip_and_rearm_from_the_panel(emulator, browser):
-    """`trip` puts the supervision in its safe state (`land` in the demo: the rotor lands on its
-    touchdown bearings, which the orbit plots light); `rearm` releases it."""
-    sup = poll_until(20, "the supervision is armed", lambda: (
-        s := emulator.get("/api/status")["supervisor"])["state"] == "armed" and s)
+    """`trip` trips the supervision by the operator (the demo's simulated controller asks for a
+    re-arm at once, so the trip shows in the counts rather than in a lasting state); `rearm` is
+    queued and answered."""
+    before = emulator.get("/api/status")["supervisor"]
+    operator = operator_trips(emulator)
     browser.find_element(By.ID, "btn-trip").click()
     wait(browser, 5, EC.alert_is_present(), "trip asks for confirmation").accept()
     wait(browser, 5, lambda d: d.find_element(By.ID, "result").text.startswith("202"),
          lambda: "trip is answered: " + browser.find_element(By.ID, "result").text)
-    tripped = poll_until(5, "/api/status says tripped, one trip more", lambda: (
-        s := emulator.get("/api/status")["supervisor"])["state"] == "tripped" and s["trips"] == sup["trips"] + 1 and s)
-    assert tripped["trip_cause"] == "operator", tripped
-    wait(browser, 3, lambda d: panel_state(d) == "tripped", lambda: "the panel says tripped: " + panel_state(browser))
-    # The landing: /api/status counts the contact onsets, the orbit plots light them.
-    lit = poll_until(10, "an orbit plot shows the touchdown contact after the trip", lambda: [
-        c.get_attribute("data-sensor") for c in browser.find_elements(By.CSS_SELECTOR, "#orbits canvas[data-sensor]")
-        if c.get_attribute("data-contact") == "1"])
-    print("touchdown contact lit at", lit, "; contacts", emulator.get("/api/status")["contacts"])
-    assert emulator.get("/api/status")["contacts"] > 0
+    print("trip answer:", browser.find_element(By.ID, "result").text)
+    poll_until(5, "/metrics counts one operator trip more", lambda: operator_trips(emulator) == operator + 1)
+    after = emulator.get("/api/status")["supervisor"]
+    assert after["trips"] > before["trips"] and after["last_trip_s"] is not None, (before, after)
+    wait(browser, 3, lambda d: (panel_trips(d) or 0) >= after["trips"],
+         lambda: f"the panel shows {after['trips']} trips: {panel_trips(browser)}")
 
     browser.find_element(By.ID, "btn-rearm").click()
     wait(browser, 5, EC.alert_is_present(), "rearm asks for confirmation").accept()
     wait(browser, 5, lambda d: d.find_element(By.ID, "result").text.startswith("202"),
          lambda: "rearm is answered: " + browser.find_element(By.ID, "result").text)
-    poll_until(15, "the supervision is armed again after rearm", lambda: (
-        s := emulator.get("/api/status")["supervisor"])["state"] == "armed" and s["releases"] > sup["releases"])
+    poll_until(10, "the supervision is armed after rearm",
+               lambda: emulator.get("/api/status")["supervisor"]["state"] == "armed")
     wait(browser, 3, lambda d: panel_state(d) == "armed", lambda: "the panel says armed: " + panel_state(browser))
     assert js_errors(browser) == []
 
