@@ -199,6 +199,44 @@ fn endpoints_say_what_the_loop_does_and_commands_take_effect() {
         st["speed_command_hz"], 5.0,
         "the controller commands the scenario's speed: {st}"
     );
+    // The supervision's live figures, read against the rig's limits.
+    let lim = &rig["supervision"];
+    let link = &st["supervisor"]["link"];
+    assert_eq!(link["state"], "valid", "{st}");
+    let (ok, bad) = (
+        link["ok"].as_u64().unwrap(),
+        link["errors"].as_u64().unwrap(),
+    );
+    assert!(
+        ok > 0 && ok + bad <= lim["window"].as_u64().unwrap(),
+        "{st}"
+    );
+    let heartbeat = st["supervisor"]["heartbeat_age_s"]
+        .as_f64()
+        .expect("a heartbeat");
+    assert!(
+        heartbeat <= lim["heartbeat_timeout_s"].as_f64().unwrap(),
+        "{st}"
+    );
+    assert_eq!(
+        st["supervisor"]["controller_rate_hz"], st["rate_hz"],
+        "{st}"
+    );
+    assert!(
+        st["loop"]["loop_delay_us"]["p50"].as_f64().unwrap() > 0.0,
+        "{st}"
+    );
+    // The bus: every frame of the rsm set takes 48–79 µs on its wire (`amb-hil check`'s
+    // table), and the loop's two frames fill 66 % of a period.
+    let frames = st["frames"]["in"].as_f64().unwrap() + st["frames"]["out"].as_f64().unwrap();
+    let per_frame_s = st["bus"]["wire_s"].as_f64().unwrap() / frames;
+    assert!((40e-6..80e-6).contains(&per_frame_s), "{per_frame_s} {st}");
+    let load = st["bus"]["load"].as_f64().unwrap();
+    assert!((0.3..1.0).contains(&load), "{st}");
+    assert_eq!(
+        rig["bitrates"],
+        serde_json::json!({"nominal": 1e6, "data": 8e6})
+    );
     // A fault by name, started with the token, shows in /api/faults and /api/status.
     let (c, f) = s.get("/api/faults");
     assert_eq!((c, f[0]["active"].clone()), (200, serde_json::json!(false)));
@@ -597,6 +635,8 @@ print(json.dumps({"checked": checked, "samples": samples, "classic": names}))
         "{state}"
     );
     assert!(sample("amb_hil_compute_seconds_count", None) > 0.0);
+    assert!(sample("amb_hil_loop_delay_seconds_count", None) > 0.0);
+    assert!(sample("amb_hil_bus_wire_seconds_total", None) > 0.0);
     assert!(
         sample("amb_hil_frames_total", Some(("outcome", "received")))
             <= status["frames"]["in"].as_f64().unwrap()
@@ -606,6 +646,8 @@ print(json.dumps({"checked": checked, "samples": samples, "classic": names}))
         "amb_hil_frames",
         "amb_hil_wakeup_latency_seconds",
         "amb_hil_speed_hertz",
+        "amb_hil_loop_delay_seconds",
+        "amb_hil_bus_wire_seconds",
     ] {
         assert!(classic.contains(name), "{name} in {classic}");
     }

@@ -256,6 +256,8 @@ fn the_loop_allocates_nothing_with_the_panel_serving_streaming_clients() {
         touchdowns: vec![],
         channels: panel::channels_of(&emu.telemetry_header()),
         faults: emu.fault_names(),
+        supervision: emu.supervision_view(),
+        bitrates: emu.bitrates(),
     };
     let server = PanelServer::start(&config, view, live.clone(), Some(tx), feed).unwrap();
     let (addr, token) = (server.addr(), server.token().to_string());

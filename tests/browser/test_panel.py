@@ -409,6 +409,40 @@ def panel_trips(browser):
         return null;""")
 
 
+def panel_figure(browser, name, where="sup-kv"):
+    """The text the panel shows for `name` in the list `where`."""
+    return browser.execute_script("""
+        for (const dt of document.querySelectorAll('#' + arguments[1] + ' dt'))
+          if (dt.textContent === arguments[0]) return dt.nextElementSibling.textContent;
+        return null;""", name, where)
+
+
+def test_the_supervision_figures_are_shown_against_their_limits(emulator, browser):
+    """Heartbeat age against its timeout, E2E's window against its limit, the rate check, the
+    loop delay and the bus load: the figures of /api/status, read against /api/rig."""
+    rig = emulator.get("/api/rig")
+    lim = rig["supervision"]
+    wait(browser, 10, lambda d: (panel_figure(d, "E2E link") or "").startswith("valid"),
+         lambda: "the link is valid: " + str(panel_figure(browser, "E2E link")))
+    link = panel_figure(browser, "E2E link")
+    assert f"of {lim['window']} (max {lim['window_max_errors']})" in link, link
+    heartbeat = panel_figure(browser, "heartbeat")
+    assert heartbeat.endswith(f" ms of {1000 * lim['heartbeat_timeout_s']:.0f} ms"), heartbeat
+    age_ms = float(heartbeat.split(" ms")[0])
+    assert 0 <= age_ms <= 1000 * lim["heartbeat_timeout_s"], heartbeat
+    assert panel_figure(browser, "rate check") == f"ok, {rig['rate_hz']:g} Hz said"
+    assert panel_figure(browser, "watchdog") == f"{1000 * lim['watchdog_s']:.1f} ms"
+    tau = panel_figure(browser, "loop delay τ p99", "loop-kv")
+    assert re.fullmatch(r"[0-9.]+ µs · p50 [0-9.]+ µs", tau), tau
+    # The bus load: the recent one needs two polls; both are percentages below 100.
+    wait(browser, 5, lambda d: not panel_figure(d, "bus load", "loop-kv").startswith("—"),
+         lambda: "a recent bus load: " + panel_figure(browser, "bus load", "loop-kv"))
+    load = panel_figure(browser, "bus load", "loop-kv")
+    m = re.fullmatch(r"([0-9.]+) % now · ([0-9.]+) % mean", load)
+    assert m and 0 < float(m.group(1)) < 100 and 0 < float(m.group(2)) < 100, load
+    assert js_errors(browser) == []
+
+
 def test_trip_and_rearm_from_the_panel(emulator, browser):
     """`trip` trips the supervision by the operator (the demo's simulated controller asks for a
     re-arm at once, so the trip shows in the counts rather than in a lasting state); `rearm` is

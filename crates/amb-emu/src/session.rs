@@ -405,6 +405,8 @@ fn start_panel(
         touchdowns,
         faults: emu.fault_names(),
         channels,
+        supervision: emu.supervision_view(),
+        bitrates: emu.bitrates(),
     };
     let server = PanelServer::start(&setup.config, view, live.clone(), Some(tx), feed)?;
     (setup.announce)(&server);

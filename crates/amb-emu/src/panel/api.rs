@@ -21,6 +21,7 @@ use super::guard::{self, refuse};
 use super::{stream, Shared};
 use crate::runtime::operator::LoopCommand;
 use crate::runtime::writer::TelemetryRow;
+use crate::supervision::e2e::LinkState;
 use crate::supervision::{StatusCounts, SupervisorState, TripCause};
 
 /// The panel page (one file, no external requests).
@@ -145,6 +146,7 @@ pub(super) fn status_json(s: &Shared) -> serde_json::Value {
         .zip(&l.e2e)
         .map(|(n, c)| (n.to_string(), c.load(Relaxed).into()))
         .collect();
+    let wire_s = l.wire_ns.load(Relaxed) as f64 / 1e9;
     let mask = l.faults_active.load(Relaxed);
     let active: Vec<&str> = s
         .view
@@ -169,12 +171,30 @@ pub(super) fn status_json(s: &Shared) -> serde_json::Value {
             "last_trip_s": at(l.trip_step.load(Relaxed), trips),
             "last_release_s": at(l.release_step.load(Relaxed), releases),
             "rearm_requests": l.rearm_requests.load(Relaxed),
+            "link": {
+                "state": LinkState::from_code(l.link.load(Relaxed)).map_or("unknown", LinkState::name),
+                "ok": l.window_ok.load(Relaxed),
+                "errors": l.window_errors.load(Relaxed),
+            },
+            "heartbeat_age_s": match l.heartbeat_age_steps.load(Relaxed) {
+                u64::MAX => None,
+                n => Some(n as f64 / rate),
+            },
+            "controller_rate_hz": match f64::from_bits(l.controller_rate_said_bits.load(Relaxed)) {
+                r if r > 0.0 => Some(r),
+                _ => None,
+            },
         },
         "e2e": e2e,
         "loop": {
             "overruns": l.overruns.load(Relaxed),
             "latency_us": us(&l.latency),
             "compute_us": us(&l.compute),
+            "loop_delay_us": us(&l.loop_delay),
+        },
+        "bus": {
+            "wire_s": wire_s,
+            "load": if step > 0 { wire_s / (step as f64 / rate) } else { 0.0 },
         },
         "frames": {
             "in": l.frames_in.load(Relaxed),

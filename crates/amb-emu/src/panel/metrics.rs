@@ -146,10 +146,26 @@ impl Collector for LoopCollector {
                 &l.latency,
             ),
             ("compute_seconds", "Work of one period.", &l.compute),
+            (
+                "loop_delay_seconds",
+                "End-to-end loop delay tau: loop frame sent to the command answering it seen.",
+                &l.loop_delay,
+            ),
         ] {
             let b = Buckets::of(h);
             let m = enc.encode_descriptor(name, help, None, b.metric_type())?;
             b.encode(m)?;
+        }
+        {
+            // rate() of it is the bus load (1 = 100 %).
+            let c = ConstCounter::new(l.wire_ns.load(Relaxed) as f64 / 1e9);
+            let m = enc.encode_descriptor(
+                "bus_wire_seconds",
+                "Worst-case time on the wire of the CAN frames received and sent.",
+                None,
+                c.metric_type(),
+            )?;
+            c.encode(m)?;
         }
         let gauge_f = |enc: &mut DescriptorEncoder, name: &str, help: &str, v: f64| {
             let g = ConstGauge::new(v);

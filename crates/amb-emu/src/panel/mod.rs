@@ -162,6 +162,32 @@ pub struct RigView {
     pub channels: Vec<Channel>,
     /// The scenario's faults, in order.
     pub faults: Vec<String>,
+    /// The supervision's limits.
+    pub supervision: SupervisionView,
+    /// The bus's bit rates (the wire time behind `/api/status`'s bus load).
+    pub bitrates: BitratesView,
+}
+
+/// The bus's bit rates, bit/s.
+#[derive(Debug, Clone, Copy, serde::Serialize)]
+pub struct BitratesView {
+    /// Nominal (arbitration) bit rate.
+    pub nominal: f64,
+    /// CAN FD data-phase bit rate (the nominal one where there is no bit-rate switch).
+    pub data: f64,
+}
+
+/// The supervision's limits, for reading its live figures against.
+#[derive(Debug, Clone, serde::Serialize)]
+pub struct SupervisionView {
+    /// The command watchdog's timeout, s.
+    pub watchdog_s: f64,
+    /// The heartbeat's timeout, s (None: not monitored).
+    pub heartbeat_timeout_s: Option<f64>,
+    /// Periods in E2E's window.
+    pub window: u32,
+    /// The link is invalid with more bad periods than this in the window.
+    pub window_max_errors: u32,
 }
 
 /// A touchdown bearing on the panel.

@@ -110,8 +110,8 @@ impl Emulator {
             endpoint,
             period_ns,
             layout,
-            // Compute time: 100 ns buckets up to 10 ms; τ: 1 µs up to 100 ms.
-            tau: Histogram::new(1_000, 100_000),
+            bitrates: can.bitrates(),
+            wire_ns: 0,
             echo: EchoMatcher::with_frames_per_answer(loop_inputs),
             deadline: Deadline::new(0, period_ns),
             started: false,

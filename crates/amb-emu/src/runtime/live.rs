@@ -66,6 +66,21 @@ pub struct Live {
     pub e2e: [AtomicU64; StatusCounts::NAMES.len()],
     /// Trips per cause, indexed by the [`TripCause`] code.
     pub trips_by_cause: [AtomicU64; TripCause::ALL.len()],
+    /// [`LinkState`](crate::supervision::e2e::LinkState) code of E2E's window.
+    pub link: AtomicU32,
+    /// Good periods in E2E's window now.
+    pub window_ok: AtomicU32,
+    /// Bad periods in E2E's window now.
+    pub window_errors: AtomicU32,
+    /// Steps since the controller's last fresh heartbeat (`u64::MAX`: none yet, or not
+    /// monitored).
+    pub heartbeat_age_steps: AtomicU64,
+    /// The loop rate the controller's last heartbeat said, Hz as `f64` bits (0: never said).
+    pub controller_rate_said_bits: AtomicU64,
+    /// The end-to-end loop delay τ (see `LoopDelay`).
+    pub loop_delay: Histogram,
+    /// Time on the wire of the frames received and sent, ns (worst case, `[can]` bit rates).
+    pub wire_ns: AtomicU64,
     /// Samples published to the panel's stream ring, and those it had no room for.
     pub stream_published: AtomicU64,
     /// See [`Live::stream_published`].
@@ -110,6 +125,14 @@ impl Default for Live {
             contacts: AtomicU64::new(0),
             e2e: Default::default(),
             trips_by_cause: Default::default(),
+            link: AtomicU32::new(0),
+            window_ok: AtomicU32::new(0),
+            window_errors: AtomicU32::new(0),
+            heartbeat_age_steps: AtomicU64::new(u64::MAX),
+            controller_rate_said_bits: AtomicU64::new(0),
+            // τ: 1 µs buckets up to 100 ms.
+            loop_delay: Histogram::new(1_000, 100_000),
+            wire_ns: AtomicU64::new(0),
             stream_published: AtomicU64::new(0),
             stream_dropped: AtomicU64::new(0),
             inputs: std::sync::OnceLock::new(),

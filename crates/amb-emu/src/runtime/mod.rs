@@ -94,7 +94,10 @@ pub struct Emulator {
     cfg: LoopConfig,
     period_ns: u64,
     layout: Layout,
-    tau: Histogram,
+    /// The bus's bit rates, for the wire time of each frame (`Live::wire_ns`).
+    bitrates: amb_can::busload::Bitrates,
+    /// Wire time of the frames received and sent so far, ns.
+    wire_ns: u64,
     echo: EchoMatcher,
     deadline: Deadline,
     started: bool,
@@ -223,6 +226,27 @@ impl Emulator {
     /// Names of the scenario's faults, in order (for the control channel).
     pub fn fault_names(&self) -> Vec<String> {
         self.faults.names()
+    }
+
+    /// The bus's bit rates (for the panel's view of the rig).
+    pub fn bitrates(&self) -> crate::panel::BitratesView {
+        crate::panel::BitratesView {
+            nominal: self.bitrates.nominal,
+            data: self.bitrates.data,
+        }
+    }
+
+    /// The supervision's limits (for the panel's view of the rig).
+    pub fn supervision_view(&self) -> crate::panel::SupervisionView {
+        let c = self.supervisor.config();
+        let s_of = |steps: u64| steps as f64 / self.cfg.rate_hz;
+        crate::panel::SupervisionView {
+            watchdog_s: s_of(c.watchdog_steps),
+            heartbeat_timeout_s: (c.heartbeat_timeout_steps > 0)
+                .then(|| s_of(c.heartbeat_timeout_steps)),
+            window: c.window.window,
+            window_max_errors: c.window.max_error_valid,
+        }
     }
 
     /// Takes operator commands from `rx` ([`operator::channel`]) from now on.
@@ -356,7 +380,7 @@ impl Emulator {
     }
 
     /// Handles one received event; `true` when it is the command answering the newest frame.
-    fn handle(&mut self, ev: RxEvent, now: u64, sinks: &mut Sinks) -> bool {
+    fn handle(&mut self, ev: RxEvent, now: u64, sinks: &mut Sinks, live: &Live) -> bool {
         let f = match ev {
             RxEvent::Frame(f) => f.frame,
             RxEvent::Error(e) => {
@@ -379,6 +403,7 @@ impl Emulator {
             }
         };
         self.frames_in += 1;
+        self.wire_ns += self.frame_wire_ns(&f);
         self.log(sinks, LogDir::Rx, &f, now);
         if self.faults.commands_ignored() {
             // Controller loss: the emulator plays deaf — counted, not decoded. The controller
@@ -443,7 +468,7 @@ impl Emulator {
         let e = (e & 0xFF) as u8;
         let (matched, tau) = self.echo.answered(e, now);
         if let Some(tau) = tau {
-            self.tau.record(tau);
+            live.loop_delay.record(tau);
         }
         let age = u64::from((step as u8).wrapping_sub(e));
         self.command_age_max = self.command_age_max.max(age);
@@ -455,9 +480,10 @@ impl Emulator {
         let max = self.cfg.drain_max;
         let clock = io.clock;
         let sinks = &mut *io.sinks;
+        let live = io.live;
         io.transport.drain(max, &mut |ev| {
             let now = clock.now_ns();
-            matched |= self.handle(ev, now, sinks);
+            matched |= self.handle(ev, now, sinks, live);
         });
         matched
     }
@@ -559,6 +585,18 @@ impl Emulator {
         Some((i, (counter & 0xFF) as u8))
     }
 
+    /// Worst-case time on the wire of `f`, ns: a few float operations, no table (the loop
+    /// computes it per frame).
+    fn frame_wire_ns(&self, f: &Frame) -> u64 {
+        let spec = amb_can::busload::FrameSpec {
+            extended: f.extended,
+            fd: f.fd,
+            brs: f.brs,
+            len: usize::from(f.len),
+        };
+        (amb_can::busload::frame_time_s(&spec, &self.bitrates) * 1e9).round() as u64
+    }
+
     fn resend_loop_frame(&mut self, io: &mut Io) {
         // The frames of the last encode are still in `frames`, the loop frames first; only
         // they are resent (the classic set has four per period).
@@ -572,7 +610,10 @@ impl Emulator {
             let f = self.frames[i];
             let now = io.clock.now_ns();
             match io.transport.send(&f) {
-                SendOutcome::Sent => self.frames_out += 1,
+                SendOutcome::Sent => {
+                    self.frames_out += 1;
+                    self.wire_ns += self.frame_wire_ns(&f);
+                }
                 _ => self.send_failures += 1,
             }
             if let Some((_, counter)) = answered.filter(|a| a.0 == i) {
@@ -706,6 +747,7 @@ impl Emulator {
         live.steps.store(steps, r);
         live.frames_in.store(self.frames_in, r);
         live.frames_out.store(self.frames_out, r);
+        live.wire_ns.store(self.wire_ns, r);
         live.fault_flags.store(self.values.fault_flags, r);
         live.bad_frames.store(self.values.bad_frames, r);
         live.kernel_drops.store(self.values.rx_dropped, r);
@@ -727,6 +769,18 @@ impl Emulator {
         if let Some(m) = self.kind_mismatch {
             live.kind_mismatch.store(m as u32 + 1, r);
         }
+        let tally = self.supervisor.window_tally();
+        live.link.store(self.supervisor.link() as u32, r);
+        live.window_ok.store(tally.ok, r);
+        live.window_errors.store(tally.errors, r);
+        live.heartbeat_age_steps.store(
+            self.supervisor
+                .heartbeat_age_steps(steps)
+                .unwrap_or(u64::MAX),
+            r,
+        );
+        live.controller_rate_said_bits
+            .store(self.controller_rate_hz.to_bits(), r);
         if self.rate_mismatches > 0 {
             live.controller_rate_bits
                 .store(self.controller_rate_hz.to_bits(), r);

@@ -266,7 +266,7 @@ impl Emulator {
         } else {
             0.0
         };
-        let tau = self.tau.percentiles();
+        let tau = live.loop_delay.percentiles();
         let fc = self.cfg.crossover_hz;
         let sup = &self.supervisor;
         let trips: Vec<TripReport> = sup

@@ -74,6 +74,31 @@ pub enum LinkState {
     Invalid,
 }
 
+impl LinkState {
+    /// Every state, in code order.
+    pub const ALL: [LinkState; 4] = [
+        LinkState::NoData,
+        LinkState::Init,
+        LinkState::Valid,
+        LinkState::Invalid,
+    ];
+
+    /// The state of code `code` (`state as u32`); None: not a code.
+    pub fn from_code(code: u32) -> Option<LinkState> {
+        LinkState::ALL.into_iter().find(|s| *s as u32 == code)
+    }
+
+    /// Its name, as `summary.json` and the live API give it.
+    pub fn name(self) -> &'static str {
+        match self {
+            LinkState::NoData => "no_data",
+            LinkState::Init => "init",
+            LinkState::Valid => "valid",
+            LinkState::Invalid => "invalid",
+        }
+    }
+}
+
 /// Thresholds of the state machine over a window of period statuses (E2E_SMConfigType).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct WindowConfig {
@@ -98,6 +123,17 @@ impl Default for WindowConfig {
             min_ok_invalid: 12,
         }
     }
+}
+
+/// What the window holds: good and bad periods of the last `window`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct WindowTally {
+    /// Good periods (`Ok`, `OkSomeLost`).
+    pub ok: u32,
+    /// Bad periods (`Repeated`, `WrongSequence`, `WrongCrc`).
+    pub errors: u32,
+    /// Periods in the window.
+    pub window: u32,
 }
 
 /// E2E's windowed state machine: one status per period in, the link state out. `NoNewData`
@@ -127,6 +163,15 @@ impl LinkWindow {
     /// The state now.
     pub fn state(&self) -> LinkState {
         self.state
+    }
+
+    /// Good and bad periods in the window now, and its length.
+    pub fn tally(&self) -> WindowTally {
+        WindowTally {
+            ok: self.ok_bits.count_ones(),
+            errors: self.err_bits.count_ones(),
+            window: self.cfg.window,
+        }
     }
 
     /// Adds the status of one period and returns the new state.
@@ -199,6 +244,46 @@ mod tests {
             E2eStatus::Repeated
         );
         assert_eq!(E2eStatus::NoNewData.worst(E2eStatus::Ok), E2eStatus::Ok);
+    }
+
+    #[test]
+    fn link_states_are_found_by_code_and_named() {
+        for s in LinkState::ALL {
+            assert_eq!(LinkState::from_code(s as u32), Some(s));
+        }
+        assert_eq!(LinkState::from_code(4), None);
+        let names: Vec<_> = LinkState::ALL.iter().map(|s| s.name()).collect();
+        assert_eq!(names, ["no_data", "init", "valid", "invalid"]);
+    }
+
+    #[test]
+    fn the_tally_counts_the_window_only() {
+        let mut w = LinkWindow::new(WindowConfig::default());
+        for _ in 0..3 {
+            w.push(E2eStatus::WrongCrc);
+        }
+        w.push(E2eStatus::NoNewData);
+        for _ in 0..20 {
+            w.push(E2eStatus::Ok);
+        }
+        assert_eq!(
+            w.tally(),
+            WindowTally {
+                ok: 16,
+                errors: 0,
+                window: 16
+            }
+        );
+        w.push(E2eStatus::Repeated);
+        w.push(E2eStatus::NoNewData);
+        assert_eq!(
+            w.tally(),
+            WindowTally {
+                ok: 14,
+                errors: 1,
+                window: 16
+            }
+        );
     }
 
     #[test]

@@ -31,7 +31,7 @@ pub mod watchdog;
 use amb_can::mapping::ControllerCommands;
 use amb_can::version::INTERFACE;
 use amb_core::plant::AxisCommand;
-use e2e::{E2eStatus, LinkState, LinkWindow, WindowConfig};
+use e2e::{E2eStatus, LinkState, LinkWindow, WindowConfig, WindowTally};
 use safe_state::SafeSequence;
 use watchdog::{CommandWatchdog, HeartbeatConsumer, Silence};
 
@@ -379,6 +379,20 @@ impl Supervisor {
     /// The link state of E2E's window.
     pub fn link(&self) -> LinkState {
         self.window.state()
+    }
+
+    /// Good and bad periods in E2E's window now.
+    pub fn window_tally(&self) -> WindowTally {
+        self.window.tally()
+    }
+
+    /// Steps since the controller's last fresh heartbeat at `step`; None when none came yet
+    /// or the heartbeat is not monitored.
+    pub fn heartbeat_age_steps(&self, step: u64) -> Option<u64> {
+        self.heartbeat
+            .monitored()
+            .then(|| self.heartbeat.age_steps(step))
+            .flatten()
     }
 
     /// Whether the controller's commands drive the coils now.

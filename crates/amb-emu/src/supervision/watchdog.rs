@@ -90,6 +90,16 @@ impl HeartbeatConsumer {
         self.state
     }
 
+    /// Steps since the last fresh heartbeat at `step` (None: none yet).
+    pub fn age_steps(&self, step: u64) -> Option<u64> {
+        self.last.map(|last| step.saturating_sub(last))
+    }
+
+    /// Whether the heartbeat is monitored (a timeout is set).
+    pub fn monitored(&self) -> bool {
+        self.timeout_steps > 0
+    }
+
     /// Whether the producer is lost at `step`.
     pub fn lost(&self, step: u64) -> bool {
         if self.timeout_steps == 0 {
@@ -145,5 +155,18 @@ mod tests {
         assert!(h.lost(5_251));
         assert_eq!(h.producer_state(), Some(2));
         assert!(!HeartbeatConsumer::new(0, 10).lost(1_000), "not monitored");
+    }
+
+    #[test]
+    fn heartbeat_age_counts_from_the_last_fresh_one() {
+        let mut h = HeartbeatConsumer::new(250, 5_000);
+        assert!(h.monitored());
+        assert_eq!(h.age_steps(100), None, "none yet");
+        h.seen(100, 2);
+        assert_eq!(h.age_steps(100), Some(0));
+        assert_eq!(h.age_steps(351), Some(251));
+        h.seen(400, 2);
+        assert_eq!(h.age_steps(401), Some(1));
+        assert!(!HeartbeatConsumer::new(0, 10).monitored());
     }
 }
