@@ -77,8 +77,8 @@ def free_port() -> int:
 class Emulator:
     """`amb-hil demo --live --http 127.0.0.1:PORT` as a subprocess, its output read by threads."""
 
-    def __init__(self, tmp: Path):
-        self.port = free_port()
+    def __init__(self, tmp: Path, port: int | None = None):
+        self.port = port or free_port()
         self.runtime = runtime = tmp / "run"
         runtime.mkdir(mode=0o700)
         env = dict(os.environ, XDG_RUNTIME_DIR=str(runtime))
@@ -483,3 +483,26 @@ def test_sigterm_ends_the_run_with_exit_0(emulator, browser):
     assert out.count(emulator.token) == 1, "the token is printed more than once"
     assert emulator.token not in "".join(emulator.stderr)
     assert emulator.token not in " ".join(e.get("message", "") for e in browser.get_log("browser"))
+
+
+def test_the_page_goes_live_again_when_the_run_restarts(emulator, browser, tmp_path):
+    """After the run above ended, a new run on the same address: the same page, not reloaded,
+    reconnects by itself and shows the new run (its step starts again from 0)."""
+    assert emulator.proc.poll() is not None, "the first run has ended"
+    ended_at = emulator_step_shown(browser)
+    second = Emulator(tmp_path, port=emulator.port)
+    try:
+        wait(browser, 30, EC.text_to_be_present_in_element((By.ID, "conn"), "live"),
+             lambda: "live again: " + browser.find_element(By.ID, "conn").text)
+        poll_until(10, "the page shows the new run's steps", lambda: emulator_step_shown(browser) not in (None, ended_at))
+        wait(browser, 10, lambda d: d.find_element(By.ID, "sup-state").get_attribute("textContent") in
+             ("waiting", "armed", "tripped", "rearming"), "the supervisor state is shown")
+        assert js_errors(browser) == []
+    finally:
+        second.stop()
+
+
+def emulator_step_shown(browser):
+    """The step the page's header shows (`5 kHz, step 12 345`), or None."""
+    m = re.search(r"step ([0-9  ,]+)", browser.find_element(By.ID, "h-rate").text)
+    return int(re.sub(r"[^0-9]", "", m.group(1))) if m else None
