@@ -326,6 +326,15 @@ fn install_and_uninstall_into_a_temporary_prefix() {
         .arg("check")
         .arg("--rig")
         .arg(&rig));
+    // From a folder that is not a clone, a scenario name is found among the installed ones.
+    let out = inst.top.join("free-decay");
+    run(Command::new(p.join("bin/amb-hil"))
+        .current_dir(&inst.top)
+        .args(["simulate", "-q", "--scenario", "free-decay-mode3", "--rig"])
+        .arg(&rig)
+        .arg("--out")
+        .arg(&out));
+    assert!(out.join("summary.json").exists());
     // The FMU's library, built beside the binary, is installed, and the installed binary
     // finds it without --library.
     if Path::new(BIN).with_file_name("libamb_fmu.so").exists() {

@@ -401,43 +401,62 @@ fn collect(src: &Source, key: &str, item: &toml_edit::Item, out: &mut Vec<Overri
 /// Where the scenarios of a clone are, relative to its root.
 pub const SCENARIO_DIR: &str = "hil/scenarios";
 
+/// Where an installed binary's scenarios are, relative to the folder of the binary
+/// (`hil/install`: `PREFIX/bin/amb-hil`, `PREFIX/share/amb-hil/scenarios`).
+pub const INSTALLED_SCENARIO_DIR: &str = "../share/amb-hil/scenarios";
+
 /// The file of `--scenario PATH`: the path itself when it exists, else a name looked up in
-/// [`SCENARIO_DIR`] (`runup-0.1hz` → `hil/scenarios/runup-0.1hz.toml`); if that does not
-/// exist either, an error that lists the scenarios there.
+/// [`SCENARIO_DIR`] (`runup-0.1hz` → `hil/scenarios/runup-0.1hz.toml`), then in the installed
+/// data folder ([`INSTALLED_SCENARIO_DIR`] beside the running binary), so that names work in
+/// a clone and from any folder with an installed binary; if none has it, an error that lists
+/// the scenarios there.
 pub fn resolve(path: &Path) -> Result<std::path::PathBuf> {
+    let installed = std::env::current_exe()
+        .ok()
+        .and_then(|exe| Some(exe.parent()?.join(INSTALLED_SCENARIO_DIR)));
+    let mut dirs = vec![std::path::PathBuf::from(SCENARIO_DIR)];
+    dirs.extend(installed);
+    resolve_in(path, &dirs)
+}
+
+/// [`resolve`] with the folders searched for a name, in order.
+pub fn resolve_in(path: &Path, dirs: &[std::path::PathBuf]) -> Result<std::path::PathBuf> {
     if path.exists() {
         return Ok(path.to_path_buf());
     }
-    let dir = Path::new(SCENARIO_DIR);
     if let Some(name) = path.file_name().and_then(|n| n.to_str()) {
         // A name may hold dots (`runup-0.1hz`): `.toml` is appended, never put in place of
         // what follows the last dot.
-        let file = if name.ends_with(".toml") {
-            dir.join(name)
+        let name = if name.ends_with(".toml") {
+            name.to_string()
         } else {
-            dir.join(format!("{name}.toml"))
+            format!("{name}.toml")
         };
-        if file.is_file() {
+        if let Some(file) = dirs.iter().map(|d| d.join(&name)).find(|f| f.is_file()) {
             return Ok(file);
         }
     }
-    let mut names: Vec<String> = std::fs::read_dir(dir)
-        .into_iter()
-        .flatten()
-        .flatten()
-        .filter_map(|e| {
-            let p = e.path();
-            (p.extension()? == "toml").then(|| p.file_stem()?.to_str().map(str::to_string))?
-        })
-        .collect();
-    names.sort();
-    let message = if names.is_empty() {
-        "no such scenario file".to_string()
-    } else {
-        format!(
-            "no such scenario file, nor one of that name in {SCENARIO_DIR}/ ({})",
+    // The names of the first folder that has any (a clone's, else the installed ones).
+    let listing = dirs.iter().find_map(|dir| {
+        let mut names: Vec<String> = std::fs::read_dir(dir)
+            .into_iter()
+            .flatten()
+            .flatten()
+            .filter_map(|e| {
+                let p = e.path();
+                (p.extension()? == "toml").then(|| p.file_stem()?.to_str().map(str::to_string))?
+            })
+            .collect();
+        names.sort();
+        (!names.is_empty()).then_some((dir, names))
+    });
+    let message = match listing {
+        None => "no such scenario file".to_string(),
+        Some((dir, names)) => format!(
+            "no such scenario file, nor one of that name in {}/ ({})",
+            dir.display(),
             names.join(", ")
-        )
+        ),
     };
     // A scenario that is not there is a configuration error (exit 2), like a wrong one.
     Err(Error::Usage(format!("{}: {message}", path.display())))
@@ -446,6 +465,43 @@ pub fn resolve(path: &Path) -> Result<std::path::PathBuf> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_name_is_found_in_the_first_folder_that_has_it() {
+        let root = std::env::temp_dir().join(format!("amb-hil-resolve-{}", std::process::id()));
+        let (clone, installed) = (root.join("clone"), root.join("installed"));
+        std::fs::create_dir_all(&clone).unwrap();
+        std::fs::create_dir_all(&installed).unwrap();
+        std::fs::write(clone.join("a-0.1hz.toml"), "").unwrap();
+        std::fs::write(installed.join("a-0.1hz.toml"), "").unwrap();
+        std::fs::write(installed.join("b.toml"), "").unwrap();
+        let dirs = [root.join("nowhere"), clone.clone(), installed.clone()];
+        let found = |n: &str| resolve_in(Path::new(n), &dirs).unwrap();
+        assert_eq!(
+            found("a-0.1hz"),
+            clone.join("a-0.1hz.toml"),
+            "the dot stays"
+        );
+        assert_eq!(
+            found("b"),
+            installed.join("b.toml"),
+            "the installed folder next"
+        );
+        assert_eq!(found("b.toml"), installed.join("b.toml"));
+        let e = resolve_in(Path::new("c"), &dirs).unwrap_err();
+        assert!(
+            matches!(e, Error::Usage(_)),
+            "a missing scenario is a usage error"
+        );
+        let e = e.to_string();
+        assert!(
+            e.contains("c: no such scenario file") && e.contains("(a-0.1hz)"),
+            "{e}"
+        );
+        let e = resolve_in(Path::new("c"), &[root.join("nowhere")]).unwrap_err();
+        assert!(e.to_string().ends_with("c: no such scenario file"), "{e}");
+        std::fs::remove_dir_all(&root).unwrap();
+    }
 
     #[test]
     fn speed_profile_ramps_and_holds() {
