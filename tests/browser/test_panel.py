@@ -1,9 +1,10 @@
-"""The live panel in a real browser (issue #26): `amb-hil demo --live` and headless Chromium.
+"""The live panel in real browsers (issue #26): `amb-hil demo --live` in headless Chromium and
+headless Firefox, each test in both.
 
 Runs the binary that `cargo build` made (`target/debug/amb-hil`, or `$AMB_HIL_BIN`); builds
-nothing. Needs Debian's `chromium` and `chromium-driver` and the `selenium` of
-hil/requirements.txt (hil/setup installs them). The emulator runs on the in-process loopback
-bus, so this runs natively (hil/test's browser step), not in user-mode Linux.
+nothing. Needs Debian's `chromium`, `chromium-driver` and `firefox-esr`, and the `selenium` and
+`marionette_driver` of hil/requirements.txt (hil/setup installs them). The emulator runs on the
+in-process loopback bus, so this runs natively (hil/test's browser step), not in user-mode Linux.
 
 What it checks, against the running emulator:
 - the page goes live (the stream's hello and samples), fits a 1280 × 800 window without
@@ -38,6 +39,8 @@ from selenium.webdriver.common.by import By
 from selenium.webdriver.support import expected_conditions as EC
 from selenium.webdriver.support.ui import WebDriverWait
 
+from firefox import Firefox
+
 ROOT = Path(__file__).resolve().parents[2]
 URL_LINE = re.compile(r"^panel: (http://127\.0\.0\.1:(\d+)/#token=([0-9A-Za-z_-]+))\s*$")
 CHROMIUM_FLAGS = [
@@ -65,7 +68,8 @@ def tool(*names: str) -> str:
         found = shutil.which(name)
         if found:
             return found
-    pytest.fail(f"none of {', '.join(names)} on PATH: hil/setup installs Debian's chromium and chromium-driver")
+    pytest.fail(f"none of {', '.join(names)} on PATH: hil/setup installs Debian's chromium, chromium-driver"
+                " and firefox-esr")
 
 
 def free_port() -> int:
@@ -138,10 +142,20 @@ class Emulator:
         return self.proc.returncode
 
 
-@pytest.fixture(scope="module")
-def driver(tmp_path_factory):
-    """Chromium, started before the emulator: its start-up burst of CPU would otherwise fall on
-    the run's first seconds (on two cores, with a debug build, that costs the loop trips)."""
+@pytest.fixture(scope="module", params=["chromium", "firefox"])
+def driver(request, tmp_path_factory):
+    """The browser, started before the emulator: its start-up burst of CPU would otherwise fall
+    on the run's first seconds (on two cores, with a debug build, that costs the loop trips).
+    Every test runs in Chromium (WebDriver) and then in Firefox (Marionette, firefox.py)."""
+    if request.param == "firefox":
+        browser = Firefox(tool("firefox-esr", "firefox"), tmp_path_factory.mktemp("firefox") / "gecko.log")
+        browser.set_page_load_timeout(30)
+        try:
+            browser.get("about:blank")
+            yield browser
+        finally:
+            browser.quit()
+        return
     opts = webdriver.ChromeOptions()
     opts.binary_location = tool("chromium", "chromium-browser")
     for flag in CHROMIUM_FLAGS:
@@ -298,6 +312,8 @@ def test_screenshot(emulator, browser):
     hold the end of it)."""
     if os.environ.get("AMB_HIL_BLESS") != "1":
         pytest.skip("AMB_HIL_BLESS=1 writes docs/panel.png")
+    if isinstance(browser, Firefox):
+        pytest.skip("docs/panel.png is Chromium's")
     poll_until(30, "the run reaches 6 s", lambda: emulator.get("/api/status")["time_s"] >= 6.0)
     time.sleep(0.3)
     out = ROOT / "docs" / "panel.png"
