@@ -227,7 +227,13 @@ fn the_readme_states_the_snapshots_verdicts() {
             .find(head)
             .unwrap_or_else(|| panic!("README: no `{head}`"));
         let rest = &readme[from + head.len()..];
-        rest[..rest.find("\n* ").or(rest.find("\n\n")).unwrap()].to_string()
+        // The list item ends at the next item or at the blank line after the list.
+        let end = [rest.find("\n* "), rest.find("\n\n")]
+            .into_iter()
+            .flatten()
+            .min()
+            .unwrap();
+        rest[..end].to_string()
     };
     let (yes, no) = (para("* Reproduced:"), para("* Not reproduced:"));
     let mut claims: std::collections::BTreeMap<String, (usize, usize)> = Default::default();
