@@ -30,10 +30,10 @@ use amb_emu::runtime::clock::MonotonicClock;
 use amb_emu::runtime::excitation::{Injection, Segment};
 use amb_emu::runtime::sim_controller::{Peer, PeerConfig};
 use amb_emu::runtime::writer::Writer;
-use amb_emu::runtime::{Emulator, Io, Live, LoopConfig, Pacing, Stop};
+use amb_emu::runtime::{Emulator, Io, Live, LoopConfig, Pacing};
 use amb_rig::config::load_rig;
 use amb_rig::scenario::Scenario;
-use rt_no_alloc::{allocations, count_here, counted_run, events, BUS, LOOP, NONE};
+use rt_no_alloc::{allocations, count_here, counted_cycles, counted_run, BUS};
 
 /// The counters are per slot, not per test: one test at a time.
 static ONE_AT_A_TIME: Mutex<()> = Mutex::new(());
@@ -99,16 +99,7 @@ fn the_loop_allocates_nothing_after_start_up() {
         stop: &never,
     };
     emu.start(&mut io).unwrap();
-    for _ in 0..200 {
-        assert_eq!(emu.cycle(&mut io).unwrap(), Stop::No);
-    }
-    let (a0, e0) = (allocations(LOOP), events(LOOP));
-    count_here(LOOP);
-    for _ in 0..3000 {
-        assert_eq!(emu.cycle(&mut io).unwrap(), Stop::No);
-    }
-    count_here(NONE);
-    let (n, ev) = (allocations(LOOP) - a0, events(LOOP) - e0);
+    let (n, ev) = counted_cycles(&mut emu, &mut io, 200, 3000);
     let s = emu.summary(&clock, &live);
     assert_eq!(emu.take_injection().unwrap().recorded(), 2400);
     stop.store(true, Ordering::Relaxed);
@@ -329,16 +320,7 @@ fn the_loop_allocates_nothing_with_the_panel_serving_streaming_clients() {
         stop: &never,
     };
     emu.start(&mut io).unwrap();
-    for _ in 0..500 {
-        assert_eq!(emu.cycle(&mut io).unwrap(), Stop::No);
-    }
-    let (a0, e0) = (allocations(LOOP), events(LOOP));
-    count_here(LOOP);
-    for _ in 0..3000 {
-        assert_eq!(emu.cycle(&mut io).unwrap(), Stop::No);
-    }
-    count_here(NONE);
-    let (n, ev) = (allocations(LOOP) - a0, events(LOOP) - e0);
+    let (n, ev) = counted_cycles(&mut emu, &mut io, 500, 3000);
     let fault_events = live.fault_events.load(Ordering::Relaxed);
     stop.store(true, Ordering::Relaxed);
     let rows = clients.join().unwrap();

@@ -274,6 +274,26 @@ pub fn counted_run(
     }
 }
 
+/// `warm_up` periods of `emu` uncounted, then `counted` periods counted as the loop's thread:
+/// the allocations and trace events those made. Every period must go on (`Stop::No`).
+pub fn counted_cycles(
+    emu: &mut Emulator,
+    io: &mut Io,
+    warm_up: usize,
+    counted: usize,
+) -> (usize, usize) {
+    for _ in 0..warm_up {
+        assert_eq!(emu.cycle(io).unwrap(), Stop::No);
+    }
+    let (a0, e0) = (allocations(LOOP), events(LOOP));
+    count_here(LOOP);
+    for _ in 0..counted {
+        assert_eq!(emu.cycle(io).unwrap(), Stop::No);
+    }
+    count_here(NONE);
+    (allocations(LOOP) - a0, events(LOOP) - e0)
+}
+
 /// The manual clock, waking `late_ns` after each deadline (so the latency histogram and the
 /// jitter in the status frames have something to record).
 struct LateClock<'a> {

@@ -128,6 +128,24 @@ pub fn write(m: &Measurement, dir: &Path) -> Result<Vec<PathBuf>> {
     Ok(files)
 }
 
+/// A sensitivity chart's two panels: |G_s| in dB over the zone bands, and its phase.
+pub fn sensitivity_panels(magnitude_db: Vec<Curve>, phase_deg: Vec<Curve>) -> Vec<Panel> {
+    vec![
+        Panel {
+            y_label: "|G_s| [dB]".into(),
+            curves: magnitude_db,
+            bands: zone_bands(),
+            y_range: None,
+        },
+        Panel {
+            y_label: "phase [deg]".into(),
+            curves: phase_deg,
+            bands: vec![],
+            y_range: Some((-185.0, 185.0)),
+        },
+    ]
+}
+
 /// The ISO 14839-3 zones of the peak sensitivity as bands in dB: A below 3 (9.5 dB), B below
 /// 4 (12.0 dB), C below 5 (14.0 dB), D above; each labelled with its limit.
 pub fn zone_bands() -> Vec<Band> {
@@ -206,20 +224,7 @@ pub fn bode_chart(m: &Measurement) -> LogFrequencyChart {
             }
         ),
         x_range_hz: frequency_range(m),
-        panels: vec![
-            Panel {
-                y_label: "|G_s| [dB]".into(),
-                curves: mag,
-                bands: zone_bands(),
-                y_range: None,
-            },
-            Panel {
-                y_label: "phase [deg]".into(),
-                curves: phase,
-                bands: vec![],
-                y_range: Some((-185.0, 185.0)),
-            },
-        ],
+        panels: sensitivity_panels(mag, phase),
     }
 }
 

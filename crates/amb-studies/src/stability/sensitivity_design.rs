@@ -54,9 +54,9 @@ use argmin::solver::neldermead::NelderMead;
 use nalgebra::Complex;
 
 use super::{LoopModel, ModeEigen, Sampled};
-use crate::commission::report::zone_bands;
+use crate::commission::report::sensitivity_panels;
 use crate::commission::{DEFAULT_AMPLITUDE_FRACTION, FINE_POINTS_PER_DECADE};
-use crate::plot::bode::{LogFrequencyChart, Panel};
+use crate::plot::bode::LogFrequencyChart;
 use crate::plot::{Curve, Stroke, PALETTE};
 use crate::{Error, Result};
 use amb_core::control::{ControllerConfig, Law};
@@ -829,20 +829,7 @@ pub fn bode_chart(before: &Rig, after: &Rig, band_hz: (f64, f64)) -> Result<LogF
             before.name
         ),
         x_range_hz: band_hz,
-        panels: vec![
-            Panel {
-                y_label: "|G_s| [dB]".into(),
-                curves: mag,
-                bands: zone_bands(),
-                y_range: None,
-            },
-            Panel {
-                y_label: "phase [deg]".into(),
-                curves: phase,
-                bands: vec![],
-                y_range: Some((-185.0, 185.0)),
-            },
-        ],
+        panels: sensitivity_panels(mag, phase),
     })
 }
 
