@@ -124,6 +124,28 @@ fn escape(s: &str) -> String {
         .replace('\'', "&apos;")
 }
 
+/// The parts of `modelDescription.xml` that FMI 3.0 and 2.0 write alike: the units, the one
+/// log category (the error status is `fmi3Error` or `fmi2Error`, by `api`) and the default
+/// experiment, one period `step` (s) per step.
+fn units_logs_and_experiment(w: &mut String, api: &str, step: &str) {
+    // Writing to a String cannot fail.
+    let _ = writeln!(w, "  <UnitDefinitions>");
+    for (name, base) in UNITS {
+        let _ = writeln!(w, r#"    <Unit name="{name}"><BaseUnit {base}/></Unit>"#);
+    }
+    let _ = writeln!(w, "  </UnitDefinitions>");
+    let _ = writeln!(w, "  <LogCategories>");
+    let _ = writeln!(
+        w,
+        r#"    <Category name="logStatusError" description="why a call returned {api}Error"/>"#
+    );
+    let _ = writeln!(w, "  </LogCategories>");
+    let _ = writeln!(
+        w,
+        r#"  <DefaultExperiment startTime="0.0" stopTime="1.0" stepSize="{step}"/>"#
+    );
+}
+
 /// `modelDescription.xml` of `rig` (whose text is `rig_text`) for FMI 3.0 co-simulation.
 pub fn model_description(rig: &Rig, rig_text: &str) -> Result<String> {
     let layout = Layout::of(rig)?;
@@ -148,21 +170,7 @@ pub fn model_description(rig: &Rig, rig_text: &str) -> Result<String> {
         w,
         r#"  <CoSimulation modelIdentifier="{MODEL_IDENTIFIER}" canHandleVariableCommunicationStepSize="true" fixedInternalStepSize="{step}" hasEventMode="false" canGetAndSetFMUState="false" canSerializeFMUState="false" canBeInstantiatedOnlyOncePerProcess="false"/>"#
     );
-    let _ = writeln!(w, "  <UnitDefinitions>");
-    for (name, base) in UNITS {
-        let _ = writeln!(w, r#"    <Unit name="{name}"><BaseUnit {base}/></Unit>"#);
-    }
-    let _ = writeln!(w, "  </UnitDefinitions>");
-    let _ = writeln!(w, "  <LogCategories>");
-    let _ = writeln!(
-        w,
-        r#"    <Category name="logStatusError" description="why a call returned fmi3Error"/>"#
-    );
-    let _ = writeln!(w, "  </LogCategories>");
-    let _ = writeln!(
-        w,
-        r#"  <DefaultExperiment startTime="0.0" stopTime="1.0" stepSize="{step}"/>"#
-    );
+    units_logs_and_experiment(w, "fmi3", &step);
     let _ = writeln!(w, "  <ModelVariables>");
     for (vr, v) in layout.variables.iter().enumerate() {
         let element = match v.ty {
@@ -233,21 +241,7 @@ pub fn model_description_fmi2(rig: &Rig, rig_text: &str) -> Result<String> {
         w,
         r#"  <CoSimulation modelIdentifier="{MODEL_IDENTIFIER}" canHandleVariableCommunicationStepSize="true" canBeInstantiatedOnlyOncePerProcess="false" canNotUseMemoryManagementFunctions="true" canGetAndSetFMUstate="false" canSerializeFMUstate="false"/>"#
     );
-    let _ = writeln!(w, "  <UnitDefinitions>");
-    for (name, base) in UNITS {
-        let _ = writeln!(w, r#"    <Unit name="{name}"><BaseUnit {base}/></Unit>"#);
-    }
-    let _ = writeln!(w, "  </UnitDefinitions>");
-    let _ = writeln!(w, "  <LogCategories>");
-    let _ = writeln!(
-        w,
-        r#"    <Category name="logStatusError" description="why a call returned fmi2Error"/>"#
-    );
-    let _ = writeln!(w, "  </LogCategories>");
-    let _ = writeln!(
-        w,
-        r#"  <DefaultExperiment startTime="0.0" stopTime="1.0" stepSize="{step}"/>"#
-    );
+    units_logs_and_experiment(w, "fmi2", &step);
     let _ = writeln!(w, "  <ModelVariables>");
     for (vr, v) in layout.variables.iter().enumerate() {
         let (causality, variability) = match (v.causality, v.ty) {
