@@ -19,7 +19,6 @@
 #[path = "support/rt_no_alloc.rs"]
 mod rt_no_alloc;
 
-use std::path::Path;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Mutex};
 use std::time::Duration;
@@ -31,7 +30,6 @@ use amb_emu::runtime::excitation::{Injection, Segment};
 use amb_emu::runtime::sim_controller::{Peer, PeerConfig};
 use amb_emu::runtime::writer::Writer;
 use amb_emu::runtime::{Emulator, Io, Live, LoopConfig, Pacing};
-use amb_rig::config::load_rig;
 use amb_rig::scenario::Scenario;
 use rt_no_alloc::{allocations, count_here, counted_cycles, counted_run, BUS};
 
@@ -42,11 +40,7 @@ static ONE_AT_A_TIME: Mutex<()> = Mutex::new(());
 fn the_loop_allocates_nothing_after_start_up() {
     let _one = ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner());
     rt_no_alloc::install_subscriber();
-    let rig = load_rig(
-        &Path::new(env!("CARGO_MANIFEST_DIR")).join("hil/rsm.toml"),
-        &[],
-    )
-    .unwrap();
+    let rig = rt_no_alloc::rsm_rig(&[]);
     let mut scenario = Scenario::constant("no-alloc", 5.0, 1.0);
     scenario.levitated = false;
     let mut cfg = LoopConfig::new(rig.loop_rate_hz);
@@ -200,11 +194,7 @@ fn the_loop_allocates_nothing_with_the_panel_serving_streaming_clients() {
     use futures_util::StreamExt;
     let _one = ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner());
     rt_no_alloc::install_subscriber();
-    let rig = load_rig(
-        &Path::new(env!("CARGO_MANIFEST_DIR")).join("hil/rsm.toml"),
-        &[],
-    )
-    .unwrap();
+    let rig = rt_no_alloc::rsm_rig(&[]);
     let src = amb_rig::config::Source::inline(
         "panel-no-alloc.toml",
         "[scenario]\nname = \"panel\"\nduration_s = 1.0\n[speed]\nstart_hz = 5.0\n\

@@ -157,12 +157,16 @@ duration_s = 0.05
 /// The rig and the scenario of the counted run.
 pub fn rig_and_scenario() -> (Rig, Scenario) {
     let sc = Scenario::from_source(&Source::inline("no-alloc.toml", SCENARIO)).unwrap();
-    let rig = load_rig(
+    (rsm_rig(&sc.overrides), sc)
+}
+
+/// The project's rig, `hil/rsm.toml`, with `overrides`.
+pub fn rsm_rig(overrides: &[amb_rig::config::Override]) -> Rig {
+    load_rig(
         &Path::new(env!("CARGO_MANIFEST_DIR")).join("hil/rsm.toml"),
-        &sc.overrides,
+        overrides,
     )
-    .unwrap();
-    (rig, sc)
+    .unwrap()
 }
 
 /// What a counted run found.

@@ -12,7 +12,7 @@ use amb_rig::config::{Override, Rig, Source};
 use amb_rig::{Error, Result};
 
 use crate::instance::{token, RIG_RESOURCE};
-use crate::layout::{fmt_f64, Causality, Layout, Type, UNITS};
+use crate::layout::{fmt_f64, Causality, Layout, Type, Variable, UNITS};
 
 /// The model identifier: the library's name inside the FMU (`amb_fmu.so`).
 pub const MODEL_IDENTIFIER: &str = "amb_fmu";
@@ -124,6 +124,19 @@ fn escape(s: &str) -> String {
         .replace('\'', "&apos;")
 }
 
+/// A variable's FMI causality and variability, the same words in FMI 3.0 and 2.0: parameters
+/// are fixed, real signals continuous, integer and Boolean ones discrete.
+fn causality_and_variability(v: &Variable) -> (&'static str, &'static str) {
+    match (v.causality, v.ty) {
+        (Causality::Independent, _) => ("independent", "continuous"),
+        (Causality::Parameter, _) => ("parameter", "fixed"),
+        (Causality::Input, Type::Float64) => ("input", "continuous"),
+        (Causality::Output, Type::Float64) => ("output", "continuous"),
+        (Causality::Input, _) => ("input", "discrete"),
+        (Causality::Output, _) => ("output", "discrete"),
+    }
+}
+
 /// The parts of `modelDescription.xml` that FMI 3.0 and 2.0 write alike: the units, the one
 /// log category (the error status is `fmi3Error` or `fmi2Error`, by `api`) and the default
 /// experiment, one period `step` (s) per step.
@@ -178,14 +191,7 @@ pub fn model_description(rig: &Rig, rig_text: &str) -> Result<String> {
             Type::UInt64 => "UInt64",
             Type::Boolean => "Boolean",
         };
-        let (causality, variability) = match (v.causality, v.ty) {
-            (Causality::Independent, _) => ("independent", "continuous"),
-            (Causality::Parameter, _) => ("parameter", "fixed"),
-            (Causality::Input, Type::Float64) => ("input", "continuous"),
-            (Causality::Output, Type::Float64) => ("output", "continuous"),
-            (Causality::Input, _) => ("input", "discrete"),
-            (Causality::Output, _) => ("output", "discrete"),
-        };
+        let (causality, variability) = causality_and_variability(v);
         let _ = write!(
             w,
             r#"    <{element} name="{}" valueReference="{vr}" causality="{causality}" variability="{variability}""#,
@@ -244,14 +250,7 @@ pub fn model_description_fmi2(rig: &Rig, rig_text: &str) -> Result<String> {
     units_logs_and_experiment(w, "fmi2", &step);
     let _ = writeln!(w, "  <ModelVariables>");
     for (vr, v) in layout.variables.iter().enumerate() {
-        let (causality, variability) = match (v.causality, v.ty) {
-            (Causality::Independent, _) => ("independent", "continuous"),
-            (Causality::Parameter, _) => ("parameter", "fixed"),
-            (Causality::Input, Type::Float64) => ("input", "continuous"),
-            (Causality::Output, Type::Float64) => ("output", "continuous"),
-            (Causality::Input, _) => ("input", "discrete"),
-            (Causality::Output, _) => ("output", "discrete"),
-        };
+        let (causality, variability) = causality_and_variability(v);
         let _ = writeln!(
             w,
             r#"    <ScalarVariable name="{}" valueReference="{vr}" causality="{causality}" variability="{variability}" description="{}">"#,
